@@ -1,0 +1,5 @@
+"""``python -m myocollab`` runs the command-line interface."""
+
+from myocollab.cli import main
+
+main()

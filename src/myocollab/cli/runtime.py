@@ -1,0 +1,8 @@
+"""CLI commands: `myocollab runtime ...`."""
+
+from __future__ import annotations
+
+import typer
+
+app = typer.Typer(no_args_is_help=True)
+stream_app = typer.Typer(no_args_is_help=True)

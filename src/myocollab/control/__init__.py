@@ -1,0 +1,1 @@
+"""myocollab.control."""
