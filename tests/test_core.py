@@ -44,3 +44,17 @@ def test_safety_limits_refuse_nonsense() -> None:
         SafetyLimits(v_max_m_s=0.0)
     with pytest.raises(ValueError, match="f_stop"):
         SafetyLimits(f_stop_n=-1.0)
+
+
+def test_sanitize_velocity_clamps_and_drops_nonfinite() -> None:
+    from myocollab.safety import sanitize_velocity
+
+    out = sanitize_velocity(np.array([0.05, -0.5, 0.01]))
+    np.testing.assert_allclose(out.velocity_m_s, [0.02, -0.02, 0.01])
+    assert out.clamped and not out.nonfinite
+    for bad in (np.nan, np.inf, -np.inf):
+        out = sanitize_velocity(np.array([0.01, bad, 0.0]))
+        np.testing.assert_array_equal(out.velocity_m_s, np.zeros(3))
+        assert out.nonfinite
+    with pytest.raises(ValueError, match="shape"):
+        sanitize_velocity(np.zeros(2))
