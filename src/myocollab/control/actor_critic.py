@@ -1,0 +1,496 @@
+"""Imitation actor-critic with fuzzy partitioned replay (paper section 3.3, Eq. 19-21, 24-27).
+
+Read top to bottom:
+
+1. **State.** One policy is shared by the three axes. The per-axis state is
+   ``S = [F_d / force_max_n, dF_d / dforce_max_n]`` (the preset maxima of the fuzzy
+   memberships double as the normalisation scales; both are set from the demonstrations).
+   Every environment step yields three per-axis transitions, each with its own per-axis
+   reward ``info["reward_axes"][d]`` (Eq. 18).
+2. **Actor (Eq. 19-20).** Two ReLU hidden layers, a linear mean ``mu`` and a softplus
+   ``sigma``; the normalised action ``u ~ N(mu, sigma)`` is clipped to [-1, 1] and the robot
+   speed is ``v = u * v_max`` (so C1 of Eq. 17, |v| <= 0.02 m/s, holds by construction).
+3. **Critic (Eq. 21).** The critic takes ``[F_d, dF_d, v]``. Our reading: ``V(S)`` is the
+   critic evaluated at the speed the current policy commands in ``S``,
+   ``V(S) = C([S, mu(S)])`` (``mu`` detached), i.e. the value of the policy's own speed in
+   that force state. Feeding the executed sample instead would make it a Q function, whose
+   TD error vanishes in expectation for every action and so gives the actor no signal.
+4. **Advantage (Eq. 24-26).** ``A = r + gamma * V(S') - V(S)`` with ``gamma = 0.97``;
+   ``V(S') = 0`` after a termination (success or safety stop), bootstrapped after a time-limit
+   truncation.
+5. **Update (Eq. 27).** A batch of ``T`` transitions from each sub-motion partition (``4T``;
+   uniform ``4T`` for the no-fuzzy ablation). Critic: semi-gradient of ``0.5 * A^2``
+   (the gradient ``A * grad V`` of Eq. 27, up to the constant); actor: ``-log pi(u|S) * A``
+   with ``A`` held fixed; both averaged over the batch, one Adam step each.
+
+Shapes: every per-sample tensor is 1-D ``(B,)``; network heads are squeezed from ``(B, 1)``
+before they meet the rewards (an ``(B, 1) - (B,)`` difference would silently broadcast to
+``(B, B)``; tests check this).
+
+Saving: ``model.pt`` holds the ``state_dict`` (loaded with ``weights_only=True``) and
+``config.json`` the :class:`ACConfig`; a checkpoint made with another config refuses to load.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import tempfile
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from myocollab.config import V_MAX_M_S
+from myocollab.control.fuzzy import FuzzySubMotionClassifier, SubMotion
+from myocollab.control.replay import Batch, PartitionedReplay, ReplayBuffer
+from myocollab.safety import sanitize_velocity
+
+log = logging.getLogger(__name__)
+
+#: File names inside a controller checkpoint directory.
+MODEL_FILE = "model.pt"
+CONFIG_FILE = "config.json"
+#: ``kind`` written into ``config.json``.
+CHECKPOINT_KIND = "myocollab.ImitationAC"
+
+
+@dataclass(frozen=True)
+class ACConfig:
+    """Hyperparameters of the imitation actor-critic.
+
+    Attributes
+    ----------
+    force_max_n : float
+        Preset maximum operator force, N: the ``b`` of the force memberships (Eq. 22) and the
+        force normalisation scale. Set from the demonstrations (95th percentile of |F|).
+    dforce_max_n : float
+        Preset maximum force change per control cycle, N (same role for dF).
+    hidden_units : int
+        Width of each of the two hidden layers of actor and critic.
+    gamma : float
+        Discount factor (paper: 0.97).
+    actor_lr, critic_lr : float
+        Adam learning rates.
+    batch_per_partition : int
+        T of Eq. 27: samples drawn from each partition per update.
+    buffer_capacity : int
+        Capacity of each replay partition (of the single buffer for the ablation: 4x).
+    learning_starts : int
+        Stored per-axis transitions before the first update.
+    updates_per_step : int
+        Gradient updates per environment step.
+    init_sigma : float
+        Initial policy standard deviation in normalised action units (1 = v_max).
+    sigma_min, sigma_max : float
+        Bounds of sigma, normalised units.
+    grad_clip : float
+        Global gradient-norm clip per network (<= 0 disables).
+    fuzzy_replay : bool
+        Partition replay by sub-motion (False = the paper's ablation model).
+    v_max_m_s : float
+        Per-axis speed limit, m/s.
+    state_clip : float
+        Normalised states are clipped to +-state_clip.
+    """
+
+    force_max_n: float = 10.0
+    dforce_max_n: float = 1.0
+    hidden_units: int = 64
+    gamma: float = 0.97
+    actor_lr: float = 1e-3
+    critic_lr: float = 2e-3
+    batch_per_partition: int = 32
+    buffer_capacity: int = 50_000
+    learning_starts: int = 256
+    updates_per_step: int = 1
+    init_sigma: float = 0.3
+    sigma_min: float = 0.02
+    sigma_max: float = 1.0
+    grad_clip: float = 1.0
+    fuzzy_replay: bool = True
+    v_max_m_s: float = V_MAX_M_S
+    state_clip: float = 5.0
+
+    def __post_init__(self) -> None:
+        positive = ("force_max_n", "dforce_max_n", "actor_lr", "critic_lr", "init_sigma", "sigma_min", "v_max_m_s", "state_clip")
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"ACConfig.{name} must be a finite number > 0, got {value}")
+        for name in ("hidden_units", "batch_per_partition", "buffer_capacity", "updates_per_step"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"ACConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if self.learning_starts < 0:
+            raise ValueError(f"ACConfig.learning_starts must be >= 0, got {self.learning_starts}")
+        if not 0.0 <= self.gamma < 1.0:
+            raise ValueError(f"ACConfig.gamma must be in [0, 1), got {self.gamma}")
+        if not self.sigma_min < self.init_sigma <= self.sigma_max:
+            raise ValueError(
+                f"ACConfig needs sigma_min < init_sigma <= sigma_max, got "
+                f"{self.sigma_min}, {self.init_sigma}, {self.sigma_max}"
+            )
+
+    @property
+    def batch_size(self) -> int:
+        """Samples per update: 4T (Eq. 27)."""
+        return len(SubMotion) * self.batch_per_partition
+
+    def to_json(self) -> dict[str, Any]:
+        """Plain dict for ``config.json``."""
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> ACConfig:
+        """Inverse of :meth:`to_json`; unknown keys are an error naming them."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"unknown ACConfig field(s) {unknown}")
+        return cls(**d)
+
+
+class Actor(nn.Module):
+    """Eq. 19: two ReLU layers, a linear mean and a softplus standard deviation (normalised units)."""
+
+    def __init__(self, hidden: int, init_sigma: float, sigma_min: float, sigma_max: float) -> None:
+        super().__init__()
+        self.body = nn.Sequential(nn.Linear(2, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU())
+        self.mu = nn.Linear(hidden, 1)
+        self.sigma = nn.Linear(hidden, 1)
+        self.sigma_min, self.sigma_max = sigma_min, sigma_max
+        nn.init.zeros_(self.mu.bias)
+        nn.init.uniform_(self.mu.weight, -1e-3, 1e-3)  # start near zero speed
+        nn.init.zeros_(self.sigma.weight)
+        # softplus(bias) + sigma_min = init_sigma
+        target = init_sigma - sigma_min
+        nn.init.constant_(self.sigma.bias, math.log(math.expm1(target)))
+
+    def forward(self, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``s`` (B, 2) -> ``mu`` (B,), ``sigma`` (B,)."""
+        h = self.body(s)
+        mu = self.mu(h).squeeze(-1)
+        sigma = (nn.functional.softplus(self.sigma(h)).squeeze(-1) + self.sigma_min).clamp(max=self.sigma_max)
+        return mu, sigma
+
+
+class Critic(nn.Module):
+    """Eq. 21: value of a normalised speed ``u`` in the normalised state ``s``."""
+
+    def __init__(self, hidden: int) -> None:
+        super().__init__()
+        self.net = nn.Sequential(
+            nn.Linear(3, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1)
+        )
+
+    def forward(self, s: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """``s`` (B, 2), ``u`` (B,) -> value (B,)."""
+        return self.net(torch.cat([s, u.reshape(-1, 1)], dim=1)).squeeze(-1)
+
+
+def td_advantage(
+    reward: torch.Tensor, value: torch.Tensor, next_value: torch.Tensor, terminal: torch.Tensor, gamma: float
+) -> torch.Tensor:
+    """Eq. 26: ``A = r + gamma * V(S') * (1 - terminal) - V(S)``; all inputs (B,), output (B,).
+
+    Raises ``ValueError`` unless every input is 1-D of the same length (guards the (B, 1)
+    versus (B,) broadcasting trap).
+    """
+    shapes = {t.shape for t in (reward, value, next_value, terminal)}
+    if len(shapes) != 1 or len(next(iter(shapes))) != 1:
+        raise ValueError(f"td_advantage needs 1-D inputs of one length, got shapes {[tuple(s) for s in shapes]}")
+    return reward + gamma * next_value * (1.0 - terminal.to(reward.dtype)) - value
+
+
+class ImitationActorCritic:
+    """The learner: networks, optimisers, replay, fuzzy classifier and the Eq. 27 update.
+
+    Parameters
+    ----------
+    config : ACConfig
+        Hyperparameters.
+    seed : int
+        Seeds network initialisation (without touching the global torch RNG for longer than
+        the construction), action sampling (own ``torch.Generator``) and replay sampling.
+    """
+
+    def __init__(self, config: ACConfig, seed: int = 0) -> None:
+        self.config = config
+        self.seed = int(seed)
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(self.seed)
+            self.actor = Actor(config.hidden_units, config.init_sigma, config.sigma_min, config.sigma_max).double()
+            self.critic = Critic(config.hidden_units).double()
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
+        self.torch_gen = torch.Generator().manual_seed(self.seed + 1)
+        self.rng = np.random.default_rng(self.seed + 2)
+        self.classifier = FuzzySubMotionClassifier(config.force_max_n, config.dforce_max_n)
+        self.replay: PartitionedReplay | ReplayBuffer
+        if config.fuzzy_replay:
+            self.replay = PartitionedReplay(config.buffer_capacity, 2, self.rng)
+        else:
+            self.replay = ReplayBuffer(len(SubMotion) * config.buffer_capacity, 2, self.rng)
+        self.n_updates_ = 0
+        self.nonfinite_actions_ = 0
+
+    # ----------------------------------------------------------------- state and policy
+    def normalise(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        """Per-axis states ``[F/force_max, dF/dforce_max]``, shape (n, 2), clipped to +-state_clip."""
+        f = np.asarray(force_n, dtype=np.float64).reshape(-1) / self.config.force_max_n
+        df = np.asarray(dforce_n, dtype=np.float64).reshape(-1) / self.config.dforce_max_n
+        c = self.config.state_clip
+        return np.clip(np.stack([f, df], axis=1), -c, c)
+
+    def policy(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``mu`` and ``sigma`` (normalised action units), each shape (n,)."""
+        with torch.no_grad():
+            mu, sigma = self.actor(torch.as_tensor(states, dtype=torch.float64))
+        return mu.numpy().copy(), sigma.numpy().copy()
+
+    def sample_action(self, states: np.ndarray) -> np.ndarray:
+        """Exploratory normalised actions ``clip(u ~ N(mu, sigma), -1, 1)``, shape (n,) (Eq. 20).
+
+        A non-finite policy output gives action 0 (no motion) and is counted in
+        ``nonfinite_actions_``.
+        """
+        with torch.no_grad():
+            mu, sigma = self.actor(torch.as_tensor(states, dtype=torch.float64))
+            noise = torch.randn(mu.shape, generator=self.torch_gen, dtype=torch.float64)
+            u = (mu + sigma * noise).numpy().copy()
+        return self._finite_clip(u)
+
+    def mean_action(self, states: np.ndarray) -> np.ndarray:
+        """Deterministic normalised actions ``clip(mu, -1, 1)``, shape (n,)."""
+        mu, _ = self.policy(states)
+        return self._finite_clip(mu)
+
+    def _finite_clip(self, u: np.ndarray) -> np.ndarray:
+        bad = ~np.isfinite(u)
+        if bad.any():
+            self.nonfinite_actions_ += int(bad.sum())
+            log.warning("actor produced a non-finite action for %d axis/axes; commanding zero speed", int(bad.sum()))
+            u = np.where(bad, 0.0, u)
+        return np.clip(u, -1.0, 1.0)
+
+    # ------------------------------------------------------------------------- replay
+    def store(
+        self,
+        force_n: np.ndarray,
+        dforce_n: np.ndarray,
+        action_u: np.ndarray,
+        reward: np.ndarray,
+        next_force_n: np.ndarray,
+        next_dforce_n: np.ndarray,
+        terminal: bool,
+    ) -> np.ndarray:
+        """Store the per-axis transitions of one step; returns their sub-motions, shape (n,).
+
+        Parameters
+        ----------
+        force_n, dforce_n : ndarray, shape (n,), N
+            F_d[t], dF_d[t] of the axes used (n = 3 in the task, 1 in X-only pre-training).
+        action_u : ndarray, shape (n,)
+            Executed normalised action.
+        reward : ndarray, shape (n,)
+            Per-axis reward r_d[t].
+        next_force_n, next_dforce_n : ndarray, shape (n,), N
+            The state at t + 1.
+        terminal : bool
+            The episode terminated at t + 1 (no bootstrap).
+        """
+        s = self.normalise(force_n, dforce_n)
+        s2 = self.normalise(next_force_n, next_dforce_n)
+        n = s.shape[0]
+        a = np.asarray(action_u, dtype=np.float64).reshape(-1)
+        r = np.asarray(reward, dtype=np.float64).reshape(-1)
+        if a.shape[0] != n or r.shape[0] != n:
+            raise ValueError(f"store: {n} axes of state but {a.shape[0]} actions and {r.shape[0]} rewards")
+        part = self.classifier.classify(force_n, dforce_n)
+        term = np.full(n, bool(terminal))
+        if isinstance(self.replay, PartitionedReplay):
+            self.replay.add(s, a, r, s2, term, part)
+        else:
+            self.replay.add(s, a, r, s2, term)
+        return part
+
+    def ready(self) -> bool:
+        """Enough transitions stored to start updating."""
+        return len(self.replay) >= max(1, self.config.learning_starts)
+
+    # ------------------------------------------------------------------------- update
+    def update(self, batch: Batch | None = None) -> dict[str, float]:
+        """One Eq. 27 update from a fresh batch (or the one given); returns losses and stats."""
+        cfg = self.config
+        if batch is None:
+            batch = self.replay.sample_batch(cfg.batch_per_partition)
+        s = torch.as_tensor(batch.state, dtype=torch.float64)
+        u = torch.as_tensor(batch.action, dtype=torch.float64)
+        r = torch.as_tensor(batch.reward, dtype=torch.float64)
+        s2 = torch.as_tensor(batch.next_state, dtype=torch.float64)
+        term = torch.as_tensor(batch.terminal, dtype=torch.float64)
+
+        with torch.no_grad():
+            mu_s, _ = self.actor(s)
+            mu_s2, _ = self.actor(s2)
+            next_value = self.critic(s2, mu_s2.clamp(-1.0, 1.0))
+        value = self.critic(s, mu_s.clamp(-1.0, 1.0))  # V(S): the critic at the policy's own speed
+        advantage = td_advantage(r, value, next_value, term, cfg.gamma)  # (B,)
+        critic_loss = 0.5 * (advantage**2).mean()
+        self.critic_opt.zero_grad()
+        critic_loss.backward()
+        if cfg.grad_clip > 0:
+            nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.grad_clip)
+        self.critic_opt.step()
+
+        mu, sigma = self.actor(s)
+        logp = torch.distributions.Normal(mu, sigma).log_prob(u)  # (B,)
+        actor_loss = -(logp * advantage.detach()).mean()
+        self.actor_opt.zero_grad()
+        actor_loss.backward()
+        if cfg.grad_clip > 0:
+            nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.grad_clip)
+        self.actor_opt.step()
+        self.n_updates_ += 1
+        return {
+            "critic_loss": float(critic_loss.detach()),
+            "actor_loss": float(actor_loss.detach()),
+            "advantage_mean": float(advantage.detach().mean()),
+            "sigma_mean": float(sigma.detach().mean()),
+        }
+
+    # ---------------------------------------------------------------------- save/load
+    def save(self, directory: str | Path) -> Path:
+        """Write ``model.pt`` (state_dict) and ``config.json`` into ``directory`` atomically."""
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        state = {f"actor.{k}": v for k, v in self.actor.state_dict().items()}
+        state.update({f"critic.{k}": v for k, v in self.critic.state_dict().items()})
+        _atomic_torch_save(state, d / MODEL_FILE)
+        meta = {
+            "kind": CHECKPOINT_KIND,
+            "config": self.config.to_json(),
+            "seed": self.seed,
+            "n_updates": self.n_updates_,
+            "versions": {"torch": torch.__version__, "numpy": np.__version__},
+        }
+        _atomic_write_text(d / CONFIG_FILE, json.dumps(meta, indent=2))
+        return d
+
+    @classmethod
+    def load(cls, directory: str | Path, expected_config: ACConfig | None = None) -> ImitationActorCritic:
+        """Load a checkpoint written by :meth:`save`.
+
+        Parameters
+        ----------
+        directory : path
+            Checkpoint folder holding ``model.pt`` and ``config.json``.
+        expected_config : ACConfig, optional
+            When given, the checkpoint must have been made with exactly this config.
+
+        Raises
+        ------
+        FileNotFoundError, ValueError
+            Missing files, another kind of checkpoint, or a config mismatch (the message names
+            the differing fields).
+        """
+        d = Path(directory)
+        cfg_path, model_path = d / CONFIG_FILE, d / MODEL_FILE
+        for p in (cfg_path, model_path):
+            if not p.is_file():
+                raise FileNotFoundError(f"controller checkpoint file {p} not found")
+        try:
+            meta = json.loads(cfg_path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{cfg_path}: not valid JSON ({exc})") from exc
+        if meta.get("kind") != CHECKPOINT_KIND:
+            raise ValueError(f"{cfg_path}: kind is {meta.get('kind')!r}, expected {CHECKPOINT_KIND!r}")
+        config = ACConfig.from_json(meta["config"])
+        if expected_config is not None and config != expected_config:
+            diff = {
+                f.name: (getattr(config, f.name), getattr(expected_config, f.name))
+                for f in fields(ACConfig)
+                if getattr(config, f.name) != getattr(expected_config, f.name)
+            }
+            detail = ", ".join(f"{k}: checkpoint {a!r} vs requested {b!r}" for k, (a, b) in diff.items())
+            raise ValueError(f"checkpoint {d} was made with another controller config ({detail}); refusing to load")
+        agent = cls(config, seed=int(meta.get("seed", 0)))
+        state = torch.load(model_path, map_location="cpu", weights_only=True)
+        try:
+            agent.actor.load_state_dict({k[6:]: v for k, v in state.items() if k.startswith("actor.")})
+            agent.critic.load_state_dict({k[7:]: v for k, v in state.items() if k.startswith("critic.")})
+        except RuntimeError as exc:
+            raise ValueError(f"{model_path} does not match the networks of its config.json: {exc}") from exc
+        agent.n_updates_ = int(meta.get("n_updates", 0))
+        return agent
+
+    def training_state(self) -> dict[str, Any]:
+        """Optimiser and RNG state for resuming (tensors and plain values only)."""
+        return {
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "torch_gen": self.torch_gen.get_state(),
+            "n_updates": self.n_updates_,
+        }
+
+    def load_training_state(self, d: dict[str, Any], numpy_rng_state: dict[str, Any] | None = None) -> None:
+        """Inverse of :meth:`training_state` (and the replay rng's ``bit_generator.state``)."""
+        self.actor_opt.load_state_dict(d["actor_opt"])
+        self.critic_opt.load_state_dict(d["critic_opt"])
+        self.torch_gen.set_state(d["torch_gen"])
+        self.n_updates_ = int(d["n_updates"])
+        if numpy_rng_state is not None:
+            self.rng.bit_generator.state = numpy_rng_state
+
+
+class ImitationACController:
+    """The trained actor as a :class:`myocollab.interfaces.Controller` (deterministic ``mu``).
+
+    Parameters
+    ----------
+    agent : ImitationActorCritic
+        The learner whose actor is used (not modified).
+    name : str
+        Label in reports.
+    """
+
+    def __init__(self, agent: ImitationActorCritic, name: str = "proposed") -> None:
+        self.agent = agent
+        self.name = name
+        self.nonfinite_commands_ = 0
+
+    def reset(self) -> None:
+        """Stateless between cycles; nothing to reset."""
+
+    def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        """``v = clip(mu(S_d), -1, 1) * v_max`` per axis, through ``sanitize_velocity``; shape (3,), m/s."""
+        mu, _ = self.agent.policy(self.agent.normalise(force_n, dforce_n))
+        out = sanitize_velocity(mu * self.agent.config.v_max_m_s, self.agent.config.v_max_m_s)
+        if out.nonfinite:
+            self.nonfinite_commands_ += 1
+            log.warning("ImitationACController: non-finite policy output %s; commanding zero velocity", mu)
+        return out.velocity_m_s
+
+    @classmethod
+    def load(cls, directory: str | Path, name: str = "proposed") -> ImitationACController:
+        """Controller from a checkpoint folder (see :meth:`ImitationActorCritic.load`)."""
+        return cls(ImitationActorCritic.load(directory), name=name)
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def _atomic_torch_save(obj: Any, path: Path) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    torch.save(obj, tmp)
+    os.replace(tmp, path)

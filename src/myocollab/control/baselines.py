@@ -1,0 +1,272 @@
+"""Comparison controllers of section 4.5: ADC (Eq. 28), GPRIL, and SAC (stable-baselines3).
+
+Each is a :class:`myocollab.interfaces.Controller` (``reset()``, ``act(F, dF) -> v``), and
+each takes its constants from the demonstrations (leader force, follower speed) or from the
+operator force range seen there — never from the test trials. The no-fuzzy ablation is the
+proposed learner with ``ACConfig(fuzzy_replay=False)`` (see :mod:`myocollab.control.train`).
+
+Every command goes through :func:`myocollab.safety.sanitize_velocity`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import warnings
+from typing import Any
+
+import numpy as np
+
+from myocollab.config import CONTROL_CYCLE_S, V_MAX_M_S
+from myocollab.control.demo_data import DemoSamples
+from myocollab.control.fuzzy import FuzzySubMotionClassifier, SubMotion
+from myocollab.safety import sanitize_velocity
+
+log = logging.getLogger(__name__)
+
+
+class AdaptiveAdmittanceController:
+    """Adaptive admittance control, ADC (Eq. 28), per axis.
+
+    How it maps force to speed (admittance form, per axis d, with |F| the force magnitude)::
+
+        k_p = clip((k_p_max - k_p_min) * (|F_d| - F_min) / (F_max - F_min) + k_p_min, k_p_min, k_p_max)
+        k_d = 0.2 * sqrt(k_p)
+        v_d = k_p * F_d + k_d * dF_d / dt          [mm/s, N, s], then /1000 and clamped to +-v_max
+
+    Units: the paper gives ``k_d = 0.2 sqrt(k_p)`` without units; we read gains in mm/s per N
+    (k_p) and mm/s per N/s (k_d), which gives a derivative term of the same order as the
+    proportional one (in SI units the same formula makes k_d ~30x larger relative to k_p).
+    The gain is scheduled on |F| (not signed F) so that pulling and pushing are treated alike.
+
+    Parameters
+    ----------
+    kp_min_mm_s_n, kp_max_mm_s_n : float
+        Gain range, mm/s per N (0 < min <= max).
+    f_min_n, f_max_n : float
+        Operator force range, N (0 <= min < max).
+    cycle_s : float
+        Control cycle dt, s (dF is per cycle).
+    v_max_m_s : float
+        Per-axis clamp, m/s.
+    """
+
+    name = "ADC"
+
+    def __init__(
+        self,
+        kp_min_mm_s_n: float,
+        kp_max_mm_s_n: float,
+        f_min_n: float,
+        f_max_n: float,
+        cycle_s: float = CONTROL_CYCLE_S,
+        v_max_m_s: float = V_MAX_M_S,
+    ) -> None:
+        if not 0 < kp_min_mm_s_n <= kp_max_mm_s_n:
+            raise ValueError(f"ADC needs 0 < kp_min <= kp_max, got {kp_min_mm_s_n}, {kp_max_mm_s_n}")
+        if not 0 <= f_min_n < f_max_n:
+            raise ValueError(f"ADC needs 0 <= f_min < f_max, got {f_min_n}, {f_max_n}")
+        if cycle_s <= 0:
+            raise ValueError(f"cycle_s must be > 0, got {cycle_s}")
+        self.kp_min_mm_s_n = float(kp_min_mm_s_n)
+        self.kp_max_mm_s_n = float(kp_max_mm_s_n)
+        self.f_min_n = float(f_min_n)
+        self.f_max_n = float(f_max_n)
+        self.cycle_s = float(cycle_s)
+        self.v_max_m_s = float(v_max_m_s)
+
+    @classmethod
+    def from_demonstrations(cls, samples: DemoSamples, v_max_m_s: float = V_MAX_M_S) -> AdaptiveAdmittanceController:
+        """Set the constants from leader-follower demonstrations.
+
+        ``F_min, F_max`` = 5th and 95th percentiles of |F| over all axes (the operator's force
+        range). The gain range is the follower's speed-to-force ratio ``median|v| / median|F|``
+        in the lowest and the highest quartile of |F| (samples with |F| >= F_min and the speed
+        in the force's direction); the smaller of the two is ``k_p_min``.
+        """
+        f, _, v = samples.pooled()
+        af = np.abs(f)
+        f_min, f_max = float(np.quantile(af, 0.05)), float(np.quantile(af, 0.95))
+        if not f_max > f_min:
+            raise ValueError("demonstrations hold no force variation; cannot set the ADC force range")
+        use = (af >= f_min) & (f * v > 0)
+        if use.sum() < 8:
+            raise ValueError("fewer than 8 demonstration samples with speed along the force; cannot set ADC gains")
+        af_u, av_u = af[use], np.abs(v[use]) * 1000.0
+        q25, q75 = np.quantile(af_u, [0.25, 0.75])
+        low, high = af_u <= q25, af_u >= q75
+        k_low = float(np.median(av_u[low]) / max(np.median(af_u[low]), 1e-9))
+        k_high = float(np.median(av_u[high]) / max(np.median(af_u[high]), 1e-9))
+        return cls(min(k_low, k_high), max(k_low, k_high), f_min, f_max, samples.cycle_s, v_max_m_s)
+
+    def gains(self, force_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(k_p, k_d)`` per axis for forces (3,) N; mm/s per N and mm/s per N/s."""
+        frac = (np.abs(np.asarray(force_n, dtype=np.float64)) - self.f_min_n) / (self.f_max_n - self.f_min_n)
+        kp = np.clip((self.kp_max_mm_s_n - self.kp_min_mm_s_n) * frac + self.kp_min_mm_s_n, self.kp_min_mm_s_n, self.kp_max_mm_s_n)
+        return kp, 0.2 * np.sqrt(kp)
+
+    def reset(self) -> None:
+        """Stateless; nothing to reset."""
+
+    def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        """Eq. 28 speed, shape (3,), m/s, clamped by ``sanitize_velocity``."""
+        f = np.asarray(force_n, dtype=np.float64).reshape(3)
+        df = np.asarray(dforce_n, dtype=np.float64).reshape(3)
+        kp, kd = self.gains(f)
+        v_mm_s = kp * f + kd * df / self.cycle_s
+        return sanitize_velocity(v_mm_s / 1000.0, self.v_max_m_s).velocity_m_s
+
+    def to_json(self) -> dict[str, float]:
+        """Constants, for the results file."""
+        return {
+            "kp_min_mm_s_n": self.kp_min_mm_s_n,
+            "kp_max_mm_s_n": self.kp_max_mm_s_n,
+            "f_min_n": self.f_min_n,
+            "f_max_n": self.f_max_n,
+            "cycle_s": self.cycle_s,
+        }
+
+
+class GPRILController:
+    """Gaussian-process imitation learning, GPRIL: multi-model GPR from leader force to follower speed.
+
+    One scikit-learn ``GaussianProcessRegressor`` per sub-motion (the fuzzy classes of
+    Table 1, so the models split the state space the same way as our replay), each mapping the
+    per-axis state ``[F_d/force_max, dF_d/dforce_max]`` to the follower speed ``V_d``; the axes
+    are pooled (one model set shared by x, y, z, like the proposed policy). At run time the
+    state's sub-motion picks the model and the posterior mean is the command. Kernel:
+    ``ConstantKernel * RBF(length scales per input) + WhiteKernel``, hyperparameters by
+    maximum marginal likelihood on the demonstrations; at most ``max_samples_per_model``
+    samples per model (uniform random subsample, for the O(n^3) fit).
+
+    Parameters
+    ----------
+    max_samples_per_model : int
+        Subsample size per sub-motion GP.
+    min_samples_per_model : int
+        A sub-motion with fewer demonstration samples falls back to the pooled GP.
+    v_max_m_s : float
+        Per-axis clamp, m/s.
+    random_state : int
+        Seed of the subsampling and of the GP optimiser restarts.
+    """
+
+    name = "GPRIL"
+
+    def __init__(
+        self,
+        max_samples_per_model: int = 300,
+        min_samples_per_model: int = 20,
+        v_max_m_s: float = V_MAX_M_S,
+        random_state: int = 0,
+    ) -> None:
+        self.max_samples_per_model = max_samples_per_model
+        self.min_samples_per_model = min_samples_per_model
+        self.v_max_m_s = v_max_m_s
+        self.random_state = random_state
+
+    def fit(self, samples: DemoSamples, classifier: FuzzySubMotionClassifier) -> GPRILController:
+        """Fit the per-sub-motion GPs on demonstration samples; returns self."""
+        from sklearn.exceptions import ConvergenceWarning
+        from sklearn.gaussian_process import GaussianProcessRegressor
+        from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
+        if self.max_samples_per_model < 2:
+            raise ValueError(f"max_samples_per_model must be >= 2, got {self.max_samples_per_model}")
+        rng = np.random.default_rng(self.random_state)
+        f, df, v = samples.pooled()
+        x = self._x(f, df, classifier)
+        part = classifier.classify(f, df)
+
+        def one_gp(mask: np.ndarray) -> Any:
+            idx = np.flatnonzero(mask)
+            if idx.size > self.max_samples_per_model:
+                idx = rng.choice(idx, self.max_samples_per_model, replace=False)
+            kernel = ConstantKernel(1.0, (1e-3, 1e3)) * RBF([0.5, 0.5], (1e-2, 1e2)) + WhiteKernel(0.1, (1e-6, 1e1))
+            gp = GaussianProcessRegressor(kernel, normalize_y=True, random_state=self.random_state)
+            with warnings.catch_warnings():  # a bound hit on clean data is expected, not a failure
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                return gp.fit(x[idx], v[idx])
+
+        self.classifier_ = classifier
+        self.pooled_model_ = one_gp(np.ones(f.shape[0], dtype=bool))
+        self.models_: list[Any] = []
+        self.n_samples_ = np.zeros(len(SubMotion), dtype=np.int64)
+        for p in SubMotion:
+            m = part == p
+            self.n_samples_[p] = int(m.sum())
+            self.models_.append(one_gp(m) if m.sum() >= self.min_samples_per_model else self.pooled_model_)
+        return self
+
+    @staticmethod
+    def _x(f: np.ndarray, df: np.ndarray, c: FuzzySubMotionClassifier) -> np.ndarray:
+        return np.stack([np.asarray(f) / c.force_max_n, np.asarray(df) / c.dforce_max_n], axis=1)
+
+    def predict(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        """Posterior-mean speed per sample (n,), m/s, unclamped."""
+        if not hasattr(self, "models_"):
+            raise RuntimeError("GPRILController is not fitted; call fit() first")
+        f = np.asarray(force_n, dtype=np.float64).reshape(-1)
+        df = np.asarray(dforce_n, dtype=np.float64).reshape(-1)
+        x = self._x(f, df, self.classifier_)
+        part = self.classifier_.classify(f, df)
+        out = np.zeros(f.shape[0])
+        for p in np.unique(part):
+            m = part == p
+            out[m] = self.models_[int(p)].predict(x[m])
+        return out
+
+    def reset(self) -> None:
+        """Stateless; nothing to reset."""
+
+    def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        """GP speed per axis, shape (3,), m/s, clamped by ``sanitize_velocity``."""
+        f = np.asarray(force_n, dtype=np.float64).reshape(3)
+        df = np.asarray(dforce_n, dtype=np.float64).reshape(3)
+        if not (np.all(np.isfinite(f)) and np.all(np.isfinite(df))):
+            return np.zeros(3)
+        return sanitize_velocity(self.predict(f, df), self.v_max_m_s).velocity_m_s
+
+
+class SB3Controller:
+    """A stable-baselines3 policy (e.g. SAC) as a Controller.
+
+    The observation is the environment's ``[F, dF]`` (6,) divided by ``obs_scale`` (the same
+    scaling the policy was trained with, see :func:`myocollab.control.train.train_sac`); the
+    command is ``model.predict(obs, deterministic=True)``, clamped.
+
+    Parameters
+    ----------
+    model : stable_baselines3 model
+        Anything with ``predict(obs, deterministic=...)``.
+    obs_scale : ndarray, shape (6,)
+        Divisors of the raw observation.
+    name : str
+        Label in reports.
+    """
+
+    def __init__(self, model: Any, obs_scale: np.ndarray, name: str = "SAC", v_max_m_s: float = V_MAX_M_S) -> None:
+        self.model = model
+        self.obs_scale = np.asarray(obs_scale, dtype=np.float64).reshape(6)
+        if not np.all(self.obs_scale > 0):
+            raise ValueError(f"obs_scale must be positive, got {self.obs_scale}")
+        self.name = name
+        self.v_max_m_s = v_max_m_s
+
+    def reset(self) -> None:
+        """Stateless (the SB3 policies used here are feed-forward)."""
+
+    def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        """Deterministic policy action, shape (3,), m/s, clamped."""
+        obs = np.concatenate([np.asarray(force_n, dtype=np.float64).reshape(3), np.asarray(dforce_n, dtype=np.float64).reshape(3)])
+        if not np.all(np.isfinite(obs)):
+            return np.zeros(3)
+        action, _ = self.model.predict((obs / self.obs_scale).astype(np.float32), deterministic=True)
+        return sanitize_velocity(np.asarray(action, dtype=np.float64).reshape(3), self.v_max_m_s).velocity_m_s
+
+
+def sac_obs_scale(force_max_n: float, dforce_max_n: float) -> np.ndarray:
+    """The observation divisors used for SAC: the fuzzy preset maxima, shape (6,)."""
+    if not (math.isfinite(force_max_n) and force_max_n > 0 and math.isfinite(dforce_max_n) and dforce_max_n > 0):
+        raise ValueError(f"scales must be finite and > 0, got {force_max_n}, {dforce_max_n}")
+    return np.array([force_max_n] * 3 + [dforce_max_n] * 3, dtype=np.float64)

@@ -1,0 +1,222 @@
+"""Fuzzy sub-motion inference (paper section 3.3.2, Table 1, Eq. 22-23).
+
+Each per-axis state ``(F_d[t], dF_d[t])`` is assigned one of the four sub-motions of a
+collaborative transfer — acceleration (Accel), rapid transfer (RT), deceleration (Decel) and
+fine adjustment (FA) — by a fuzzy rule table over six levels of the force and six levels of
+the force change.
+
+Reading of Eq. 22 (the printed cases are inconsistent: the PH case says ``b <= F`` while its
+formula ramps from ``a``; the PS/PM conditions overlap). We implement the standard triangular
+partition drawn in Figure 7, with ``a = max/2`` and ``b = max``, for ``x >= 0``::
+
+    PS(x) = clip(1 - x/a, 0, 1)                  peak 1 at x = 0, zero from x = a
+    PM(x) = max(min(x/a, (b - x)/(b - a)), 0)    peak 1 at x = a, zero at 0 and from x = b
+    PH(x) = clip((x - a)/(b - a), 0, 1)          zero up to a, 1 from x = b on (shoulder)
+
+and 0 for ``x < 0``; the negative levels mirror them: ``NS(x) = PS(-x)``, ``NM(x) = PM(-x)``,
+``NH(x) = PH(-x)``. For every x the memberships of one side sum to 1 (a partition of unity),
+and both PS and NS equal 1 at x = 0 exactly.
+
+Eq. 23: ``z_p = sum over Table-1 cells (A, B) that name sub-motion p of
+lambda_A(F) * lambda_B(dF)``; the sub-motion is ``argmax_p z_p``. Ties (which occur only on
+measure-zero sets such as F = 0 exactly) go to the first sub-motion in the order
+Accel, RT, Decel, FA.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+
+class SubMotion(IntEnum):
+    """The four sub-motions of a collaborative transfer (Figure 6), in the paper's order."""
+
+    ACCEL = 0
+    RT = 1
+    DECEL = 2
+    FA = 3
+
+
+#: Short names of the sub-motions, indexed by :class:`SubMotion`.
+SUB_MOTION_NAMES: tuple[str, ...] = ("Accel", "RT", "Decel", "FA")
+#: The six fuzzy levels in the column/row order of Table 1.
+LEVELS: tuple[str, ...] = ("PH", "PM", "PS", "NS", "NM", "NH")
+
+_A, _R, _D, _F = SubMotion.ACCEL, SubMotion.RT, SubMotion.DECEL, SubMotion.FA
+
+#: Table 1 of the paper, written once. Rows: arm-force-change level, columns: arm-force level,
+#: both in the order of :data:`LEVELS` (PH, PM, PS, NS, NM, NH).
+RULE_TABLE: np.ndarray = np.array(
+    [
+        # force:  PH  PM  PS  NS  NM  NH        force change
+        [_A, _A, _A, _D, _D, _D],  # PH
+        [_R, _A, _A, _D, _D, _R],  # PM
+        [_R, _R, _F, _F, _R, _R],  # PS
+        [_R, _R, _F, _F, _R, _R],  # NS
+        [_R, _D, _D, _A, _A, _R],  # NM
+        [_D, _D, _D, _A, _A, _A],  # NH
+    ],
+    dtype=np.int64,
+)
+RULE_TABLE.setflags(write=False)
+
+
+def memberships(x: np.ndarray, max_value: float) -> np.ndarray:
+    """Triangular memberships of Eq. 22 (our reading, see the module docstring).
+
+    Parameters
+    ----------
+    x : array_like, shape (N,)
+        Force (N) or force change (N per control cycle).
+    max_value : float
+        The preset maximum ``b`` (> 0); ``a = b / 2``.
+
+    Returns
+    -------
+    ndarray, shape (N, 6)
+        Membership of each sample in PH, PM, PS, NS, NM, NH (order of :data:`LEVELS`).
+        Non-finite inputs give all-zero rows.
+    """
+    if not (np.isfinite(max_value) and max_value > 0):
+        raise ValueError(f"max_value must be a finite number > 0, got {max_value}")
+    x = np.asarray(x, dtype=np.float64).reshape(-1)
+    b = float(max_value)
+    a = 0.5 * b
+    finite = np.isfinite(x)
+    xs = np.where(finite, x, 0.0)
+
+    def side(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        small = np.clip(1.0 - v / a, 0.0, 1.0)
+        medium = np.maximum(np.minimum(v / a, (b - v) / (b - a)), 0.0)
+        high = np.clip((v - a) / (b - a), 0.0, 1.0)
+        on = v >= 0.0
+        return high * on, medium * on, small * on
+
+    ph, pm, ps = side(xs)
+    nh, nm, ns = side(-xs)
+    out = np.stack([ph, pm, ps, ns, nm, nh], axis=1)
+    out[~finite] = 0.0
+    return out
+
+
+def sub_motion_scores(
+    force_n: np.ndarray, dforce_n: np.ndarray, force_max_n: float, dforce_max_n: float
+) -> np.ndarray:
+    """Membership value ``z_p`` of each sub-motion (first line of Eq. 23).
+
+    Parameters
+    ----------
+    force_n : array_like, shape (N,), N
+        Per-axis force F_d[t].
+    dforce_n : array_like, shape (N,), N
+        Per-axis force change dF_d[t] (per control cycle).
+    force_max_n, dforce_max_n : float
+        Preset maxima ``b`` of the force and of the force change.
+
+    Returns
+    -------
+    ndarray, shape (N, 4)
+        ``z`` for Accel, RT, Decel, FA.
+    """
+    f = np.asarray(force_n, dtype=np.float64).reshape(-1)
+    df = np.asarray(dforce_n, dtype=np.float64).reshape(-1)
+    if f.shape != df.shape:
+        raise ValueError(f"force_n and dforce_n must have the same length, got {f.shape} and {df.shape}")
+    lam_a = memberships(f, force_max_n)  # (N, 6) over force levels (columns)
+    lam_b = memberships(df, dforce_max_n)  # (N, 6) over force-change levels (rows)
+    cell = lam_b[:, :, None] * lam_a[:, None, :]  # (N, 6 rows, 6 cols)
+    z = np.zeros((f.shape[0], len(SubMotion)))
+    for p in SubMotion:
+        z[:, p] = cell[:, RULE_TABLE == p].sum(axis=1)
+    return z
+
+
+def classify_sub_motion(
+    force_n: np.ndarray, dforce_n: np.ndarray, force_max_n: float, dforce_max_n: float
+) -> np.ndarray:
+    """Sub-motion by the maximum-membership rule (second line of Eq. 23).
+
+    Parameters are as for :func:`sub_motion_scores`.
+
+    Returns
+    -------
+    ndarray of int, shape (N,)
+        :class:`SubMotion` values. Samples with a non-finite force or change (all-zero
+        scores) go to FA.
+    """
+    z = sub_motion_scores(force_n, dforce_n, force_max_n, dforce_max_n)
+    out = np.argmax(z, axis=1)
+    out[z.sum(axis=1) <= 0.0] = SubMotion.FA
+    return out.astype(np.int64)
+
+
+def level_point(level: str, max_value: float) -> float:
+    """A representative value of a level: membership 1 there (within 1e-9) and ~0 elsewhere.
+
+    PH -> b, PM -> a, PS -> +1e-9 b (just right of zero, so that NS is 0), and mirrored.
+    """
+    if level not in LEVELS:
+        raise ValueError(f"level must be one of {LEVELS}, got {level!r}")
+    mag = {"H": 1.0, "M": 0.5, "S": 1e-9}[level[1]] * max_value
+    return mag if level[0] == "P" else -mag
+
+
+@dataclass(frozen=True)
+class FuzzySubMotionClassifier:
+    """Per-axis sub-motion inference with fixed preset maxima.
+
+    Attributes
+    ----------
+    force_max_n : float
+        Preset maximum interaction force ``b`` of Eq. 22, N (``a`` is half of it).
+    dforce_max_n : float
+        Preset maximum force change per control cycle, N.
+    """
+
+    force_max_n: float
+    dforce_max_n: float
+
+    def __post_init__(self) -> None:
+        for name in ("force_max_n", "dforce_max_n"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"FuzzySubMotionClassifier.{name} must be a finite number > 0, got {value}")
+
+    @classmethod
+    def from_forces(
+        cls, force_n: np.ndarray, dforce_n: np.ndarray, quantile: float = 0.95
+    ) -> FuzzySubMotionClassifier:
+        """Set the preset maxima from recorded forces (e.g. the demonstrations).
+
+        Parameters
+        ----------
+        force_n, dforce_n : array_like, any shape, N
+            Forces and per-cycle force changes; all axes pooled.
+        quantile : float
+            The maximum is this quantile of the absolute values (robust to spikes).
+        """
+        if not 0.0 < quantile <= 1.0:
+            raise ValueError(f"quantile must be in (0, 1], got {quantile}")
+        f = np.abs(np.asarray(force_n, dtype=np.float64)).reshape(-1)
+        df = np.abs(np.asarray(dforce_n, dtype=np.float64)).reshape(-1)
+        f, df = f[np.isfinite(f)], df[np.isfinite(df)]
+        if f.size == 0 or df.size == 0:
+            raise ValueError("from_forces needs at least one finite force and force change")
+        fmax, dfmax = float(np.quantile(f, quantile)), float(np.quantile(df, quantile))
+        if fmax <= 0 or dfmax <= 0:
+            raise ValueError(
+                f"the {quantile:g} quantile of |force| ({fmax:g}) or |force change| ({dfmax:g}) is zero; "
+                "the recording holds no interaction"
+            )
+        return cls(fmax, dfmax)
+
+    def scores(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        """``z`` per sub-motion, shape (N, 4) (see :func:`sub_motion_scores`)."""
+        return sub_motion_scores(force_n, dforce_n, self.force_max_n, self.dforce_max_n)
+
+    def classify(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        """Sub-motion per sample, shape (N,) int (see :func:`classify_sub_motion`)."""
+        return classify_sub_motion(force_n, dforce_n, self.force_max_n, self.dforce_max_n)
