@@ -1,0 +1,273 @@
+"""The recurrent force networks: AGA-TGNN (Eq. 5-8), its two ablations, LSTM and Deep-LSTM.
+
+Every network reads the same per-step inputs, normalised and at the model rate:
+
+* ``lag`` -- shape (..., C, d1): H[t] of Eq. 8, the d1 most recent E_LPF amplitudes of each of
+  the C muscle channels (oldest first, current last);
+* ``ang`` -- shape (..., A): theta[t], the joint angles (A may be 0).
+
+Each network turns them into one LSTM input vector per step (:meth:`ForceNet.encode`), runs an
+``nn.LSTM`` over the sequence in training and batch prediction, and a hand-written LSTM cell over
+*the same parameter tensors* for streaming (:meth:`ForceNet.step`): one set of weights, two
+evaluation orders, checked equal by the tests.
+
+========== ============================================= ============ =========
+network    LSTM input per step                           angles       adjacency
+========== ============================================= ============ =========
+aga-tgnn   flatten(sigma(A(theta) H W_g))                 through AGA  A(theta)
+fixed-tgnn [flatten(sigma(A H W_g)), theta]               concatenated learned A
+lstm-only  flatten(H) (the d1 lag stack of all channels)  none         none
+lstm       H[..., -1] (the current amplitude vector)      none         none
+deep-lstm  [H[..., -1], theta], 3 stacked LSTM layers     concatenated none
+========== ============================================= ============ =========
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from myocollab.force.config import NetConfig
+
+#: One (h, c) pair per LSTM layer, each of shape (hidden,).
+State = list[tuple[torch.Tensor, torch.Tensor]]
+
+
+def _activation(name: str) -> nn.Module:
+    return {"relu": nn.ReLU(), "tanh": nn.Tanh(), "elu": nn.ELU(), "identity": nn.Identity()}[name]
+
+
+class AngleGuidedAttention(nn.Module):
+    """f_NN2 of Eq. 5: joint angles -> row-stochastic C x C adjacency (Eq. 6-7).
+
+    ``A'[t] = ReLU(W3 ReLU(W2 ReLU(W1 theta + b1) + b2) + b3)``, reshaped to C x C, then a
+    softmax over each row. The outer ReLU is the paper's; it clips negative logits to 0, so a row
+    can only raise some connections above the others (never push one below the rest). Set
+    ``logit_relu=False`` to drop it. With no angles (A = 0) there is nothing to attend to and the
+    module holds one learned static logit matrix instead.
+
+    The last bias starts at ``self_loop_init`` on the diagonal (0 elsewhere), so training starts
+    from a graph that mostly keeps each muscle's own signal rather than from uniform averaging,
+    which would make all nodes identical.
+    """
+
+    def __init__(self, n_angles: int, n_nodes: int, hidden: int, logit_relu: bool, self_loop_init: float):
+        super().__init__()
+        self.n_angles = n_angles
+        self.n_nodes = n_nodes
+        self.logit_relu = logit_relu
+        eye = torch.eye(n_nodes) * self_loop_init
+        if n_angles > 0:
+            self.l1 = nn.Linear(n_angles, hidden)
+            self.l2 = nn.Linear(hidden, hidden)
+            self.l3 = nn.Linear(hidden, n_nodes * n_nodes)
+            with torch.no_grad():
+                self.l3.bias.copy_(eye.reshape(-1))
+            self.static_logits = None
+        else:
+            self.static_logits = nn.Parameter(eye.clone())
+
+    def logits(self, ang: torch.Tensor) -> torch.Tensor:
+        """A'[t] of Eq. 6, shape (..., C, C)."""
+        if self.static_logits is not None:
+            return self.static_logits.expand(*ang.shape[:-1], self.n_nodes, self.n_nodes)
+        z = torch.relu(self.l1(ang))
+        z = torch.relu(self.l2(z))
+        z = self.l3(z)
+        if self.logit_relu:
+            z = torch.relu(z)
+        return z.reshape(*ang.shape[:-1], self.n_nodes, self.n_nodes)
+
+    def forward(self, ang: torch.Tensor) -> torch.Tensor:
+        """A[t] of Eq. 7: row-softmax of the logits, shape (..., C, C); rows sum to 1."""
+        return torch.softmax(self.logits(ang), dim=-1)
+
+
+class StaticAdjacency(nn.Module):
+    """One learned row-stochastic adjacency for all postures (the fixed-adjacency ablation)."""
+
+    def __init__(self, n_nodes: int, self_loop_init: float):
+        super().__init__()
+        self.n_nodes = n_nodes
+        self.static_logits = nn.Parameter(torch.eye(n_nodes) * self_loop_init)
+
+    def forward(self, ang: torch.Tensor) -> torch.Tensor:
+        a = torch.softmax(self.static_logits, dim=-1)
+        return a.expand(*ang.shape[:-1], self.n_nodes, self.n_nodes)
+
+
+class GraphConv(nn.Module):
+    """G = sigma(A H W_g) of Eq. 8: H (..., C, d1), A (..., C, C) -> G (..., C, graph_dim)."""
+
+    def __init__(self, lag_d1: int, graph_dim: int, activation: str):
+        super().__init__()
+        self.weight = nn.Parameter(torch.empty(lag_d1, graph_dim))
+        nn.init.xavier_uniform_(self.weight)
+        self.act = _activation(activation)
+
+    def forward(self, adj: torch.Tensor, lag: torch.Tensor) -> torch.Tensor:
+        return self.act(torch.matmul(torch.matmul(adj, lag), self.weight))
+
+
+class ForceNet(nn.Module):
+    """Shared recurrent core: LSTM over encoded steps, then F_pred = W_f h + b_f (Eq. 8)."""
+
+    #: Registry name of the architecture.
+    arch: str = ""
+
+    def __init__(self, n_in: int, n_forces: int, cfg: NetConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.lstm = nn.LSTM(n_in, cfg.hidden_size, cfg.num_layers, batch_first=True)
+        self.head = nn.Linear(cfg.hidden_size, n_forces)
+
+    # -- to be provided by each architecture
+    def encode(self, lag: torch.Tensor, ang: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Per-step LSTM input (..., n_in) and the adjacency (..., C, C) or None."""
+        raise NotImplementedError
+
+    def forward(
+        self, lag: torch.Tensor, ang: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Sequence path.
+
+        Parameters
+        ----------
+        lag : Tensor, shape (B, T, C, d1)
+        ang : Tensor, shape (B, T, A)
+
+        Returns
+        -------
+        force : Tensor, shape (B, T, K), normalised units
+        adjacency : Tensor, shape (B, T, C, C), or None
+        """
+        x, adj = self.encode(lag, ang)
+        h, _ = self.lstm(x)
+        return self.head(h), adj
+
+    def init_state(self) -> State:
+        """Zero (h, c) for every layer (start of a recording)."""
+        p = self.head.weight
+        z = torch.zeros(self.cfg.hidden_size, dtype=p.dtype, device=p.device)
+        return [(z, z) for _ in range(self.cfg.num_layers)]
+
+    def step(self, lag: torch.Tensor, ang: torch.Tensor, state: State) -> tuple[torch.Tensor, State]:
+        """One model-rate step with the LSTM's own parameters (streaming path).
+
+        Parameters
+        ----------
+        lag : Tensor, shape (C, d1)
+        ang : Tensor, shape (A,)
+        state : list of (h, c)
+
+        Returns
+        -------
+        force : Tensor, shape (K,), normalised units
+        state : the new (h, c) per layer
+        """
+        x, _ = self.encode(lag, ang)
+        new: State = []
+        for layer, (h, c) in enumerate(state):
+            w_ih = getattr(self.lstm, f"weight_ih_l{layer}")
+            w_hh = getattr(self.lstm, f"weight_hh_l{layer}")
+            b_ih = getattr(self.lstm, f"bias_ih_l{layer}")
+            b_hh = getattr(self.lstm, f"bias_hh_l{layer}")
+            gates = torch.addmv(torch.addmv(b_ih + b_hh, w_ih, x), w_hh, h)
+            i, f, g, o = gates.chunk(4)
+            c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
+            h = torch.sigmoid(o) * torch.tanh(c)
+            new.append((h, c))
+            x = h
+        return torch.addmv(self.head.bias, self.head.weight, x), new
+
+    def adjacency(self, ang: torch.Tensor) -> torch.Tensor | None:
+        """A[t] for angles (..., A), or None for networks without a graph."""
+        return None
+
+
+class AGATGNN(ForceNet):
+    """AGA-TGNN (Eq. 5-8): the adjacency of the graph convolution follows the joint angles."""
+
+    arch = "aga-tgnn"
+
+    def __init__(self, n_channels: int, n_angles: int, n_forces: int, cfg: NetConfig):
+        super().__init__(n_channels * cfg.graph_dim, n_forces, cfg)
+        self.aga = AngleGuidedAttention(n_angles, n_channels, cfg.aga_hidden, cfg.logit_relu, cfg.self_loop_init)
+        self.gconv = GraphConv(cfg.lag_d1, cfg.graph_dim, cfg.graph_activation)
+
+    def encode(self, lag: torch.Tensor, ang: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        adj = self.aga(ang)
+        g = self.gconv(adj, lag)
+        return g.flatten(-2), adj
+
+    def adjacency(self, ang: torch.Tensor) -> torch.Tensor | None:
+        return self.aga(ang)
+
+
+class FixedTGNN(ForceNet):
+    """Fixed-adjacency TGNN: one learned A for every posture; angles join the LSTM input."""
+
+    arch = "fixed-tgnn"
+
+    def __init__(self, n_channels: int, n_angles: int, n_forces: int, cfg: NetConfig):
+        super().__init__(n_channels * cfg.graph_dim + n_angles, n_forces, cfg)
+        self.adj = StaticAdjacency(n_channels, cfg.self_loop_init)
+        self.gconv = GraphConv(cfg.lag_d1, cfg.graph_dim, cfg.graph_activation)
+
+    def encode(self, lag: torch.Tensor, ang: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        adj = self.adj(ang)
+        g = self.gconv(adj, lag).flatten(-2)
+        return torch.cat([g, ang], dim=-1), adj
+
+    def adjacency(self, ang: torch.Tensor) -> torch.Tensor | None:
+        return self.adj(ang)
+
+
+class LSTMOnly(ForceNet):
+    """TGNN without the GNN: the LSTM reads the flattened d1 lag stack of all channels, no angles."""
+
+    arch = "lstm-only"
+
+    def __init__(self, n_channels: int, n_angles: int, n_forces: int, cfg: NetConfig):
+        super().__init__(n_channels * cfg.lag_d1, n_forces, cfg)
+
+    def encode(self, lag: torch.Tensor, ang: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        return lag.flatten(-2), None
+
+
+class PlainLSTM(ForceNet):
+    """LSTM baseline: the current C-channel amplitude vector per step, no lag stack, no angles."""
+
+    arch = "lstm"
+
+    def __init__(self, n_channels: int, n_angles: int, n_forces: int, cfg: NetConfig):
+        super().__init__(n_channels, n_forces, cfg)
+
+    def encode(self, lag: torch.Tensor, ang: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        return lag[..., -1], None
+
+
+class DeepLSTM(ForceNet):
+    """Deep-LSTM baseline (after Xie et al.): stacked LSTMs on [amplitudes, angles] per step."""
+
+    arch = "deep-lstm"
+
+    def __init__(self, n_channels: int, n_angles: int, n_forces: int, cfg: NetConfig):
+        super().__init__(n_channels + n_angles, n_forces, cfg)
+
+    def encode(self, lag: torch.Tensor, ang: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        return torch.cat([lag[..., -1], ang], dim=-1), None
+
+
+#: Architecture name -> network class.
+NETS: dict[str, type[ForceNet]] = {
+    cls.arch: cls for cls in (AGATGNN, FixedTGNN, LSTMOnly, PlainLSTM, DeepLSTM)
+}
+
+
+def build_net(arch: str, n_channels: int, n_angles: int, n_forces: int, cfg: NetConfig) -> ForceNet:
+    """Instantiate the network ``arch`` (weights drawn from torch's current RNG)."""
+    if arch not in NETS:
+        raise ValueError(f"unknown network {arch!r}; choose one of {sorted(NETS)}")
+    net: ForceNet = NETS[arch](n_channels, n_angles, n_forces, cfg)  # type: ignore[call-arg,arg-type]
+    return net

@@ -1,0 +1,49 @@
+"""Names of the force models and :func:`make_estimator`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from myocollab.force.base import ForceEstimator
+from myocollab.force.fos import FOSEstimator
+from myocollab.force.neural import (
+    AGATGNNEstimator,
+    DeepLSTMEstimator,
+    FixedTGNNEstimator,
+    LSTMEstimator,
+    LSTMOnlyEstimator,
+)
+
+#: Registry name -> estimator class, in the order of the paper's tables.
+ESTIMATORS: dict[str, type[ForceEstimator]] = {
+    cls.name: cls
+    for cls in (
+        AGATGNNEstimator,
+        FixedTGNNEstimator,
+        LSTMOnlyEstimator,
+        FOSEstimator,
+        LSTMEstimator,
+        DeepLSTMEstimator,
+    )
+}
+
+#: All model names.
+MODEL_NAMES: tuple[str, ...] = tuple(ESTIMATORS)
+
+
+def make_estimator(name: str, **hyperparameters: Any) -> ForceEstimator:
+    """Build the estimator ``name`` with ``hyperparameters`` (unknown keys raise ``TypeError``).
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`MODEL_NAMES`: ``aga-tgnn, fixed-tgnn, lstm-only, fos, lstm, deep-lstm``.
+    """
+    key = name.strip().lower()
+    if key not in ESTIMATORS:
+        raise ValueError(f"unknown force model {name!r}; choose one of {', '.join(MODEL_NAMES)}")
+    cls = ESTIMATORS[key]
+    try:
+        return cls(**hyperparameters)
+    except TypeError as exc:
+        raise TypeError(f"{key}: {exc}") from exc
