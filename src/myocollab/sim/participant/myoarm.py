@@ -1,0 +1,726 @@
+"""High-fidelity arm backend: MyoSuite's myoArm (MoBL-ARMS) musculoskeletal model in MuJoCo.
+
+The light participant runs on a 4-DoF hand-built arm. This backend takes the posture-dependent
+biomechanics from the validated myoArm model shipped by the installed ``myo-sim`` package
+(Apache-2.0; derived from the MoBL-ARMS upper-extremity model, Holzbaur et al. 2005):
+moment arms, force-length gains and passive forces of the real shoulder and elbow muscles,
+gravity and the hand's Jacobian, all queried from MuJoCo itself.
+
+Model
+-----
+``myo_sim.load_spec("myoarm")`` composes the arm fragments (``models/arm/assets``) with the
+passive anatomical torso scaffold, which carries the ``chest_r`` sites and wrapping geoms that
+PECM2/3 and LAT1-3 run over. We add one site (the hand point) to that spec in memory and compile
+it; no model file is copied into this repository.
+
+Coordinates
+-----------
+myoArm has 38 joints. Four are independent and driven by the recording's angles; the shoulder
+girdle (sternoclavicular, acromioclavicular, scapulothoracic and the humeral "phantom" joints)
+follows ``shoulder_elv_r`` and ``shoulder1_r2_r`` follows ``elv_angle_r`` through the model's own
+joint-equality constraints (polynomial couplings). Forearm rotation, wrist, thumb and fingers are
+held at :data:`NEUTRAL_JOINTS` (0 rad unless listed).
+
+The recording's angles ``q = (elbow, shoulder_x, shoulder_y, shoulder_z)`` (rad) map onto the
+model joints by :data:`ANGLE_MAP` (a constant linear map ``q_model = offset + P @ q``)::
+
+    elbow_flexion_r = elbow            (0 = straight, + = flexion)
+    elv_angle_r     = shoulder_x       (plane of elevation: 0 = abduction plane, pi/2 = flexion plane)
+    shoulder_elv_r  = shoulder_y       (elevation of the humerus away from the trunk)
+    shoulder_rot_r  = shoulder_z       (axial rotation, + = internal)
+
+which is the ISB humerus-thorax Y-X-Y' sequence that an IMU on the upper arm reports.
+
+Generalised forces in model joint space are projected onto the four independent coordinates
+through the coupling Jacobian ``C(q) = d q_full / d q_model`` (virtual work: the ideal equality
+constraints do no work along the constraint manifold) and then through ``P``::
+
+    R(q)   = - P^T C^T M_act^T          (4, M)  with M_act = MuJoCo's actuator_moment (nu, nv)
+    g(q)   =   P^T C^T qfrc_bias        (4,)    at zero velocity (gravity only)
+    J(q)   =   R_base J_site C P        (3, 4)
+
+MuJoCo's muscle force is negative (pulling), so ``moment @ actuator_force`` is the joint torque;
+with tension ``f = -actuator_force >= 0`` our convention ``tau = R @ f`` needs the minus sign
+above. Active and passive force are separated with ``mj_fwdActuation`` at activation 1 and 0 (at
+zero muscle velocity: the guiding speeds of the protocols, <= 0.02 m/s at the hand, change muscle
+lengths by mm/s, where the force-velocity factor is within 1e-3 of 1).
+
+Frame of the force axes
+-----------------------
+Positions, Jacobian rows and hand forces are in the robot base frame used by all participants
+(see :data:`MODEL_TO_BASE`): the person faces the robot's YZ-plane.
+"""
+
+from __future__ import annotations
+
+import importlib
+import threading
+import warnings
+from collections import OrderedDict
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from myocollab.sim.participant.base import R_BASE_FROM_THORAX, WORKSPACE_CENTER_M
+
+#: Shoulder and elbow muscles of myoArm that this backend uses (MuJoCo actuator names), M = 23.
+#: Forearm, wrist and hand muscles are left out: their joints are held at the neutral pose.
+MYOARM_MUSCLES: tuple[str, ...] = (
+    "DELT1",
+    "DELT2",
+    "DELT3",
+    "SUPSP",
+    "INFSP",
+    "SUBSC",
+    "TMIN",
+    "TMAJ",
+    "PECM1",
+    "PECM2",
+    "PECM3",
+    "LAT1",
+    "LAT2",
+    "LAT3",
+    "CORB",
+    "TRIlong",
+    "TRIlat",
+    "TRImed",
+    "ANC",
+    "BIClong",
+    "BICshort",
+    "BRA",
+    "BRD",
+)
+
+#: Muscles under the six electrodes (emg1..emg6), in ``config.MUSCLE_NAMES`` order: biceps
+#: (long head), triceps (long head), anterior deltoid, posterior deltoid, pectoralis major
+#: (clavicular part), infraspinatus.
+MYOARM_RECORDED: tuple[str, ...] = ("BIClong", "TRIlong", "DELT1", "DELT3", "PECM1", "INFSP")
+
+#: Crosstalk from unrecorded neighbours into each electrode (fraction of the neighbour's
+#: activation that appears at the electrode, before per-participant jitter). Chosen from the
+#: anatomy (which muscles lie under or beside each standard SENIAM site); surface crosstalk
+#: of 5-30 % between adjacent muscles is the range reported for the upper arm and shoulder.
+CROSSTALK_NEIGHBOURS: Mapping[str, Mapping[str, float]] = {
+    "BIClong": {"BICshort": 0.30, "BRA": 0.15, "DELT1": 0.03},
+    "TRIlong": {"TRIlat": 0.25, "TRImed": 0.10, "TMAJ": 0.05, "DELT3": 0.05},
+    "DELT1": {"DELT2": 0.20, "PECM1": 0.08, "BICshort": 0.03},
+    "DELT3": {"DELT2": 0.20, "TMIN": 0.10, "INFSP": 0.05},
+    "PECM1": {"PECM2": 0.30, "DELT1": 0.10, "PECM3": 0.05},
+    "INFSP": {"TMIN": 0.25, "DELT3": 0.05, "TMAJ": 0.05, "SUPSP": 0.03},
+}
+
+#: Independent model joints driven by the recording's four angles (order of ``q_model``).
+MODEL_JOINTS: tuple[str, ...] = ("elbow_flexion_r", "elv_angle_r", "shoulder_elv_r", "shoulder_rot_r")
+
+#: ``q_model = offset + P @ q_recording`` (see the module docstring).
+ANGLE_MAP: dict[str, Any] = {
+    "offset": (0.0, 0.0, 0.0, 0.0),
+    "P": ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
+}
+
+#: Joints held away from 0 rad at the neutral pose (all other non-driven joints are 0):
+#: forearm mid-prone (hand-shake grip of a handle) and fingers closed around it.
+NEUTRAL_JOINTS: Mapping[str, float] = {
+    "pro_sup_r": 0.0,
+    "mcp2_flexion_r": 0.8,
+    "mcp3_flexion_r": 0.8,
+    "mcp4_flexion_r": 0.8,
+    "mcp5_flexion_r": 0.8,
+    "pm2_flexion_r": 0.8,
+    "pm3_flexion_r": 0.8,
+    "pm4_flexion": 0.8,
+    "pm5_flexion_r": 0.8,
+}
+
+#: Rotation from the myoArm world frame (x to the person's left, y backwards, z up) to the shared
+#: thorax frame of :mod:`~myocollab.sim.participant.base` (x forward, y left, z up).
+R_THORAX_FROM_MODEL: np.ndarray = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+R_THORAX_FROM_MODEL.setflags(write=False)
+
+#: p_base = MODEL_TO_BASE @ (p_model - shoulder_model) + shoulder_base, where the shoulder is
+#: the glenohumeral centre (origin of ``humerus_r``) at q = 0 (see :attr:`MyoArm.shoulder_base_m`).
+MODEL_TO_BASE: np.ndarray = np.asarray(R_BASE_FROM_THORAX) @ R_THORAX_FROM_MODEL
+MODEL_TO_BASE.setflags(write=False)
+
+#: Posture at which inverse kinematics starts and towards which it pulls the redundant DoF, rad
+#: (recording order: elbow, shoulder_x, shoulder_y, shoulder_z): elbow at 90 deg, humerus
+#: elevated 40 deg in a plane 75 deg forward of the abduction plane, no axial rotation. The
+#: myoArm participant stands so that this posture puts the hand at the shared
+#: ``WORKSPACE_CENTER_M`` (see :attr:`MyoArm.shoulder_base_m`).
+NOMINAL_Q: np.ndarray = np.array([1.57, 1.3, 0.7, 0.0])
+NOMINAL_Q.setflags(write=False)
+
+#: Box that inverse kinematics keeps the recording angles in, rad. Narrower than the model's
+#: joint ranges: keeps the elevation away from the gimbal singularity at 0 (where the plane of
+#: elevation is undefined) and avoids strong axial rotation, where DELT2 and TRIlong passive
+#: forces reach hundreds of N and +-40 N at the hand is no longer producible.
+COMFORT_BOX: tuple[np.ndarray, np.ndarray] = (
+    np.array([0.2, 0.0, 0.03, -0.6]),
+    np.array([2.2, 2.2, 1.6, 0.6]),
+)
+
+#: The point of the hand that holds the handle: a site added on ``thirdmc_r`` halfway along the
+#: third metacarpal, body frame, m.
+HAND_SITE_NAME = "myocollab_hand"
+_HAND_SITE_BODY = "thirdmc_r"
+
+_MODEL_LOCK = threading.Lock()
+
+
+# ---------------------------------------------------------------------------------------- model
+@dataclass(frozen=True)
+class _Compiled:
+    """The compiled myoArm model with the index bookkeeping this backend needs."""
+
+    model: Any  # mujoco.MjModel (typed loosely: mujoco ships no stubs)
+    muscle_ids: np.ndarray  # (M,) actuator ids of MYOARM_MUSCLES
+    indep_dofs: np.ndarray  # (4,) dof addresses of MODEL_JOINTS
+    indep_qpos: np.ndarray  # (4,) qpos addresses of MODEL_JOINTS
+    model_range: np.ndarray  # (4, 2) joint ranges of MODEL_JOINTS, rad
+    qpos_neutral: np.ndarray  # (nq,) neutral pose of all joints
+    # joint-equality couplings: (dependent qpos adr, dependent dof adr, independent index k, polycoef (5,))
+    couplings: tuple[tuple[int, int, int, np.ndarray], ...]
+    site_id: int
+    humerus_body: int
+    shoulder_model_m: np.ndarray  # (3,) humerus origin at q = 0, model frame
+    myo_sim_version: str
+
+
+def _silence_mujoco_warnings() -> Any:
+    """Install a no-op MuJoCo warning handler (so myo_sim's compile writes no MUJOCO_LOG.TXT)."""
+    import mujoco
+
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda _msg: None)
+    return previous
+
+
+def _prune(spec: Any) -> None:
+    """Delete the actuators outside :data:`MYOARM_MUSCLES` and every tendon none of the kept ones pulls.
+
+    Forearm and hand muscles act on joints held at the neutral pose; their passive torque on the
+    four driven joints is zero to 1e-3 N m over the comfort box (checked by the tests against
+    the full model), and the glenohumeral ligament tendons carry no stiffness. Pruning makes a
+    posture evaluation about three times faster.
+    """
+    keep = set(MYOARM_MUSCLES)
+    kept_tendons: set[str] = set()
+    for act in list(spec.actuators):
+        if act.name in keep:
+            kept_tendons.add(act.target)
+        else:
+            spec.delete(act)
+    for ten in list(spec.tendons):
+        if ten.name not in kept_tendons:
+            spec.delete(ten)
+
+
+@lru_cache(maxsize=2)
+def _compiled(prune: bool = True) -> _Compiled:
+    """Load, extend and compile myoArm once per process (about 1 s).
+
+    ``prune`` drops the muscles and tendons this backend does not use (see :func:`_prune`).
+    """
+    with _MODEL_LOCK:
+        try:
+            import mujoco
+            import myo_sim
+        except ImportError as exc:  # pragma: no cover - both are hard dependencies
+            raise ImportError(
+                "the myoarm participant backend needs the 'mujoco' and 'myo-sim' packages "
+                "(pip install -c constraints.txt myo-sim)"
+            ) from exc
+        if not hasattr(myo_sim, "load_spec"):
+            raise ImportError(
+                f"installed myo-sim {getattr(myo_sim, '__version__', '?')} has no load_spec(); "
+                "the myoarm backend needs myo-sim >= 0.2 (composed models)"
+            )
+        previous = _silence_mujoco_warnings()
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                spec = myo_sim.load_spec("myoarm")
+                body = spec.body(_HAND_SITE_BODY)
+                if body is None:
+                    raise RuntimeError(f"myoArm has no body {_HAND_SITE_BODY!r} (myo-sim changed?)")
+                child = spec.body("3proxph_r")
+                half = 0.5 * np.asarray(child.pos, dtype=float) if child is not None else np.zeros(3)
+                body.add_site(name=HAND_SITE_NAME, pos=half.tolist(), size=[0.005, 0.005, 0.005])
+                if prune:
+                    _prune(spec)
+                model = spec.compile()
+        finally:
+            mujoco.set_mju_user_warning(previous)
+
+        def jid(name: str) -> int:
+            i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if i < 0:
+                raise RuntimeError(f"myoArm has no joint {name!r} (myo-sim changed?)")
+            return int(i)
+
+        def aid(name: str) -> int:
+            i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+            if i < 0:
+                raise RuntimeError(f"myoArm has no muscle actuator {name!r} (myo-sim changed?)")
+            return int(i)
+
+        indep = [jid(n) for n in MODEL_JOINTS]
+        couplings: list[tuple[int, int, int, np.ndarray]] = []
+        for e in range(model.neq):
+            if model.eq_type[e] != mujoco.mjtEq.mjEQ_JOINT or not model.eq_active0[e]:
+                continue
+            j1, j2 = int(model.eq_obj1id[e]), int(model.eq_obj2id[e])
+            if j2 not in indep:
+                raise RuntimeError(
+                    f"myoArm equality {e} couples joint {j1} to {j2}, which is not one of {MODEL_JOINTS}"
+                )
+            couplings.append(
+                (
+                    int(model.jnt_qposadr[j1]),
+                    int(model.jnt_dofadr[j1]),
+                    indep.index(j2),
+                    np.array(model.eq_data[e, :5], dtype=float),
+                )
+            )
+        qpos_neutral = np.zeros(model.nq)
+        for name, value in NEUTRAL_JOINTS.items():
+            qpos_neutral[model.jnt_qposadr[jid(name)]] = value
+        humerus = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "humerus_r")
+        data = mujoco.MjData(model)
+        data.qpos[:] = qpos_neutral
+        mujoco.mj_kinematics(model, data)
+        return _Compiled(
+            model=model,
+            muscle_ids=np.array([aid(n) for n in MYOARM_MUSCLES], dtype=int),
+            indep_dofs=np.array([model.jnt_dofadr[j] for j in indep], dtype=int),
+            indep_qpos=np.array([model.jnt_qposadr[j] for j in indep], dtype=int),
+            model_range=np.array([model.jnt_range[j] for j in indep], dtype=float),
+            qpos_neutral=qpos_neutral,
+            couplings=tuple(couplings),
+            site_id=int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, HAND_SITE_NAME)),
+            humerus_body=int(humerus),
+            shoulder_model_m=np.array(data.xpos[humerus], dtype=float),
+            myo_sim_version=str(getattr(myo_sim, "__version__", "unknown")),
+        )
+
+
+@dataclass(frozen=True)
+class PostureQuantities:
+    """Everything the participant needs at one posture, in recording coordinates (before strength scaling).
+
+    Attributes
+    ----------
+    hand_m : ndarray, shape (3,), m
+        Hand point in the robot base frame.
+    jacobian : ndarray, shape (3, 4), m/rad
+    moment_arms : ndarray, shape (4, M), m
+    max_active_n : ndarray, shape (M,), N
+        Isometric force at activation 1 minus the passive force (force-length scaled).
+    passive_n : ndarray, shape (M,), N
+    gravity_nm : ndarray, shape (4,), N m
+    """
+
+    hand_m: np.ndarray
+    jacobian: np.ndarray
+    moment_arms: np.ndarray
+    max_active_n: np.ndarray
+    passive_n: np.ndarray
+    gravity_nm: np.ndarray
+
+
+class _Evaluator:
+    """Queries MuJoCo at one posture (owns an MjData; not thread-safe)."""
+
+    def __init__(self, prune: bool = True) -> None:
+        import mujoco
+
+        self._mj = mujoco
+        self.c = _compiled(prune)
+        self.data = mujoco.MjData(self.c.model)
+        self._moment = np.zeros((self.c.model.nu, self.c.model.nv))
+        self._bias = np.zeros(self.c.model.nv)
+        self._jacp = np.zeros((3, self.c.model.nv))
+        self.P = np.asarray(ANGLE_MAP["P"], dtype=float)
+        self.offset = np.asarray(ANGLE_MAP["offset"], dtype=float)
+        self.n_evaluations = 0
+        self._shoulder_base = np.zeros(3)
+        cp = self.c.couplings
+        self._dep_qadr = np.array([t[0] for t in cp], dtype=int)
+        self._dep_dadr = np.array([t[1] for t in cp], dtype=int)
+        self._dep_k = np.array([t[2] for t in cp], dtype=int)
+        self._dep_poly = np.array([t[3] for t in cp], dtype=float).reshape(len(cp), 5)
+        self._C0 = np.zeros((self.c.model.nv, 4))
+        self._C0[self.c.indep_dofs, np.arange(4)] = 1.0
+        # stand so that NOMINAL_Q puts the hand at the shared workspace centre
+        self.kinematics(NOMINAL_Q)
+        self._shoulder_base = np.asarray(WORKSPACE_CENTER_M, dtype=float) - self.hand()
+
+    def to_model(self, q: np.ndarray) -> np.ndarray:
+        return self.offset + self.P @ q
+
+    def set_posture(self, q: np.ndarray) -> np.ndarray:
+        """Fill qpos from recording angles ``q`` (4,); returns the coupling Jacobian C (nv, 4) @ P."""
+        c = self.c
+        qm = self.to_model(q)
+        qpos = c.qpos_neutral.copy()
+        qpos[c.indep_qpos] = qm
+        x = qm[self._dep_k]
+        pc = self._dep_poly
+        qpos[self._dep_qadr] = pc[:, 0] + x * (pc[:, 1] + x * (pc[:, 2] + x * (pc[:, 3] + x * pc[:, 4])))
+        C = self._C0.copy()
+        C[self._dep_dadr, self._dep_k] = pc[:, 1] + x * (2.0 * pc[:, 2] + x * (3.0 * pc[:, 3] + x * 4.0 * pc[:, 4]))
+        self.data.qpos[:] = qpos
+        self.data.qvel[:] = 0.0
+        return C @ self.P
+
+    def kinematics(self, q: np.ndarray) -> np.ndarray:
+        """Forward kinematics only; returns C @ P."""
+        CP = self.set_posture(q)
+        self._mj.mj_kinematics(self.c.model, self.data)
+        self._mj.mj_comPos(self.c.model, self.data)
+        return CP
+
+    def hand(self) -> np.ndarray:
+        p = np.array(self.data.site_xpos[self.c.site_id], dtype=float)
+        return MODEL_TO_BASE @ (p - self.c.shoulder_model_m) + self._shoulder_base
+
+    def jac(self, CP: np.ndarray) -> np.ndarray:
+        self._mj.mj_jacSite(self.c.model, self.data, self._jacp, None, self.c.site_id)
+        return MODEL_TO_BASE @ self._jacp @ CP
+
+    def evaluate(self, q: np.ndarray) -> PostureQuantities:
+        mj, m, d, c = self._mj, self.c.model, self.data, self.c
+        CP = self.kinematics(q)
+        mj.mj_tendon(m, d)
+        mj.mj_transmission(m, d)
+        d.actuator_velocity[:] = 0.0
+        d.act[:] = 1.0
+        mj.mj_fwdActuation(m, d)
+        f_full = -np.array(d.actuator_force[c.muscle_ids], dtype=float)
+        d.act[:] = 0.0
+        mj.mj_fwdActuation(m, d)
+        f_pass = -np.array(d.actuator_force[c.muscle_ids], dtype=float)
+        mj.mju_sparse2dense(self._moment, d.actuator_moment, d.moment_rownnz, d.moment_rowadr, d.moment_colind)
+        mj.mj_comVel(m, d)
+        mj.mj_rne(m, d, 0, self._bias)
+        self.n_evaluations += 1
+        moment = -(CP.T @ self._moment[c.muscle_ids].T)
+        return PostureQuantities(
+            hand_m=self.hand(),
+            jacobian=self.jac(CP),
+            moment_arms=moment,
+            max_active_n=np.maximum(f_full - f_pass, 0.0),
+            passive_n=np.maximum(f_pass, 0.0),
+            gravity_nm=CP.T @ self._bias,
+        )
+
+
+# ----------------------------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class MyoArmParams:
+    """Per-participant variation of the myoArm backend.
+
+    Attributes
+    ----------
+    strength : tuple of float, length M
+        Per-muscle scale of the maximal isometric force F0 (scales active and passive force,
+        both of which are proportional to F0 in MuJoCo's muscle model), dimensionless.
+    crosstalk_scale : tuple of float, length 6
+        Per-electrode scale of the neighbour crosstalk of :data:`CROSSTALK_NEIGHBOURS`.
+    cache_size : int
+        Number of distinct postures whose MuJoCo quantities are kept (LRU).
+    posture_resolution_rad : float
+        Postures are rounded to this grid before MuJoCo is queried (0 = exact). Rounding to
+        1e-3 rad (0.06 deg) lets the 1 kHz samples of a slow guiding motion share evaluations.
+    """
+
+    strength: tuple[float, ...] = field(default_factory=lambda: (1.0,) * len(MYOARM_MUSCLES))
+    crosstalk_scale: tuple[float, ...] = (1.0,) * 6
+    cache_size: int = 4096
+    posture_resolution_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        if len(self.strength) != len(MYOARM_MUSCLES):
+            raise ValueError(
+                f"MyoArmParams.strength needs {len(MYOARM_MUSCLES)} values (one per muscle), got {len(self.strength)}"
+            )
+        if not all(np.isfinite(s) and s > 0 for s in self.strength):
+            raise ValueError(f"MyoArmParams.strength must be finite and > 0, got {self.strength}")
+        if len(self.crosstalk_scale) != len(MYOARM_RECORDED):
+            raise ValueError(f"MyoArmParams.crosstalk_scale needs 6 values, got {len(self.crosstalk_scale)}")
+        if not all(np.isfinite(s) and s >= 0 for s in self.crosstalk_scale):
+            raise ValueError(f"MyoArmParams.crosstalk_scale must be finite and >= 0, got {self.crosstalk_scale}")
+        if self.cache_size < 1:
+            raise ValueError(f"MyoArmParams.cache_size must be >= 1, got {self.cache_size}")
+        if not (np.isfinite(self.posture_resolution_rad) and self.posture_resolution_rad >= 0):
+            raise ValueError(
+                f"MyoArmParams.posture_resolution_rad must be >= 0, got {self.posture_resolution_rad}"
+            )
+
+    @classmethod
+    def sample(
+        cls,
+        rng: np.random.Generator,
+        *,
+        strength_sd: float = 0.15,
+        global_strength_sd: float = 0.15,
+        crosstalk_sd: float = 0.3,
+        **kwargs: Any,
+    ) -> MyoArmParams:
+        """Draw one participant.
+
+        Strength: a global log-normal factor (sd ``global_strength_sd`` of log) times a
+        per-muscle log-normal factor (sd ``strength_sd``), both with median 1; crosstalk scales
+        log-normal with sd ``crosstalk_sd``.
+        """
+        g = float(np.exp(rng.normal(0.0, global_strength_sd)))
+        per = np.exp(rng.normal(0.0, strength_sd, size=len(MYOARM_MUSCLES)))
+        xt = np.exp(rng.normal(0.0, crosstalk_sd, size=len(MYOARM_RECORDED)))
+        return cls(
+            strength=tuple(float(v) for v in g * per),
+            crosstalk_scale=tuple(float(v) for v in xt),
+            **kwargs,
+        )
+
+
+# ------------------------------------------------------------------------------------- the arm
+class MyoArm:
+    """The myoArm backend of :class:`~myocollab.sim.participant.base.ArmModel`.
+
+    Parameters
+    ----------
+    rng_or_params : numpy Generator, MyoArmParams or None
+        A generator draws a participant with :meth:`MyoArmParams.sample`; params are used as
+        given; None gives the unscaled model (strength 1, nominal crosstalk).
+
+    Notes
+    -----
+    All queries take the recording's angles ``q`` (4,) rad. Each distinct posture costs one
+    MuJoCo evaluation (kinematics, tendons, transmission, two ``mj_fwdActuation`` and one
+    ``mj_rne``, about 0.15 ms); results are kept in an LRU cache so the five quantities of one
+    posture cost one evaluation.
+    """
+
+    muscle_names: tuple[str, ...] = MYOARM_MUSCLES
+    recorded_muscles: tuple[str, ...] = MYOARM_RECORDED
+
+    def __init__(self, rng_or_params: np.random.Generator | MyoArmParams | None = None) -> None:
+        if isinstance(rng_or_params, np.random.Generator):
+            params = MyoArmParams.sample(rng_or_params)
+        elif rng_or_params is None:
+            params = MyoArmParams()
+        elif isinstance(rng_or_params, MyoArmParams):
+            params = rng_or_params
+        else:
+            raise TypeError(
+                f"MyoArm takes a numpy Generator, MyoArmParams or None, got {type(rng_or_params).__name__}"
+            )
+        self.params = params
+        self._ev = _Evaluator()
+        self._strength = np.asarray(params.strength, dtype=float)
+        self._cache: OrderedDict[bytes, PostureQuantities] = OrderedDict()
+        lo, hi = self.joint_limits()
+        self._q_lo, self._q_hi = lo, hi
+
+    # -------------------------------------------------------------------- bookkeeping
+    @property
+    def myo_sim_version(self) -> str:
+        """Version of the installed myo-sim package whose model is used."""
+        return self._ev.c.myo_sim_version
+
+    @property
+    def shoulder_base_m(self) -> np.ndarray:
+        """Glenohumeral centre (at q = 0) in the robot base frame, (3,) m.
+
+        The backend places the participant so that :data:`NOMINAL_Q` puts the hand at the
+        shared ``WORKSPACE_CENTER_M``: myoArm's segments (humerus 0.29 m, forearm and hand to
+        the grip 0.30 m) differ from the light model's, and holding the workspace with the
+        upper arm hanging close to the trunk would put DELT2 into its large-passive-force region.
+        """
+        return self._ev._shoulder_base.copy()
+
+    @property
+    def n_evaluations(self) -> int:
+        """Number of MuJoCo posture evaluations so far (cache misses)."""
+        return self._ev.n_evaluations
+
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """The model's joint ranges in recording coordinates, each (4,) rad (lower, upper)."""
+        P = self._ev.P
+        lo_m, hi_m = self._ev.c.model_range[:, 0], self._ev.c.model_range[:, 1]
+        # P is a signed permutation: map the box back
+        a = np.linalg.solve(P, lo_m - self._ev.offset)
+        b = np.linalg.solve(P, hi_m - self._ev.offset)
+        return np.minimum(a, b), np.maximum(a, b)
+
+    def _check_q(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        if q.shape != (4,):
+            raise ValueError(f"q must have shape (4,) (elbow, shoulder_x, shoulder_y, shoulder_z) rad, got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise ValueError(f"q must be finite, got {q}")
+        return q
+
+    def quantities(self, q: np.ndarray) -> PostureQuantities:
+        """All MuJoCo quantities at ``q`` (cached; forces not yet strength-scaled)."""
+        q = self._check_q(q)
+        res = self.params.posture_resolution_rad
+        if res > 0:
+            q = np.round(q / res) * res
+        key = q.tobytes()
+        hit = self._cache.get(key)
+        if hit is not None:
+            self._cache.move_to_end(key)
+            return hit
+        out = self._ev.evaluate(q)
+        self._cache[key] = out
+        if len(self._cache) > self.params.cache_size:
+            self._cache.popitem(last=False)
+        return out
+
+    def mujoco_state(self, q: np.ndarray) -> tuple[Any, Any]:
+        """The (MjModel, MjData) posed at ``q`` after kinematics, tendons and transmission.
+
+        For inspection (plots, checks against MuJoCo); the data object is this arm's working
+        copy and is overwritten by the next query.
+        """
+        q = self._check_q(q)
+        self._ev.kinematics(q)
+        self._ev._mj.mj_tendon(self._ev.c.model, self._ev.data)
+        self._ev._mj.mj_transmission(self._ev.c.model, self._ev.data)
+        return self._ev.c.model, self._ev.data
+
+    def muscle_lengths(self, q: np.ndarray) -> np.ndarray:
+        """Musculotendon lengths (M,) m at ``q`` (MuJoCo ``actuator_length``)."""
+        _, d = self.mujoco_state(q)
+        return np.array(d.actuator_length[self._ev.c.muscle_ids], dtype=float)
+
+    # -------------------------------------------------------------------- ArmModel protocol
+    def crosstalk(self) -> np.ndarray:
+        """Mixing from muscle activations to the six electrodes, shape (6, M), dimensionless."""
+        X = np.zeros((len(MYOARM_RECORDED), len(MYOARM_MUSCLES)))
+        idx = {n: i for i, n in enumerate(MYOARM_MUSCLES)}
+        for c, name in enumerate(MYOARM_RECORDED):
+            X[c, idx[name]] = 1.0
+            for nb, w in CROSSTALK_NEIGHBOURS[name].items():
+                X[c, idx[nb]] = w * self.params.crosstalk_scale[c]
+        return X
+
+    def hand_position(self, q: np.ndarray) -> np.ndarray:
+        """Hand point (3,) m in the robot base frame for angles ``q`` (4,) rad."""
+        q = self._check_q(q)
+        self._ev.kinematics(q)
+        return self._ev.hand()
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """d(hand position)/dq, shape (3, 4), m/rad (MuJoCo ``mj_jacSite`` through the coupling)."""
+        return self.quantities(q).jacobian.copy()
+
+    def moment_arms(self, q: np.ndarray) -> np.ndarray:
+        """R(q), shape (4, M), m: torque on the recording's angles = R @ muscle tension."""
+        return self.quantities(q).moment_arms.copy()
+
+    def max_active_force(self, q: np.ndarray) -> np.ndarray:
+        """Active isometric force at activation 1 (force-length scaled), shape (M,), N."""
+        return self.quantities(q).max_active_n * self._strength
+
+    def passive_force(self, q: np.ndarray) -> np.ndarray:
+        """Passive force at activation 0, shape (M,), N."""
+        return self.quantities(q).passive_n * self._strength
+
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
+        """Torque the muscles must supply against gravity (MuJoCo ``qfrc_bias`` at rest), (4,) N m."""
+        return self.quantities(q).gravity_nm.copy()
+
+    def hand_force(self, q: np.ndarray, activation: np.ndarray) -> np.ndarray:
+        """Hand force (3,) N produced by ``activation`` (M,) at ``q`` (Eq. 3, least-squares J^-T).
+
+        ``F = pinv(J^T) (R (a * F_max + F_pass) - g)``: the force on the environment that the
+        joint torques left over after gravity balance through the hand's Jacobian.
+        """
+        a = np.asarray(activation, dtype=float)
+        if a.shape != (len(MYOARM_MUSCLES),):
+            raise ValueError(f"activation must have shape ({len(MYOARM_MUSCLES)},), got {a.shape}")
+        pq = self.quantities(q)
+        tau = pq.moment_arms @ ((a * pq.max_active_n + pq.passive_n) * self._strength) - pq.gravity_nm
+        return np.linalg.lstsq(pq.jacobian.T, tau, rcond=None)[0]
+
+    def inverse_kinematics(
+        self,
+        hand_pos_m: np.ndarray,
+        q0: np.ndarray | None = None,
+        *,
+        tol_m: float = 1e-6,
+        max_iter: int = 100,
+    ) -> np.ndarray:
+        """Angles (4,) rad that put the hand at ``hand_pos_m`` (3,) m, nearest to ``q0``.
+
+        Damped least squares on the position error with the redundant DoF pulled towards
+        ``q0`` (default :data:`NOMINAL_Q`) in the null space, inside :data:`COMFORT_BOX`.
+
+        Raises
+        ------
+        ValueError
+            When the target is not reached within 5 mm (outside the comfortable workspace).
+        """
+        target = np.asarray(hand_pos_m, dtype=float)
+        if target.shape != (3,) or not np.all(np.isfinite(target)):
+            raise ValueError(f"hand_pos_m must be a finite (3,) position in m, got {target!r}")
+        ref = NOMINAL_Q.copy() if q0 is None else self._check_q(q0).copy()
+        lo = np.maximum(COMFORT_BOX[0], self._q_lo)
+        hi = np.minimum(COMFORT_BOX[1], self._q_hi)
+        q = np.clip(ref, lo, hi)
+        lam2 = 1e-6
+        err = np.full(3, np.inf)
+        for _ in range(max_iter):
+            CP = self._ev.kinematics(q)
+            err = target - self._ev.hand()
+            if np.linalg.norm(err) < tol_m:
+                break
+            Jq = self._ev.jac(CP)
+            JJt = Jq @ Jq.T + lam2 * np.eye(3)
+            step = Jq.T @ np.linalg.solve(JJt, err)
+            null = np.eye(4) - np.linalg.pinv(Jq, rcond=1e-6) @ Jq  # exact null space of J
+            step = step + 0.3 * null @ (ref - q)
+            n = np.linalg.norm(step)
+            if n > 0.2:
+                step *= 0.2 / n
+            q = np.clip(q + step, lo, hi)
+        if np.linalg.norm(err) > 5e-3:
+            raise ValueError(
+                f"myoArm cannot reach hand position {np.round(target, 4).tolist()} m inside its comfortable "
+                f"posture box (residual {np.linalg.norm(err) * 1000:.1f} mm)"
+            )
+        return q
+
+
+def make_myoarm(rng: np.random.Generator | None = None) -> MyoArm:
+    """Factory used by the participant registry: one myoArm participant drawn from ``rng``."""
+    return MyoArm(rng)
+
+
+def _register() -> None:
+    try:
+        backends = importlib.import_module("myocollab.sim.participant.backends")
+    except ImportError:  # registry not there yet: MyoArm is still usable directly
+        return
+    register = getattr(backends, "register_arm", None)
+    if register is not None:
+        register("myoarm", make_myoarm)
+
+
+_register()
+
+__all__: Sequence[str] = (
+    "MYOARM_MUSCLES",
+    "MYOARM_RECORDED",
+    "CROSSTALK_NEIGHBOURS",
+    "MODEL_JOINTS",
+    "MyoArm",
+    "MyoArmParams",
+    "PostureQuantities",
+    "make_myoarm",
+)

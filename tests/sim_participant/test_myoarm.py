@@ -1,0 +1,258 @@
+"""The myoArm backend: MuJoCo-derived biomechanics checked against MuJoCo itself and anatomy."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy.optimize import lsq_linear
+
+from myocollab.sim.participant.base import WORKSPACE_CENTER_M, WORKSPACE_HALF_EXTENT_M, ArmModel
+from myocollab.sim.participant.myoarm import (
+    MYOARM_MUSCLES,
+    MYOARM_RECORDED,
+    NOMINAL_Q,
+    MyoArm,
+    MyoArmParams,
+)
+
+#: Postures inside the comfortable box (recording order elbow, plane, elevation, rotation), rad.
+POSTURES = [
+    NOMINAL_Q.copy(),
+    np.array([1.2, 1.5, 0.9, 0.2]),
+    np.array([1.9, 1.1, 0.5, -0.3]),
+]
+
+
+@pytest.fixture(scope="module")
+def arm() -> MyoArm:
+    return MyoArm(None)
+
+
+def idx(name: str) -> int:
+    return MYOARM_MUSCLES.index(name)
+
+
+def test_satisfies_protocol_and_shapes(arm: MyoArm) -> None:
+    assert isinstance(arm, ArmModel)
+    q = NOMINAL_Q
+    M = len(arm.muscle_names)
+    assert 20 <= M <= 30
+    assert arm.recorded_muscles == MYOARM_RECORDED
+    assert arm.moment_arms(q).shape == (4, M)
+    assert arm.max_active_force(q).shape == (M,)
+    assert arm.passive_force(q).shape == (M,)
+    assert arm.gravity_torque(q).shape == (4,)
+    assert arm.jacobian(q).shape == (3, 4)
+    assert arm.hand_position(q).shape == (3,)
+    X = arm.crosstalk()
+    assert X.shape == (6, M)
+    for c, name in enumerate(MYOARM_RECORDED):
+        assert X[c, idx(name)] == 1.0
+        assert np.count_nonzero(X[c]) >= 3  # the recorded muscle and at least two neighbours
+    assert np.all(X >= 0)
+
+
+def test_nominal_posture_is_at_the_shared_workspace_centre(arm: MyoArm) -> None:
+    np.testing.assert_allclose(arm.hand_position(NOMINAL_Q), WORKSPACE_CENTER_M, atol=1e-9)
+
+
+@pytest.mark.parametrize("q", POSTURES, ids=["nominal", "high", "flexed"])
+def test_moment_arm_signs_follow_anatomy(arm: MyoArm, q: np.ndarray) -> None:
+    R = arm.moment_arms(q)
+    elbow, _plane, elev, rot = 0, 1, 2, 3
+    for flexor in ("BIClong", "BICshort", "BRA", "BRD"):
+        assert R[elbow, idx(flexor)] > 0.01, flexor  # > 10 mm elbow flexion moment arm
+    for extensor in ("TRIlong", "TRIlat", "TRImed", "ANC"):
+        assert R[elbow, idx(extensor)] < -0.005, extensor
+    for mono in ("TRIlat", "TRImed", "ANC", "BRA", "BRD"):
+        np.testing.assert_allclose(R[1:, idx(mono)], 0.0, atol=1e-9)  # cross the elbow only
+    # plane of elevation 60-90 deg: elevation is (mostly) forward flexion
+    assert R[elev, idx("DELT1")] > 0.01  # anterior deltoid flexes the shoulder
+    assert R[elev, idx("DELT3")] < -0.005  # posterior deltoid extends it
+    for extensor in ("LAT2", "TMAJ"):
+        assert R[elev, idx(extensor)] < -0.01, extensor
+    for internal in ("SUBSC", "PECM1"):
+        assert R[rot, idx(internal)] > 0.01, internal  # + axial rotation is internal
+    for external in ("INFSP", "TMIN"):
+        assert R[rot, idx(external)] < -0.01, external
+
+
+@pytest.mark.parametrize("q", POSTURES, ids=["nominal", "high", "flexed"])
+def test_moment_arms_equal_minus_length_gradient(arm: MyoArm, q: np.ndarray) -> None:
+    """Virtual work through the girdle coupling: R = -dL/dq (finite differences of MuJoCo lengths)."""
+    R = arm.moment_arms(q)
+    eps = 1e-5
+    dL = np.stack(
+        [(arm.muscle_lengths(q + eps * e) - arm.muscle_lengths(q - eps * e)) / (2 * eps) for e in np.eye(4)]
+    )
+    np.testing.assert_allclose(R, -dL, atol=2e-6)
+
+
+@pytest.mark.parametrize("q", POSTURES, ids=["nominal", "high", "flexed"])
+def test_jacobian_matches_finite_differences(arm: MyoArm, q: np.ndarray) -> None:
+    eps = 1e-6
+    Jfd = np.stack(
+        [(arm.hand_position(q + eps * e) - arm.hand_position(q - eps * e)) / (2 * eps) for e in np.eye(4)], axis=1
+    )
+    np.testing.assert_allclose(arm.jacobian(q), Jfd, atol=1e-7)
+
+
+def _potential_energy(arm: MyoArm, q: np.ndarray) -> float:
+    m, d = arm.mujoco_state(q)
+    g = -m.opt.gravity[2]
+    return float(g * np.sum(m.body_mass * d.xipos[:, 2]))
+
+
+@pytest.mark.parametrize("q", POSTURES, ids=["nominal", "high", "flexed"])
+def test_gravity_torque_is_gradient_of_potential_energy(arm: MyoArm, q: np.ndarray) -> None:
+    eps = 1e-6
+    dV = np.array(
+        [(_potential_energy(arm, q + eps * e) - _potential_energy(arm, q - eps * e)) / (2 * eps) for e in np.eye(4)]
+    )
+    np.testing.assert_allclose(arm.gravity_torque(q), dV, atol=1e-5)
+    g = arm.gravity_torque(q)
+    assert g[0] > 0.5  # holding the forearm up needs flexion torque
+    assert g[2] > 2.0  # holding the arm elevated needs elevation torque
+
+
+def test_forces_are_physiological(arm: MyoArm) -> None:
+    fa = arm.max_active_force(NOMINAL_Q)
+    fp = arm.passive_force(NOMINAL_Q)
+    assert np.all(fa >= 0) and np.all(fp >= 0)
+    assert fa[idx("BIClong")] > 200 and fa[idx("TRIlong")] > 300 and fa[idx("DELT1")] > 300
+    # triceps is stretched by elbow flexion: passive force grows
+    q_ext, q_flex = NOMINAL_Q.copy(), NOMINAL_Q.copy()
+    q_ext[0], q_flex[0] = 0.5, 2.2
+    i = idx("TRIlong")
+    assert arm.passive_force(q_flex)[i] > arm.passive_force(q_ext)[i]
+
+
+def test_pruned_model_equals_full_model() -> None:
+    """Dropping the forearm/hand muscles changes none of the quantities of the kept ones."""
+    from myocollab.sim.participant import myoarm
+
+    full = myoarm._Evaluator(prune=False)
+    pruned = myoarm._Evaluator(prune=True)
+    for q in POSTURES:
+        a, b = full.evaluate(q), pruned.evaluate(q)
+        for field in ("hand_m", "jacobian", "moment_arms", "max_active_n", "passive_n", "gravity_nm"):
+            np.testing.assert_allclose(getattr(a, field), getattr(b, field), atol=1e-9, err_msg=field)
+
+
+def _share(arm: MyoArm, q: np.ndarray, force: np.ndarray, lam: float = 1e-3) -> np.ndarray:
+    """Standalone bounded least squares with a co-contraction (activation norm) penalty."""
+    R, fa, fp = arm.moment_arms(q), arm.max_active_force(q), arm.passive_force(q)
+    tau = arm.gravity_torque(q) + arm.jacobian(q).T @ force - R @ fp
+    M = len(fa)
+    A = np.vstack([R * fa, np.sqrt(lam) * np.eye(M)])
+    b = np.concatenate([tau, np.zeros(M)])
+    return lsq_linear(A, b, bounds=(0.0, 1.0)).x
+
+
+@pytest.mark.parametrize("axis,sign", list(itertools.product(range(3), (1.0, -1.0))))
+def test_torque_balance_of_solved_activations(arm: MyoArm, axis: int, sign: float) -> None:
+    q = NOMINAL_Q
+    F = np.zeros(3)
+    F[axis] = 40.0 * sign
+    a = _share(arm, q, F, lam=1e-6)
+    R, fa, fp = arm.moment_arms(q), arm.max_active_force(q), arm.passive_force(q)
+    tau = R @ (a * fa + fp)
+    np.testing.assert_allclose(tau, arm.gravity_torque(q) + arm.jacobian(q).T @ F, atol=1e-3)
+    # Eq. 3 back from the activations
+    np.testing.assert_allclose(arm.hand_force(q, a), F, atol=0.05)
+    # strong model: 40 N needs well under full activation
+    assert 0.02 < a.max() < 0.8
+
+
+def test_forty_newtons_feasible_over_the_workspace(arm: MyoArm) -> None:
+    c, h = np.asarray(WORKSPACE_CENTER_M), np.asarray(WORKSPACE_HALF_EXTENT_M)
+    for corner in itertools.product((-1.0, 1.0), repeat=3):
+        q = arm.inverse_kinematics(c + h * np.asarray(corner))
+        for axis, sign in itertools.product(range(3), (1.0, -1.0)):
+            F = np.zeros(3)
+            F[axis] = 40.0 * sign
+            a = _share(arm, q, F, lam=1e-6)
+            np.testing.assert_allclose(arm.hand_force(q, a), F, atol=0.1, err_msg=f"{corner} {F}")
+            assert a.max() < 0.95
+
+
+def test_inverse_kinematics_round_trip(arm: MyoArm) -> None:
+    c, h = np.asarray(WORKSPACE_CENTER_M), np.asarray(WORKSPACE_HALF_EXTENT_M)
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        target = c + h * rng.uniform(-1, 1, size=3)
+        q = arm.inverse_kinematics(target)
+        np.testing.assert_allclose(arm.hand_position(q), target, atol=2e-4)
+        q2 = arm.inverse_kinematics(target, q0=q)
+        np.testing.assert_allclose(q2, q, atol=1e-6)  # already there: stays
+
+
+def test_inverse_kinematics_rejects_unreachable(arm: MyoArm) -> None:
+    with pytest.raises(ValueError, match="cannot reach"):
+        arm.inverse_kinematics(arm.shoulder_base_m + np.array([-1.5, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="hand_pos_m"):
+        arm.inverse_kinematics(np.array([np.nan, 0.0, 0.0]))
+
+
+def test_bad_inputs_have_clear_messages(arm: MyoArm) -> None:
+    with pytest.raises(ValueError, match=r"shape \(4,\)"):
+        arm.moment_arms(np.zeros(3))
+    with pytest.raises(ValueError, match="finite"):
+        arm.jacobian(np.array([np.inf, 0, 0, 0]))
+    with pytest.raises(ValueError, match="activation"):
+        arm.hand_force(NOMINAL_Q, np.zeros(3))
+    with pytest.raises(TypeError, match="Generator"):
+        MyoArm(3)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="strength"):
+        MyoArmParams(strength=(1.0,))
+    with pytest.raises(ValueError, match="strength"):
+        MyoArmParams(strength=(-1.0,) * len(MYOARM_MUSCLES))
+    with pytest.raises(ValueError, match="crosstalk_scale"):
+        MyoArmParams(crosstalk_scale=(1.0,))
+    with pytest.raises(ValueError, match="cache_size"):
+        MyoArmParams(cache_size=0)
+    with pytest.raises(ValueError, match="posture_resolution_rad"):
+        MyoArmParams(posture_resolution_rad=-1.0)
+
+
+def test_same_seed_same_participant_other_seed_differs() -> None:
+    a = MyoArm(np.random.default_rng(11))
+    b = MyoArm(np.random.default_rng(11))
+    c = MyoArm(np.random.default_rng(12))
+    assert a.params == b.params
+    np.testing.assert_array_equal(a.max_active_force(NOMINAL_Q), b.max_active_force(NOMINAL_Q))
+    np.testing.assert_array_equal(a.crosstalk(), b.crosstalk())
+    assert not np.allclose(a.max_active_force(NOMINAL_Q), c.max_active_force(NOMINAL_Q))
+    assert not np.allclose(a.crosstalk(), c.crosstalk())
+    # geometry is the person's skeleton model: identical for all participants
+    np.testing.assert_array_equal(a.moment_arms(NOMINAL_Q), c.moment_arms(NOMINAL_Q))
+
+
+def test_strength_scales_active_and_passive_force() -> None:
+    s = np.linspace(0.5, 1.5, len(MYOARM_MUSCLES))
+    base = MyoArm(None)
+    strong = MyoArm(MyoArmParams(strength=tuple(s)))
+    q = np.array([1.0, 1.2, 0.4, 0.3])  # a posture with some passive force
+    np.testing.assert_allclose(strong.max_active_force(q), s * base.max_active_force(q))
+    np.testing.assert_allclose(strong.passive_force(q), s * base.passive_force(q))
+    assert base.passive_force(q).max() > 10.0
+
+
+def test_cache_reuses_evaluations() -> None:
+    arm = MyoArm(MyoArmParams(posture_resolution_rad=1e-3))
+    n0 = arm.n_evaluations
+    for k in range(20):
+        q = NOMINAL_Q + 1e-5 * k  # all inside one 1e-3 rad cell
+        arm.moment_arms(q)
+        arm.max_active_force(q)
+        arm.gravity_torque(q)
+        arm.jacobian(q)
+    assert arm.n_evaluations - n0 == 1
+
+
+def test_registered_as_backend() -> None:
+    backends = pytest.importorskip("myocollab.sim.participant.backends")
+    arm = backends.make_arm("myoarm", np.random.default_rng(0))
+    assert isinstance(arm, MyoArm)
