@@ -1,0 +1,367 @@
+"""Gymnasium environment ``myocollab/CollabAssembly-v0``: collaborative peg-in-hole.
+
+The environment only wires the parts together (dm_control's physics / task split):
+
+1. the agent's action is a robot velocity (3,) m/s, passed through
+   :func:`myocollab.safety.sanitize_velocity` (clip to +-0.02 m/s; NaN/inf -> zero and
+   ``info["action_nonfinite"] = True``);
+2. :class:`~myocollab.sim.assembly.physics.AssemblyPhysics` executes it for one control cycle
+   (50 ms) and reports the peak peg-fixture contact force;
+3. the task rules (:mod:`~myocollab.sim.assembly.task`): contact force > 50 N stops the trial
+   (terminated, failed); insertion > 10 mm is success (terminated); 30 s is truncation;
+4. the :class:`~myocollab.sim.assembly.operator.SimulatedOperator` perceives the robot and
+   pushes the handle;
+5. the hand force reaches the controller either through the participant's arm
+   (``force_path="estimated"``: :class:`myocollab.sim.participant.Participant` turns it into
+   EMG and joint angles, a :class:`myocollab.interfaces.ForceSource` estimates it back) or as
+   the true force plus sensor noise (``force_path="true"``: tests, ablations, fast benchmarks);
+6. observation ``[F_d, dF_d]`` (6,) N; reward from the expert reward (Eq. 13, 16, 18) of
+   :class:`myocollab.skill.reward.ExpertReward` on the observed force and the commanded velocity.
+
+All randomness comes from ``self.np_random`` (seeded by ``reset(seed=...)``): a per-episode
+generator for the operator's motor noise and one for the sensor noise are drawn from it.
+The participant's identity (operator habits, arm) comes from ``participant_seed``.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from myocollab.interfaces import ForceSource
+from myocollab.safety import sanitize_velocity
+from myocollab.sim.assembly.config import AssemblyConfig
+from myocollab.sim.assembly.operator import OperatorParams, SimulatedOperator
+from myocollab.sim.assembly.physics import AssemblyPhysics
+from myocollab.sim.assembly.task import TrialRecord, assembly_error_mm
+
+__all__ = ["CollabAssemblyEnv", "RewardModel", "default_criteria", "DEFAULT_CRITERIA_SEED", "DEFAULT_CRITERIA_N"]
+
+#: Seed and number of the simulated demonstrations the default skill criteria come from.
+DEFAULT_CRITERIA_SEED = 0
+DEFAULT_CRITERIA_N = 5
+#: Bound of the observation space per element, N (observations are clipped to it).
+OBS_LIMIT_N = 200.0
+
+
+class RewardModel(Protocol):
+    """What the environment needs of a reward (``skill.reward.ExpertReward`` satisfies it)."""
+
+    def reset(self) -> None: ...
+
+    def step(self, force_n: np.ndarray, velocity_m_s: np.ndarray) -> Any: ...
+
+
+@functools.lru_cache(maxsize=4)
+def default_criteria(config: AssemblyConfig | None = None) -> Any:
+    """Skill criteria used when the environment is given none.
+
+    Extracted (``myocollab.skill.criteria.extract_skill``) from
+    :data:`DEFAULT_CRITERIA_N` leader-follower demonstrations simulated with seed
+    :data:`DEFAULT_CRITERIA_SEED` (``simulate_demos``) in ``config``'s world; computed once per
+    process and cached.
+    """
+    from myocollab.sim.assembly.demos import simulate_demos
+    from myocollab.skill.criteria import extract_skill
+
+    cfg = config if config is not None else AssemblyConfig()
+    demos = simulate_demos(DEFAULT_CRITERIA_N, seed=DEFAULT_CRITERIA_SEED, config=cfg)
+    return extract_skill(demos, cfg.control_cycle_s)
+
+
+class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Human-robot collaborative peg-in-hole with a simulated operator.
+
+    Parameters
+    ----------
+    force_source : ForceSource, optional
+        Estimator from EMG/angles to hand force; required for ``force_path="estimated"``.
+    participant_seed : int
+        Identity of the simulated participant (operator habits and arm model).
+    force_path : {"estimated", "true"}, optional
+        Default: ``"estimated"`` when a ``force_source`` is given, else ``"true"``.
+    config : AssemblyConfig, optional
+        World, timing and task rules.
+    criteria : SkillCriteria, optional
+        Skill criteria of the expert reward; default :func:`default_criteria`.
+    mode : {"assembly", "pretrain"}
+        Peg-in-hole, or the X-axis back-and-forth pre-training of section 4.4 (no fixture
+        contact; episodes end only by truncation).
+    reward : RewardModel, optional
+        Replace the expert reward altogether (``reset()`` / ``step(force, velocity)`` returning
+        an object with ``total``, ``total_axes`` and ``as_dict()``).
+    extra_obs : bool
+        Append the peg-tip position relative to the hole (3,) m and the achieved velocity
+        (3,) m/s to the observation (not available to a real robot controller).
+    reward_velocity : {"commanded", "achieved"}
+        Which velocity the reward judges: the sanitised command (default) or the mean achieved one.
+    render_mode : {"rgb_array"}, optional
+        Offscreen MuJoCo rendering (set ``MUJOCO_GL=egl`` on headless machines).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        force_source: ForceSource | None = None,
+        participant_seed: int = 0,
+        force_path: str | None = None,
+        config: AssemblyConfig | None = None,
+        criteria: Any = None,
+        mode: str = "assembly",
+        reward: RewardModel | None = None,
+        extra_obs: bool = False,
+        reward_velocity: str = "commanded",
+        render_mode: str | None = None,
+    ) -> None:
+        super().__init__()
+        if force_path is None:
+            force_path = "estimated" if force_source is not None else "true"
+        if force_path not in ("estimated", "true"):
+            raise ValueError(f"force_path must be 'estimated' or 'true', got {force_path!r}")
+        if force_path == "estimated" and force_source is None:
+            raise ValueError("force_path='estimated' needs a force_source (a myocollab.interfaces.ForceSource)")
+        if mode not in ("assembly", "pretrain"):
+            raise ValueError(f"mode must be 'assembly' or 'pretrain', got {mode!r}")
+        if reward_velocity not in ("commanded", "achieved"):
+            raise ValueError(f"reward_velocity must be 'commanded' or 'achieved', got {reward_velocity!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.config = config if config is not None else AssemblyConfig()
+        self.force_source = force_source
+        self.force_path = force_path
+        self.participant_seed = int(participant_seed)
+        self.mode = mode
+        self.extra_obs = bool(extra_obs)
+        self.reward_velocity = reward_velocity
+        self.render_mode = render_mode
+        self.physics = AssemblyPhysics(self.config)
+        self.operator_params = OperatorParams.sample(self.participant_seed)
+        self.operator = SimulatedOperator(self.operator_params, self.config, mode=mode)
+        if reward is None:
+            from myocollab.skill.reward import ExpertReward
+
+            crit = criteria if criteria is not None else default_criteria(self.config)
+            reward = ExpertReward(crit, dt_s=self.config.control_cycle_s)
+        self.reward_model: RewardModel = reward
+        self._stream: Any = None
+        self._hand_offset = np.zeros(3)
+        if force_path == "estimated":
+            from myocollab.sim.participant import Participant
+
+            fs_hz = 1000.0
+            n = fs_hz * self.config.control_cycle_s
+            if abs(n - round(n)) > 1e-9:
+                raise ValueError(
+                    f"control_cycle_s={self.config.control_cycle_s} s is not a whole number of "
+                    f"EMG samples at {fs_hz} Hz"
+                )
+            self._n_emg = int(round(n))
+            self._participant = Participant(self.participant_seed, arm="light")
+            mid = 0.5 * self.physics.start_position_m  # midpoint between start and hole (origin)
+            self._hand_offset = np.asarray(self._participant.workspace_center_m, dtype=np.float64) - mid
+        n_obs = 12 if self.extra_obs else 6
+        self.observation_space = spaces.Box(-OBS_LIMIT_N, OBS_LIMIT_N, shape=(n_obs,), dtype=np.float64)
+        v = self.config.v_max_m_s
+        self.action_space = spaces.Box(-v, v, shape=(3,), dtype=np.float32)
+        self._renderer: Any = None
+        self._op_rng = np.random.default_rng(0)
+        self._sensor_rng = np.random.default_rng(0)
+        self._init_episode_state()
+
+    # ------------------------------------------------------------------ helpers
+    def _init_episode_state(self) -> None:
+        self._t = 0.0
+        self._k = 0
+        self._f_obs = np.zeros(3)
+        self._f_true = np.zeros(3)
+        self._phase = "accel"
+        self._done = False
+        self._success = False
+        self._safety = False
+        self._t_assembled: float | None = None
+        self._peak = 0.0
+        self._log: dict[str, list[Any]] = {
+            k: [] for k in ("t", "ft", "fo", "vc", "va", "p", "fc", "ph", "r")
+        }
+
+    def _sense(self, f_true: np.ndarray) -> np.ndarray:
+        """The force the controller sees for the operator's true hand force."""
+        if self.force_path == "true":
+            noise = self.config.force_sensor_noise_n
+            return f_true + noise * self._sensor_rng.standard_normal(3)
+        assert self._stream is not None and self.force_source is not None
+        hand = self.physics.position_m() + self._hand_offset
+        chunk = self._stream.step(hand, f_true, self._n_emg)
+        est = np.asarray(self.force_source.update(chunk.emg, chunk.angles), dtype=np.float64).reshape(-1)[:3]
+        if not np.all(np.isfinite(est)):
+            est = np.zeros(3)
+        return est
+
+    def _obs(self, f: np.ndarray, df: np.ndarray) -> np.ndarray:
+        parts = [f, df]
+        if self.extra_obs:
+            parts += [self.physics.position_m(), self.physics.velocity_m_s()]
+        return np.clip(np.concatenate(parts), -OBS_LIMIT_N, OBS_LIMIT_N)
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        seeds = self.np_random.integers(0, 2**63 - 1, size=3)
+        self._op_rng = np.random.default_rng(int(seeds[0]))
+        self._sensor_rng = np.random.default_rng(int(seeds[1]))
+        self.physics.reset()
+        self.operator.reset(self.physics.position_m(), self._op_rng)
+        self.reward_model.reset()
+        if self.force_path == "estimated":
+            assert self.force_source is not None
+            self.force_source.reset()
+            self._stream = self._participant.stream(int(seeds[2]) % (2**31), fs_hz=1000)
+            self._stream.reset()
+        self._init_episode_state()
+        out = self.operator.step(self.physics.position_m(), np.zeros(3), np.zeros(3))
+        self._f_true = out.force_n
+        self._phase = out.phase
+        self._f_obs = self._sense(self._f_true)
+        obs = self._obs(self._f_obs, np.zeros(3))
+        info = {
+            "true_force_n": self._f_true.copy(),
+            "position_m": self.physics.position_m(),
+            "phase": self._phase,
+            "success": False,
+            "safety_stop": False,
+        }
+        return obs, info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._done:
+            raise RuntimeError("step() called after the episode ended; call reset()")
+        sv = sanitize_velocity(np.asarray(action, dtype=np.float64), self.config.v_max_m_s)
+        v_cmd = sv.velocity_m_s
+        phys = self.physics
+        res = phys.step_cycle(v_cmd)
+        self._k += 1
+        self._t = self._k * self.config.control_cycle_s
+        contact = res.contact_force_max_n
+        self._peak = max(self._peak, contact)
+        if self.mode == "assembly" and contact > self.config.f_stop_n:
+            self._safety = True
+            phys.hold()
+        depth = phys.insertion_depth_m()
+        if self.mode == "assembly" and not self._safety and depth > self.config.success_depth_m:
+            self._success = True
+            self._t_assembled = self._t
+        # reward of the action just taken in the state it responded to
+        f_state = self._f_obs
+        v_rew = v_cmd if self.reward_velocity == "commanded" else res.velocity_mean_m_s
+        terms = self.reward_model.step(f_state, v_rew)
+        reward = float(terms.total)
+        # the operator reacts to the new state
+        pos = phys.position_m()
+        out = self.operator.step(pos, phys.velocity_m_s(), phys.contact_force_vector_n())
+        f_true = out.force_n
+        f_obs = self._sense(f_true)
+        df = f_obs - self._f_obs
+        self._f_obs, self._f_true, self._phase = f_obs, f_true, out.phase
+        terminated = self._success or self._safety
+        truncated = (not terminated) and self._k >= self.config.max_cycles
+        self._done = terminated or truncated
+        err = assembly_error_mm(pos)
+        lg = self._log
+        lg["t"].append(self._t)
+        lg["ft"].append(f_true)
+        lg["fo"].append(f_obs)
+        lg["vc"].append(v_cmd)
+        lg["va"].append(res.velocity_mean_m_s)
+        lg["p"].append(pos)
+        lg["fc"].append(contact)
+        lg["ph"].append(out.phase)
+        lg["r"].append(reward)
+        info: dict[str, Any] = {
+            "reward_terms": terms.as_dict(),
+            "reward_axes": np.array(terms.total_axes, dtype=np.float64),
+            "true_force_n": f_true.copy(),
+            "contact_force_n": contact,
+            "velocity_cmd": v_cmd.copy(),
+            "velocity_achieved": res.velocity_mean_m_s.copy(),
+            "position_m": pos,
+            "insertion_mm": 1e3 * depth,
+            "error_mm": err,
+            "phase": out.phase,
+            "stage": out.stage,
+            "success": self._success,
+            "safety_stop": self._safety,
+            "action_nonfinite": sv.nonfinite,
+            "action_clamped": sv.clamped,
+            "t_s": self._t,
+        }
+        if self._done:
+            info["trial"] = self.trial_summary()
+        return self._obs(f_obs, df), reward, terminated, truncated, info
+
+    # ------------------------------------------------------------------ records
+    def trial_summary(self) -> dict[str, Any]:
+        """Assembly time, error (Eq. 29), peak contact force and outcome of the episode so far."""
+        return {
+            "success": self._success,
+            "safety_stop": self._safety,
+            "assembly_time_s": self._t_assembled,
+            "assembly_error_mm": assembly_error_mm(self.physics.position_m()),
+            "peak_contact_force_n": self._peak,
+            "duration_s": self._t,
+        }
+
+    def trial_record(self) -> TrialRecord:
+        """Full per-cycle traces of the current (or just finished) episode."""
+        lg = self._log
+
+        def a(key: str, width: int | None) -> np.ndarray:
+            if not lg[key]:
+                return np.zeros((0, width)) if width else np.zeros(0)
+            return np.asarray(lg[key], dtype=np.float64)
+
+        s = self.trial_summary()
+        return TrialRecord(
+            t_s=a("t", None),
+            force_true_n=a("ft", 3),
+            force_obs_n=a("fo", 3),
+            velocity_cmd_m_s=a("vc", 3),
+            velocity_achieved_m_s=a("va", 3),
+            position_m=a("p", 3),
+            contact_force_n=a("fc", None),
+            phase=list(lg["ph"]),
+            reward=a("r", None),
+            success=bool(s["success"]),
+            safety_stop=bool(s["safety_stop"]),
+            assembly_time_s=s["assembly_time_s"],
+            assembly_error_mm=float(s["assembly_error_mm"]),
+            peak_contact_force_n=float(s["peak_contact_force_n"]),
+            meta={
+                "participant_seed": self.participant_seed,
+                "force_path": self.force_path,
+                "mode": self.mode,
+                "operator": self.operator_params.to_dict(),
+                "config": self.config.to_dict(),
+            },
+        )
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> np.ndarray | None:  # type: ignore[override]
+        """RGB frame (480, 640, 3) uint8 from the overview camera when ``render_mode="rgb_array"``."""
+        if self.render_mode != "rgb_array":
+            return None
+        import mujoco
+
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.physics.model, height=480, width=640)
+        self._renderer.update_scene(self.physics.data, camera="overview")
+        return np.asarray(self._renderer.render())
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

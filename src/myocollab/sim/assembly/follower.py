@@ -1,0 +1,110 @@
+"""The blindfolded follower of the leader-follower demonstrations (paper section 3.3.2, Figure 5).
+
+A person who cannot see the task and moves where the leader's hand force tells them:
+a human-like admittance ``v* = v_max * tanh(F_dz / (D * v_max))`` on the dead-zoned force
+``F_dz`` (small forces are not felt), followed by first-order smoothing of time constant
+``tau_s`` (a person does not change speed instantly). The speed never exceeds ``v_max`` on any
+axis (0.02 m/s, the demonstrations' limit). It satisfies :class:`myocollab.interfaces.Controller`
+and doubles as a reference controller.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from myocollab.config import CONTROL_CYCLE_S, V_MAX_M_S
+
+__all__ = ["FollowerParams", "HumanFollower"]
+
+
+@dataclass(frozen=True)
+class FollowerParams:
+    """Habits of one follower.
+
+    Attributes
+    ----------
+    damping_n_s_m : float
+        Admittance damping D: force per speed at small speeds, N s/m.
+    tau_s : float
+        Time constant of the speed smoothing, s.
+    deadzone_n : float
+        Force below which the follower does not move, N.
+    v_max_m_s : float
+        Per-axis speed limit, m/s.
+    """
+
+    damping_n_s_m: float = 550.0
+    tau_s: float = 0.15
+    deadzone_n: float = 0.4
+    v_max_m_s: float = V_MAX_M_S
+
+    def __post_init__(self) -> None:
+        if not self.damping_n_s_m > 0:
+            raise ValueError(f"FollowerParams.damping_n_s_m must be > 0, got {self.damping_n_s_m}")
+        if self.tau_s < 0:
+            raise ValueError(f"FollowerParams.tau_s must be >= 0, got {self.tau_s}")
+        if self.deadzone_n < 0:
+            raise ValueError(f"FollowerParams.deadzone_n must be >= 0, got {self.deadzone_n}")
+        if not self.v_max_m_s > 0:
+            raise ValueError(f"FollowerParams.v_max_m_s must be > 0, got {self.v_max_m_s}")
+
+    @classmethod
+    def sample(cls, seed: int) -> FollowerParams:
+        """Habits of follower ``seed``."""
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xF011]))
+        return cls(
+            damping_n_s_m=float(rng.uniform(450.0, 650.0)),
+            tau_s=float(rng.uniform(0.1, 0.25)),
+            deadzone_n=float(rng.uniform(0.2, 0.6)),
+        )
+
+
+class HumanFollower:
+    """Admittance-with-smoothing follower, a :class:`~myocollab.interfaces.Controller`.
+
+    Parameters
+    ----------
+    params : FollowerParams, optional
+        Follower habits (defaults: D = 550 N s/m, tau = 0.15 s, dead zone 0.4 N).
+    dt_s : float
+        Control cycle, s.
+    """
+
+    def __init__(self, params: FollowerParams | None = None, dt_s: float = CONTROL_CYCLE_S) -> None:
+        if not dt_s > 0:
+            raise ValueError(f"HumanFollower.dt_s must be > 0, got {dt_s}")
+        self.params = params if params is not None else FollowerParams()
+        self.dt_s = dt_s
+        self._alpha = 1.0 if self.params.tau_s == 0 else 1.0 - math.exp(-dt_s / self.params.tau_s)
+        self._v = np.zeros(3)
+
+    def reset(self) -> None:
+        """Start at rest."""
+        self._v = np.zeros(3)
+
+    def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        """Velocity for the felt force.
+
+        Parameters
+        ----------
+        force_n : ndarray, shape (3,), N
+            Leader's force F_d[t].
+        dforce_n : ndarray, shape (3,), N
+            Its change per cycle (unused by this follower; part of the Controller protocol).
+
+        Returns
+        -------
+        ndarray, shape (3,), m/s
+            Velocity, within +-v_max per axis.
+        """
+        p = self.params
+        f = np.asarray(force_n, dtype=np.float64)
+        if not np.all(np.isfinite(f)):
+            f = np.zeros(3)
+        f_dz = np.sign(f) * np.maximum(np.abs(f) - p.deadzone_n, 0.0)
+        v_star = p.v_max_m_s * np.tanh(f_dz / (p.damping_n_s_m * p.v_max_m_s))
+        self._v = self._v + self._alpha * (v_star - self._v)
+        return np.clip(self._v, -p.v_max_m_s, p.v_max_m_s)
