@@ -1,0 +1,76 @@
+"""Clocks that drive the online loop: the real one and a fake one for tests.
+
+The loop never calls ``time`` itself; it asks an injected :class:`Clock`, so tests step time
+deterministically and replay runs as fast as the computation allows.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Protocol, runtime_checkable
+
+
+@runtime_checkable
+class Clock(Protocol):
+    """Monotonic time source with a sleep."""
+
+    def now(self) -> float:
+        """Current time, s (monotonic; the origin is arbitrary)."""
+        ...
+
+    def sleep_until(self, t_s: float) -> None:
+        """Return at (or as soon as possible after) time ``t_s``; return at once if it has passed."""
+
+
+class PerfClock:
+    """Wall clock: :func:`time.perf_counter`, sleeping with a short final spin.
+
+    Parameters
+    ----------
+    spin_s : float
+        The last ``spin_s`` seconds before a deadline are spent polling instead of sleeping,
+        which keeps 1 ms cycles on time despite the scheduler's sleep granularity.
+    """
+
+    def __init__(self, spin_s: float = 2e-4) -> None:
+        self.spin_s = float(spin_s)
+
+    def now(self) -> float:
+        return time.perf_counter()
+
+    def sleep_until(self, t_s: float) -> None:
+        remaining = t_s - time.perf_counter()
+        if remaining > self.spin_s:
+            time.sleep(remaining - self.spin_s)
+        while time.perf_counter() < t_s:
+            pass
+
+
+class FakeClock:
+    """A clock that moves only when told to (tests, replay).
+
+    Parameters
+    ----------
+    t0_s : float
+        Start time, s.
+
+    Notes
+    -----
+    :meth:`sleep_until` jumps to the target; :meth:`advance` simulates computation time (a test
+    controller can call it to make a cycle overrun its deadline).
+    """
+
+    def __init__(self, t0_s: float = 0.0) -> None:
+        self.t_s = float(t0_s)
+
+    def now(self) -> float:
+        return self.t_s
+
+    def advance(self, dt_s: float) -> None:
+        """Move time forward by ``dt_s`` (>= 0) seconds."""
+        if dt_s < 0:
+            raise ValueError(f"FakeClock.advance needs dt_s >= 0, got {dt_s}")
+        self.t_s += float(dt_s)
+
+    def sleep_until(self, t_s: float) -> None:
+        self.t_s = max(self.t_s, float(t_s))

@@ -1,0 +1,359 @@
+"""Configuration of the online loop, parsed once at the edge (TOML or JSON file).
+
+Everything the loop needs to know about rates, streams, models, safety and recording lives in
+:class:`RuntimeConfig`, a frozen tree of small dataclasses with units in their field names. Each
+field is checked when it is built, and file errors name the file and the offending key.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from dataclasses import asdict, dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any, TypeVar
+
+from myocollab.config import CONTROL_CYCLE_S, EMG_FS_HZ, F_STOP_N, V_MAX_M_S, SafetyLimits
+
+#: Names used by ``myocollab stream simulate`` and the default configuration.
+EMG_STREAM_NAME = "myocollab_emg"
+ANGLE_STREAM_NAME = "myocollab_angles"
+TRUE_FORCE_STREAM_NAME = "myocollab_force_true"
+FORCE_OUT_STREAM_NAME = "myocollab_force_est"
+VELOCITY_OUT_STREAM_NAME = "myocollab_velocity_cmd"
+
+#: Deadline-overrun policies understood by the safety layer (see ``docs/runtime.md``).
+DEADLINE_POLICIES: tuple[str, ...] = ("stop-after", "ignore")
+#: Controller kinds understood by :func:`myocollab.runtime.factory.build_controller`.
+CONTROLLER_KINDS: tuple[str, ...] = ("adc", "actor_critic", "zero")
+#: Force-source kinds understood by :func:`myocollab.runtime.factory.build_force_source`.
+FORCE_KINDS: tuple[str, ...] = ("model", "stream")
+#: Robot kinds understood by :func:`myocollab.runtime.factory.build_robot`.
+ROBOT_KINDS: tuple[str, ...] = ("kinematic", "mujoco")
+
+
+@dataclass(frozen=True)
+class StreamConfig:
+    """Where one input stream is found.
+
+    Attributes
+    ----------
+    name : str
+        LSL stream name to resolve (empty: resolve by ``type`` only).
+    type : str
+        LSL content type to resolve when ``name`` is empty.
+    n_channels : int
+        Channel count the loop expects; a stream with another count is refused.
+    """
+
+    name: str = EMG_STREAM_NAME
+    type: str = "EMG"
+    n_channels: int = 6
+
+    def __post_init__(self) -> None:
+        if not self.name and not self.type:
+            raise ValueError("StreamConfig needs a name or a type to resolve the stream")
+        if self.n_channels < 1:
+            raise ValueError(f"StreamConfig.n_channels must be >= 1, got {self.n_channels}")
+
+
+@dataclass(frozen=True)
+class LSLConfig:
+    """LSL inlets and outlets.
+
+    Attributes
+    ----------
+    emg : StreamConfig
+        EMG inlet (C channels, mV).
+    angles : StreamConfig
+        Joint-angle inlet (4 channels, degrees).
+    true_force : StreamConfig
+        Measured/true force inlet, used only when ``force.kind == "stream"``.
+    resolve_timeout_s : float
+        How long to look for each stream before giving up, s.
+    force_outlet : str
+        Name of the outlet carrying the force estimate (empty: no outlet).
+    velocity_outlet : str
+        Name of the outlet carrying the commanded velocity (empty: no outlet).
+    time_correction_every_s : float
+        Period of the clock-offset refresh (``time_correction``), s.
+    """
+
+    emg: StreamConfig = field(default_factory=StreamConfig)
+    angles: StreamConfig = field(
+        default_factory=lambda: StreamConfig(name=ANGLE_STREAM_NAME, type="Angles", n_channels=4)
+    )
+    true_force: StreamConfig = field(
+        default_factory=lambda: StreamConfig(name=TRUE_FORCE_STREAM_NAME, type="Force", n_channels=3)
+    )
+    resolve_timeout_s: float = 5.0
+    force_outlet: str = FORCE_OUT_STREAM_NAME
+    velocity_outlet: str = VELOCITY_OUT_STREAM_NAME
+    time_correction_every_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        if not self.resolve_timeout_s > 0:
+            raise ValueError(f"LSLConfig.resolve_timeout_s must be > 0, got {self.resolve_timeout_s}")
+        if not self.time_correction_every_s > 0:
+            raise ValueError(
+                f"LSLConfig.time_correction_every_s must be > 0, got {self.time_correction_every_s}"
+            )
+
+
+@dataclass(frozen=True)
+class ForceConfig:
+    """Where the force estimate comes from.
+
+    Attributes
+    ----------
+    kind : str
+        ``"model"``: a saved force model (``model_path``) run by
+        ``force.streaming.StreamingForceEstimator``; ``"stream"``: read a force stream from LSL
+        (the simulator's true force; for testing the loop without a trained model).
+    model_path : str
+        Directory or file given to ``force.io.load_model`` (``kind == "model"``).
+    """
+
+    kind: str = "stream"
+    model_path: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in FORCE_KINDS:
+            raise ValueError(f"ForceConfig.kind must be one of {FORCE_KINDS}, got {self.kind!r}")
+        if self.kind == "model" and not self.model_path:
+            raise ValueError("ForceConfig.model_path must be set when ForceConfig.kind is 'model'")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Which controller turns (F, dF) into a velocity.
+
+    Attributes
+    ----------
+    kind : str
+        ``"adc"`` (adaptive admittance, the default), ``"actor_critic"`` (a saved
+        imitation actor-critic directory in ``path``) or ``"zero"`` (always at rest).
+    path : str
+        Saved controller directory (``kind == "actor_critic"``).
+    adc_kp_min_mm_s_n, adc_kp_max_mm_s_n : float
+        ADC gain range (Eq. 28), mm/s per N. The defaults are a hand-set starting point for the
+        simulator; fit them to demonstrations with ``AdaptiveAdmittanceController.from_demonstrations``.
+    adc_f_min_n, adc_f_max_n : float
+        ADC operator force range, N.
+    force_max_n, dforce_max_n : float
+        Preset maxima of the fuzzy sub-motion classifier (Eq. 22), N and N per cycle; an
+        actor-critic checkpoint brings its own and overrides these.
+    """
+
+    kind: str = "adc"
+    path: str = ""
+    adc_kp_min_mm_s_n: float = 0.5
+    adc_kp_max_mm_s_n: float = 2.0
+    adc_f_min_n: float = 1.0
+    adc_f_max_n: float = 15.0
+    force_max_n: float = 10.0
+    dforce_max_n: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("adc_kp_min_mm_s_n", "adc_kp_max_mm_s_n", "adc_f_max_n", "force_max_n", "dforce_max_n"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"ControllerConfig.{name} must be > 0, got {getattr(self, name)}")
+        if self.adc_kp_min_mm_s_n > self.adc_kp_max_mm_s_n:
+            raise ValueError("ControllerConfig.adc_kp_min_mm_s_n must be <= adc_kp_max_mm_s_n")
+        if not 0 <= self.adc_f_min_n < self.adc_f_max_n:
+            raise ValueError("ControllerConfig needs 0 <= adc_f_min_n < adc_f_max_n")
+        if self.kind not in CONTROLLER_KINDS:
+            raise ValueError(f"ControllerConfig.kind must be one of {CONTROLLER_KINDS}, got {self.kind!r}")
+        if self.kind == "actor_critic" and not self.path:
+            raise ValueError("ControllerConfig.path must be set when ControllerConfig.kind is 'actor_critic'")
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """The safety layer's limits and policies.
+
+    Attributes
+    ----------
+    v_max_m_s : float
+        Per-axis velocity clamp, m/s.
+    f_stop_n : float
+        Estimated or contact force magnitude that stops motion (latched), N.
+    watchdog_cycles : int
+        Stop when no fresh EMG sample arrived for this many consecutive cycles.
+    deadline_policy : str
+        ``"stop-after"``: command zero velocity after ``max_consecutive_overruns`` late cycles in a
+        row, resume after an on-time cycle; ``"ignore"``: count misses only.
+    max_consecutive_overruns : int
+        Late cycles in a row tolerated under ``"stop-after"``.
+    """
+
+    v_max_m_s: float = V_MAX_M_S
+    f_stop_n: float = F_STOP_N
+    watchdog_cycles: int = 2
+    deadline_policy: str = "stop-after"
+    max_consecutive_overruns: int = 2
+
+    def __post_init__(self) -> None:
+        SafetyLimits(self.v_max_m_s, self.f_stop_n, self.watchdog_cycles)  # validates the three
+        if self.v_max_m_s > V_MAX_M_S:
+            raise ValueError(
+                f"SafetyConfig.v_max_m_s must be <= {V_MAX_M_S} m/s (constraint C1), got {self.v_max_m_s}"
+            )
+        if self.deadline_policy not in DEADLINE_POLICIES:
+            raise ValueError(
+                f"SafetyConfig.deadline_policy must be one of {DEADLINE_POLICIES}, got {self.deadline_policy!r}"
+            )
+        if self.max_consecutive_overruns < 1:
+            raise ValueError(
+                f"SafetyConfig.max_consecutive_overruns must be >= 1, got {self.max_consecutive_overruns}"
+            )
+
+    @property
+    def limits(self) -> SafetyLimits:
+        """The cross-stage :class:`~myocollab.config.SafetyLimits` view."""
+        return SafetyLimits(self.v_max_m_s, self.f_stop_n, self.watchdog_cycles)
+
+
+@dataclass(frozen=True)
+class RecordConfig:
+    """Session recording.
+
+    Attributes
+    ----------
+    path : str
+        HDF5 file to write (empty: do not record). ``{time}`` is replaced by a UTC stamp.
+    flush_every_cycles : int
+        Flush the file every this many cycles (what survives a crash).
+    """
+
+    path: str = "runs/runtime/session_{time}.h5"
+    flush_every_cycles: int = 20
+
+    def __post_init__(self) -> None:
+        if self.flush_every_cycles < 1:
+            raise ValueError(f"RecordConfig.flush_every_cycles must be >= 1, got {self.flush_every_cycles}")
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """The robot the loop drives.
+
+    Attributes
+    ----------
+    kind : str
+        ``"kinematic"`` (an ideal velocity-tracking point, no hardware) or ``"mujoco"``
+        (the assembly physics, ``sim.assembly.robot.MujocoRobot``).
+    """
+
+    kind: str = "kinematic"
+
+    def __post_init__(self) -> None:
+        if self.kind not in ROBOT_KINDS:
+            raise ValueError(f"RobotConfig.kind must be one of {ROBOT_KINDS}, got {self.kind!r}")
+
+
+@dataclass(frozen=True)
+class RuntimeConfig:
+    """The whole online loop.
+
+    Attributes
+    ----------
+    cycle_s : float
+        Control cycle, s (paper: 0.05; down to 0.001).
+    emg_fs_hz : float
+        Nominal EMG rate, Hz (the force model's rate).
+    lsl, force, controller, safety, record, robot
+        Sub-configurations.
+    view_every_cycles : int
+        Refresh period of the live terminal view, cycles.
+    """
+
+    cycle_s: float = CONTROL_CYCLE_S
+    emg_fs_hz: float = EMG_FS_HZ
+    lsl: LSLConfig = field(default_factory=LSLConfig)
+    force: ForceConfig = field(default_factory=ForceConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    view_every_cycles: int = 5
+
+    def __post_init__(self) -> None:
+        if not 0.001 - 1e-12 <= self.cycle_s <= 1.0:
+            raise ValueError(f"RuntimeConfig.cycle_s must be in [0.001, 1.0] s, got {self.cycle_s}")
+        if not self.emg_fs_hz > 0:
+            raise ValueError(f"RuntimeConfig.emg_fs_hz must be > 0, got {self.emg_fs_hz}")
+        if self.view_every_cycles < 1:
+            raise ValueError(f"RuntimeConfig.view_every_cycles must be >= 1, got {self.view_every_cycles}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (JSON-serialisable), the inverse of :func:`config_from_dict`."""
+        return asdict(self)
+
+
+T = TypeVar("T")
+
+
+def _build(cls: type[T], data: dict[str, Any], where: str) -> T:
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a table, got {type(data).__name__}")
+    known = {f.name: f for f in fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; known keys are {sorted(known)}")
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        sub = _SUBTABLES.get((cls.__name__, key))
+        if sub is not None:
+            kwargs[key] = _build(sub, value, f"{where}.{key}")
+        else:
+            kwargs[key] = value
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}") from exc
+
+
+_SUBTABLES: dict[tuple[str, str], type] = {
+    ("RuntimeConfig", "lsl"): LSLConfig,
+    ("RuntimeConfig", "force"): ForceConfig,
+    ("RuntimeConfig", "controller"): ControllerConfig,
+    ("RuntimeConfig", "safety"): SafetyConfig,
+    ("RuntimeConfig", "record"): RecordConfig,
+    ("RuntimeConfig", "robot"): RobotConfig,
+    ("LSLConfig", "emg"): StreamConfig,
+    ("LSLConfig", "angles"): StreamConfig,
+    ("LSLConfig", "true_force"): StreamConfig,
+}
+
+
+def config_from_dict(data: dict[str, Any], where: str = "config") -> RuntimeConfig:
+    """Build a :class:`RuntimeConfig` from a nested dict; errors name the offending key path."""
+    return _build(RuntimeConfig, data, where)
+
+
+def load_config(path: str | Path) -> RuntimeConfig:
+    """Read a TOML (``.toml``) or JSON (``.json``) runtime configuration.
+
+    Raises
+    ------
+    FileNotFoundError
+        When ``path`` does not exist.
+    ValueError
+        On a parse error or an invalid value; the message names the file and the key.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"runtime config not found: {path}")
+    text = path.read_text(encoding="utf-8")
+    try:
+        data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ValueError(f"{path}: cannot parse: {exc}") from exc
+    return config_from_dict(data, where=str(path))
+
+
+def config_to_json(cfg: RuntimeConfig) -> str:
+    """JSON text of ``cfg`` (stored in every session recording)."""
+    assert is_dataclass(cfg)
+    return json.dumps(cfg.to_dict(), sort_keys=True)

@@ -1,0 +1,132 @@
+"""Builds the loop's parts from a :class:`~myocollab.runtime.config.RuntimeConfig`.
+
+The force estimator, controller, classifier and robot are the offline objects of their owning
+packages (``force``, ``control``, ``sim``), imported here lazily so that the runtime imports
+without them and the error says which package or file is missing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from myocollab.interfaces import Controller, ForceSource, Robot
+from myocollab.runtime.clock import Clock
+from myocollab.runtime.config import ControllerConfig, ForceConfig, RobotConfig, RuntimeConfig
+from myocollab.runtime.loop import Classifier
+
+
+class ZeroController:
+    """Always commands rest (checking streams and latency without moving anything)."""
+
+    name = "zero"
+
+    def reset(self) -> None:
+        """Stateless."""
+
+    def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        return np.zeros(3)
+
+
+class NullForceSource:
+    """A ForceSource that always reports zero (used with a force stream, where it is bypassed)."""
+
+    def reset(self) -> None:
+        """Stateless."""
+
+    def update(self, emg: np.ndarray, angles: np.ndarray | None) -> np.ndarray:
+        return np.zeros(3)
+
+
+@dataclass
+class Pipeline:
+    """The computational parts of a loop (what replay rebuilds)."""
+
+    force_source: ForceSource
+    controller: Controller
+    classifier: Classifier | None
+    description: dict[str, Any]
+
+
+def build_force_source(cfg: ForceConfig, model_path: str | None = None) -> ForceSource:
+    """The streaming force estimator for ``cfg`` (``kind == "model"``), else a bypassed placeholder.
+
+    Raises
+    ------
+    FileNotFoundError
+        When the model path does not exist.
+    """
+    if cfg.kind != "model" and not model_path:
+        return NullForceSource()
+    path = Path(model_path or cfg.model_path)
+    if not path.exists():
+        raise FileNotFoundError(f"force model not found: {path} (force.model_path)")
+    from myocollab.force.io import load_model
+    from myocollab.force.streaming import StreamingForceEstimator
+
+    return StreamingForceEstimator(load_model(path))
+
+
+def build_controller(cfg: ControllerConfig, cycle_s: float, v_max_m_s: float) -> tuple[Controller, Classifier]:
+    """Controller and the fuzzy sub-motion classifier that goes with it."""
+    from myocollab.control.fuzzy import FuzzySubMotionClassifier
+
+    if cfg.kind == "zero":
+        return ZeroController(), FuzzySubMotionClassifier(cfg.force_max_n, cfg.dforce_max_n).classify
+    if cfg.kind == "adc":
+        from myocollab.control.baselines import AdaptiveAdmittanceController
+
+        adc = AdaptiveAdmittanceController(
+            cfg.adc_kp_min_mm_s_n,
+            cfg.adc_kp_max_mm_s_n,
+            cfg.adc_f_min_n,
+            cfg.adc_f_max_n,
+            cycle_s=cycle_s,
+            v_max_m_s=v_max_m_s,
+        )
+        return adc, FuzzySubMotionClassifier(cfg.force_max_n, cfg.dforce_max_n).classify
+    # actor_critic
+    path = Path(cfg.path)
+    if not path.is_dir():
+        raise FileNotFoundError(f"actor-critic checkpoint folder not found: {path} (controller.path)")
+    from myocollab.control.actor_critic import ImitationACController
+
+    ctrl = ImitationACController.load(path)
+    return ctrl, ctrl.agent.classifier.classify
+
+
+def build_pipeline(cfg: RuntimeConfig, model_path: str | None = None, controller_path: str | None = None) -> Pipeline:
+    """Force source, controller and classifier for ``cfg`` (paths may be overridden)."""
+    ccfg = cfg.controller
+    if controller_path:
+        from dataclasses import replace
+
+        ccfg = replace(ccfg, kind="actor_critic", path=controller_path)
+    force = build_force_source(cfg.force, model_path)
+    ctrl, classifier = build_controller(ccfg, cfg.cycle_s, cfg.safety.v_max_m_s)
+    return Pipeline(
+        force_source=force,
+        controller=ctrl,
+        classifier=classifier,
+        description={
+            "force": cfg.force.kind if not model_path else "model",
+            "force_model": model_path or cfg.force.model_path,
+            "controller": ccfg.kind,
+            "controller_path": ccfg.path,
+        },
+    )
+
+
+def build_robot(cfg: RobotConfig, clock: Clock) -> Robot:
+    """The robot named by ``cfg.kind``."""
+    if cfg.kind == "mujoco":
+        from myocollab.sim.assembly.robot import MujocoRobot
+
+        robot: Robot = MujocoRobot()
+        return robot
+    from myocollab.runtime.robot import KinematicRobot
+
+    return KinematicRobot(clock)

@@ -1,0 +1,538 @@
+"""The online human-in-the-loop control cycle.
+
+Each cycle (``RuntimeConfig.cycle_s``, default 50 ms) the loop
+
+1. reads the robot state (contact force) and pulls whatever EMG, angle (and optionally
+   force-stream) samples arrived, vetting them with :class:`~myocollab.runtime.sources.InputGuard`;
+2. feeds the accepted EMG, with the angles aligned to its timestamps by sample-and-hold, to the
+   :class:`~myocollab.interfaces.ForceSource` (the offline force model's streaming form);
+3. computes Delta F_d[t] = F_d[t] - F_d[t-1] (per control cycle, Section 3.3.1);
+4. classifies the sub-motion (fuzzy rules of Table 1 / Eq. 23, from ``control.fuzzy``);
+5. asks the :class:`~myocollab.interfaces.Controller` for v[t] = pi(F_d[t], Delta F_d[t]);
+6. passes the request through the :class:`~myocollab.runtime.safety.SafetyLayer` and sends the
+   result to the :class:`~myocollab.interfaces.Robot`;
+7. publishes force and command to the sinks (LSL outlets) and hands everything to the recorder.
+
+Every stage is time-stamped on the injected :class:`~myocollab.runtime.clock.Clock`. The loop
+itself holds no computation of its own beyond the difference of step 3: all models are the
+offline objects, called in their streaming form.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from myocollab.interfaces import Controller, ForceSource, Robot
+from myocollab.runtime.clock import Clock
+from myocollab.runtime.safety import OperatorStop, SafetyDecision, SafetyLayer, Stop
+from myocollab.runtime.sources import (
+    ChannelCountError,
+    Chunk,
+    GuardResult,
+    InputGuard,
+    SampleHold,
+    SampleSource,
+    StreamLostError,
+)
+from myocollab.runtime.stats import LatencyHistogram
+
+log = logging.getLogger("myocollab.runtime")
+
+#: Clock reads taken in every cycle, in order.
+STAGES: tuple[str, ...] = ("start", "inputs", "force", "classify", "control", "safety", "sent")
+
+#: ``input_event`` codes stored per stream and cycle (what replay must reproduce).
+EVENT_OK, EVENT_CHANNELS, EVENT_LOST = 0, 1, 2
+
+
+class Sink(Protocol):
+    """Something that takes one vector per cycle (an LSL outlet, a list in tests)."""
+
+    def push(self, values: np.ndarray) -> None: ...
+
+
+#: Sub-motion classifier: ``(force (3,) N, dforce (3,) N) -> sub-motion per axis (3,) int``
+#: (``control.fuzzy.FuzzySubMotionClassifier.classify``); -1 means unknown.
+Classifier = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+class HeldForce:
+    """:class:`~myocollab.interfaces.ForceSource` that returns the newest sample of a force stream.
+
+    Used when ``force.kind == "stream"``: the loop feeds it the accepted samples of the force
+    inlet (e.g. the simulator's true force), so the rest of the loop can be tested without a
+    trained model.
+    """
+
+    def __init__(self, n_axes: int = 3) -> None:
+        self.n_axes = n_axes
+        self.reset()
+
+    def reset(self) -> None:
+        self.value_n = np.zeros(self.n_axes)
+
+    def feed(self, result: GuardResult) -> None:
+        if result.fresh:
+            self.value_n = result.samples[-1].copy()
+
+    def update(self, emg: np.ndarray, angles: np.ndarray | None) -> np.ndarray:
+        return self.value_n.copy()
+
+
+@dataclass
+class CycleRecord:
+    """Everything one cycle received, decided and sent (one row of a session recording).
+
+    Attributes
+    ----------
+    cycle : int
+        Index from 0.
+    t_sched_s : float
+        Scheduled start, s (loop clock).
+    t_stage_s : ndarray, shape (len(STAGES),), s
+        Clock reads at the stages of :data:`STAGES`.
+    late_streak : int
+        Consecutive missed deadlines before this cycle (safety input).
+    operator_stop : bool
+        Stop button seen this cycle (safety input).
+    n_received, n_accepted : dict of str -> int
+        Raw and accepted sample counts per stream.
+    input_event : dict of str -> int
+        :data:`EVENT_OK`, :data:`EVENT_CHANNELS` or :data:`EVENT_LOST` per stream.
+    bad_width : dict of str -> int
+        Width of a refused chunk (0 when none).
+    force_n, dforce_n : ndarray, shape (3,), N
+        F_d[t] and Delta F_d[t].
+    submotion : ndarray, shape (3,), int
+        Sub-motion per axis (``control.fuzzy.SubMotion``; -1 unknown).
+    v_request_m_s, v_command_m_s : ndarray, shape (3,), m/s
+        Controller output and the command actually sent.
+    flags : int
+        :class:`~myocollab.runtime.safety.Stop` bits.
+    robot_t_s : float
+    robot_position_m, robot_contact_n : ndarray, shape (3,)
+        Robot state read at the start of the cycle.
+    """
+
+    cycle: int
+    t_sched_s: float
+    t_stage_s: np.ndarray
+    late_streak: int
+    operator_stop: bool
+    n_received: dict[str, int]
+    n_accepted: dict[str, int]
+    input_event: dict[str, int]
+    bad_width: dict[str, int]
+    force_n: np.ndarray
+    dforce_n: np.ndarray
+    submotion: np.ndarray
+    v_request_m_s: np.ndarray
+    v_command_m_s: np.ndarray
+    flags: int
+    robot_t_s: float
+    robot_position_m: np.ndarray
+    robot_contact_n: np.ndarray
+
+    @property
+    def compute_s(self) -> float:
+        """From the cycle's start to the command being sent, s."""
+        return float(self.t_stage_s[-1] - self.t_stage_s[0])
+
+    @property
+    def stopped(self) -> bool:
+        return bool(Stop(self.flags) & ~(Stop.CLAMPED))
+
+
+@dataclass
+class CycleResult:
+    """A :class:`CycleRecord` and the raw chunks of each stream (for the recorder)."""
+
+    record: CycleRecord
+    raw: dict[str, Chunk]
+
+
+@dataclass
+class LoopStats:
+    """Counters and latency histograms of a run."""
+
+    cycles: int = 0
+    deadline_misses: int = 0
+    skipped_slots: int = 0
+    max_late_streak: int = 0
+    stopped_cycles: int = 0
+    flag_counts: dict[str, int] = field(default_factory=dict)
+    compute: LatencyHistogram = field(default_factory=LatencyHistogram)
+    cycle_work: LatencyHistogram = field(default_factory=LatencyHistogram)
+    wake_jitter: LatencyHistogram = field(default_factory=LatencyHistogram)
+    stages: dict[str, LatencyHistogram] = field(
+        default_factory=lambda: {name: LatencyHistogram() for name in STAGES[1:]}
+    )
+
+    def add(self, rec: CycleRecord) -> None:
+        self.cycles += 1
+        self.compute.add(rec.compute_s)
+        self.wake_jitter.add(rec.t_stage_s[0] - rec.t_sched_s)
+        for i, name in enumerate(STAGES[1:], start=1):
+            self.stages[name].add(rec.t_stage_s[i] - rec.t_stage_s[i - 1])
+        if rec.stopped:
+            self.stopped_cycles += 1
+        for flag in Stop:
+            if flag and rec.flags & flag:
+                key = str(flag.name)
+                self.flag_counts[key] = self.flag_counts.get(key, 0) + 1
+
+    def summary(self) -> dict[str, object]:
+        """JSON-ready summary (latencies in ms)."""
+        return {
+            "cycles": self.cycles,
+            "deadline_misses": self.deadline_misses,
+            "skipped_slots": self.skipped_slots,
+            "max_late_streak": self.max_late_streak,
+            "stopped_cycles": self.stopped_cycles,
+            "flag_counts": dict(self.flag_counts),
+            "compute_ms": self.compute.summary_ms(),
+            "cycle_work_ms": self.cycle_work.summary_ms(),
+            "wake_jitter_ms": self.wake_jitter.summary_ms(),
+            "stages_ms": {k: v.summary_ms() for k, v in self.stages.items()},
+        }
+
+
+class Recorder(Protocol):
+    """Receives every cycle (``runtime.recorder.SessionRecorder``)."""
+
+    def append(self, result: CycleResult) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class OnlineLoop:
+    """The control cycle (see the module docstring).
+
+    Parameters
+    ----------
+    emg : SampleSource
+        EMG inlet, C channels, mV.
+    force_source : ForceSource
+        Streaming force estimator (``force.streaming.StreamingForceEstimator``) or, with
+        ``force_stream``, ignored in favour of the stream.
+    controller : Controller
+        Maps (F, dF) to a velocity request.
+    robot : Robot
+        Receives the safe command.
+    clock : Clock
+        Time base (``PerfClock`` live, ``FakeClock`` in tests and replay).
+    cycle_s : float
+        Control cycle, s.
+    angles : SampleSource, optional
+        Joint-angle inlet (A channels, degrees), aligned to EMG by sample-and-hold.
+    force_stream : SampleSource, optional
+        A force inlet (N) whose newest sample is used as F_d instead of the estimator.
+    classifier : callable, optional
+        Sub-motion classifier; None records -1.
+    safety : SafetyLayer, optional
+        Default: :class:`SafetyLayer` with default limits.
+    operator : OperatorStop, optional
+        The stop button (shared with signal handlers / key listeners).
+    sinks : dict, optional
+        ``{"force": Sink, "velocity": Sink}``, each optional.
+    recorder : Recorder, optional
+        Receives every :class:`CycleResult`.
+    """
+
+    def __init__(
+        self,
+        emg: SampleSource,
+        force_source: ForceSource,
+        controller: Controller,
+        robot: Robot,
+        clock: Clock,
+        cycle_s: float = 0.05,
+        *,
+        angles: SampleSource | None = None,
+        force_stream: SampleSource | None = None,
+        classifier: Classifier | None = None,
+        safety: SafetyLayer | None = None,
+        operator: OperatorStop | None = None,
+        sinks: dict[str, Sink] | None = None,
+        recorder: Recorder | None = None,
+    ) -> None:
+        if not cycle_s > 0:
+            raise ValueError(f"cycle_s must be > 0, got {cycle_s}")
+        self.emg = emg
+        self.angles = angles
+        self.force_stream = force_stream
+        self.force_source: ForceSource = force_source
+        self.held_force = HeldForce() if force_stream is not None else None
+        self.controller = controller
+        self.robot = robot
+        self.clock = clock
+        self.cycle_s = float(cycle_s)
+        self.classifier = classifier
+        self.safety = safety or SafetyLayer()
+        self.operator = operator or OperatorStop()
+        self.sinks = dict(sinks or {})
+        self.recorder = recorder
+        self.streams: dict[str, SampleSource] = {"emg": emg}
+        if angles is not None:
+            self.streams["angles"] = angles
+        if force_stream is not None:
+            self.streams["force"] = force_stream
+        self.guards = {k: InputGuard(f"{k}:{s.name}", s.n_channels) for k, s in self.streams.items()}
+        self.hold = SampleHold(angles.n_channels) if angles is not None else None
+        self.stats = LoopStats()
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Start of a trial: forget filter, controller and safety state."""
+        self.force_source.reset()
+        self.controller.reset()
+        self.safety.reset()
+        for g in self.guards.values():
+            g.reset()
+        if self.hold is not None:
+            self.hold.reset()
+        if self.held_force is not None:
+            self.held_force.reset()
+        self.cycle = 0
+        self.force_n = np.zeros(3)
+        self._prev_force: np.ndarray | None = None
+        self.n_waiting_for_angles = 0
+        self.last: CycleRecord | None = None
+
+    # ------------------------------------------------------------------ one cycle
+    def _pull(
+        self, key: str, raw: dict[str, Chunk], events: dict[str, int], bad: dict[str, int]
+    ) -> GuardResult:
+        src = self.streams[key]
+        guard = self.guards[key]
+        events[key], bad[key] = EVENT_OK, 0
+        try:
+            chunk = src.pull()
+        except StreamLostError as exc:
+            events[key] = EVENT_LOST
+            self.safety.latch(Stop.FAULT, f"stream '{src.name}' ({key}) lost its publisher: {exc}")
+            chunk = Chunk.empty(src.n_channels)
+        raw[key] = chunk
+        try:
+            return guard.check(chunk)
+        except ChannelCountError as exc:
+            events[key] = EVENT_CHANNELS
+            bad[key] = int(np.asarray(chunk.samples).shape[-1]) if np.ndim(chunk.samples) == 2 else -1
+            self.safety.latch(Stop.FAULT, str(exc))
+            raw[key] = Chunk.empty(src.n_channels)
+            return GuardResult(np.empty((0, src.n_channels)), np.empty(0), 0, 0, 0)
+
+    def step(self, t_sched_s: float | None = None, late_streak: int = 0, operator_stop: bool | None = None) -> CycleResult:
+        """Run one cycle now.
+
+        Parameters
+        ----------
+        t_sched_s : float, optional
+            When the cycle was due (default: now).
+        late_streak : int
+            Consecutive deadline misses before this cycle (computed by :meth:`run`; replay
+            passes the logged value).
+        operator_stop : bool, optional
+            Override of the stop button (replay); default: :attr:`operator`.
+        """
+        clock = self.clock
+        ts = np.empty(len(STAGES))
+        ts[0] = clock.now()
+        t_sched = ts[0] if t_sched_s is None else float(t_sched_s)
+        state = self.robot.read_state()
+        raw: dict[str, Chunk] = {}
+        events: dict[str, int] = {}
+        bad: dict[str, int] = {}
+        results = {key: self._pull(key, raw, events, bad) for key in self.streams}
+        fault_free = not (self.safety.latched & Stop.FAULT)
+        ts[1] = clock.now()
+
+        # --- force estimate
+        emg_ok = results["emg"]
+        if self.hold is not None:
+            self.hold.push(results["angles"])
+        try:
+            if self.held_force is not None:
+                self.held_force.feed(results["force"])
+                force = self.held_force.update(emg_ok.samples, None)
+            elif emg_ok.fresh and fault_free:
+                if self.hold is None:
+                    force = self.force_source.update(emg_ok.samples, None)
+                elif self.hold.started:
+                    force = self.force_source.update(emg_ok.samples, self.hold.align(emg_ok.timestamps))
+                else:
+                    self.n_waiting_for_angles += emg_ok.samples.shape[0]
+                    force = self.force_n
+            else:
+                force = self.force_n
+            force = np.asarray(force, dtype=np.float64).reshape(-1)
+            if force.shape != (3,):
+                raise ValueError(f"force source returned shape {force.shape}, expected (3,)")
+        except Exception as exc:  # a model failure must end in a safe state, not a crash
+            self.safety.latch(Stop.FAULT, f"force estimation failed: {type(exc).__name__}: {exc}")
+            force = np.full(3, np.nan)
+        self.force_n = force
+        finite = bool(np.all(np.isfinite(force)))
+        if self._prev_force is None or not finite:
+            dforce = np.zeros(3) if finite else np.full(3, np.nan)
+        else:
+            dforce = force - self._prev_force
+        if finite:
+            self._prev_force = force.copy()
+        ts[2] = clock.now()
+
+        # --- sub-motion and controller
+        submotion = np.full(3, -1, dtype=np.int64)
+        if self.classifier is not None and finite:
+            try:
+                submotion = np.asarray(self.classifier(force, dforce), dtype=np.int64).reshape(3)
+            except Exception as exc:
+                log.warning("sub-motion classifier failed: %s: %s", type(exc).__name__, exc)
+        ts[3] = clock.now()
+        if finite:
+            try:
+                v_req = np.asarray(self.controller.act(force, dforce), dtype=np.float64).reshape(-1)
+                if v_req.shape != (3,):
+                    raise ValueError(f"controller returned shape {v_req.shape}, expected (3,)")
+            except Exception as exc:
+                self.safety.latch(Stop.FAULT, f"controller failed: {type(exc).__name__}: {exc}")
+                v_req = np.zeros(3)
+        else:
+            v_req = np.zeros(3)
+        ts[4] = clock.now()
+
+        # --- safety and robot
+        op = self.operator.triggered if operator_stop is None else bool(operator_stop)
+        fresh = {key: r.fresh for key, r in results.items()}
+        decision = self.safety.decide(
+            v_req,
+            fresh=fresh,
+            force_n=force,
+            contact_force_n=state.contact_force_n,
+            late_streak=late_streak,
+            operator_stop=op,
+        )
+        ts[5] = clock.now()
+        # the button is checked again right before sending: a press during the cycle wins
+        if operator_stop is None and not decision.stopped and self.operator.triggered:
+            op = True
+            self.safety.latch(Stop.OPERATOR, "operator stop")
+            decision = SafetyDecision(np.zeros(3), decision.flags | Stop.OPERATOR, True, True)
+        if decision.stopped:
+            self.robot.stop()
+        else:
+            self.robot.send_velocity(decision.velocity_m_s)
+        ts[6] = clock.now()
+        for name, value in (("force", force), ("velocity", decision.velocity_m_s)):
+            sink = self.sinks.get(name)
+            if sink is not None:
+                sink.push(value)
+
+        rec = CycleRecord(
+            cycle=self.cycle,
+            t_sched_s=t_sched,
+            t_stage_s=ts,
+            late_streak=int(late_streak),
+            operator_stop=op,
+            n_received={k: r.n_received for k, r in results.items()},
+            n_accepted={k: int(r.samples.shape[0]) for k, r in results.items()},
+            input_event=events,
+            bad_width=bad,
+            force_n=force.copy(),
+            dforce_n=np.asarray(dforce, dtype=np.float64).copy(),
+            submotion=submotion,
+            v_request_m_s=v_req.copy(),
+            v_command_m_s=np.asarray(decision.velocity_m_s, dtype=np.float64).copy(),
+            flags=int(decision.flags),
+            robot_t_s=float(state.t_s),
+            robot_position_m=np.asarray(state.position_m, dtype=np.float64).reshape(3).copy(),
+            robot_contact_n=np.asarray(state.contact_force_n, dtype=np.float64).reshape(3).copy(),
+        )
+        self.cycle += 1
+        self.last = rec
+        return CycleResult(rec, raw)
+
+    # ------------------------------------------------------------------ scheduling
+    def run(
+        self,
+        *,
+        n_cycles: int | None = None,
+        duration_s: float | None = None,
+        on_cycle: Callable[[CycleResult], None] | None = None,
+        stop_on_operator: bool = True,
+    ) -> LoopStats:
+        """Run cycles on the clock's grid until ``n_cycles``/``duration_s`` or the operator stops.
+
+        Deadline policy (what the scheduler does; the safety layer decides what to command):
+        a cycle whose work (compute, recording, view) ends after its slot ``t_sched + cycle_s``
+        is a *deadline miss*; the next cycle starts at once and is told the streak of misses
+        (``late_streak``); slots that passed entirely are skipped, not run in a burst, and counted
+        in :attr:`LoopStats.skipped_slots`.
+
+        The robot is always stopped when this method returns, whatever the reason (end of
+        run, operator, exception).
+        """
+        if n_cycles is None and duration_s is None:
+            raise ValueError("run needs n_cycles or duration_s")
+        if duration_s is not None and duration_s <= 0:
+            raise ValueError(f"duration_s must be > 0, got {duration_s}")
+        limit = n_cycles if n_cycles is not None else math.inf
+        if duration_s is not None:
+            limit = min(limit, max(1, int(round(duration_s / self.cycle_s))))
+        stats = self.stats
+        clock = self.clock
+        t0 = clock.now()
+        slot = 0
+        t_next = t0
+        late_streak = 0
+        done = 0
+        try:
+            while done < limit:
+                clock.sleep_until(t_next)
+                result = self.step(t_next, late_streak)
+                rec = result.record
+                stats.add(rec)
+                if self.recorder is not None:
+                    self.recorder.append(result)
+                if on_cycle is not None:
+                    on_cycle(result)
+                done += 1
+                t_end = clock.now()
+                stats.cycle_work.add(t_end - rec.t_stage_s[0])
+                deadline = t_next + self.cycle_s
+                if t_end > deadline:
+                    stats.deadline_misses += 1
+                    late_streak += 1
+                    stats.max_late_streak = max(stats.max_late_streak, late_streak)
+                    if stats.deadline_misses <= 5 or stats.deadline_misses % 100 == 0:
+                        log.warning(
+                            "cycle %d missed its deadline by %.2f ms (%d misses so far)",
+                            rec.cycle,
+                            (t_end - deadline) * 1e3,
+                            stats.deadline_misses,
+                        )
+                else:
+                    late_streak = 0
+                slot += 1
+                behind = int((t_end - t0) // self.cycle_s) - slot
+                if behind > 0:  # whole slots already over: skip them rather than burst
+                    stats.skipped_slots += behind
+                    slot += behind
+                t_next = t0 + slot * self.cycle_s
+                if stop_on_operator and rec.operator_stop:
+                    log.error("operator stop: ending the run after cycle %d", rec.cycle)
+                    break
+        finally:
+            try:
+                self.robot.stop()
+            finally:
+                if self.recorder is not None:
+                    self.recorder.close()
+        return stats

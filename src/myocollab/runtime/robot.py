@@ -1,0 +1,97 @@
+"""Robots without hardware: an ideal velocity-tracking point and a logging wrapper.
+
+Real drivers implement :class:`myocollab.interfaces.Robot` (``send_velocity``, ``read_state``,
+``stop``); see "Writing a driver for a real robot" in ``docs/runtime.md``. The MuJoCo assembly
+robot is ``myocollab.sim.assembly.robot.MujocoRobot``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from myocollab.interfaces import Robot, RobotState
+from myocollab.runtime.clock import Clock
+
+
+class KinematicRobot:
+    """An end effector that tracks the commanded velocity exactly (no dynamics, no contact sensor).
+
+    Position is integrated between calls on the given clock, so it moves at the commanded
+    velocity for as long as the command is held.
+
+    Parameters
+    ----------
+    clock : Clock
+        Time base (the loop's clock).
+    position_m : array_like, shape (3,), m
+        Start position.
+    contact_force_fn : callable, optional
+        ``position (3,) m -> contact force (3,) N``; default: no contact (zeros). Tests use it to
+        put a wall in the workspace.
+    """
+
+    def __init__(
+        self,
+        clock: Clock,
+        position_m: np.ndarray | None = None,
+        contact_force_fn: Callable[[np.ndarray], np.ndarray] | None = None,
+    ) -> None:
+        self.clock = clock
+        self.position_m = np.zeros(3) if position_m is None else np.asarray(position_m, dtype=np.float64).copy()
+        self.velocity_m_s = np.zeros(3)
+        self.stopped = False
+        self.contact_force_fn = contact_force_fn
+        self.n_commands = 0
+        self.n_stops = 0
+        self._t_last = clock.now()
+
+    def _integrate(self) -> None:
+        t = self.clock.now()
+        self.position_m = self.position_m + self.velocity_m_s * (t - self._t_last)
+        self._t_last = t
+
+    def send_velocity(self, velocity_m_s: np.ndarray) -> None:
+        v = np.asarray(velocity_m_s, dtype=np.float64).reshape(3)
+        self._integrate()
+        self.velocity_m_s = v.copy()
+        self.stopped = False
+        self.n_commands += 1
+
+    def read_state(self) -> RobotState:
+        self._integrate()
+        contact = np.zeros(3) if self.contact_force_fn is None else np.asarray(self.contact_force_fn(self.position_m))
+        return RobotState(
+            t_s=self._t_last,
+            position_m=self.position_m.copy(),
+            velocity_m_s=self.velocity_m_s.copy(),
+            contact_force_n=np.asarray(contact, dtype=np.float64).reshape(3),
+            stopped=self.stopped,
+        )
+
+    def stop(self) -> None:
+        self._integrate()
+        self.velocity_m_s = np.zeros(3)
+        self.stopped = True
+        self.n_stops += 1
+
+
+class CommandLog:
+    """Wraps a :class:`Robot` and remembers every command (tests and replay checks)."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self.commands: list[np.ndarray] = []
+        self.n_stops = 0
+
+    def send_velocity(self, velocity_m_s: np.ndarray) -> None:
+        self.commands.append(np.asarray(velocity_m_s, dtype=np.float64).copy())
+        self.robot.send_velocity(velocity_m_s)
+
+    def read_state(self) -> RobotState:
+        return self.robot.read_state()
+
+    def stop(self) -> None:
+        self.n_stops += 1
+        self.robot.stop()

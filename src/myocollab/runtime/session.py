@@ -1,0 +1,201 @@
+"""Assembles a live loop from a configuration: LSL inlets and outlets, pipeline, robot, recorder.
+
+Also installs the operator stop on SIGINT/SIGTERM (:func:`install_signal_stop`) and, when the
+terminal is interactive, on the keys ``q``/space (:class:`KeyStop`).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from myocollab.config import FORCE_NAMES
+from myocollab.runtime.clock import Clock, PerfClock
+from myocollab.runtime.config import RuntimeConfig, config_to_json
+from myocollab.runtime.factory import Pipeline, build_pipeline, build_robot
+from myocollab.runtime.loop import OnlineLoop, Sink
+from myocollab.runtime.recorder import SessionRecorder
+from myocollab.runtime.safety import OperatorStop, SafetyLayer
+from myocollab.runtime.sources import SampleSource
+
+log = logging.getLogger("myocollab.runtime")
+
+
+@dataclass
+class LiveSession:
+    """A ready-to-run loop and what must be closed after it."""
+
+    loop: OnlineLoop
+    pipeline: Pipeline
+    record_path: Path | None
+    closers: list[Callable[[], None]] = field(default_factory=list)
+
+    def close(self) -> None:
+        for fn in reversed(self.closers):
+            try:
+                fn()
+            except Exception as exc:  # closing must not mask the run's outcome
+                log.warning("closing: %s", exc)
+        self.closers.clear()
+
+
+def resolve_record_path(template: str) -> Path | None:
+    """``RecordConfig.path`` with ``{time}`` filled in (None when empty)."""
+    if not template:
+        return None
+    return Path(template.replace("{time}", time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())))
+
+
+def open_live_session(
+    cfg: RuntimeConfig,
+    *,
+    operator: OperatorStop,
+    clock: Clock | None = None,
+    record_path: Path | None = None,
+    sources: dict[str, SampleSource] | None = None,
+) -> LiveSession:
+    """Resolve the streams (bounded by ``lsl.resolve_timeout_s``) and build the loop.
+
+    Parameters
+    ----------
+    sources : dict, optional
+        Pre-opened sources by key (``emg``, ``angles``, ``force``), instead of LSL (tests).
+
+    Raises
+    ------
+    myocollab.runtime.lsl.StreamNotFoundError
+        When a stream is not found in time.
+    FileNotFoundError
+        When a model or controller path does not exist.
+    """
+    clock = clock or PerfClock()
+    pipeline = build_pipeline(cfg)
+    closers: list[Callable[[], None]] = []
+    sinks: dict[str, Sink] = {}
+    if sources is None:
+        from myocollab.runtime.lsl import LSLSink, open_source
+
+        lc = cfg.lsl
+        sources = {}
+        wanted = [("emg", lc.emg), ("angles", lc.angles)]
+        if cfg.force.kind == "stream":
+            wanted.append(("force", lc.true_force))
+        try:
+            for key, sc in wanted:
+                src = open_source(sc.name, sc.type, sc.n_channels, lc.resolve_timeout_s, lc.time_correction_every_s)
+                sources[key] = src
+                closers.append(src.close)
+                log.info("opened LSL stream '%s' (%s, %d ch, offset %.3f ms)", src.name, key, src.n_channels, src.offset_s * 1e3)
+        except BaseException:
+            for fn in closers:
+                fn()
+            raise
+        if lc.force_outlet:
+            sinks["force"] = LSLSink(lc.force_outlet, "Force", FORCE_NAMES, "N", 1.0 / cfg.cycle_s)
+        if lc.velocity_outlet:
+            sinks["velocity"] = LSLSink(lc.velocity_outlet, "Velocity", ("vx", "vy", "vz"), "m/s", 1.0 / cfg.cycle_s)
+    robot = build_robot(cfg.robot, clock)
+    recorder = None
+    if record_path is not None:
+        recorder = SessionRecorder(
+            record_path,
+            {k: s.n_channels for k, s in sources.items()},
+            config_to_json(cfg),
+            cfg.cycle_s,
+            cfg.record.flush_every_cycles,
+            stream_names={k: s.name for k, s in sources.items()},
+        )
+    loop = OnlineLoop(
+        emg=sources["emg"],
+        angles=sources.get("angles"),
+        force_stream=sources.get("force"),
+        force_source=pipeline.force_source,
+        controller=pipeline.controller,
+        robot=robot,
+        clock=clock,
+        cycle_s=cfg.cycle_s,
+        classifier=pipeline.classifier,
+        safety=SafetyLayer(cfg.safety),
+        operator=operator,
+        sinks=sinks,
+        recorder=recorder,
+    )
+    return LiveSession(loop, pipeline, record_path, closers)
+
+
+def install_signal_stop(operator: OperatorStop) -> Callable[[], None]:
+    """SIGINT/SIGTERM press the operator stop; a second signal raises KeyboardInterrupt.
+
+    Returns a function that restores the previous handlers. Only callable from the main thread.
+    """
+    previous: dict[int, Any] = {}
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if operator.triggered:
+            raise KeyboardInterrupt(f"second signal {signum}")
+        operator.trigger(f"signal {signal.Signals(signum).name}")
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, handler)
+
+    def restore() -> None:
+        for sig, h in previous.items():
+            signal.signal(sig, h)
+
+    return restore
+
+
+class KeyStop:
+    """Presses the operator stop when ``q``, ``s`` or space is typed (interactive terminals only)."""
+
+    KEYS = ("q", "s", " ")
+
+    def __init__(self, operator: OperatorStop) -> None:
+        self.operator = operator
+        self._thread: threading.Thread | None = None
+        self._done = threading.Event()
+        self._old: Any = None
+
+    def start(self) -> bool:
+        """Start listening; False when stdin is not a terminal."""
+        if not sys.stdin.isatty():
+            return False
+        import termios
+        import tty
+
+        fd = sys.stdin.fileno()
+        self._old = termios.tcgetattr(fd)
+        tty.setcbreak(fd)
+
+        def listen() -> None:
+            import select
+
+            while not self._done.is_set():
+                ready, _, _ = select.select([fd], [], [], 0.1)
+                if ready:
+                    ch = os.read(fd, 1).decode(errors="ignore").lower()
+                    if ch in self.KEYS:
+                        self.operator.trigger(f"key {ch!r}")
+
+        self._thread = threading.Thread(target=listen, name="myocollab-keystop", daemon=True)
+        self._thread.start()
+        return True
+
+    def stop(self) -> None:
+        self._done.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+        if self._old is not None:
+            import termios
+
+            termios.tcsetattr(sys.stdin.fileno(), termios.TCSADRAIN, self._old)
+            self._old = None

@@ -1,0 +1,338 @@
+"""Input sources of the online loop and the guard that vets every chunk they deliver.
+
+A :class:`SampleSource` hands over, without blocking, whatever samples arrived since the last
+call. LSL inlets (``runtime.lsl``), in-memory arrays paced by a clock (:class:`ArraySource`,
+for benchmarks and tests), scripted fakes (:class:`ScriptedSource`) and logged sessions
+(``runtime.replay``) all implement it. :class:`InputGuard` turns a raw chunk into samples the
+estimator may consume: it drops repeated or out-of-order timestamps and non-finite rows, and
+refuses a chunk whose channel count differs from the configured one.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from myocollab.runtime.clock import Clock
+
+log = logging.getLogger("myocollab.runtime")
+
+
+class StreamLostError(RuntimeError):
+    """The publisher of a stream is gone (its outlet closed or the connection broke)."""
+
+
+class ChannelCountError(RuntimeError):
+    """A stream delivered a chunk with another channel count than the configured one."""
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """Samples that arrived together.
+
+    Attributes
+    ----------
+    samples : ndarray, shape (m, C)
+        Values in the stream's unit (EMG mV, angles deg, force N).
+    timestamps : ndarray, shape (m,), s
+        Time stamps on the loop's clock (LSL local clock after clock-offset correction).
+    """
+
+    samples: np.ndarray
+    timestamps: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.samples.shape[0])
+
+    @staticmethod
+    def empty(n_channels: int) -> Chunk:
+        return Chunk(np.empty((0, n_channels)), np.empty(0))
+
+
+@runtime_checkable
+class SampleSource(Protocol):
+    """A non-blocking stream of multichannel samples."""
+
+    #: Channel count the source was opened with.
+    n_channels: int
+    #: Human-readable name used in log lines.
+    name: str
+
+    def pull(self) -> Chunk:
+        """Everything that arrived since the last call (possibly nothing).
+
+        Raises
+        ------
+        StreamLostError
+            When the publisher is gone.
+        """
+        ...
+
+    def close(self) -> None:
+        """Release the stream."""
+
+
+class ArraySource:
+    """Plays a pre-computed array as if it were arriving live, paced by a clock.
+
+    Sample ``i`` becomes available once ``clock.now() >= t0_s + i / fs_hz``.
+
+    Parameters
+    ----------
+    samples : ndarray, shape (n, C)
+        The samples to deliver.
+    fs_hz : float
+        Sample rate, Hz.
+    clock : Clock
+        Clock deciding which samples have "arrived".
+    t0_s : float
+        Time of sample 0 on that clock, s.
+    name : str
+        Name used in log lines.
+    loop : bool
+        Start again from sample 0 after the end (timestamps keep increasing).
+    """
+
+    def __init__(
+        self,
+        samples: np.ndarray,
+        fs_hz: float,
+        clock: Clock,
+        t0_s: float = 0.0,
+        name: str = "array",
+        loop: bool = False,
+    ) -> None:
+        arr = np.asarray(samples, dtype=np.float64)
+        if arr.ndim != 2 or arr.shape[0] == 0:
+            raise ValueError(f"ArraySource '{name}': samples must have shape (n >= 1, C), got {arr.shape}")
+        if not fs_hz > 0:
+            raise ValueError(f"ArraySource '{name}': fs_hz must be > 0, got {fs_hz}")
+        self.samples = arr
+        self.fs_hz = float(fs_hz)
+        self.clock = clock
+        self.t0_s = float(t0_s)
+        self.name = name
+        self.loop = loop
+        self.n_channels = int(arr.shape[1])
+        self._next = 0
+
+    def pull(self) -> Chunk:
+        due = int(np.floor((self.clock.now() - self.t0_s) * self.fs_hz + 1e-9)) + 1
+        if not self.loop:
+            due = min(due, self.samples.shape[0])
+        if due <= self._next:
+            return Chunk.empty(self.n_channels)
+        idx = np.arange(self._next, due)
+        self._next = due
+        rows = self.samples[idx % self.samples.shape[0]]
+        return Chunk(rows, self.t0_s + idx / self.fs_hz)
+
+    def close(self) -> None:
+        pass
+
+
+#: One step of a :class:`ScriptedSource`: a chunk, an exception to raise, or None (nothing).
+ScriptStep = Chunk | BaseException | None
+
+
+class ScriptedSource:
+    """Delivers a fixed script of chunks, one entry per :meth:`pull` (fault-injection tests).
+
+    Parameters
+    ----------
+    script : iterable of Chunk, exception or None
+        Entry ``k`` is returned (or raised) by the ``k``-th pull; None means no data. After the
+        end, pulls return nothing.
+    n_channels : int
+        Channel count the source claims.
+    name : str
+        Name used in log lines.
+    """
+
+    def __init__(self, script: Iterable[ScriptStep], n_channels: int, name: str = "scripted") -> None:
+        self._script = list(script)
+        self.n_channels = int(n_channels)
+        self.name = name
+        self._k = 0
+
+    def pull(self) -> Chunk:
+        step = self._script[self._k] if self._k < len(self._script) else None
+        self._k += 1
+        if isinstance(step, BaseException):
+            raise step
+        if step is None:
+            return Chunk.empty(self.n_channels)
+        return step
+
+    def close(self) -> None:
+        pass
+
+
+class CallbackSource:
+    """Calls ``fn()`` on each pull (tests that generate data from the loop's state)."""
+
+    def __init__(self, fn: Callable[[], Chunk], n_channels: int, name: str = "callback") -> None:
+        self._fn = fn
+        self.n_channels = int(n_channels)
+        self.name = name
+
+    def pull(self) -> Chunk:
+        return self._fn()
+
+    def close(self) -> None:
+        pass
+
+
+@dataclass(frozen=True)
+class GuardResult:
+    """What :meth:`InputGuard.check` kept of a chunk.
+
+    Attributes
+    ----------
+    samples : ndarray, shape (k, C)
+        Accepted samples (finite, strictly increasing timestamps).
+    timestamps : ndarray, shape (k,), s
+    n_received : int
+        Rows in the raw chunk.
+    n_nonfinite : int
+        Rows dropped because a value was NaN or inf.
+    n_out_of_order : int
+        Rows dropped because their timestamp was not after the newest accepted one.
+    """
+
+    samples: np.ndarray
+    timestamps: np.ndarray
+    n_received: int
+    n_nonfinite: int
+    n_out_of_order: int
+
+    @property
+    def fresh(self) -> bool:
+        """At least one new sample was accepted."""
+        return self.samples.shape[0] > 0
+
+
+class InputGuard:
+    """Per-stream validation with state (the newest accepted timestamp).
+
+    Parameters
+    ----------
+    name : str
+        Stream name for log lines.
+    n_channels : int
+        Expected channel count.
+    log_every : int
+        After the first occurrence, a dropped-sample kind is logged again only every
+        ``log_every`` occurrences (one clear line, not a flood).
+    """
+
+    def __init__(self, name: str, n_channels: int, log_every: int = 200) -> None:
+        self.name = name
+        self.n_channels = int(n_channels)
+        self.log_every = int(log_every)
+        self.reset()
+
+    def reset(self) -> None:
+        self.last_t_s = -np.inf
+        self.total_nonfinite = 0
+        self.total_out_of_order = 0
+        self._events_nonfinite = 0
+        self._events_order = 0
+
+    def check(self, chunk: Chunk) -> GuardResult:
+        """Vet ``chunk``.
+
+        Raises
+        ------
+        ChannelCountError
+            When the chunk's width differs from :attr:`n_channels`.
+        """
+        x = np.asarray(chunk.samples, dtype=np.float64)
+        ts = np.asarray(chunk.timestamps, dtype=np.float64).reshape(-1)
+        if x.ndim != 2 or x.shape[1] != self.n_channels:
+            width = x.shape[1] if x.ndim == 2 else x.shape
+            raise ChannelCountError(
+                f"stream '{self.name}' changed its channel count: expected {self.n_channels}, got {width}"
+            )
+        if ts.shape[0] != x.shape[0]:
+            raise ChannelCountError(
+                f"stream '{self.name}' delivered {x.shape[0]} samples with {ts.shape[0]} timestamps"
+            )
+        m = x.shape[0]
+        if m == 0:
+            return GuardResult(x, ts, 0, 0, 0)
+        finite = np.all(np.isfinite(x), axis=1) & np.isfinite(ts)
+        # Timestamps must exceed the running maximum (of earlier chunks and earlier rows).
+        prev_max = np.maximum.accumulate(np.concatenate(([self.last_t_s], ts[:-1])))
+        in_order = ts > prev_max
+        keep = finite & in_order
+        n_nonfinite = int(np.count_nonzero(~finite))
+        n_order = int(np.count_nonzero(finite & ~in_order))
+        if np.any(np.isfinite(ts)):
+            self.last_t_s = max(self.last_t_s, float(np.max(ts[np.isfinite(ts)])))
+        if n_nonfinite:
+            self.total_nonfinite += n_nonfinite
+            self._events_nonfinite += 1
+            if self._events_nonfinite % self.log_every == 1 or self.log_every == 1:
+                log.warning(
+                    "stream '%s': dropped %d sample(s) holding NaN/inf (%d so far)",
+                    self.name,
+                    n_nonfinite,
+                    self.total_nonfinite,
+                )
+        if n_order:
+            self.total_out_of_order += n_order
+            self._events_order += 1
+            if self._events_order % self.log_every == 1 or self.log_every == 1:
+                log.warning(
+                    "stream '%s': dropped %d sample(s) with repeated or out-of-order timestamps (%d so far)",
+                    self.name,
+                    n_order,
+                    self.total_out_of_order,
+                )
+        return GuardResult(x[keep], ts[keep], m, n_nonfinite, n_order)
+
+
+class SampleHold:
+    """Aligns a slower or jittered stream (angles) to EMG timestamps by sample-and-hold.
+
+    Each EMG sample at time ``t`` gets the newest held sample with timestamp ``<= t``; when none
+    is that old yet, the oldest known is used.
+    """
+
+    def __init__(self, n_channels: int) -> None:
+        self.n_channels = int(n_channels)
+        self.reset()
+
+    def reset(self) -> None:
+        self._t = np.empty(0)
+        self._x = np.empty((0, self.n_channels))
+
+    @property
+    def started(self) -> bool:
+        return self._t.shape[0] > 0
+
+    def push(self, result: GuardResult) -> None:
+        """Add accepted samples (timestamps increasing across calls, as the guard ensures)."""
+        if not result.fresh:
+            return
+        self._t = np.concatenate((self._t, result.timestamps))
+        self._x = np.concatenate((self._x, result.samples))
+
+    def align(self, t_s: np.ndarray) -> np.ndarray:
+        """Held values at times ``t_s`` (m,), shape (m, n_channels); drop history no longer needed."""
+        if not self.started:
+            raise RuntimeError("SampleHold.align called before any sample arrived")
+        idx = np.searchsorted(self._t, t_s, side="right") - 1
+        idx = np.clip(idx, 0, self._t.shape[0] - 1)
+        out = self._x[idx]
+        if t_s.shape[0]:
+            keep_from = int(max(0, min(idx.max(), self._t.shape[0] - 1)))
+            self._t = self._t[keep_from:]
+            self._x = self._x[keep_from:]
+        return out

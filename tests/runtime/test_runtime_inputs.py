@@ -1,0 +1,117 @@
+"""Input guard, paced array source, sample-and-hold alignment and the runtime configuration."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from myocollab.runtime.clock import FakeClock
+from myocollab.runtime.config import RuntimeConfig, config_from_dict, load_config
+from myocollab.runtime.sources import (
+    ArraySource,
+    ChannelCountError,
+    Chunk,
+    GuardResult,
+    InputGuard,
+    SampleHold,
+)
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_guard_drops_repeated_and_out_of_order_timestamps() -> None:
+    g = InputGuard("emg", 2)
+    r = g.check(Chunk(np.ones((4, 2)), np.array([1.0, 2.0, 2.0, 1.5])))
+    np.testing.assert_array_equal(r.timestamps, [1.0, 2.0])
+    assert r.n_out_of_order == 2 and r.n_received == 4
+    r = g.check(Chunk(np.ones((3, 2)), np.array([0.5, 2.0, 3.0])))  # older than the newest seen
+    np.testing.assert_array_equal(r.timestamps, [3.0])
+    assert g.total_out_of_order == 4
+
+
+def test_guard_drops_nonfinite_rows() -> None:
+    g = InputGuard("emg", 2)
+    x = np.array([[1.0, 2.0], [np.nan, 0.0], [3.0, np.inf], [4.0, 5.0]])
+    r = g.check(Chunk(x, np.arange(4.0)))
+    np.testing.assert_array_equal(r.samples, [[1.0, 2.0], [4.0, 5.0]])
+    assert r.n_nonfinite == 2 and r.fresh
+
+
+def test_guard_refuses_channel_count_change() -> None:
+    g = InputGuard("emg", 6)
+    with pytest.raises(ChannelCountError, match="expected 6, got 5"):
+        g.check(Chunk(np.zeros((3, 5)), np.arange(3.0)))
+    with pytest.raises(ChannelCountError, match="timestamps"):
+        g.check(Chunk(np.zeros((3, 6)), np.arange(2.0)))
+
+
+def test_array_source_delivers_what_is_due() -> None:
+    clock = FakeClock(0.0)
+    src = ArraySource(np.arange(20.0)[:, None], 100.0, clock)
+    assert src.pull().n == 1  # sample 0 at t=0
+    clock.advance(0.05)
+    c = src.pull()
+    np.testing.assert_array_equal(c.samples[:, 0], [1, 2, 3, 4, 5])
+    np.testing.assert_allclose(c.timestamps, [0.01, 0.02, 0.03, 0.04, 0.05])
+    assert src.pull().n == 0
+    clock.advance(10.0)
+    assert src.pull().n == 14  # then exhausted
+    assert src.pull().n == 0
+
+
+def test_sample_hold_uses_newest_sample_not_after_each_time() -> None:
+    h = SampleHold(1)
+    h.push(GuardResult(np.array([[10.0], [20.0]]), np.array([0.0, 1.0]), 2, 0, 0))
+    np.testing.assert_array_equal(h.align(np.array([-1.0, 0.0, 0.5, 1.0, 7.0]))[:, 0], [10, 10, 10, 20, 20])
+    h.push(GuardResult(np.array([[30.0]]), np.array([2.0]), 1, 0, 0))
+    np.testing.assert_array_equal(h.align(np.array([1.5, 2.5]))[:, 0], [20, 30])
+
+
+def test_default_toml_equals_dataclass_defaults() -> None:
+    assert load_config(REPO / "configs" / "runtime_default.toml").to_dict() == RuntimeConfig().to_dict()
+
+
+def test_json_config_round_trip(tmp_path: Path) -> None:
+    cfg = RuntimeConfig(cycle_s=0.001)
+    p = tmp_path / "c.json"
+    p.write_text(json.dumps(cfg.to_dict()))
+    assert load_config(p).to_dict() == cfg.to_dict()
+
+
+def test_config_unknown_key_names_path() -> None:
+    with pytest.raises(ValueError, match=r"config\.safety: unknown key\(s\) \['vmax'\]"):
+        config_from_dict({"safety": {"vmax": 1}})
+
+
+@pytest.mark.parametrize(
+    ("data", "field"),
+    [
+        ({"cycle_s": 0.0005}, "cycle_s"),
+        ({"emg_fs_hz": 0}, "emg_fs_hz"),
+        ({"force": {"kind": "model"}}, "model_path"),
+        ({"force": {"kind": "oracle"}}, "ForceConfig.kind"),
+        ({"controller": {"kind": "actor_critic"}}, "ControllerConfig.path"),
+        ({"controller": {"kind": "pid"}}, "ControllerConfig.kind"),
+        ({"controller": {"adc_f_min_n": 20.0}}, "adc_f_min_n"),
+        ({"lsl": {"resolve_timeout_s": 0}}, "resolve_timeout_s"),
+        ({"lsl": {"emg": {"n_channels": 0}}}, "n_channels"),
+        ({"record": {"flush_every_cycles": 0}}, "flush_every_cycles"),
+        ({"robot": {"kind": "ur5"}}, "RobotConfig.kind"),
+        ({"view_every_cycles": 0}, "view_every_cycles"),
+    ],
+)
+def test_config_validation_names_field(data: dict, field: str) -> None:
+    with pytest.raises(ValueError, match=field):
+        config_from_dict(data)
+
+
+def test_load_config_errors(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="not found"):
+        load_config(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("cycle_s = = 1")
+    with pytest.raises(ValueError, match=r"bad\.toml: cannot parse"):
+        load_config(bad)
