@@ -1,0 +1,600 @@
+"""EMG amplitude features (paper Sec. 2.1.2, Eq. 1-2), in batch and streaming form.
+
+The chain is ``denoise (optional) -> moving RMS (Eq. 1) -> first-order low-pass (Eq. 2)``,
+all causal, followed by :func:`decimate` to the model rate. Every stage exists twice:
+
+* a batch form over a whole recording (:func:`extract_features`, vectorised, used for
+  training and offline evaluation), and
+* a streaming form with carried state (:class:`StreamingFeatures`, used online), which equals
+  the batch form to 1e-9 for any chunking (tested with hypothesis).
+
+Initial conditions, shared by both forms (so a stream started at sample 0 reproduces the
+batch result exactly):
+
+* **RMS history** is zero-padded: for ``i < N - 1`` the sum of Eq. 1 runs over the
+  ``i + 1`` samples available and is still divided by ``N``. The first ``N - 1`` outputs are
+  therefore biased low by the factor ``sqrt((i + 1) / N)``.
+* **Low-pass state** is ``E_LPF[-1] = y0`` (default 0). With zeta = 0.00628 the time constant
+  is ``1 / zeta ~= 159`` samples (0.16 s at 1 kHz), so the first ~0.5 s rise from 0.
+* **Denoiser state** is the steady state of the filter cascade for a constant input equal
+  to the first sample (``scipy.signal.sosfilt_zi * x[0]``), so a DC offset in the raw EMG
+  does not produce a start-up transient.
+
+Nothing here reads files; shapes are ``(n_samples, n_channels)`` throughout, EMG in mV.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from scipy import signal as _sig
+
+from myocollab.config import FeatureConfig
+
+__all__ = [
+    "Denoiser",
+    "StreamingDecimator",
+    "StreamingFeatures",
+    "alias_gain",
+    "decimate",
+    "extract_decimated",
+    "extract_features",
+    "lowpass",
+    "lowpass_gain",
+    "moving_rms",
+]
+
+#: Rows per block of the blocked cumulative sum in :func:`moving_rms` (bounds round-off).
+_RMS_BLOCK = 1024
+#: Window sums below this fraction of the local block energy are recomputed directly.
+_RECOMPUTE_REL = 1e-3
+#: Fraction of the Nyquist frequency above which a filter corner is clipped.
+_NYQ_FRACTION = 0.95
+
+
+# ----------------------------------------------------------------------------- fast kernels
+# scipy's public ``lfilter``/``sosfilt`` spend ~10-90 us per call validating arguments, which
+# dominates a 50-sample online chunk. The streaming path therefore calls the same compiled
+# kernels that the public functions call, after a self-check at import time that they give
+# bit-identical results; if the private names are missing or disagree (another scipy), the
+# public functions are used instead. The batch path always uses the public functions.
+def _public_lfilter(b: np.ndarray, a: np.ndarray, x: np.ndarray, zi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    y, zf = _sig.lfilter(b, a, x, axis=0, zi=zi)
+    return np.asarray(y), np.asarray(zf)
+
+
+def _public_sosfilt(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # zi layout here: (n_sections, 2, C), scipy's layout for axis=0.
+    y, zf = _sig.sosfilt(sos, x, axis=0, zi=zi)
+    return np.asarray(y), np.asarray(zf)
+
+
+def _make_fast_kernels() -> tuple[Any, Any, bool]:
+    try:
+        from scipy.signal import _sigtools  # type: ignore[attr-defined]
+        from scipy.signal._sosfilt import _sosfilt  # type: ignore[import-not-found]
+    except Exception:  # pragma: no cover - depends on the scipy build
+        return _public_lfilter, _public_sosfilt, False
+
+    def fast_lfilter(b: np.ndarray, a: np.ndarray, x: np.ndarray, zi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        y, zf = _sigtools._linear_filter(b, a, x, 0, zi)
+        return y, zf
+
+    def fast_sosfilt(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        xt = np.array(x.T, dtype=np.float64, order="C")  # (C, m), modified in place
+        z = np.array(np.moveaxis(zi, 2, 0), order="C")  # (C, n_sections, 2), a copy: _sosfilt works in place
+        _sosfilt(sos, xt, z)
+        return xt.T, np.moveaxis(z, 0, 2)
+
+    try:
+        rng = np.random.default_rng(0)
+        x = rng.standard_normal((37, 3))
+        b, a = np.array([0.1]), np.array([1.0, -0.9])
+        zi = rng.standard_normal((1, 3))
+        ok = all(np.array_equal(p, q) for p, q in zip(fast_lfilter(b, a, x, zi), _public_lfilter(b, a, x, zi), strict=True))
+        sos = np.asarray(_sig.butter(2, [0.1, 0.4], "bandpass", output="sos"))
+        zs = rng.standard_normal((sos.shape[0], 2, 3))
+        ok = ok and all(
+            np.array_equal(p, q) for p, q in zip(fast_sosfilt(sos, x, zs), _public_sosfilt(sos, x, zs), strict=True)
+        )
+    except Exception:  # pragma: no cover - depends on the scipy build
+        ok = False
+    if not ok:  # pragma: no cover - depends on the scipy build
+        return _public_lfilter, _public_sosfilt, False
+    return fast_lfilter, fast_sosfilt, True
+
+
+_lfilter_kernel, _sosfilt_kernel, FAST_KERNELS = _make_fast_kernels()
+
+
+# ----------------------------------------------------------------------------- validation
+def _as_2d(x: np.ndarray, name: str) -> np.ndarray:
+    arr = np.asarray(x, dtype=np.float64)
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2:
+        raise ValueError(f"{name} must have shape (n_samples, n_channels), got {np.shape(x)}")
+    return arr
+
+
+# ----------------------------------------------------------------------------- Eq. 1
+def moving_rms(x: np.ndarray, window: int) -> np.ndarray:
+    """Causal moving root mean square, Eq. 1.
+
+    ``E_RMS[i] = sqrt( (1/N) * sum_{m=i-N+1}^{i} E_raw[m]^2 )`` with ``N = window``.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, C) or (n,), mV
+        Denoised EMG.
+    window : int
+        N, the window length in samples (>= 1).
+
+    Returns
+    -------
+    ndarray, shape (n, C), mV
+        The moving RMS. History before the first sample is taken as zero: for ``i < N - 1``
+        the sum runs over the ``i + 1`` available samples and is still divided by ``N``.
+
+    Notes
+    -----
+    Computed from cumulative sums of ``x**2`` taken block-wise (blocks of 1024 rows), so
+    the round-off of each window sum is bounded by the energy of two blocks rather than of
+    the whole recording (a plain global cumsum loses relative precision in quiet passages
+    after loud ones); windows far quieter than their block are summed directly. The result
+    agrees with the direct definition to ~1e-12 relative. Tiny negative round-off is
+    clipped to 0 before the square root.
+    """
+    window = int(window)
+    if window < 1:
+        raise ValueError(f"window must be >= 1, got {window}")
+    arr = _as_2d(x, "x")
+    n, c = arr.shape
+    if n == 0:
+        return np.zeros((0, c))
+    out = _window_sums(np.square(arr), window)
+    np.maximum(out, 0.0, out=out)
+    out *= 1.0 / window
+    np.sqrt(out, out=out)
+    return out
+
+
+def _window_sums(sq: np.ndarray, window: int, block: int = _RMS_BLOCK) -> np.ndarray:
+    """Causal zero-padded sums of the last ``window`` rows of ``sq`` (n, C).
+
+    Block-local cumulative sums make each window sum a difference of two partial sums of
+    one block; its round-off is ~1e-14 of the energy of (at most) two blocks. Windows whose
+    sum is below ``_RECOMPUTE_REL`` of that energy (a quiet passage right after a loud one,
+    where the relative error could exceed ~1e-10) are summed again directly.
+    """
+    n, c = sq.shape
+    b = max(block, window) if n > block else n
+    nb = -(-n // b)
+    if nb * b != n:
+        sq = np.concatenate([sq, np.zeros((nb * b - n, c))], axis=0)
+    blocks = sq.reshape(nb, b, c)
+    loc = np.cumsum(blocks, axis=1)  # block-local cumulative sums
+    out = np.empty_like(loc)
+    k = min(window, b)
+    out[:, :k] = loc[:, :k]
+    np.subtract(loc[:, window:], loc[:, :-window], out=out[:, window:])
+    if nb > 1:  # the first window-1 rows of each block also need the previous block's tail
+        out[1:, :window] += loc[:-1, b - 1 : b] - loc[:-1, b - window : b]
+    energy = loc[:, -1, :].copy()  # (nb, C) block energies
+    energy[1:] += loc[:-1, -1, :]
+    flagged = out < _RECOMPUTE_REL * energy[:, None, :]
+    if flagged.any():
+        _recompute(out.reshape(nb * b, c), sq, window, np.flatnonzero(flagged.reshape(nb * b, c)))
+    return out.reshape(nb * b, c)[:n]
+
+
+def _recompute(out: np.ndarray, sq: np.ndarray, window: int, flat: np.ndarray) -> None:
+    """Direct sums for the flat indices ``flat`` of ``out`` (n, C), in bounded batches."""
+    c = sq.shape[1]
+    padded = np.concatenate([np.zeros((window - 1, c)), sq], axis=0)
+    view = sliding_window_view(padded, window, axis=0)  # (n, C, window): window ending at row i
+    for start in range(0, flat.shape[0], 65536):
+        part = flat[start : start + 65536]
+        rows, cols = np.divmod(part, c)
+        out[rows, cols] = view[rows, cols].sum(axis=-1)
+
+
+# ----------------------------------------------------------------------------- Eq. 2
+def _lpf_coeffs(zeta: float) -> tuple[np.ndarray, np.ndarray]:
+    if not 0.0 < zeta <= 1.0:
+        raise ValueError(f"zeta must be in (0, 1], got {zeta}")
+    return np.array([zeta]), np.array([1.0, zeta - 1.0])
+
+
+def lowpass(x: np.ndarray, zeta: float, y0: float | np.ndarray = 0.0) -> np.ndarray:
+    """First-order discrete low-pass, Eq. 2: ``y[n] = zeta*x[n] + (1 - zeta)*y[n-1]``.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, C) or (n,)
+        Input (the moving RMS, mV).
+    zeta : float
+        Weight in (0, 1] (paper: 0.00628; zeta = 1 passes the input through).
+    y0 : float or ndarray, shape (C,)
+        ``y[-1]``, the output before the first sample (default 0).
+
+    Returns
+    -------
+    ndarray, shape (n, C)
+        The filtered signal.
+
+    Notes
+    -----
+    Implemented with ``scipy.signal.lfilter(b=[zeta], a=[1, zeta - 1])``; its direct-form-II
+    transposed state for ``y[-1] = y0`` is ``zi = (1 - zeta) * y0``. The -3 dB corner is
+    about ``zeta * fs / (2 pi)``: 1.0 Hz for zeta = 0.00628 at 1 kHz (see :func:`lowpass_gain`).
+    """
+    b, a = _lpf_coeffs(float(zeta))
+    arr = _as_2d(x, "x")
+    n, c = arr.shape
+    y_init = np.broadcast_to(np.asarray(y0, dtype=np.float64), (c,))
+    if n == 0:
+        return np.zeros((0, c))
+    zi = ((1.0 - zeta) * y_init)[None, :]
+    y, _ = _sig.lfilter(b, a, arr, axis=0, zi=zi)
+    return np.asarray(y)
+
+
+def lowpass_gain(zeta: float, f_hz: float | np.ndarray, fs_hz: float) -> np.ndarray:
+    """Magnitude response ``|H(f)|`` of the Eq. 2 low-pass at frequency ``f_hz`` for rate ``fs_hz``."""
+    w = 2.0 * np.pi * np.asarray(f_hz, dtype=np.float64) / fs_hz
+    return np.asarray(np.abs(zeta / (1.0 - (1.0 - zeta) * np.exp(-1j * w))))
+
+
+def alias_gain(cfg: FeatureConfig, fs_hz: float) -> float:
+    """Worst-case gain of the Eq. 2 low-pass at or above the model-rate Nyquist frequency.
+
+    :func:`decimate` keeps every ``factor``-th sample without a further anti-alias filter.
+    Whatever survives the low-pass above ``model_rate_hz / 2`` folds back into the decimated
+    features; this is the largest fraction that can survive (the first-order response falls
+    monotonically up to ``fs/2``, so it is the gain at ``model_rate_hz / 2``). For the paper's
+    zeta = 0.00628 at 1 kHz and a 100 Hz model rate it is 0.020 (-34 dB); the moving RMS in
+    front of it attenuates further, so no extra filter is needed.
+    """
+    f = np.linspace(cfg.model_rate_hz / 2.0, fs_hz / 2.0, 512)
+    return float(np.max(lowpass_gain(cfg.lpf_zeta, f, fs_hz)))
+
+
+# ----------------------------------------------------------------------------- denoiser
+@dataclass
+class Denoiser:
+    """Causal band-pass (Butterworth, second-order sections) plus mains notch filters.
+
+    Parameters
+    ----------
+    fs_hz : float
+        EMG sample rate, Hz.
+    bandpass_hz : tuple of float
+        Requested (low, high) corners, Hz (paper-typical 20-450 Hz).
+    notch_hz : tuple of float
+        Mains frequencies to notch (50 and/or 60 Hz; empty for none).
+    notch_q : float
+        Quality factor of each notch.
+    order : int
+        Butterworth order of the band-pass.
+
+    Attributes
+    ----------
+    bandpass_hz_ : tuple of float or None
+        Corners actually used; None when no band-pass/high-pass is applied.
+    highpass_only_ : bool
+        True when the upper corner was dropped (see Notes).
+    notch_hz_ : tuple of float
+        Notches actually used.
+    sos_ : ndarray, shape (n_sections, 6)
+        The whole cascade; zero sections when nothing is applied.
+    notes : list of str
+        Human-readable record of every corner that was clipped or dropped.
+
+    Notes
+    -----
+    Corners must stay below Nyquist. The upper corner is clipped to ``0.95 * fs/2``; if the
+    requested upper corner is at or above ``0.95 * fs/2`` (e.g. 450 Hz for 200 Hz Myo data,
+    Nyquist 100 Hz) the band-pass becomes a high-pass at the lower corner (the acquisition's
+    own anti-alias filter already band-limits such data). If even the lower corner is at or
+    above ``0.95 * fs/2`` no band-pass is applied. A notch at or above ``0.95 * fs/2`` is
+    skipped. All of this is listed in :attr:`notes`; with nothing left the denoiser is the
+    identity (:attr:`active` is False).
+
+    The batch call :meth:`apply` and the streaming :meth:`process` share the initial state:
+    the steady state for a constant input equal to the first sample.
+    """
+
+    fs_hz: float
+    bandpass_hz: tuple[float, float] = (20.0, 450.0)
+    notch_hz: tuple[float, ...] = (50.0,)
+    notch_q: float = 30.0
+    order: int = 4
+    bandpass_hz_: tuple[float, float] | None = field(init=False, default=None)
+    highpass_only_: bool = field(init=False, default=False)
+    notch_hz_: tuple[float, ...] = field(init=False, default=())
+    sos_: np.ndarray = field(init=False, repr=False)
+    notes: list[str] = field(init=False, default_factory=list)
+    _zi_unit: np.ndarray = field(init=False, repr=False)
+    _state: np.ndarray | None = field(init=False, default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if not self.fs_hz > 0:
+            raise ValueError(f"Denoiser.fs_hz must be > 0, got {self.fs_hz}")
+        lo, hi = (float(v) for v in self.bandpass_hz)
+        if not 0 < lo < hi:
+            raise ValueError(f"Denoiser.bandpass_hz must satisfy 0 < low < high, got {self.bandpass_hz}")
+        if self.order < 1:
+            raise ValueError(f"Denoiser.order must be >= 1, got {self.order}")
+        if not self.notch_q > 0:
+            raise ValueError(f"Denoiser.notch_q must be > 0, got {self.notch_q}")
+        limit = _NYQ_FRACTION * self.fs_hz / 2.0
+        sections: list[np.ndarray] = []
+        if lo >= limit:
+            self.notes.append(
+                f"band-pass disabled: low corner {lo:g} Hz is not below 0.95 x Nyquist ({limit:g} Hz) at {self.fs_hz:g} Hz"
+            )
+        elif hi >= limit:
+            self.notes.append(
+                f"band-pass upper corner {hi:g} Hz dropped (not below 0.95 x Nyquist = {limit:g} Hz at "
+                f"{self.fs_hz:g} Hz): high-pass at {lo:g} Hz only"
+            )
+            self.bandpass_hz_ = (lo, self.fs_hz / 2.0)
+            self.highpass_only_ = True
+            sections.append(np.asarray(_sig.butter(self.order, lo, "highpass", fs=self.fs_hz, output="sos")))
+        else:
+            self.bandpass_hz_ = (lo, hi)
+            sections.append(np.asarray(_sig.butter(self.order, [lo, hi], "bandpass", fs=self.fs_hz, output="sos")))
+        used: list[float] = []
+        for f0 in self.notch_hz:
+            f0 = float(f0)
+            if not 0 < f0 < limit:
+                self.notes.append(f"notch {f0:g} Hz skipped: not in (0, {limit:g}) Hz at {self.fs_hz:g} Hz")
+                continue
+            bn, an = _sig.iirnotch(f0, self.notch_q, fs=self.fs_hz)
+            sections.append(np.asarray(_sig.tf2sos(bn, an)))
+            used.append(f0)
+        self.notch_hz_ = tuple(used)
+        self.sos_ = np.vstack(sections) if sections else np.zeros((0, 6))
+        self._zi_unit = np.asarray(_sig.sosfilt_zi(self.sos_)) if sections else np.zeros((0, 2))
+
+    @classmethod
+    def from_config(cls, cfg: FeatureConfig, fs_hz: float) -> Denoiser:
+        """The denoiser described by a :class:`~myocollab.config.FeatureConfig` at rate ``fs_hz``."""
+        return cls(
+            fs_hz=fs_hz,
+            bandpass_hz=cfg.bandpass_hz,
+            notch_hz=cfg.notch_hz,
+            notch_q=cfg.notch_q,
+            order=cfg.bandpass_order,
+        )
+
+    @property
+    def active(self) -> bool:
+        """False when every stage was dropped and the denoiser passes data through."""
+        return self.sos_.shape[0] > 0
+
+    def _initial_state(self, first: np.ndarray) -> np.ndarray:
+        # (n_sections, 2, C): steady state for a constant input equal to ``first`` (C,)
+        return self._zi_unit[:, :, None] * first[None, None, :]
+
+    def apply(self, x: np.ndarray) -> np.ndarray:
+        """Filter a whole recording (fresh state; does not touch the streaming state).
+
+        Parameters
+        ----------
+        x : ndarray, shape (n, C), mV
+
+        Returns
+        -------
+        ndarray, shape (n, C), mV
+        """
+        arr = _as_2d(x, "x")
+        if not self.active or arr.shape[0] == 0:
+            return arr.copy()
+        y, _ = _sig.sosfilt(self.sos_, arr, axis=0, zi=self._initial_state(arr[0]))
+        return np.asarray(y)
+
+    def reset(self) -> None:
+        """Forget the streaming state (the next chunk starts like :meth:`apply`)."""
+        self._state = None
+
+    def process(self, chunk: np.ndarray) -> np.ndarray:
+        """Filter the next chunk of a stream, carrying the state; any length m >= 0.
+
+        Parameters
+        ----------
+        chunk : ndarray, shape (m, C), mV
+
+        Returns
+        -------
+        ndarray, shape (m, C), mV
+        """
+        arr = _as_2d(chunk, "chunk")
+        if not self.active or arr.shape[0] == 0:
+            return arr.copy()
+        if self._state is None:
+            self._state = self._initial_state(arr[0])
+        elif self._state.shape[2] != arr.shape[1]:
+            raise ValueError(f"chunk has {arr.shape[1]} channels, the stream has {self._state.shape[2]}")
+        y, self._state = _sosfilt_kernel(self.sos_, arr, self._state)
+        return y
+
+
+# ----------------------------------------------------------------------------- whole chain
+def extract_features(emg: np.ndarray, fs_hz: float, cfg: FeatureConfig | None = None) -> np.ndarray:
+    """Amplitude features of a whole recording at the EMG rate: denoise -> RMS -> LPF.
+
+    Parameters
+    ----------
+    emg : ndarray, shape (n, C), mV
+        Raw EMG.
+    fs_hz : float
+        Its sample rate, Hz.
+    cfg : FeatureConfig, optional
+        Settings (paper defaults when omitted).
+
+    Returns
+    -------
+    ndarray, shape (n, C), mV RMS
+        ``E_LPF`` at the EMG rate; pass through :func:`decimate` with ``cfg.decimation(fs_hz)``
+        (or use :func:`extract_decimated`) for the model rate.
+    """
+    cfg = cfg or FeatureConfig()
+    x = _as_2d(emg, "emg")
+    if not np.all(np.isfinite(x)):
+        bad = np.argwhere(~np.isfinite(x))[0]
+        raise ValueError(f"emg holds a non-finite value (first at row {bad[0]}, channel {bad[1]})")
+    if cfg.denoise:
+        x = Denoiser.from_config(cfg, fs_hz).apply(x)
+    return lowpass(moving_rms(x, cfg.rms_window), cfg.lpf_zeta)
+
+
+def extract_decimated(emg: np.ndarray, fs_hz: float, cfg: FeatureConfig | None = None) -> np.ndarray:
+    """:func:`extract_features` followed by :func:`decimate` to ``cfg.model_rate_hz``.
+
+    Returns
+    -------
+    ndarray, shape (n // factor, C), mV RMS
+        Row ``k`` is the feature at EMG sample ``(k + 1) * factor - 1``.
+    """
+    cfg = cfg or FeatureConfig()
+    return decimate(extract_features(emg, fs_hz, cfg), cfg.decimation(fs_hz))
+
+
+# ----------------------------------------------------------------------------- decimation
+def decimate(x: np.ndarray, factor: int) -> np.ndarray:
+    """Keep the last sample of each block of ``factor``: ``x[factor - 1::factor]``.
+
+    Causal (row ``k`` only depends on samples up to ``(k + 1) * factor - 1``) and without an
+    extra anti-alias filter, which Eq. 2 makes unnecessary (see :func:`alias_gain`). A
+    trailing incomplete block is dropped.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, ...)
+    factor : int
+        >= 1 (``FeatureConfig.decimation(fs_hz)``).
+
+    Returns
+    -------
+    ndarray, shape (n // factor, ...)
+    """
+    factor = int(factor)
+    if factor < 1:
+        raise ValueError(f"decimation factor must be >= 1, got {factor}")
+    return np.asarray(x)[factor - 1 :: factor]
+
+
+class StreamingDecimator:
+    """Streaming form of :func:`decimate`: equal to the batch result for any chunking.
+
+    Parameters
+    ----------
+    factor : int
+        Keep every ``factor``-th sample (the last of each block), >= 1.
+    """
+
+    def __init__(self, factor: int) -> None:
+        if int(factor) < 1:
+            raise ValueError(f"decimation factor must be >= 1, got {factor}")
+        self.factor = int(factor)
+        self._seen = 0
+
+    def reset(self) -> None:
+        """Start a new stream (the next sample is sample 0)."""
+        self._seen = 0
+
+    def process(self, chunk: np.ndarray) -> np.ndarray:
+        """Rows of ``chunk`` (shape (m, ...)) that the batch :func:`decimate` keeps."""
+        arr = np.asarray(chunk)
+        start = (self.factor - 1 - self._seen) % self.factor
+        self._seen += arr.shape[0]
+        return arr[start :: self.factor]
+
+
+# ----------------------------------------------------------------------------- streaming
+class StreamingFeatures:
+    """Online form of :func:`extract_features` with carried state.
+
+    Parameters
+    ----------
+    cfg : FeatureConfig
+        Settings (the same object the batch features were computed with).
+    n_channels : int
+        C, the number of EMG channels of the stream.
+    fs_hz : float
+        EMG rate, Hz.
+
+    Notes
+    -----
+    Holds the denoiser's filter state, the last ``N - 1`` squared samples (the RMS history)
+    and the last low-pass output. ``process`` on consecutive chunks returns the same values
+    as :func:`extract_features` on their concatenation, to 1e-9, for any chunk sizes
+    (including 0 and 1); a chunk of 50 samples x 6 channels takes about 10 us without the
+    denoiser (see ``docs/signals.md``).
+    """
+
+    def __init__(self, cfg: FeatureConfig, n_channels: int, fs_hz: float) -> None:
+        if int(n_channels) < 1:
+            raise ValueError(f"n_channels must be >= 1, got {n_channels}")
+        if not fs_hz > 0:
+            raise ValueError(f"fs_hz must be > 0, got {fs_hz}")
+        self.cfg = cfg
+        self.n_channels = int(n_channels)
+        self.fs_hz = float(fs_hz)
+        self.denoiser: Denoiser | None = Denoiser.from_config(cfg, fs_hz) if cfg.denoise else None
+        self._b, self._a = _lpf_coeffs(cfg.lpf_zeta)
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new stream: zero RMS history, ``E_LPF[-1] = 0``, fresh denoiser state."""
+        n = self.cfg.rms_window
+        self._hist = np.zeros((n - 1, self.n_channels))  # last N-1 squared samples
+        self._zi = np.zeros((1, self.n_channels))  # lfilter state (1 - zeta) * y[-1]
+        if self.denoiser is not None:
+            self.denoiser.reset()
+
+    def process(self, chunk: np.ndarray) -> np.ndarray:
+        """Features of the next chunk.
+
+        Parameters
+        ----------
+        chunk : ndarray, shape (m, C), mV
+            Raw EMG samples that arrived since the last call, m >= 0.
+
+        Returns
+        -------
+        ndarray, shape (m, C), mV RMS
+            ``E_LPF`` for each sample of the chunk.
+        """
+        x = np.asarray(chunk, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != self.n_channels:
+            raise ValueError(f"chunk must have shape (m, {self.n_channels}), got {x.shape}")
+        m = x.shape[0]
+        if m == 0:
+            return np.zeros((0, self.n_channels))
+        # Every state update below rebinds (never mutates) the state arrays, so a chunk with
+        # NaN/inf can be rolled back: a non-finite sample poisons every later IIR output, in
+        # particular the chunk's last row, which is the only thing that needs checking.
+        saved = (self._hist, self._zi, None if self.denoiser is None else self.denoiser._state)
+        if self.denoiser is not None:
+            x = self.denoiser.process(x)
+        n = self.cfg.rms_window
+        ext = np.concatenate([self._hist, np.square(x)], axis=0)  # (N-1+m, C)
+        s = _window_sums(ext, n)[n - 1 :]  # full windows ending at each chunk sample
+        if n > 1:
+            self._hist = ext[m:]
+        np.maximum(s, 0.0, out=s)
+        s *= 1.0 / n
+        np.sqrt(s, out=s)
+        y, self._zi = _lfilter_kernel(self._b, self._a, s, self._zi)
+        if not np.isfinite(y[-1]).all():
+            self._hist, self._zi = saved[0], saved[1]
+            if self.denoiser is not None:
+                self.denoiser._state = saved[2]
+            raise ValueError("chunk holds a non-finite EMG value; it was discarded and the state kept")
+        return y
