@@ -60,3 +60,28 @@ class ArmModel(Protocol):
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """Joint torque the muscles must supply to hold the arm against gravity, shape (4,), N m."""
         ...
+
+
+# ---------------------------------------------------------------------------- shared frame
+#: Where the participant's right shoulder (glenohumeral centre) sits in the robot base frame, m.
+#: The person stands in front of the robot facing it (looking along -x of the base frame, i.e.
+#: facing the base frame's YZ-plane). Every backend uses this frame so that hand positions mean
+#: the same thing whichever arm model produced them.
+SHOULDER_IN_BASE_M: tuple[float, float, float] = (0.85, 0.05, 0.50)
+
+#: Rotation from the participant's thorax frame (x forward, y to the person's left, z up) to the
+#: robot base frame: the person faces -x, so forward = -x_base and left = -y_base (180 deg about z).
+R_BASE_FROM_THORAX: np.ndarray = np.diag([-1.0, -1.0, 1.0])
+R_BASE_FROM_THORAX.setflags(write=False)
+
+#: Hand position that every simulated participant reaches comfortably, robot base frame, m:
+#: 35 cm in front of the shoulder, 5 cm towards the midline and 20 cm below it.
+WORKSPACE_CENTER_M: tuple[float, float, float] = (
+    SHOULDER_IN_BASE_M[0] - 0.35,
+    SHOULDER_IN_BASE_M[1] - 0.05,
+    SHOULDER_IN_BASE_M[2] - 0.20,
+)
+
+#: Half side lengths of the box around :data:`WORKSPACE_CENTER_M` that every sampled
+#: participant can reach with physiological joint angles (checked by the tests), m.
+WORKSPACE_HALF_EXTENT_M: tuple[float, float, float] = (0.10, 0.12, 0.10)

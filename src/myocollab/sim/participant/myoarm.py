@@ -54,6 +54,7 @@ Positions, Jacobian rows and hand forces are in the robot base frame used by all
 from __future__ import annotations
 
 import importlib
+import math
 import threading
 import warnings
 from collections import OrderedDict
@@ -115,12 +116,6 @@ CROSSTALK_NEIGHBOURS: Mapping[str, Mapping[str, float]] = {
 #: Independent model joints driven by the recording's four angles (order of ``q_model``).
 MODEL_JOINTS: tuple[str, ...] = ("elbow_flexion_r", "elv_angle_r", "shoulder_elv_r", "shoulder_rot_r")
 
-#: ``q_model = offset + P @ q_recording`` (see the module docstring).
-ANGLE_MAP: dict[str, Any] = {
-    "offset": (0.0, 0.0, 0.0, 0.0),
-    "P": ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
-}
-
 #: Joints held away from 0 rad at the neutral pose (all other non-driven joints are 0):
 #: forearm mid-prone (hand-shake grip of a handle) and fingers closed around it.
 NEUTRAL_JOINTS: Mapping[str, float] = {
@@ -145,20 +140,20 @@ R_THORAX_FROM_MODEL.setflags(write=False)
 MODEL_TO_BASE: np.ndarray = np.asarray(R_BASE_FROM_THORAX) @ R_THORAX_FROM_MODEL
 MODEL_TO_BASE.setflags(write=False)
 
-#: Posture at which inverse kinematics starts and towards which it pulls the redundant DoF, rad
-#: (recording order: elbow, shoulder_x, shoulder_y, shoulder_z): elbow at 90 deg, humerus
-#: elevated 40 deg in a plane 75 deg forward of the abduction plane, no axial rotation. The
-#: myoArm participant stands so that this posture puts the hand at the shared
-#: ``WORKSPACE_CENTER_M`` (see :attr:`MyoArm.shoulder_base_m`).
-NOMINAL_Q: np.ndarray = np.array([1.57, 1.3, 0.7, 0.0])
-NOMINAL_Q.setflags(write=False)
+#: Posture in model coordinates (elbow_flexion_r, elv_angle_r, shoulder_elv_r, shoulder_rot_r),
+#: rad, at which inverse kinematics starts by default: elbow at 90 deg, humerus elevated 40 deg in
+#: a plane 75 deg forward of the abduction plane, no axial rotation. The myoArm participant
+#: stands so that this posture puts the hand at the shared ``WORKSPACE_CENTER_M`` (see
+#: :attr:`MyoArm.shoulder_base_m`); :attr:`MyoArm.nominal_q` is it in recording angles.
+NOMINAL_Q_MODEL: np.ndarray = np.array([1.57, 1.3, 0.7, 0.0])
+NOMINAL_Q_MODEL.setflags(write=False)
 
-#: Box that inverse kinematics keeps the recording angles in, rad. Narrower than the model's
-#: joint ranges: keeps the elevation away from the gimbal singularity at 0 (where the plane of
-#: elevation is undefined) and avoids strong axial rotation, where DELT2 and TRIlong passive
-#: forces reach hundreds of N and +-40 N at the hand is no longer producible.
-COMFORT_BOX: tuple[np.ndarray, np.ndarray] = (
-    np.array([0.2, 0.0, 0.03, -0.6]),
+#: Box (model coordinates, rad) that inverse kinematics keeps the posture in. Narrower than the
+#: model's joint ranges: keeps the elevation away from the coordinate singularity at 0 (where
+#: the plane of elevation is undefined) and avoids strong axial rotation, where DELT2 and
+#: TRIlong passive forces reach hundreds of N and +-40 N at the hand is no longer producible.
+COMFORT_BOX_MODEL: tuple[np.ndarray, np.ndarray] = (
+    np.array([0.2, 0.0, 0.1, -0.6]),
     np.array([2.2, 2.2, 1.6, 0.6]),
 )
 
@@ -331,20 +326,80 @@ class PostureQuantities:
     gravity_nm: np.ndarray
 
 
+def _rot_x(t: float) -> np.ndarray:
+    c, s = np.cos(t), np.sin(t)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _rot_y(t: float) -> np.ndarray:
+    c, s = np.cos(t), np.sin(t)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def shoulder_euler(r_sh: np.ndarray) -> np.ndarray:
+    """Recording shoulder angles (abduction, flexion, internal rotation), rad, of a humerus orientation.
+
+    Inverts ``R_sh = Ry(-flexion) @ Rx(-abduction) @ Rz(rotation)`` (the light model's intrinsic
+    Y-X-Z convention, thorax frame, identity with the arm hanging).
+    """
+    a = math.asin(min(1.0, max(-1.0, float(r_sh[1, 2]))))
+    b = math.atan2(-float(r_sh[0, 2]), float(r_sh[2, 2]))
+    c = math.atan2(float(r_sh[1, 0]), float(r_sh[1, 1]))
+    return np.array([a, b, c])
+
+
+def euler_rate_matrix(e: np.ndarray) -> np.ndarray:
+    """E with angular velocity (thorax frame) ``omega = E @ d(abduction, flexion, rotation)/dt``, (3, 3).
+
+    Columns: ``Ry(-b) @ (-e_x)``, ``-e_y`` and ``Ry(-b) @ Rx(-a) @ e_z`` for ``e = (a, b, c)``.
+    """
+    ca, sa = math.cos(e[0]), math.sin(e[0])
+    cb, sb = math.cos(e[1]), math.sin(e[1])
+    # Ry(-b) = [[cb, 0, -sb], [0, 1, 0], [sb, 0, cb]];  Rx(-a) e_z = (0, sa, ca)
+    return np.array([[-cb, 0.0, -sb * ca], [0.0, -1.0, sa], [-sb, 0.0, cb * ca]])
+
+
+def _inv3(m: np.ndarray) -> tuple[np.ndarray, float]:
+    """Inverse of a 3x3 matrix by cofactors and its scaled determinant (|det| / prod of column norms)."""
+    (a, b, c), (d, e, f), (g, h, i) = m.tolist()
+    A, B, C = e * i - f * h, -(d * i - f * g), d * h - e * g
+    det = a * A + b * B + c * C
+    norms = math.sqrt((a * a + d * d + g * g) * (b * b + e * e + h * h) * (c * c + f * f + i * i))
+    scaled = abs(det) / norms if norms > 0 else 0.0
+    if det == 0.0:
+        return np.full((3, 3), np.inf), 0.0
+    inv = np.array(
+        [
+            [A, -(b * i - c * h), b * f - c * e],
+            [B, a * i - c * g, -(a * f - c * d)],
+            [C, -(a * h - b * g), a * e - b * d],
+        ]
+    )
+    return inv / det, scaled
+
+
+def _wrap(x: np.ndarray) -> np.ndarray:
+    return (x + np.pi) % (2.0 * np.pi) - np.pi
+
+
 class _Evaluator:
-    """Queries MuJoCo at one posture (owns an MjData; not thread-safe)."""
+    """Queries MuJoCo at one posture (owns an MjData; not thread-safe).
+
+    ``qm`` are model coordinates (elbow_flexion_r, elv_angle_r, shoulder_elv_r, shoulder_rot_r);
+    ``q`` are the recording's angles (elbow, abduction, flexion, internal rotation).
+    """
 
     def __init__(self, prune: bool = True) -> None:
         import mujoco
 
         self._mj = mujoco
         self.c = _compiled(prune)
-        self.data = mujoco.MjData(self.c.model)
-        self._moment = np.zeros((self.c.model.nu, self.c.model.nv))
-        self._bias = np.zeros(self.c.model.nv)
-        self._jacp = np.zeros((3, self.c.model.nv))
-        self.P = np.asarray(ANGLE_MAP["P"], dtype=float)
-        self.offset = np.asarray(ANGLE_MAP["offset"], dtype=float)
+        m = self.c.model
+        self.data = mujoco.MjData(m)
+        self._moment = np.zeros((m.nu, m.nv))
+        self._bias = np.zeros(m.nv)
+        self._jacp = np.zeros((3, m.nv))
+        self._jacr = np.zeros((3, m.nv))
         self.n_evaluations = 0
         self._shoulder_base = np.zeros(3)
         cp = self.c.couplings
@@ -352,48 +407,144 @@ class _Evaluator:
         self._dep_dadr = np.array([t[1] for t in cp], dtype=int)
         self._dep_k = np.array([t[2] for t in cp], dtype=int)
         self._dep_poly = np.array([t[3] for t in cp], dtype=float).reshape(len(cp), 5)
-        self._C0 = np.zeros((self.c.model.nv, 4))
+        self._C0 = np.zeros((m.nv, 4))
         self._C0[self.c.indep_dofs, np.arange(4)] = 1.0
-        # stand so that NOMINAL_Q puts the hand at the shared workspace centre
-        self.kinematics(NOMINAL_Q)
+        self.data.qpos[:] = self.c.qpos_neutral
+        self.data.qvel[:] = 0.0
+        self.kin_model(np.zeros(4))
+        self._hum0 = np.array(self.data.xmat[self.c.humerus_body], dtype=float).reshape(3, 3)
+        self._last: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        # stand so that NOMINAL_Q_MODEL puts the hand at the shared workspace centre
+        self.kin_model(NOMINAL_Q_MODEL)
         self._shoulder_base = np.asarray(WORKSPACE_CENTER_M, dtype=float) - self.hand()
 
-    def to_model(self, q: np.ndarray) -> np.ndarray:
-        return self.offset + self.P @ q
-
-    def set_posture(self, q: np.ndarray) -> np.ndarray:
-        """Fill qpos from recording angles ``q`` (4,); returns the coupling Jacobian C (nv, 4) @ P."""
-        c = self.c
-        qm = self.to_model(q)
-        qpos = c.qpos_neutral.copy()
-        qpos[c.indep_qpos] = qm
+    # ----------------------------------------------------------------- model coordinates
+    def _dependent(self, qm: np.ndarray) -> np.ndarray:
         x = qm[self._dep_k]
         pc = self._dep_poly
-        qpos[self._dep_qadr] = pc[:, 0] + x * (pc[:, 1] + x * (pc[:, 2] + x * (pc[:, 3] + x * pc[:, 4])))
+        return pc[:, 0] + x * (pc[:, 1] + x * (pc[:, 2] + x * (pc[:, 3] + x * pc[:, 4])))
+
+    def coupling(self, qm: np.ndarray) -> np.ndarray:
+        """C = d qpos / d qm (nv, 4) at model coordinates ``qm`` (from the equality polynomials)."""
+        x = qm[self._dep_k]
+        pc = self._dep_poly
         C = self._C0.copy()
         C[self._dep_dadr, self._dep_k] = pc[:, 1] + x * (2.0 * pc[:, 2] + x * (3.0 * pc[:, 3] + x * 4.0 * pc[:, 4]))
-        self.data.qpos[:] = qpos
-        self.data.qvel[:] = 0.0
-        return C @ self.P
+        return C
 
-    def kinematics(self, q: np.ndarray) -> np.ndarray:
-        """Forward kinematics only; returns C @ P."""
-        CP = self.set_posture(q)
+    def pose(self, qm: np.ndarray) -> None:
+        """Write qpos for model coordinates ``qm`` and run ``mj_kinematics`` (no comPos)."""
+        qpos = self.data.qpos
+        qpos[self.c.indep_qpos] = qm
+        qpos[self._dep_qadr] = self._dependent(qm)
         self._mj.mj_kinematics(self.c.model, self.data)
-        self._mj.mj_comPos(self.c.model, self.data)
-        return CP
 
+    def kin_model(self, qm: np.ndarray) -> np.ndarray:
+        """Forward kinematics (and ``mj_comPos``) at model coordinates; returns C (nv, 4)."""
+        qm = np.asarray(qm, dtype=float)
+        self.pose(qm)
+        self._mj.mj_comPos(self.c.model, self.data)
+        return self.coupling(qm)
+
+    def humerus_rotation(self) -> np.ndarray:
+        """R_sh (3, 3): humerus orientation in the thorax frame relative to the hanging arm."""
+        x = np.asarray(self.data.xmat[self.c.humerus_body]).reshape(3, 3)
+        return R_THORAX_FROM_MODEL @ x @ self._hum0.T @ R_THORAX_FROM_MODEL.T
+
+    def euler_jacobian(self, C: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """d(abduction, flexion, rotation) / d(elv_angle, shoulder_elv, shoulder_rot), (3, 3)."""
+        self._mj.mj_jacBody(self.c.model, self.data, None, self._jacr, self.c.humerus_body)
+        omega = R_THORAX_FROM_MODEL @ self._jacr @ C[:, 1:]
+        return _inv3(euler_rate_matrix(e))[0] @ omega
+
+    def rec_from_model(self, qm: np.ndarray) -> np.ndarray:
+        """Recording angles (4,) of model coordinates ``qm`` (4,) (forward map)."""
+        qm = np.asarray(qm, dtype=float)
+        self.kin_model(qm)
+        return np.concatenate([[qm[0]], shoulder_euler(self.humerus_rotation())])
+
+    def model_from_rec(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Model coordinates for recording angles ``q`` by Newton's method.
+
+        Returns ``(qm, T)`` with ``T = d qm / d q`` (4, 4); MjData is left posed at ``qm``
+        (kinematics done) and the returned C of that posture is cached in ``self.C``.
+        """
+        target = q[1:]
+        D: np.ndarray | None = None
+        if self._last is not None and np.max(np.abs(_wrap(q - self._last[0]))) < 0.3:
+            # first-order prediction from the previous solution: dq_model = T dq
+            q_prev, qm_prev, D, T_prev = self._last
+            qm = qm_prev + T_prev @ _wrap(q - q_prev)
+        else:
+            # spherical angles of the humerus axis as the first guess
+            rot = _rot_y(-q[2]) @ _rot_x(-q[1])
+            down = -rot[:, 2]
+            se0 = float(np.arccos(np.clip(-down[2], -1.0, 1.0)))
+            ea0 = float(np.arctan2(down[0], -down[1]))
+            qm = np.array([q[0], ea0, max(se0, 0.05), q[3]])
+        qm[0] = q[0]
+        # chord Newton: reuse the Jacobian of the previous posture while it converges fast
+        converged = False
+        prev = np.inf
+        for _ in range(40):
+            self.pose(qm)
+            e = shoulder_euler(self.humerus_rotation())
+            r = e - target
+            if np.any(np.abs(r) > np.pi):
+                r = _wrap(r)
+            err = float(np.max(np.abs(r)))
+            if err < 1e-9:
+                converged = True
+                break
+            if D is None or err > 0.1 * prev:
+                self._mj.mj_comPos(self.c.model, self.data)
+                D = self.euler_jacobian(self.coupling(qm), e)
+            prev = err
+            Dinv, scaled = _inv3(D)
+            step = Dinv @ r if scaled > 1e-12 else np.linalg.lstsq(D, r, rcond=None)[0]
+            n = float(np.max(np.abs(step)))
+            if n > 0.3:
+                step *= 0.3 / n
+            qm[1:] -= step
+        if not converged:
+            raise ValueError(
+                f"recording angles {np.round(q, 4).tolist()} rad have no myoArm posture "
+                f"(shoulder orientation unreachable by elv_angle/shoulder_elv/shoulder_rot)"
+            )
+        self._mj.mj_comPos(self.c.model, self.data)
+        C = self.coupling(qm)
+        D = self.euler_jacobian(C, e)
+        Dinv, scaled = _inv3(D)
+        if not scaled > 1e-4:
+            raise ValueError(
+                f"recording angles {np.round(q, 4).tolist()} rad put myoArm's shoulder at its coordinate "
+                f"singularity (humerus elevation {np.degrees(qm[2]):.1f} deg; the plane of elevation is "
+                "undefined with the arm hanging)"
+            )
+        T = np.zeros((4, 4))
+        T[0, 0] = 1.0
+        T[1:, 1:] = Dinv
+        self._last = (q.copy(), qm.copy(), D, T)
+        self.C = C
+        return qm, T
+
+    # ----------------------------------------------------------------- queries
     def hand(self) -> np.ndarray:
         p = np.array(self.data.site_xpos[self.c.site_id], dtype=float)
         return MODEL_TO_BASE @ (p - self.c.shoulder_model_m) + self._shoulder_base
 
-    def jac(self, CP: np.ndarray) -> np.ndarray:
+    def jac(self, CT: np.ndarray) -> np.ndarray:
         self._mj.mj_jacSite(self.c.model, self.data, self._jacp, None, self.c.site_id)
-        return MODEL_TO_BASE @ self._jacp @ CP
+        return MODEL_TO_BASE @ self._jacp @ CT
+
+    def kinematics(self, q: np.ndarray) -> np.ndarray:
+        """Pose MjData at recording angles ``q``; returns C @ T = d qpos / d q, (nv, 4)."""
+        _, T = self.model_from_rec(np.asarray(q, dtype=float))
+        return self.C @ T
 
     def evaluate(self, q: np.ndarray) -> PostureQuantities:
         mj, m, d, c = self._mj, self.c.model, self.data, self.c
-        CP = self.kinematics(q)
+        CT = self.kinematics(q)
         mj.mj_tendon(m, d)
         mj.mj_transmission(m, d)
         d.actuator_velocity[:] = 0.0
@@ -407,14 +558,14 @@ class _Evaluator:
         mj.mj_comVel(m, d)
         mj.mj_rne(m, d, 0, self._bias)
         self.n_evaluations += 1
-        moment = -(CP.T @ self._moment[c.muscle_ids].T)
+        moment = -(CT.T @ self._moment[c.muscle_ids].T)
         return PostureQuantities(
             hand_m=self.hand(),
-            jacobian=self.jac(CP),
+            jacobian=self.jac(CT),
             moment_arms=moment,
             max_active_n=np.maximum(f_full - f_pass, 0.0),
             passive_n=np.maximum(f_pass, 0.0),
-            gravity_nm=CP.T @ self._bias,
+            gravity_nm=CT.T @ self._bias,
         )
 
 
@@ -522,8 +673,11 @@ class MyoArm:
         self._ev = _Evaluator()
         self._strength = np.asarray(params.strength, dtype=float)
         self._cache: OrderedDict[bytes, PostureQuantities] = OrderedDict()
-        lo, hi = self.joint_limits()
-        self._q_lo, self._q_hi = lo, hi
+        rng_m = self._ev.c.model_range
+        self._box_lo = np.maximum(COMFORT_BOX_MODEL[0], rng_m[:, 0])
+        self._box_hi = np.minimum(COMFORT_BOX_MODEL[1], rng_m[:, 1])
+        self.nominal_q: np.ndarray = self.from_model_coordinates(NOMINAL_Q_MODEL)
+        """:data:`NOMINAL_Q_MODEL` in recording angles (4,) rad; its hand point is ``WORKSPACE_CENTER_M``."""
 
     # -------------------------------------------------------------------- bookkeeping
     @property
@@ -535,7 +689,7 @@ class MyoArm:
     def shoulder_base_m(self) -> np.ndarray:
         """Glenohumeral centre (at q = 0) in the robot base frame, (3,) m.
 
-        The backend places the participant so that :data:`NOMINAL_Q` puts the hand at the
+        The backend places the participant so that :data:`NOMINAL_Q_MODEL` puts the hand at the
         shared ``WORKSPACE_CENTER_M``: myoArm's segments (humerus 0.29 m, forearm and hand to
         the grip 0.30 m) differ from the light model's, and holding the workspace with the
         upper arm hanging close to the trunk would put DELT2 into its large-passive-force region.
@@ -547,14 +701,21 @@ class MyoArm:
         """Number of MuJoCo posture evaluations so far (cache misses)."""
         return self._ev.n_evaluations
 
-    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        """The model's joint ranges in recording coordinates, each (4,) rad (lower, upper)."""
-        P = self._ev.P
-        lo_m, hi_m = self._ev.c.model_range[:, 0], self._ev.c.model_range[:, 1]
-        # P is a signed permutation: map the box back
-        a = np.linalg.solve(P, lo_m - self._ev.offset)
-        b = np.linalg.solve(P, hi_m - self._ev.offset)
-        return np.minimum(a, b), np.maximum(a, b)
+    def from_model_coordinates(self, qm: np.ndarray) -> np.ndarray:
+        """Recording angles (4,) rad of myoArm model coordinates ``qm`` (4,) rad.
+
+        ``qm = (elbow_flexion_r, elv_angle_r, shoulder_elv_r, shoulder_rot_r)``; the shoulder
+        angles are the Y-X-Z Euler angles of the humerus (with the girdle it drags along)
+        relative to the thorax, as in the light model.
+        """
+        qm = np.asarray(qm, dtype=float)
+        if qm.shape != (4,) or not np.all(np.isfinite(qm)):
+            raise ValueError(f"qm must be a finite (4,) vector of model coordinates in rad, got {qm!r}")
+        return self._ev.rec_from_model(qm)
+
+    def to_model_coordinates(self, q: np.ndarray) -> np.ndarray:
+        """myoArm model coordinates (4,) rad for recording angles ``q`` (4,) rad (Newton solve)."""
+        return self._ev.model_from_rec(self._check_q(q))[0].copy()
 
     def _check_q(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
@@ -658,8 +819,9 @@ class MyoArm:
     ) -> np.ndarray:
         """Angles (4,) rad that put the hand at ``hand_pos_m`` (3,) m, nearest to ``q0``.
 
-        Damped least squares on the position error with the redundant DoF pulled towards
-        ``q0`` (default :data:`NOMINAL_Q`) in the null space, inside :data:`COMFORT_BOX`.
+        Damped least squares on the position error (in model coordinates) with the redundant
+        DoF pulled towards ``q0`` (default :data:`NOMINAL_Q_MODEL`) in the null space, inside
+        :data:`COMFORT_BOX_MODEL`.
 
         Raises
         ------
@@ -669,32 +831,31 @@ class MyoArm:
         target = np.asarray(hand_pos_m, dtype=float)
         if target.shape != (3,) or not np.all(np.isfinite(target)):
             raise ValueError(f"hand_pos_m must be a finite (3,) position in m, got {target!r}")
-        ref = NOMINAL_Q.copy() if q0 is None else self._check_q(q0).copy()
-        lo = np.maximum(COMFORT_BOX[0], self._q_lo)
-        hi = np.minimum(COMFORT_BOX[1], self._q_hi)
-        q = np.clip(ref, lo, hi)
+        ref = NOMINAL_Q_MODEL.copy() if q0 is None else self.to_model_coordinates(q0)
+        lo, hi = self._box_lo, self._box_hi
+        qm = np.clip(ref, lo, hi)
         lam2 = 1e-6
         err = np.full(3, np.inf)
         for _ in range(max_iter):
-            CP = self._ev.kinematics(q)
+            C = self._ev.kin_model(qm)
             err = target - self._ev.hand()
             if np.linalg.norm(err) < tol_m:
                 break
-            Jq = self._ev.jac(CP)
+            Jq = self._ev.jac(C)
             JJt = Jq @ Jq.T + lam2 * np.eye(3)
             step = Jq.T @ np.linalg.solve(JJt, err)
             null = np.eye(4) - np.linalg.pinv(Jq, rcond=1e-6) @ Jq  # exact null space of J
-            step = step + 0.3 * null @ (ref - q)
+            step = step + 0.3 * null @ (ref - qm)
             n = np.linalg.norm(step)
             if n > 0.2:
                 step *= 0.2 / n
-            q = np.clip(q + step, lo, hi)
+            qm = np.clip(qm + step, lo, hi)
         if np.linalg.norm(err) > 5e-3:
             raise ValueError(
                 f"myoArm cannot reach hand position {np.round(target, 4).tolist()} m inside its comfortable "
                 f"posture box (residual {np.linalg.norm(err) * 1000:.1f} mm)"
             )
-        return q
+        return self._ev.rec_from_model(qm)
 
 
 def make_myoarm(rng: np.random.Generator | None = None) -> MyoArm:
