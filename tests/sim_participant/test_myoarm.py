@@ -12,22 +12,29 @@ from myocollab.sim.participant.base import WORKSPACE_CENTER_M, WORKSPACE_HALF_EX
 from myocollab.sim.participant.myoarm import (
     MYOARM_MUSCLES,
     MYOARM_RECORDED,
-    NOMINAL_Q,
+    NOMINAL_Q_MODEL,
     MyoArm,
     MyoArmParams,
 )
 
-#: Postures inside the comfortable box (recording order elbow, plane, elevation, rotation), rad.
-POSTURES = [
-    NOMINAL_Q.copy(),
+#: Postures inside the comfortable box in model coordinates (elbow_flexion, elv_angle,
+#: shoulder_elv, shoulder_rot), rad; the tests convert them to recording angles.
+POSTURES_MODEL = [
+    NOMINAL_Q_MODEL.copy(),
     np.array([1.2, 1.5, 0.9, 0.2]),
     np.array([1.9, 1.1, 0.5, -0.3]),
 ]
+IDS = ["nominal", "high", "flexed"]
 
 
 @pytest.fixture(scope="module")
 def arm() -> MyoArm:
     return MyoArm(None)
+
+
+@pytest.fixture(scope="module")
+def postures(arm: MyoArm) -> list[np.ndarray]:
+    return [arm.from_model_coordinates(qm) for qm in POSTURES_MODEL]
 
 
 def idx(name: str) -> int:
@@ -36,7 +43,7 @@ def idx(name: str) -> int:
 
 def test_satisfies_protocol_and_shapes(arm: MyoArm) -> None:
     assert isinstance(arm, ArmModel)
-    q = NOMINAL_Q
+    q = arm.nominal_q
     M = len(arm.muscle_names)
     assert 20 <= M <= 30
     assert arm.recorded_muscles == MYOARM_RECORDED
@@ -55,48 +62,53 @@ def test_satisfies_protocol_and_shapes(arm: MyoArm) -> None:
 
 
 def test_nominal_posture_is_at_the_shared_workspace_centre(arm: MyoArm) -> None:
-    np.testing.assert_allclose(arm.hand_position(NOMINAL_Q), WORKSPACE_CENTER_M, atol=1e-9)
+    np.testing.assert_allclose(arm.hand_position(arm.nominal_q), WORKSPACE_CENTER_M, atol=1e-9)
 
 
-@pytest.mark.parametrize("q", POSTURES, ids=["nominal", "high", "flexed"])
-def test_moment_arm_signs_follow_anatomy(arm: MyoArm, q: np.ndarray) -> None:
-    R = arm.moment_arms(q)
-    elbow, _plane, elev, rot = 0, 1, 2, 3
+@pytest.mark.parametrize("k", range(3), ids=IDS)
+def test_moment_arm_signs_follow_anatomy(arm: MyoArm, postures: list[np.ndarray], k: int) -> None:
+    R = arm.moment_arms(postures[k])
+    elbow, abd, flex, rot = 0, 1, 2, 3
     for flexor in ("BIClong", "BICshort", "BRA", "BRD"):
         assert R[elbow, idx(flexor)] > 0.01, flexor  # > 10 mm elbow flexion moment arm
     for extensor in ("TRIlong", "TRIlat", "TRImed", "ANC"):
         assert R[elbow, idx(extensor)] < -0.005, extensor
     for mono in ("TRIlat", "TRImed", "ANC", "BRA", "BRD"):
         np.testing.assert_allclose(R[1:, idx(mono)], 0.0, atol=1e-9)  # cross the elbow only
-    # plane of elevation 60-90 deg: elevation is (mostly) forward flexion
-    assert R[elev, idx("DELT1")] > 0.01  # anterior deltoid flexes the shoulder
-    assert R[elev, idx("DELT3")] < -0.005  # posterior deltoid extends it
+    assert R[flex, idx("DELT1")] > 0.01  # anterior deltoid flexes the shoulder
+    assert R[flex, idx("DELT3")] < -0.005  # posterior deltoid extends it
     for extensor in ("LAT2", "TMAJ"):
-        assert R[elev, idx(extensor)] < -0.01, extensor
+        assert R[flex, idx(extensor)] < -0.01, extensor
+    # (MoBL's DELT2 has almost no abduction leverage below ~30 deg of elevation, so only SUPSP)
+    assert R[abd, idx("SUPSP")] > 0.01
+    for adductor in ("PECM3", "LAT2", "TMAJ"):
+        assert R[abd, idx(adductor)] < -0.005, adductor
     for internal in ("SUBSC", "PECM1"):
         assert R[rot, idx(internal)] > 0.01, internal  # + axial rotation is internal
     for external in ("INFSP", "TMIN"):
         assert R[rot, idx(external)] < -0.01, external
 
 
-@pytest.mark.parametrize("q", POSTURES, ids=["nominal", "high", "flexed"])
-def test_moment_arms_equal_minus_length_gradient(arm: MyoArm, q: np.ndarray) -> None:
+@pytest.mark.parametrize("k", range(3), ids=IDS)
+def test_moment_arms_equal_minus_length_gradient(arm: MyoArm, postures: list[np.ndarray], k: int) -> None:
+    q = postures[k]
     """Virtual work through the girdle coupling: R = -dL/dq (finite differences of MuJoCo lengths)."""
     R = arm.moment_arms(q)
-    eps = 1e-5
+    eps = 1e-4
     dL = np.stack(
         [(arm.muscle_lengths(q + eps * e) - arm.muscle_lengths(q - eps * e)) / (2 * eps) for e in np.eye(4)]
     )
     np.testing.assert_allclose(R, -dL, atol=2e-6)
 
 
-@pytest.mark.parametrize("q", POSTURES, ids=["nominal", "high", "flexed"])
-def test_jacobian_matches_finite_differences(arm: MyoArm, q: np.ndarray) -> None:
-    eps = 1e-6
+@pytest.mark.parametrize("k", range(3), ids=IDS)
+def test_jacobian_matches_finite_differences(arm: MyoArm, postures: list[np.ndarray], k: int) -> None:
+    q = postures[k]
+    eps = 1e-4  # Newton solves the angle map to 1e-9 rad: keep FD steps well above it
     Jfd = np.stack(
         [(arm.hand_position(q + eps * e) - arm.hand_position(q - eps * e)) / (2 * eps) for e in np.eye(4)], axis=1
     )
-    np.testing.assert_allclose(arm.jacobian(q), Jfd, atol=1e-7)
+    np.testing.assert_allclose(arm.jacobian(q), Jfd, atol=2e-6)
 
 
 def _potential_energy(arm: MyoArm, q: np.ndarray) -> float:
@@ -105,25 +117,26 @@ def _potential_energy(arm: MyoArm, q: np.ndarray) -> float:
     return float(g * np.sum(m.body_mass * d.xipos[:, 2]))
 
 
-@pytest.mark.parametrize("q", POSTURES, ids=["nominal", "high", "flexed"])
-def test_gravity_torque_is_gradient_of_potential_energy(arm: MyoArm, q: np.ndarray) -> None:
-    eps = 1e-6
+@pytest.mark.parametrize("k", range(3), ids=IDS)
+def test_gravity_torque_is_gradient_of_potential_energy(arm: MyoArm, postures: list[np.ndarray], k: int) -> None:
+    q = postures[k]
+    eps = 1e-4
     dV = np.array(
         [(_potential_energy(arm, q + eps * e) - _potential_energy(arm, q - eps * e)) / (2 * eps) for e in np.eye(4)]
     )
-    np.testing.assert_allclose(arm.gravity_torque(q), dV, atol=1e-5)
+    np.testing.assert_allclose(arm.gravity_torque(q), dV, atol=1e-5, rtol=1e-6)
     g = arm.gravity_torque(q)
     assert g[0] > 0.5  # holding the forearm up needs flexion torque
     assert g[2] > 2.0  # holding the arm elevated needs elevation torque
 
 
 def test_forces_are_physiological(arm: MyoArm) -> None:
-    fa = arm.max_active_force(NOMINAL_Q)
-    fp = arm.passive_force(NOMINAL_Q)
+    fa = arm.max_active_force(arm.nominal_q)
+    fp = arm.passive_force(arm.nominal_q)
     assert np.all(fa >= 0) and np.all(fp >= 0)
     assert fa[idx("BIClong")] > 200 and fa[idx("TRIlong")] > 300 and fa[idx("DELT1")] > 300
     # triceps is stretched by elbow flexion: passive force grows
-    q_ext, q_flex = NOMINAL_Q.copy(), NOMINAL_Q.copy()
+    q_ext, q_flex = arm.nominal_q.copy(), arm.nominal_q.copy()
     q_ext[0], q_flex[0] = 0.5, 2.2
     i = idx("TRIlong")
     assert arm.passive_force(q_flex)[i] > arm.passive_force(q_ext)[i]
@@ -135,7 +148,8 @@ def test_pruned_model_equals_full_model() -> None:
 
     full = myoarm._Evaluator(prune=False)
     pruned = myoarm._Evaluator(prune=True)
-    for q in POSTURES:
+    for qm in POSTURES_MODEL:
+        q = pruned.rec_from_model(qm)
         a, b = full.evaluate(q), pruned.evaluate(q)
         for field in ("hand_m", "jacobian", "moment_arms", "max_active_n", "passive_n", "gravity_nm"):
             np.testing.assert_allclose(getattr(a, field), getattr(b, field), atol=1e-9, err_msg=field)
@@ -153,7 +167,7 @@ def _share(arm: MyoArm, q: np.ndarray, force: np.ndarray, lam: float = 1e-3) -> 
 
 @pytest.mark.parametrize("axis,sign", list(itertools.product(range(3), (1.0, -1.0))))
 def test_torque_balance_of_solved_activations(arm: MyoArm, axis: int, sign: float) -> None:
-    q = NOMINAL_Q
+    q = arm.nominal_q
     F = np.zeros(3)
     F[axis] = 40.0 * sign
     a = _share(arm, q, F, lam=1e-6)
@@ -202,7 +216,7 @@ def test_bad_inputs_have_clear_messages(arm: MyoArm) -> None:
     with pytest.raises(ValueError, match="finite"):
         arm.jacobian(np.array([np.inf, 0, 0, 0]))
     with pytest.raises(ValueError, match="activation"):
-        arm.hand_force(NOMINAL_Q, np.zeros(3))
+        arm.hand_force(arm.nominal_q, np.zeros(3))
     with pytest.raises(TypeError, match="Generator"):
         MyoArm(3)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="strength"):
@@ -222,19 +236,20 @@ def test_same_seed_same_participant_other_seed_differs() -> None:
     b = MyoArm(np.random.default_rng(11))
     c = MyoArm(np.random.default_rng(12))
     assert a.params == b.params
-    np.testing.assert_array_equal(a.max_active_force(NOMINAL_Q), b.max_active_force(NOMINAL_Q))
+    q = a.nominal_q
+    np.testing.assert_array_equal(a.max_active_force(q), b.max_active_force(q))
     np.testing.assert_array_equal(a.crosstalk(), b.crosstalk())
-    assert not np.allclose(a.max_active_force(NOMINAL_Q), c.max_active_force(NOMINAL_Q))
+    assert not np.allclose(a.max_active_force(q), c.max_active_force(q))
     assert not np.allclose(a.crosstalk(), c.crosstalk())
     # geometry is the person's skeleton model: identical for all participants
-    np.testing.assert_array_equal(a.moment_arms(NOMINAL_Q), c.moment_arms(NOMINAL_Q))
+    np.testing.assert_array_equal(a.moment_arms(q), c.moment_arms(q))
 
 
 def test_strength_scales_active_and_passive_force() -> None:
     s = np.linspace(0.5, 1.5, len(MYOARM_MUSCLES))
     base = MyoArm(None)
     strong = MyoArm(MyoArmParams(strength=tuple(s)))
-    q = np.array([1.0, 1.2, 0.4, 0.3])  # a posture with some passive force
+    q = base.from_model_coordinates(np.array([1.0, 1.2, 0.4, 0.3]))  # some passive force
     np.testing.assert_allclose(strong.max_active_force(q), s * base.max_active_force(q))
     np.testing.assert_allclose(strong.passive_force(q), s * base.passive_force(q))
     assert base.passive_force(q).max() > 10.0
@@ -244,7 +259,7 @@ def test_cache_reuses_evaluations() -> None:
     arm = MyoArm(MyoArmParams(posture_resolution_rad=1e-3))
     n0 = arm.n_evaluations
     for k in range(20):
-        q = NOMINAL_Q + 1e-5 * k  # all inside one 1e-3 rad cell
+        q = np.round(arm.nominal_q / 1e-3) * 1e-3 + 1e-5 * k  # all inside one 1e-3 rad cell
         arm.moment_arms(q)
         arm.max_active_force(q)
         arm.gravity_torque(q)
