@@ -91,10 +91,10 @@ class Demonstration:
 
     @property
     def fs_hz(self) -> float:
-        """Sample rate, Hz: ``meta["fs_hz"]`` or ``1 / median(diff(t))``."""
+        """Sample rate, Hz: ``meta["fs_hz"]`` or ``(N - 1) / (t[-1] - t[0])``."""
         if "fs_hz" in self.meta:
             return float(self.meta["fs_hz"])
-        return float(1.0 / np.median(np.diff(self.t)))
+        return float((self.n_samples - 1) / (self.t[-1] - self.t[0]))
 
     @property
     def demo_id(self) -> str:

@@ -13,7 +13,7 @@ The CSV contract: one header line, comma separated, no quotes, then one row per 
 
     t,emg1,emg2,emg3,emg4,emg5,emg6,elbow,shoulder_x,shoulder_y,shoulder_z,fx,fy,fz
 
-``t`` in s (uniformly sampled; the rate is inferred as ``1 / median(diff(t))``), EMG in mV
+``t`` in s (uniformly sampled; the rate is inferred as ``(n - 1) / (t[-1] - t[0])``), EMG in mV
 (any number of channels ``emg1..emgC``), angles in degrees, force in N. The angle block and the
 force block are each optional (all of it or none). Other headers are read through a
 :class:`~myocollab.data.columns.ColumnMap`. Values are written with Python's shortest
@@ -302,7 +302,8 @@ def _read_csv(p: Path, columns: ColumnMap | None, tolerances: ValidationConfig) 
         if extra:
             meta["warnings"] = [f"{src}: column(s) {', '.join(repr(c) for c in extra)} not mapped, ignored"]
     data = table.numeric(cmap.columns)
-    check_finite(data, cmap.columns, source=src, header_lines=table.header_lines)
+    check_finite(data, cmap.columns, source=src, t=data[:, 0] if cmap.t is not None else None,
+                 header_lines=table.header_lines)
     k = 0
     if cmap.t is not None:
         t = data[:, 0]

@@ -88,7 +88,7 @@ class ValidationConfig:
         A step between consecutive time stamps longer than this many nominal sample periods is
         an error (dropped samples). Must be > 1.
     jitter_tol : float
-        Warning when ``max |dt - dt0| / dt0`` exceeds this (dt0 = median step), dimensionless.
+        Warning when ``max |dt - dt_mean| / dt_mean`` exceeds this, dimensionless.
     rate_mismatch_tol : float
         Warning when a stored ``fs_hz`` differs from ``1 / median(dt)`` by more than this
         relative amount.
@@ -203,8 +203,9 @@ def check_time_axis(
     Returns
     -------
     fs_hz : float
-        ``1 / median(dt)``, rounded to 9 significant digits so that clocks built as
-        ``arange(n) / fs`` give back ``fs`` exactly.
+        ``(n - 1) / (t[-1] - t[0])`` (the mean rate, robust to jitter), rounded to 9 significant
+        digits so that clocks built as ``arange(n) / fs`` give back ``fs`` exactly. Gaps are
+        judged against the median step.
     warnings : list of str
         Rate-jitter warning, if any.
 
@@ -242,12 +243,13 @@ def check_time_axis(
             time_s=float(t[i]),
             **_row_info(i, header_lines),
         )
-    fs = float(f"{1.0 / dt0:.9g}")
+    dt_mean = float((t[-1] - t[0]) / (t.shape[0] - 1))
+    fs = float(f"{1.0 / dt_mean:.9g}")
     warnings: list[str] = []
-    jitter = float(np.max(np.abs(dt - dt0)) / dt0)
+    jitter = float(np.max(np.abs(dt - dt_mean)) / dt_mean)
     if jitter > cfg.jitter_tol:
         warnings.append(
-            f"{source}: sample-interval jitter {jitter * 100:.3g} % of the {dt0 * 1e3:.6g} ms period "
+            f"{source}: sample-interval jitter {jitter * 100:.3g} % of the {dt_mean * 1e3:.6g} ms mean period "
             f"(tolerance {cfg.jitter_tol * 100:g} %); treated as uniform at {fs:.6g} Hz"
         )
     return fs, warnings
