@@ -24,7 +24,9 @@ deep-lstm  [H[..., -1], theta], 3 stacked LSTM layers     concatenated none
 
 from __future__ import annotations
 
+import numpy as np
 import torch
+from scipy.special import expit as _expit
 from torch import nn
 
 from myocollab.force.config import NetConfig
@@ -172,13 +174,13 @@ class ForceNet(nn.Module):
             w_hh = getattr(self.lstm, f"weight_hh_l{layer}")
             b_ih = getattr(self.lstm, f"bias_ih_l{layer}")
             b_hh = getattr(self.lstm, f"bias_hh_l{layer}")
-            gates = torch.addmv(torch.addmv(b_ih + b_hh, w_ih, x), w_hh, h)
+            gates = torch.matmul(w_ih, x) + torch.matmul(w_hh, h) + (b_ih + b_hh)
             i, f, g, o = gates.chunk(4)
             c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
             h = torch.sigmoid(o) * torch.tanh(c)
             new.append((h, c))
             x = h
-        return torch.addmv(self.head.bias, self.head.weight, x), new
+        return torch.matmul(self.head.weight, x) + self.head.bias, new
 
     def adjacency(self, ang: torch.Tensor) -> torch.Tensor | None:
         """A[t] for angles (..., A), or None for networks without a graph."""
@@ -271,3 +273,95 @@ def build_net(arch: str, n_channels: int, n_angles: int, n_forces: int, cfg: Net
         raise ValueError(f"unknown network {arch!r}; choose one of {sorted(NETS)}")
     net: ForceNet = NETS[arch](n_channels, n_angles, n_forces, cfg)  # type: ignore[call-arg,arg-type]
     return net
+
+
+class NumpyStep:
+    """The streaming step of a :class:`ForceNet` in float64 NumPy (same weights, same math).
+
+    ``ForceNet.step`` costs ~0.3 ms per call in eager torch on this class of CPU (op dispatch
+    dominates for these tiny tensors); the same arithmetic on NumPy arrays takes a fraction of
+    that. Built from a trained network's parameters; the tests check it against both
+    ``ForceNet.forward`` (``nn.LSTM``) and ``ForceNet.step``.
+    """
+
+    def __init__(self, net: ForceNet):
+        self.arch = net.arch
+        self.cfg = net.cfg
+        p = {k: v.detach().to(torch.float64).cpu().numpy().copy() for k, v in net.named_parameters()}
+        self.layers = []
+        for layer in range(self.cfg.num_layers):
+            # one matrix [W_ih | W_hh] acting on [x; h]: a single mat-vec per layer
+            w = np.ascontiguousarray(np.concatenate([p[f"lstm.weight_ih_l{layer}"], p[f"lstm.weight_hh_l{layer}"]], axis=1))
+            self.layers.append((w, p[f"lstm.bias_ih_l{layer}"] + p[f"lstm.bias_hh_l{layer}"]))
+        self.w_f = p["head.weight"]
+        self.b_f = p["head.bias"]
+        self.hidden = self.cfg.hidden_size
+        self.act = {
+            "relu": lambda z: np.maximum(z, 0.0),
+            "tanh": np.tanh,
+            "elu": lambda z: np.where(z > 0, z, np.expm1(np.minimum(z, 0.0))),
+            "identity": lambda z: z,
+        }[self.cfg.graph_activation]
+        self.w_g = p.get("gconv.weight")
+        self.static = None
+        self.mlp = None
+        if self.arch == "aga-tgnn":
+            if "aga.static_logits" in p:
+                self.static = _row_softmax(p["aga.static_logits"])
+            else:
+                self.mlp = [(p[f"aga.l{i}.weight"], p[f"aga.l{i}.bias"]) for i in (1, 2, 3)]
+                self.n_nodes = int(round(np.sqrt(p["aga.l3.bias"].shape[0])))
+        elif self.arch == "fixed-tgnn":
+            self.static = _row_softmax(p["adj.static_logits"])
+
+    def adjacency(self, ang: np.ndarray) -> np.ndarray:
+        if self.static is not None:
+            return self.static
+        assert self.mlp is not None
+        (w1, b1), (w2, b2), (w3, b3) = self.mlp
+        z = np.maximum(w1 @ ang + b1, 0.0)
+        z = np.maximum(w2 @ z + b2, 0.0)
+        z = w3 @ z + b3
+        if self.cfg.logit_relu:
+            z = np.maximum(z, 0.0)
+        return _row_softmax(z.reshape(self.n_nodes, self.n_nodes))
+
+    def encode(self, lag: np.ndarray, ang: np.ndarray) -> np.ndarray:
+        """LSTM input of one step from lag (C, d1) and ang (A,)."""
+        if self.arch == "aga-tgnn":
+            return self.act(self.adjacency(ang) @ lag @ self.w_g).reshape(-1)
+        if self.arch == "fixed-tgnn":
+            return np.concatenate([self.act(self.static @ lag @ self.w_g).reshape(-1), ang])
+        if self.arch == "lstm-only":
+            return lag.reshape(-1)
+        if self.arch == "lstm":
+            return lag[:, -1].copy()
+        if self.arch == "deep-lstm":
+            return np.concatenate([lag[:, -1], ang])
+        raise ValueError(f"unknown architecture {self.arch!r}")
+
+    def init_state(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        z = np.zeros(self.hidden)
+        return [(z, z) for _ in self.layers]
+
+    def step(
+        self, lag: np.ndarray, ang: np.ndarray, state: list[tuple[np.ndarray, np.ndarray]]
+    ) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+        """One step: lag (C, d1), ang (A,), state -> (force (K,) normalised, new state)."""
+        x = self.encode(lag, ang)
+        hsz = self.hidden
+        new = []
+        for (w, b), (h, c) in zip(self.layers, state, strict=True):
+            gates = w @ np.concatenate((x, h)) + b
+            sig = _expit(gates)
+            c = sig[hsz : 2 * hsz] * c + sig[:hsz] * np.tanh(gates[2 * hsz : 3 * hsz])
+            h = sig[3 * hsz :] * np.tanh(c)
+            new.append((h, c))
+            x = h
+        return self.w_f @ x + self.b_f, new
+
+
+def _row_softmax(z: np.ndarray) -> np.ndarray:
+    # one global shift guards against overflow; softmax is invariant to it row by row
+    e = np.exp(z - z.max())
+    return e / e.sum(axis=-1, keepdims=True)

@@ -16,7 +16,7 @@ import torch
 from myocollab.config import FeatureConfig
 from myocollab.force.base import ForceEstimator, PreparedData
 from myocollab.force.config import NetConfig, TrainingConfig
-from myocollab.force.nets import ForceNet, State, build_net
+from myocollab.force.nets import ForceNet, NumpyStep, build_net
 from myocollab.force.pipeline import lag_stack
 from myocollab.force.training import Segment, TrainResult, fingerprint, train_net
 
@@ -150,7 +150,12 @@ class NeuralForceEstimator(ForceEstimator):
         run_id = fingerprint(
             {
                 "arch": self.arch,
-                "params": self.get_params(),
+                # epochs / patience / budget may change between an interrupted run and its resume
+                "params": {
+                    k: v
+                    for k, v in self.get_params().items()
+                    if k not in ("epochs", "patience_epochs", "max_train_s")
+                },
                 "spec": self.spec_.to_dict(),
                 "train_steps": [s.length for s in train],
                 "val_steps": [s.length for s in val],
@@ -172,6 +177,7 @@ class NeuralForceEstimator(ForceEstimator):
         )
         self.net_ = net
         self._net64: ForceNet | None = None
+        self._stepper: NumpyStep | None = None
         assert self.train_result_ is not None
         self.fit_info_.update(
             {
@@ -206,20 +212,28 @@ class NeuralForceEstimator(ForceEstimator):
     def history_len(self) -> int:
         return int(self.net_config().lag_d1)
 
-    def init_state(self) -> State:
-        return self.net64.init_state()
+    @property
+    def stepper(self) -> NumpyStep:
+        """NumPy float64 streaming step built from the trained weights (built once)."""
+        self._require_fitted()
+        if getattr(self, "_stepper", None) is None:
+            self._stepper = NumpyStep(self.net_)
+        assert self._stepper is not None
+        return self._stepper
 
-    def step_normalised(self, e_hist: np.ndarray, a_hist: np.ndarray, state: State) -> tuple[np.ndarray, State]:
-        lag = torch.from_numpy(np.ascontiguousarray(e_hist.T, dtype=np.float64))
-        ang = torch.from_numpy(np.ascontiguousarray(a_hist[-1], dtype=np.float64))
-        with torch.inference_mode():
-            y, state = self.net64.step(lag, ang, state)
-        return y.numpy(), state
+    def init_state(self) -> Any:
+        return self.stepper.init_state()
+
+    def step_normalised(self, e_hist: np.ndarray, a_hist: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
+        return self.stepper.step(e_hist.T, a_hist[-1], state)
 
     def adjacency(self, angles_deg: np.ndarray) -> np.ndarray | None:
         """Learned A(theta) (Eq. 6-7) at postures ``angles_deg`` (P, A) degrees -> (P, C, C)."""
         self._require_fitted()
-        a = np.atleast_2d(np.asarray(angles_deg, dtype=np.float64))
+        if self.arch not in ("aga-tgnn", "fixed-tgnn"):
+            return None
+        a = np.asarray(angles_deg, dtype=np.float64)
+        a = a.reshape(1, -1) if a.ndim == 1 else a
         if a.shape[1] != self.spec_.n_angles:
             raise ValueError(f"angles must have {self.spec_.n_angles} columns {list(self.spec_.angle_names)}, got {a.shape}")
         z = torch.from_numpy(self.scalers_["angles"].transform(a))
@@ -246,6 +260,7 @@ class NeuralForceEstimator(ForceEstimator):
         net.eval()
         self.net_ = net
         self._net64 = None
+        self._stepper = None
         self.train_result_ = None
 
 

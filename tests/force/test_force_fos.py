@@ -1,0 +1,85 @@
+"""Fast orthogonal search: exact recovery of a sparse polynomial, stopping, estimator behaviour."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from force_testdata import small_feature_config, synthetic_recording
+
+from myocollab.force.config import FOSConfig
+from myocollab.force.fos import CandidateSet, FOSEstimator, fast_orthogonal_search
+
+
+def _gram(p: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    n = p.shape[0]
+    return p.T @ p / n, p.T @ y / n, float(y @ y / n)
+
+
+def test_fos_recovers_known_sparse_polynomial_exactly() -> None:
+    rng = np.random.default_rng(3)
+    n = 2000
+    z = rng.standard_normal((n, 3))  # two "EMG" signals and one "angle"
+    cands = CandidateSet.build(["e1", "e2", "theta"], FOSConfig(lags=(0, 1), products=True))
+    p = cands.matrix(z)
+    truth = {"1": 2.0, "e1[t]": 3.0, "theta[t]*e2[t-1]": -0.5, "e1[t]*theta[t]": 1.25}
+    y = sum(c * p[:, cands.names.index(name)] for name, c in truth.items())
+    gram, cross, ysq = _gram(p, y)
+    res, prefix = fast_orthogonal_search(gram, cross, ysq, max_terms=20, min_reduction=1e-10, first=0)
+    got = {cands.names[i]: c for i, c in zip(res.selected, res.coef, strict=True)}
+    assert set(got) == set(truth)
+    for name, c in truth.items():
+        assert got[name] == pytest.approx(c, abs=1e-9)
+    assert res.mse_path[-1] == pytest.approx(0.0, abs=1e-12)
+    # the greedy path's residuals decrease and the prefix coefficients solve the sub-problem
+    assert np.all(np.diff(res.mse_path) <= 1e-12)
+    sel2 = res.selected[:2]
+    ls, *_ = np.linalg.lstsq(p[:, sel2], y, rcond=None)
+    np.testing.assert_allclose(prefix[1], ls, atol=1e-9)
+
+
+def test_fos_stops_at_threshold_and_max_terms() -> None:
+    rng = np.random.default_rng(4)
+    p = np.column_stack([np.ones(500), rng.standard_normal((500, 5))])
+    y = 1.0 + 2.0 * p[:, 1] + 0.01 * p[:, 2]
+    gram, cross, ysq = _gram(p, y)
+    res, _ = fast_orthogonal_search(gram, cross, ysq, max_terms=10, min_reduction=1e-2, first=0)
+    assert list(res.selected) == [0, 1]  # the 0.01 term reduces MSE by ~1e-4 < 1e-2
+    res2, _ = fast_orthogonal_search(gram, cross, ysq, max_terms=2, min_reduction=0.0, first=0)
+    assert len(res2.selected) == 2
+
+
+def test_fos_skips_collinear_candidates() -> None:
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal(300)
+    p = np.column_stack([np.ones(300), x, 2.0 * x, rng.standard_normal(300)])
+    y = 3.0 * x
+    gram, cross, ysq = _gram(p, y)
+    res, _ = fast_orthogonal_search(gram, cross, ysq, max_terms=4, min_reduction=0.0, first=0)
+    assert not ({1, 2} <= set(res.selected.tolist()))
+    assert np.all(np.isfinite(res.coef))
+
+
+def test_candidate_names_include_emg_angle_cross_terms() -> None:
+    cands = CandidateSet.build(["emg1", "elbow"], FOSConfig(lags=(0, 2)))
+    assert "emg1[t]*elbow[t]" in cands.names
+    assert "elbow[t]*emg1[t-2]" in cands.names
+    assert cands.names[0] == "1"
+    # 4 base terms -> 1 + 4 + 10 candidates
+    assert len(cands.names) == 15
+
+
+def test_fos_estimator_fits_and_lists_terms() -> None:
+    rec = synthetic_recording(12, 0)
+    est = FOSEstimator(max_terms=10, feature_config=small_feature_config()).fit([rec])
+    terms = est.terms()
+    assert set(terms) == {"fx", "fy", "fz"}
+    assert all(1 <= len(v) <= 10 and v[0][0] == "1" for v in terms.values())
+    pred = est.predict(synthetic_recording(5, 1))
+    assert pred.force.shape == (500, 3) and np.all(np.isfinite(pred.force))
+
+
+def test_fos_config_validation_names_field() -> None:
+    with pytest.raises(ValueError, match="lags"):
+        FOSConfig(lags=(0, 0))
+    with pytest.raises(ValueError, match="max_terms"):
+        FOSConfig(max_terms=0)

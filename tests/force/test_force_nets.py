@@ -1,0 +1,111 @@
+"""Equations 6-8 and 10 against hand computation; step path == sequence path for every network."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from myocollab.force.config import NetConfig
+from myocollab.force.nets import NETS, AngleGuidedAttention, NumpyStep, build_net
+from myocollab.force.pipeline import lag_stack
+from myocollab.force.training import eq10_loss, smoothness_penalty
+
+
+def test_aga_matches_eq6_eq7_by_hand() -> None:
+    torch.manual_seed(0)
+    aga = AngleGuidedAttention(n_angles=2, n_nodes=2, hidden=3, logit_relu=True, self_loop_init=0.0)
+    with torch.no_grad():
+        aga.l1.weight.copy_(torch.tensor([[1.0, 0.0], [0.0, 1.0], [1.0, -1.0]]))
+        aga.l1.bias.copy_(torch.tensor([0.0, -0.5, 0.0]))
+        aga.l2.weight.copy_(torch.eye(3))
+        aga.l2.bias.zero_()
+        aga.l3.weight.copy_(torch.tensor([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [-1.0, 0, 0]]))
+        aga.l3.bias.copy_(torch.tensor([0.0, 0.0, 0.0, 0.0]))
+    theta = torch.tensor([2.0, 1.0])
+    # layer 1: relu([2, 0.5, 1]) = [2, 0.5, 1]; layer 2: same; layer 3: [2, 0.5, 1, -2] -> relu [2, 0.5, 1, 0]
+    logits = np.array([[2.0, 0.5], [1.0, 0.0]])
+    expect = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
+    got = aga(theta).detach().numpy()
+    np.testing.assert_allclose(got, expect, rtol=1e-6)
+    np.testing.assert_allclose(got.sum(axis=1), 1.0, rtol=1e-6)
+    # without the outer ReLU the negative logit survives
+    aga.logit_relu = False
+    got2 = aga(theta).detach().numpy()
+    logits2 = np.array([[2.0, 0.5], [1.0, -2.0]])
+    np.testing.assert_allclose(got2[1], np.exp(logits2[1]) / np.exp(logits2[1]).sum(), rtol=1e-6)
+
+
+def test_aga_without_angles_is_static_softmax() -> None:
+    aga = AngleGuidedAttention(n_angles=0, n_nodes=3, hidden=4, logit_relu=True, self_loop_init=2.0)
+    a = aga(torch.zeros(5, 0)).detach().numpy()
+    assert a.shape == (5, 3, 3)
+    e = np.exp(2.0)
+    np.testing.assert_allclose(a[0], np.where(np.eye(3) > 0, e, 1.0) / (e + 2.0), rtol=1e-6)
+
+
+def test_graph_conv_eq8_by_hand() -> None:
+    net = build_net("aga-tgnn", 2, 1, 1, NetConfig(lag_d1=2, graph_dim=1, hidden_size=2, aga_hidden=2))
+    with torch.no_grad():
+        net.gconv.weight.copy_(torch.tensor([[1.0], [-1.0]]))
+    adj = torch.tensor([[0.5, 0.5], [0.25, 0.75]])
+    h = torch.tensor([[1.0, 3.0], [2.0, 0.0]])  # node 0: lags (1, 3); node 1: (2, 0)
+    g = net.gconv(adj, h).detach().numpy()
+    # A H = [[1.5, 1.5], [1.75, 0.75]]; @ W = [0, 1.0]; relu -> [0, 1.0]
+    np.testing.assert_allclose(g[:, 0], [0.0, 1.0], atol=1e-7)
+
+
+def test_eq10_smoothness_term_by_hand() -> None:
+    a = torch.zeros(1, 3, 2, 2)
+    a[0, 1] = torch.tensor([[1.0, 0.0], [0.0, 1.0]])
+    a[0, 2] = torch.tensor([[1.0, 0.0], [0.0, 1.0]])
+    # ||A1-A0||^2 = 2, ||A2-A1||^2 = 0 -> mean 1
+    assert float(smoothness_penalty(a)) == pytest.approx(1.0)
+    pred = torch.tensor([[[1.0], [2.0], [3.0]]])
+    target = torch.tensor([[[0.0], [2.0], [5.0]]])
+    loss, mse = eq10_loss(pred, target, a, smooth_lambda=0.5)
+    assert float(mse) == pytest.approx(5.0 / 3.0)
+    assert float(loss) == pytest.approx(5.0 / 3.0 + 0.5)
+    assert float(smoothness_penalty(None)) == 0.0
+
+
+def test_lag_stack_layout_and_edge_padding() -> None:
+    x = np.arange(8.0).reshape(4, 2)  # rows (0,1), (2,3), (4,5), (6,7)
+    h = lag_stack(x, 3)
+    assert h.shape == (4, 2, 3)
+    np.testing.assert_array_equal(h[0], [[0, 0, 0], [1, 1, 1]])
+    np.testing.assert_array_equal(h[3], [[2, 4, 6], [3, 5, 7]])
+
+
+@pytest.mark.parametrize("arch", sorted(NETS))
+@pytest.mark.parametrize("n_angles", [0, 3])
+def test_step_paths_equal_sequence_path(arch: str, n_angles: int) -> None:
+    cfg = NetConfig(lag_d1=4, hidden_size=5, graph_dim=3, aga_hidden=6, num_layers=2, graph_activation="tanh")
+    torch.manual_seed(1)
+    net = build_net(arch, 3, n_angles, 2, cfg).double().eval()
+    with torch.no_grad():
+        for p in net.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    rng = np.random.default_rng(0)
+    feats = rng.standard_normal((25, 3))
+    ang = rng.standard_normal((25, n_angles))
+    lag = torch.from_numpy(lag_stack(feats, 4)[None])
+    with torch.no_grad():
+        seq, _ = net(lag, torch.from_numpy(ang[None]))
+        state = net.init_state()
+        np_step = NumpyStep(net)
+        np_state = np_step.init_state()
+        for t in range(25):
+            y, state = net.step(lag[0, t], torch.from_numpy(ang[t]), state)
+            y2, np_state = np_step.step(lag[0, t].numpy(), ang[t], np_state)
+            np.testing.assert_allclose(y.numpy(), seq[0, t].numpy(), atol=1e-12)
+            np.testing.assert_allclose(y2, seq[0, t].numpy(), atol=1e-12)
+
+
+def test_build_net_rejects_unknown_and_bad_config() -> None:
+    with pytest.raises(ValueError, match="unknown network"):
+        build_net("transformer", 6, 4, 3, NetConfig())
+    with pytest.raises(ValueError, match="lag_d1"):
+        NetConfig(lag_d1=0)
+    with pytest.raises(ValueError, match="graph_activation"):
+        NetConfig(graph_activation="gelu")
