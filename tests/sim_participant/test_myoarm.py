@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
+from myocollab.config import MUSCLE_NAMES
 from myocollab.sim.participant.base import WORKSPACE_CENTER_M, WORKSPACE_HALF_EXTENT_M, ArmModel
 from myocollab.sim.participant.myoarm import (
     MYOARM_MUSCLES,
@@ -46,7 +47,8 @@ def test_satisfies_protocol_and_shapes(arm: MyoArm) -> None:
     q = arm.nominal_q
     M = len(arm.muscle_names)
     assert 20 <= M <= 30
-    assert arm.recorded_muscles == MYOARM_RECORDED
+    assert arm.recorded_muscles == MUSCLE_NAMES  # electrode names, as the participant core expects
+    assert arm.recorded_model_muscles == MYOARM_RECORDED
     assert arm.moment_arms(q).shape == (4, M)
     assert arm.max_active_force(q).shape == (M,)
     assert arm.passive_force(q).shape == (M,)
@@ -203,9 +205,15 @@ def test_inverse_kinematics_round_trip(arm: MyoArm) -> None:
         np.testing.assert_allclose(q2, q, atol=1e-6)  # already there: stays
 
 
-def test_inverse_kinematics_rejects_unreachable(arm: MyoArm) -> None:
+def test_inverse_kinematics_unreachable_gives_nearest(arm: MyoArm) -> None:
+    far = arm.shoulder_base_m + np.array([-1.5, 0.0, 0.0])  # 1.5 m in front of the shoulder
+    q = arm.inverse_kinematics(far)
+    reached = arm.hand_position(q)
+    assert np.linalg.norm(reached - far) > 0.8
+    # closest point: the arm points (nearly) straight at the target
+    assert np.linalg.norm(reached - far) < np.linalg.norm(arm.hand_position(arm.nominal_q) - far)
     with pytest.raises(ValueError, match="cannot reach"):
-        arm.inverse_kinematics(arm.shoulder_base_m + np.array([-1.5, 0.0, 0.0]))
+        arm.inverse_kinematics(far, strict=True)
     with pytest.raises(ValueError, match="hand_pos_m"):
         arm.inverse_kinematics(np.array([np.nan, 0.0, 0.0]))
 
@@ -271,3 +279,44 @@ def test_registered_as_backend() -> None:
     backends = pytest.importorskip("myocollab.sim.participant.backends")
     arm = backends.make_arm("myoarm", np.random.default_rng(0))
     assert isinstance(arm, MyoArm)
+
+
+# --------------------------------------------------------------------------- integration
+def test_session_through_participant_passes_validation() -> None:
+    from myocollab.data.validate import validate_recording
+    from myocollab.sim.participant import Participant
+
+    for backend in ("light", "myoarm"):
+        rec = Participant(5, arm=backend).simulate_session(2.0, 0)
+        assert validate_recording(rec, source=backend) == []
+        assert rec.emg.shape == (2000, 6) and rec.angles.shape == (2000, 4) and rec.force.shape == (2000, 3)
+        assert rec.meta["arm"] == backend
+        assert np.all(np.isfinite(rec.emg)) and np.max(np.abs(rec.force)) < 60.0
+
+
+def test_myoarm_session_is_reproducible_and_varies_by_seed() -> None:
+    from myocollab.sim.participant import Participant
+
+    a = Participant(7, arm="myoarm").simulate_session(1.0, 2)
+    b = Participant(7, arm="myoarm").simulate_session(1.0, 2)
+    c = Participant(8, arm="myoarm").simulate_session(1.0, 2)
+    assert a.equals(b)
+    assert not np.allclose(a.emg, c.emg)
+
+
+def test_stream_produces_the_intended_force_with_myoarm() -> None:
+    """Sharing over the 23 muscles, activation dynamics and Eq. 3 give back the intended force."""
+    from myocollab.sim.participant import Participant
+
+    p = Participant(2, arm="myoarm")
+    s = p.stream(0)
+    centre = p.workspace_center_m
+    for target in (np.array([20.0, 0.0, 0.0]), np.array([0.0, -15.0, 10.0])):
+        produced = []
+        for k in range(100):  # 1 s hold at 100 Hz sub-steps; average the last 0.5 s (motor noise)
+            out = s.step(centre, target, 10)
+            assert out.in_reach
+            if k >= 50:
+                produced.append(out.force_produced_n)
+        np.testing.assert_allclose(np.mean(produced, axis=0), target, atol=2.5)
+        assert np.max(out.activation) < 0.9

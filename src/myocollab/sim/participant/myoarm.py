@@ -65,6 +65,7 @@ from typing import Any
 
 import numpy as np
 
+from myocollab.config import MUSCLE_NAMES
 from myocollab.sim.participant.base import R_BASE_FROM_THORAX, WORKSPACE_CENTER_M
 
 #: Shoulder and elbow muscles of myoArm that this backend uses (MuJoCo actuator names), M = 23.
@@ -414,6 +415,7 @@ class _Evaluator:
         self.kin_model(np.zeros(4))
         self._hum0 = np.array(self.data.xmat[self.c.humerus_body], dtype=float).reshape(3, 3)
         self._last: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._known: OrderedDict[bytes, np.ndarray] = OrderedDict()
         # stand so that NOMINAL_Q_MODEL puts the hand at the shared workspace centre
         self.kin_model(NOMINAL_Q_MODEL)
         self._shoulder_base = np.asarray(WORKSPACE_CENTER_M, dtype=float) - self.hand()
@@ -458,10 +460,27 @@ class _Evaluator:
         return _inv3(euler_rate_matrix(e))[0] @ omega
 
     def rec_from_model(self, qm: np.ndarray) -> np.ndarray:
-        """Recording angles (4,) of model coordinates ``qm`` (4,) (forward map)."""
-        qm = np.asarray(qm, dtype=float)
-        self.kin_model(qm)
-        return np.concatenate([[qm[0]], shoulder_euler(self.humerus_rotation())])
+        """Recording angles (4,) of model coordinates ``qm`` (4,) (forward map).
+
+        The pair is remembered, so that later queries at exactly these angles skip the Newton
+        solve of :meth:`model_from_rec`.
+        """
+        qm = np.array(qm, dtype=float)
+        self.pose(qm)
+        q = np.concatenate([[qm[0]], shoulder_euler(self.humerus_rotation())])
+        self._known[q.tobytes()] = qm
+        if len(self._known) > 256:
+            self._known.popitem(last=False)
+        return q
+
+    def pose_rec(self, q: np.ndarray) -> np.ndarray:
+        """Pose MjData (kinematics only) at recording angles ``q``; returns model coordinates."""
+        qm = self._known.get(q.tobytes())
+        if qm is None:
+            qm, _ = self.model_from_rec(q)
+        else:
+            self.pose(qm)
+        return qm
 
     def model_from_rec(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Model coordinates for recording angles ``q`` by Newton's method.
@@ -471,7 +490,10 @@ class _Evaluator:
         """
         target = q[1:]
         D: np.ndarray | None = None
-        if self._last is not None and np.max(np.abs(_wrap(q - self._last[0]))) < 0.3:
+        known = self._known.get(q.tobytes())
+        if known is not None:
+            qm = known.copy()
+        elif self._last is not None and np.max(np.abs(_wrap(q - self._last[0]))) < 0.3:
             # first-order prediction from the previous solution: dq_model = T dq
             q_prev, qm_prev, D, T_prev = self._last
             qm = qm_prev + T_prev @ _wrap(q - q_prev)
@@ -656,7 +678,10 @@ class MyoArm:
     """
 
     muscle_names: tuple[str, ...] = MYOARM_MUSCLES
-    recorded_muscles: tuple[str, ...] = MYOARM_RECORDED
+    #: Electrode names in channel order (``config.MUSCLE_NAMES``, as every backend reports them).
+    recorded_muscles: tuple[str, ...] = MUSCLE_NAMES
+    #: The myoArm muscle under each electrode (same order): :data:`MYOARM_RECORDED`.
+    recorded_model_muscles: tuple[str, ...] = MYOARM_RECORDED
 
     def __init__(self, rng_or_params: np.random.Generator | MyoArmParams | None = None) -> None:
         if isinstance(rng_or_params, np.random.Generator):
@@ -773,7 +798,10 @@ class MyoArm:
     def hand_position(self, q: np.ndarray) -> np.ndarray:
         """Hand point (3,) m in the robot base frame for angles ``q`` (4,) rad."""
         q = self._check_q(q)
-        self._ev.kinematics(q)
+        hit = self._cache.get(q.tobytes())
+        if hit is not None:
+            return hit.hand_m.copy()
+        self._ev.pose_rec(q)
         return self._ev.hand()
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
@@ -816,46 +844,72 @@ class MyoArm:
         *,
         tol_m: float = 1e-6,
         max_iter: int = 100,
+        strict: bool = False,
     ) -> np.ndarray:
         """Angles (4,) rad that put the hand at ``hand_pos_m`` (3,) m, nearest to ``q0``.
 
         Damped least squares on the position error (in model coordinates) with the redundant
         DoF pulled towards ``q0`` (default :data:`NOMINAL_Q_MODEL`) in the null space, inside
-        :data:`COMFORT_BOX_MODEL`.
+        :data:`COMFORT_BOX_MODEL`. A target outside the reachable set gives the posture that
+        comes closest (check with :meth:`hand_position`), as the participant core expects.
 
         Raises
         ------
         ValueError
-            When the target is not reached within 5 mm (outside the comfortable workspace).
+            For a non-finite target; with ``strict=True`` also when the target is missed by
+            more than 1 mm.
         """
         target = np.asarray(hand_pos_m, dtype=float)
         if target.shape != (3,) or not np.all(np.isfinite(target)):
             raise ValueError(f"hand_pos_m must be a finite (3,) position in m, got {target!r}")
+        ev = self._ev
         ref = NOMINAL_Q_MODEL.copy() if q0 is None else self.to_model_coordinates(q0)
         lo, hi = self._box_lo, self._box_hi
         qm = np.clip(ref, lo, hi)
-        lam2 = 1e-6
+        eye4 = np.eye(4)
         err = np.full(3, np.inf)
+        best = (np.inf, qm.copy())
         for _ in range(max_iter):
-            C = self._ev.kin_model(qm)
-            err = target - self._ev.hand()
-            if np.linalg.norm(err) < tol_m:
+            ev.pose(qm)
+            err = target - ev.hand()
+            e_norm = float(np.linalg.norm(err))
+            if e_norm < best[0]:
+                best = (e_norm, qm.copy())
+            if e_norm < tol_m:
                 break
-            Jq = self._ev.jac(C)
-            JJt = Jq @ Jq.T + lam2 * np.eye(3)
-            step = Jq.T @ np.linalg.solve(JJt, err)
-            null = np.eye(4) - np.linalg.pinv(Jq, rcond=1e-6) @ Jq  # exact null space of J
-            step = step + 0.3 * null @ (ref - qm)
-            n = np.linalg.norm(step)
+            ev._mj.mj_comPos(ev.c.model, ev.data)
+            Jq = ev.jac(ev.coupling(qm))
+            JJt_inv, _ = _inv3(Jq @ Jq.T + 1e-8 * np.eye(3))
+            Jp = Jq.T @ JJt_inv
+            step = Jp @ err + 0.3 * (eye4 - Jp @ Jq) @ (ref - qm)
+            n = float(np.linalg.norm(step))
             if n > 0.2:
                 step *= 0.2 / n
-            qm = np.clip(qm + step, lo, hi)
-        if np.linalg.norm(err) > 5e-3:
+            q_new = np.clip(qm + step, lo, hi)
+            if np.max(np.abs(q_new - qm)) < 1e-12:
+                break  # stuck on the box: the nearest reachable posture
+            qm = q_new
+        e_best, qm = best
+        if strict and e_best > 1e-3:
             raise ValueError(
                 f"myoArm cannot reach hand position {np.round(target, 4).tolist()} m inside its comfortable "
-                f"posture box (residual {np.linalg.norm(err) * 1000:.1f} mm)"
+                f"posture box (residual {e_best * 1000:.1f} mm)"
             )
-        return self._ev.rec_from_model(qm)
+        return ev.rec_from_model(qm)
+
+    def posture_terms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(J, R, F_active_max, F_passive, tau_gravity)`` at ``q`` from one (cached) MuJoCo evaluation.
+
+        Same values as the individual methods; the participant core calls this once per sub-step.
+        """
+        pq = self.quantities(q)
+        return (
+            pq.jacobian.copy(),
+            pq.moment_arms.copy(),
+            pq.max_active_n * self._strength,
+            pq.passive_n * self._strength,
+            pq.gravity_nm.copy(),
+        )
 
 
 def make_myoarm(rng: np.random.Generator | None = None) -> MyoArm:
