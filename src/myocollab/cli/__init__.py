@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import typer
 
-from myocollab.cli import assembly, control, data, demo, force, runtime, simulate, skill
+from myocollab.cli import assembly, control, data, data_features, demo, force, runtime, simulate, skill  # noqa: F401
 
 app = typer.Typer(
     name="myocollab",
