@@ -197,7 +197,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         assert self._stream is not None and self.force_source is not None
         hand = self.physics.position_m() + self._hand_offset
         chunk = self._stream.step(hand, f_true, self._n_emg)
-        est = np.asarray(self.force_source.update(chunk.emg, chunk.angles), dtype=np.float64).reshape(-1)[:3]
+        est = np.asarray(self.force_source.update(chunk.emg, chunk.angles_deg), dtype=np.float64).reshape(-1)[:3]
         if not np.all(np.isfinite(est)):
             est = np.zeros(3)
         return est
@@ -221,7 +221,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             assert self.force_source is not None
             self.force_source.reset()
             self._stream = self._participant.stream(int(seeds[2]) % (2**31), fs_hz=1000)
-            self._stream.reset()
+            self._stream.reset(self.physics.position_m() + self._hand_offset)
         self._init_episode_state()
         out = self.operator.step(self.physics.position_m(), np.zeros(3), np.zeros(3))
         self._f_true = out.force_n

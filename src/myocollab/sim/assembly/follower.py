@@ -102,9 +102,9 @@ class HumanFollower:
         """
         p = self.params
         f = np.asarray(force_n, dtype=np.float64)
-        if not np.all(np.isfinite(f)):
+        if not math.isfinite(float(f.sum())):
             f = np.zeros(3)
         f_dz = np.sign(f) * np.maximum(np.abs(f) - p.deadzone_n, 0.0)
         v_star = p.v_max_m_s * np.tanh(f_dz / (p.damping_n_s_m * p.v_max_m_s))
         self._v = self._v + self._alpha * (v_star - self._v)
-        return np.clip(self._v, -p.v_max_m_s, p.v_max_m_s)
+        return np.minimum(np.maximum(self._v, -p.v_max_m_s), p.v_max_m_s)

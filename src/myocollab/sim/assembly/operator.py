@@ -31,6 +31,7 @@ the same planner and no assembly.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -247,9 +248,10 @@ class SimulatedOperator:
             self.rng = rng
         p = self.params
         x0 = np.asarray(position_m, dtype=np.float64).copy()
-        self._hist_x = [x0.copy() for _ in range(self.delay_cycles + 1)]
-        self._hist_v = [np.zeros(3) for _ in range(self.delay_cycles + 1)]
-        self._hist_f = [np.zeros(3) for _ in range(self.delay_cycles + 1)]
+        n = self.delay_cycles + 1
+        self._hist_x: deque[np.ndarray] = deque([x0.copy() for _ in range(n)], maxlen=n + 1)
+        self._hist_v: deque[np.ndarray] = deque([np.zeros(3) for _ in range(n)], maxlen=n + 1)
+        self._hist_f: deque[np.ndarray] = deque([np.zeros(3) for _ in range(n)], maxlen=n + 1)
         self._hole_est = np.array([p.perception_error_m[0], p.perception_error_m[1], 0.0])
         self._noise = np.zeros(3)
         self._f_int = np.zeros(3)
@@ -285,11 +287,11 @@ class SimulatedOperator:
         """Plan point along the current straight segment at plan time ``self._tau``."""
         p = self.params
         delta = self._seg_end - self._seg_start
-        length = float(np.linalg.norm(delta))
+        length = math.sqrt(float(delta @ delta))
         if length < 1e-9:
             return self._seg_end.copy(), np.zeros(3), "fine"
         u = delta / length
-        vc = v_axis_max / float(np.max(np.abs(u)))
+        vc = v_axis_max / max(abs(float(u[0])), abs(float(u[1])), abs(float(u[2])))
         s, v, phase = min_jerk_profile(self._tau, length, vc, p.t_accel_s, p.t_decel_s)
         return self._seg_start + s * u, v * u, phase
 
@@ -297,24 +299,31 @@ class SimulatedOperator:
         """Advance the plan by one cycle; returns (phase, stage)."""
         p, dt = self.params, self.dt_s
         # The plan waits for a robot that lags far behind (a person does not pull a target away).
-        lag = float(np.linalg.norm(self._x_plan - x_seen))
+        e = self._x_plan - x_seen
+        if self._stage in ("transfer", "stroke"):
+            # only a robot *behind* the plan along the path makes the operator wait
+            d = self._seg_end - self._seg_start
+            nd = math.sqrt(float(d @ d))
+            lag = max(0.0, float(e @ d) / nd) if nd > 1e-9 else 0.0
+        else:
+            lag = math.sqrt(float(e @ e))
         slow = 1.0 / (1.0 + (lag / 0.015) ** 2)
         if self.mode == "pretrain":
             return self._plan_pretrain(slow)
         r_lat = math.hypot(x_seen[0], x_seen[1])
-        f_c = float(np.linalg.norm(f_seen))
+        f_c = math.sqrt(float(f_seen @ f_seen))
         in_contact = f_c > 1.0
-        # Close-range vision: once hovering, the perceived hole converges to the true one
-        # up to the operator's visual residual.
-        if self._stage != "transfer":
+        # Close-range vision: within a few cm of the hole the perceived hole converges to
+        # the true one (time constant 0.7 s), up to the operator's visual residual.
+        if math.hypot(x_seen[0] - self._hole_est[0], x_seen[1] - self._hole_est[1]) < 0.03:
             err = self._hole_est[:2]
-            n = float(np.linalg.norm(err))
+            n = math.hypot(float(err[0]), float(err[1]))
             if n > p.visual_residual_m:
-                self._hole_est[:2] = err * max(p.visual_residual_m / n, math.exp(-dt / 1.0))
+                self._hole_est[:2] = err * max(p.visual_residual_m / n, math.exp(-dt / 0.7))
         # Contact cue: over the hole the rim pushes the peg towards the hole axis.
         if in_contact and x_seen[2] > -0.002:
             f_lat = f_seen[:2]
-            n_lat = float(np.linalg.norm(f_lat))
+            n_lat = math.hypot(float(f_lat[0]), float(f_lat[1]))
             if n_lat > 0.15 * f_c:
                 self._hole_est[:2] = x_seen[:2] + 0.002 * f_lat / n_lat
             elif r_lat > self._r_hole:
@@ -330,8 +339,8 @@ class SimulatedOperator:
         target = self._hover_point()
         if self._stage == "align":
             self._track(target, 0.006, slow)
-            lat = float(np.linalg.norm(x_seen[:2] - self._hole_est[:2]))
-            if lat < p.align_tol_m and float(np.linalg.norm(v_seen)) < 0.002 and self._t - self._stage_t0 > 0.5:
+            lat = math.hypot(float(x_seen[0] - self._hole_est[0]), float(x_seen[1] - self._hole_est[1]))
+            if lat < p.align_tol_m and math.sqrt(float(v_seen @ v_seen)) < 0.002 and self._t - self._stage_t0 > 0.5:
                 self._go("descend")
             return "fine", "align"
         if self._stage in ("descend", "contact"):
@@ -386,7 +395,7 @@ class SimulatedOperator:
         dt = self.dt_s
         w = 2.0
         err = target - self._x_plan
-        v_des = np.clip(w * err, -v_max, v_max) * slow
+        v_des = np.minimum(np.maximum(w * err, -v_max), v_max) * slow
         # first-order smoothing of the planned velocity keeps the plan C1
         self._v_plan = self._v_plan + (v_des - self._v_plan) * min(1.0, dt * 4.0)
         self._x_plan = self._x_plan + self._v_plan * dt
@@ -413,9 +422,9 @@ class SimulatedOperator:
         self._hist_x.append(np.asarray(position_m, dtype=np.float64).copy())
         self._hist_v.append(np.asarray(velocity_m_s, dtype=np.float64).copy())
         self._hist_f.append(np.zeros(3) if contact_force_n is None else np.asarray(contact_force_n, dtype=np.float64).copy())
-        x_seen = self._hist_x.pop(0)
-        v_seen = self._hist_v.pop(0)
-        f_seen = self._hist_f.pop(0)
+        x_seen = self._hist_x.popleft()
+        v_seen = self._hist_v.popleft()
+        f_seen = self._hist_f.popleft()
         phase, stage = self._plan(x_seen, v_seen, f_seen)
         self._t += dt
         err = self._x_plan - x_seen
@@ -431,7 +440,7 @@ class SimulatedOperator:
         a = math.exp(-dt / 0.1)
         self._noise = a * self._noise + math.sqrt(1.0 - a * a) * sigma * self.rng.standard_normal(3)
         f = f + self._noise
-        n = float(np.linalg.norm(f))
+        n = math.sqrt(float(f @ f))
         if n > p.max_force_n:
             f *= p.max_force_n / n
         self._last_phase = phase

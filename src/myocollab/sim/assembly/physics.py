@@ -184,6 +184,9 @@ class AssemblyPhysics:
         self._r_hole = 0.5 * self.config.hole_diameter_m
         self._dv_step = self.config.accel_limit_m_s2 * self.config.physics_dt_s
         self._buf6 = np.zeros(6)
+        #: Distance within which a contact may occur during one cycle, m.
+        self._margin_m = 0.003 + 2.0 * self.config.v_max_m_s * self.config.control_cycle_s
+        self._reach_m = _FIXTURE_HALF_M + 0.5 * self.config.peg_diameter_m + self._margin_m
         self._v_ref = np.zeros(3)
         self._last = CycleResult(0.0, np.zeros(3), np.zeros(3))
         self.reset()
@@ -260,9 +263,11 @@ class AssemblyPhysics:
 
     # ------------------------------------------------------------------ stepping
     def _contact_possible(self, margin_m: float) -> bool:
-        p = self.position_m()
-        reach = _FIXTURE_HALF_M + 0.5 * self.config.peg_diameter_m + margin_m
-        return bool(p[2] < margin_m and abs(p[0]) < reach and abs(p[1]) < reach)
+        """Could the peg touch the fixture within one cycle? (conservative box test)"""
+        q, s0 = self.data.qpos, self._start
+        if s0[2] + q[2] >= margin_m:
+            return False
+        return abs(s0[0] + q[0]) < self._reach_m and abs(s0[1] + q[1]) < self._reach_m
 
     def step_cycle(self, velocity_cmd_m_s: np.ndarray) -> CycleResult:
         """Hold a velocity command for one control cycle.
@@ -279,38 +284,44 @@ class AssemblyPhysics:
         """
         m, d = self.model, self.data
         cmd = np.asarray(velocity_cmd_m_s, dtype=np.float64)
-        n = self.config.n_substeps
-        p0 = self.data.qpos.copy()
+        cfg = self.config
+        n = cfg.n_substeps
+        p0 = d.qpos.copy()
         f_max = 0.0
         f_sum = np.zeros(3)
-        v_ref = self._v_ref
-        margin = 0.003 + 2.0 * self.config.v_max_m_s * self.config.control_cycle_s
-        k = 0
-        while k < n:
-            ramping = not np.array_equal(v_ref, cmd)
-            if ramping:
-                v_ref += np.clip(cmd - v_ref, -self._dv_step, self._dv_step)
-                d.ctrl[:] = v_ref
-            elif d.ncon == 0 and not self._contact_possible(margin):
-                # Free space for the rest of the cycle: no contact can occur, so collision
-                # detection is switched off and the remaining steps run in C.
-                m.opt.disableflags |= _NO_CONTACT
-                try:
-                    mujoco.mj_step(m, d, nstep=n - k)
-                finally:
-                    m.opt.disableflags &= ~_NO_CONTACT
-                break
-            mujoco.mj_step(m, d)
-            k += 1
-            if d.ncon:
-                f = self.contact_force_now_n()
-                f_sum += f
-                fm = float(math.sqrt(f @ f))
-                if fm > f_max:
-                    f_max = fm
-        self._last = CycleResult(
-            f_max, f_sum / n, (self.data.qpos - p0) / self.config.control_cycle_s
-        )
+        # Acceleration limit: the reference velocity moves in a straight line (in velocity
+        # space) towards the command, its fastest axis at the limit, over k_ramp steps.
+        v_from = self._v_ref
+        diff = cmd - v_from
+        dmax = max(abs(float(diff[0])), abs(float(diff[1])), abs(float(diff[2])))
+        k_ramp = min(n, int(math.ceil(dmax / self._dv_step - 1e-9)))
+        self._v_ref = cmd.copy()
+        if d.ncon == 0 and not self._contact_possible(self._margin_m):
+            # Free space for the whole cycle: no contact can occur, so collision detection is
+            # switched off and the steps run in C. The ramp is applied as its mean over the
+            # ramp steps, which gives the exact reference position at the end of the ramp.
+            m.opt.disableflags |= _NO_CONTACT
+            try:
+                if k_ramp > 0:
+                    d.ctrl[:] = v_from + diff * ((k_ramp + 1) / (2.0 * k_ramp))
+                    mujoco.mj_step(m, d, nstep=k_ramp)
+                if k_ramp < n:
+                    d.ctrl[:] = cmd
+                    mujoco.mj_step(m, d, nstep=n - k_ramp)
+            finally:
+                m.opt.disableflags &= ~_NO_CONTACT
+        else:
+            for k in range(n):
+                d.ctrl[:] = v_from + diff * ((k + 1) / k_ramp) if k < k_ramp else cmd
+                mujoco.mj_step(m, d)
+                if d.ncon:
+                    f = self.contact_force_now_n()
+                    f_sum += f
+                    fm = math.sqrt(float(f @ f))
+                    if fm > f_max:
+                        f_max = fm
+        d.ctrl[:] = cmd
+        self._last = CycleResult(f_max, f_sum / n, (d.qpos - p0) / cfg.control_cycle_s)
         return self._last
 
     def hold(self) -> None:
