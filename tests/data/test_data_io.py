@@ -211,3 +211,17 @@ def test_xdf_emg_gap_is_an_error(tmp_path: Path) -> None:
                          units=["mV", "mV"])], p)
     with pytest.raises(RecordingError, match="gap"):
         read_xdf(p)
+
+
+def test_csv_of_named_channels_keeps_the_contract_header(sim_recording: Recording, tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from myocollab.config import MUSCLE_NAMES
+
+    named = replace(sim_recording, emg_names=MUSCLE_NAMES)  # as the simulated participant names them
+    p = write_recording(named, tmp_path / "r.csv")
+    assert p.read_text().splitlines()[0] == CONTRACT
+    assert read_recording(p).equals(named)  # names back through the sidecar
+    sidecar_path(p).unlink()
+    plain = read_recording(p)
+    assert plain.emg_names[0] == "emg1" and np.array_equal(plain.emg, named.emg)

@@ -17,7 +17,9 @@ The CSV contract: one header line, comma separated, no quotes, then one row per 
 (any number of channels ``emg1..emgC``), angles in degrees, force in N. The angle block and the
 force block are each optional (all of it or none). Other headers are read through a
 :class:`~myocollab.data.columns.ColumnMap`. Values are written with Python's shortest
-round-trip repr, so a CSV round trip is exact.
+round-trip repr, so a CSV round trip is exact. The writer names EMG columns ``emg1..emgC``
+whatever the channel names and (by default) writes a JSON sidecar ``<name>.csv.json`` with
+the channel names, units, exact rate and metadata, which the reader applies when present.
 
 Every reader validates (:func:`myocollab.data.validate.validate_recording`): errors raise
 :class:`~myocollab.data.validate.RecordingError`, warnings are appended to
@@ -161,7 +163,10 @@ def write_recording(rec: Recording, path: str | Path, *, validate: bool = True, 
         if sidecar:
             doc = json.loads(_header_json(rec))
             doc = {"format": SIDECAR_FORMAT, "schema_version": SCHEMA_VERSION, "fs_hz": rec.fs_hz,
-                   "columns": csv_columns_of(rec).to_dict(), "units": doc["units"], "meta": doc["meta"]}
+                   "columns": csv_columns_of(rec).to_dict(),
+                   "names": {"emg": list(rec.emg_names), "angles": list(rec.angle_names),
+                             "force": list(rec.force_names)},
+                   "units": doc["units"], "meta": doc["meta"]}
             with atomic_path(p) as tmp, atomic_path(sc) as tmp_sc:
                 writers[suffix](rec, tmp)
                 tmp_sc.write_text(json.dumps(doc, indent=1), encoding="utf-8")
@@ -177,8 +182,14 @@ def write_recording(rec: Recording, path: str | Path, *, validate: bool = True, 
 
 
 def csv_columns_of(rec: Recording) -> ColumnMap:
-    """The column map under which the CSV written from ``rec`` reads back."""
-    return ColumnMap.for_names(rec.emg_names, rec.angle_names, rec.force_names)
+    """The columns of the CSV written from ``rec``.
+
+    EMG columns are always the contract's ``emg1..emgC`` (positional; the recording's channel
+    names go to the sidecar); angle and force columns keep the recording's names (the contract's
+    when they are canonical).
+    """
+    return ColumnMap.for_names(tuple(f"emg{i}" for i in range(1, rec.n_channels + 1)), rec.angle_names,
+                               rec.force_names)
 
 
 # ---------------------------------------------------------------------------- helpers
@@ -321,9 +332,17 @@ def _read_csv(p: Path, columns: ColumnMap | None, tolerances: ValidationConfig) 
         fs, _ = check_time_axis(t, source=src, cfg=tolerances, time_name=cmap.t or "t", header_lines=table.header_lines)
         if fs_stored is not None and abs(fs_stored - fs) <= 1e-6 * fs:
             fs = fs_stored  # exact rate from the sidecar when the time stamps agree with it
+    names = {"emg": cmap.emg, "angles": cmap.angles, "force": cmap.force}
+    if sidecar is not None:
+        for role, cols in names.items():
+            given = tuple(sidecar.get("names", {}).get(role, cols))
+            if len(given) != len(cols):
+                raise RecordingError(str(sidecar_path(p)), f"sidecar lists {len(given)} {role} names for "
+                                                           f"{len(cols)} columns")
+            names[role] = given
     rec = Recording(
         t=t, emg=emg, fs_hz=fs, angles=angles, force=force,
-        emg_names=cmap.emg, angle_names=cmap.angles, force_names=cmap.force,
+        emg_names=names["emg"], angle_names=names["angles"], force_names=names["force"],
         units=units, meta=meta,
     )
     return _finish(rec, src, tolerances, header_lines=table.header_lines)
@@ -331,7 +350,7 @@ def _read_csv(p: Path, columns: ColumnMap | None, tolerances: ValidationConfig) 
 
 def _write_csv(rec: Recording, tmp: Path) -> None:
     """The CSV table only (the sidecar is written by :func:`write_recording`)."""
-    names = ("t",) + rec.emg_names + rec.angle_names + rec.force_names
+    names = csv_columns_of(rec).columns
     if len(set(names)) != len(names):
         raise RecordingError(str(tmp), f"duplicate column names would be written: {names}")
     bad = [n for n in names if ("," in n or "\n" in n or n != n.strip() or not n)]
