@@ -1,0 +1,179 @@
+"""Streaming equals batch for random chunkings; model files round-trip and refuse bad content; ONNX."""
+
+from __future__ import annotations
+
+import json
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from force_testdata import TINY, small_feature_config, synthetic_recording
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from myocollab.data.recording import Recording
+from myocollab.force import ModelFileError, load_model, make_estimator
+from myocollab.force.base import ForceEstimator
+from myocollab.force.export import OnnxForceModel, export_onnx
+from myocollab.force.metrics import axis_metrics
+from myocollab.force.streaming import StreamingForceEstimator
+from myocollab.interfaces import ForceSource
+
+_CACHE: dict[str, tuple[ForceEstimator, Recording]] = {}
+
+
+def _fitted(name: str, n_angles: int = 4) -> tuple[ForceEstimator, Recording]:
+    key = f"{name}-{n_angles}"
+    if key not in _CACHE:
+        hp = dict(max_terms=10) if name == "fos" else dict(TINY, num_layers=2 if name == "deep-lstm" else None)
+        est = make_estimator(name, feature_config=small_feature_config(), **hp)
+        est.fit([synthetic_recording(10, 0, n_angles=n_angles)])
+        _CACHE[key] = (est, synthetic_recording(2.5, 9, n_angles=n_angles))
+    return _CACHE[key]
+
+
+def _stream(est: ForceEstimator, rec: Recording, cuts: list[int]) -> np.ndarray:
+    s = StreamingForceEstimator(est)
+    bounds = [0, *sorted(set(c for c in cuts if 0 < c < rec.n_samples)), rec.n_samples]
+    outs = []
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        outs.append(s.update_all(rec.emg[a:b], None if rec.angles is None else rec.angles[a:b]))
+    return np.concatenate(outs)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    name=st.sampled_from(["aga-tgnn", "fixed-tgnn", "lstm-only", "lstm", "deep-lstm", "fos"]),
+    cuts=st.lists(st.integers(min_value=0, max_value=1000), max_size=12),
+)
+def test_streaming_equals_batch_for_any_chunking(name: str, cuts: list[int]) -> None:
+    est, rec = _fitted(name)
+    batch = est.predict(rec).force
+    stream = _stream(est, rec, cuts)
+    assert stream.shape == batch.shape
+    np.testing.assert_allclose(stream, batch, atol=1e-5, rtol=0)
+
+
+@settings(max_examples=4, deadline=None)
+@given(cuts=st.lists(st.integers(min_value=0, max_value=1000), max_size=6))
+def test_streaming_equals_batch_without_angles(cuts: list[int]) -> None:
+    est, rec = _fitted("aga-tgnn", n_angles=0)
+    np.testing.assert_allclose(_stream(est, rec, cuts), est.predict(rec).force, atol=1e-5, rtol=0)
+
+
+def test_force_source_protocol_reset_and_chunk_errors() -> None:
+    est, rec = _fitted("aga-tgnn")
+    s = StreamingForceEstimator(est)
+    assert isinstance(s, ForceSource)
+    np.testing.assert_array_equal(s.update(rec.emg[:2], rec.angles[:2]), np.zeros(3))  # no step yet
+    first = s.update(rec.emg[:400], rec.angles[:400])
+    s.reset()
+    s.update(rec.emg[:2], rec.angles[:2])
+    again = s.update(rec.emg[:400], rec.angles[:400])
+    np.testing.assert_array_equal(first, again)
+    assert s.update(rec.emg[:0], rec.angles[:0]).shape == (3,)
+    with pytest.raises(ValueError, match=r"\(m, 6\)"):
+        s.update(rec.emg[:10, :5], rec.angles[:10])
+    with pytest.raises(ValueError, match="needs joint angles"):
+        s.update(rec.emg[:10], None)
+    bad = rec.emg[:10].copy()
+    bad[4, 0] = np.nan
+    with pytest.raises(ValueError, match="sample 4"):
+        s.update(bad, rec.angles[:10])
+
+
+@pytest.mark.parametrize("name", ["aga-tgnn", "fos", "lstm"])
+def test_model_directory_round_trip(name: str, tmp_path: Path) -> None:
+    est, rec = _fitted(name)
+    path = est.save(tmp_path / "m")
+    assert {p.name for p in path.iterdir()} == {"config.json", "normaliser.json", "weights.pt"}
+    cfg = json.loads((path / "config.json").read_text())
+    assert cfg["model"] == name and cfg["spec"]["emg_names"] == list(rec.emg_names)
+    assert cfg["spec"]["feature_config"]["rms_window"] == 16 and "torch" in cfg["software"]
+    back = load_model(path)
+    assert type(back) is type(est)
+    np.testing.assert_array_equal(back.predict(rec).force, est.predict(rec).force)
+    est.save(path)  # overwriting an existing model directory works
+    assert load_model(path).get_params() == est.get_params()
+
+
+def test_corrupted_and_foreign_model_files_give_clear_errors(tmp_path: Path) -> None:
+    est, _ = _fitted("lstm")
+    with pytest.raises(ModelFileError, match="does not exist"):
+        load_model(tmp_path / "nope")
+    good = est.save(tmp_path / "good")
+
+    def copy(name: str) -> Path:
+        d = tmp_path / name
+        d.mkdir()
+        for f in good.iterdir():
+            (d / f.name).write_bytes(f.read_bytes())
+        return d
+
+    d = copy("badjson")
+    (d / "config.json").write_text("{not json")
+    with pytest.raises(ModelFileError, match="not valid JSON"):
+        load_model(d)
+    d = copy("foreign")
+    (d / "config.json").write_text(json.dumps({"format": "keras"}))
+    with pytest.raises(ModelFileError, match="not a myocollab force model"):
+        load_model(d)
+    d = copy("truncated")
+    (d / "weights.pt").write_bytes((good / "weights.pt").read_bytes()[:100])
+    with pytest.raises(ModelFileError, match="weights.pt"):
+        load_model(d)
+    d = copy("pickled")
+    marker = tmp_path / "executed"
+
+    class Evil:
+        def __reduce__(self):  # type: ignore[no-untyped-def]
+            return (Path.touch, (marker,))
+
+    with open(d / "weights.pt", "wb") as fh:
+        pickle.dump({"x": Evil()}, fh)
+    with pytest.raises(ModelFileError, match="weights.pt"):
+        load_model(d)
+    assert not marker.exists()  # nothing was executed
+    d = copy("wrongshape")
+    sd = torch.load(good / "weights.pt", weights_only=True)
+    sd["head.weight"] = torch.zeros(5, 5)
+    torch.save(sd, d / "weights.pt")
+    with pytest.raises(ModelFileError, match="head.weight"):
+        load_model(d)
+    d = copy("badnorm")
+    (d / "normaliser.json").write_text(json.dumps({"features": {"width": 6}}))
+    with pytest.raises(ModelFileError, match="normaliser"):
+        load_model(d)
+
+
+def test_onnx_export_gives_same_stream(tmp_path: Path) -> None:
+    est, rec = _fitted("aga-tgnn")
+    out = export_onnx(est, tmp_path / "m")
+    assert out.is_file() and (tmp_path / "m" / "config.json").is_file()
+    onnx_model = OnnxForceModel.load(tmp_path / "m")
+    a = StreamingForceEstimator(est).update_all(rec.emg, rec.angles)
+    b = StreamingForceEstimator(onnx_model).update_all(rec.emg, rec.angles)  # type: ignore[arg-type]
+    np.testing.assert_allclose(b, a, atol=1e-9)
+    with pytest.raises(ValueError, match="neural"):
+        export_onnx(_fitted("fos")[0], tmp_path / "f")
+
+
+def test_axis_metrics_by_hand() -> None:
+    y = np.array([[0.0, 1.0], [1.0, 1.0], [2.0, 1.0], [3.0, 1.0]])
+    p = np.array([[0.0, 1.0], [2.0, 1.0], [2.0, 1.0], [0.0, 1.0]])
+    m = axis_metrics(y, p, names=("a", "b"))
+    # errors on a: 0, 1, 0, -3
+    assert m["a"]["median_error"] == pytest.approx(0.5)
+    assert m["a"]["mean_error"] == pytest.approx(1.0)
+    assert m["a"]["max_error"] == pytest.approx(3.0)
+    assert m["a"]["rmse"] == pytest.approx(np.sqrt(10 / 4))
+    assert m["a"]["r2"] == pytest.approx(1 - 10 / 5)
+    assert m["a"]["nrmse"] == pytest.approx(np.sqrt(10 / 4) / 3)
+    assert np.isnan(m["b"]["r2"]) and np.isnan(m["b"]["nrmse"])
+    assert list(axis_metrics(np.zeros((3, 3)), np.ones((3, 3)))) == ["x", "y", "z"]
+    with pytest.raises(ValueError, match="shape"):
+        axis_metrics(np.zeros((3, 2)), np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="finite"):
+        axis_metrics(np.array([np.nan]), np.array([0.0]))
