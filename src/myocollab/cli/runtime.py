@@ -216,7 +216,8 @@ def simulate(
     session_seed: int = typer.Option(None, "--session-seed", help="Session seed (default: --seed)."),
     seconds: float = typer.Option(None, "--seconds", help="How long to publish, s (default: 60 for the simulator, the whole file with --file)."),
     file: Path = typer.Option(None, "--file", help="Play this recording (or runtime session file) instead."),
-    mode: str = typer.Option("pattern", "--mode", help="Simulated hand: 'pattern' (force pattern) or 'guiding' (follows the commanded velocity)."),
+    mode: str = typer.Option("free-guiding", "--mode", help="Hand force: 'free-guiding' (the participant's protocol) or 'pattern' (slow sines)."),
+    follow: bool = typer.Option(False, "--follow", help="Move the hand with the runtime's commanded velocity (closed loop) instead of the protocol's admittance."),
     loop: bool = typer.Option(False, "--loop", help="With --file: start again at the end."),
     prefix: str = typer.Option("", "--prefix", help="Prefix for the stream names."),
 ) -> None:
@@ -262,7 +263,7 @@ def simulate(
                 from myocollab.runtime.publish import ParticipantPublisher
 
                 try:
-                    pub = ParticipantPublisher(seed, seed if session_seed is None else session_seed, mode=mode, prefix=prefix)
+                    pub = ParticipantPublisher(seed, seed if session_seed is None else session_seed, mode=mode, follow=follow, prefix=prefix)
                 except (ImportError, ValueError) as exc:
                     fail(f"cannot start the simulated participant: {exc}")
                 n = pub.run(seconds or 60.0, stop=_Ev(), progress=progress)  # type: ignore[arg-type]

@@ -18,7 +18,7 @@ from myocollab.config import CONTROL_CYCLE_S, EMG_FS_HZ, F_STOP_N, V_MAX_M_S, Sa
 #: Names used by ``myocollab stream simulate`` and the default configuration.
 EMG_STREAM_NAME = "myocollab_emg"
 ANGLE_STREAM_NAME = "myocollab_angles"
-TRUE_FORCE_STREAM_NAME = "myocollab_force_true"
+FORCE_SENSOR_STREAM_NAME = "myocollab_force_sensor"
 FORCE_OUT_STREAM_NAME = "myocollab_force_est"
 VELOCITY_OUT_STREAM_NAME = "myocollab_velocity_cmd"
 
@@ -67,8 +67,9 @@ class LSLConfig:
         EMG inlet (C channels, mV).
     angles : StreamConfig
         Joint-angle inlet (4 channels, degrees).
-    true_force : StreamConfig
-        Measured/true force inlet, used only when ``force.kind == "stream"``.
+    force_sensor : StreamConfig
+        Force-sensor inlet (N), used only when ``force.kind == "stream"`` (the simulator publishes its
+        force-sensor reading).
     resolve_timeout_s : float
         How long to look for each stream before giving up, s.
     force_outlet : str
@@ -83,8 +84,8 @@ class LSLConfig:
     angles: StreamConfig = field(
         default_factory=lambda: StreamConfig(name=ANGLE_STREAM_NAME, type="Angles", n_channels=4)
     )
-    true_force: StreamConfig = field(
-        default_factory=lambda: StreamConfig(name=TRUE_FORCE_STREAM_NAME, type="Force", n_channels=3)
+    force_sensor: StreamConfig = field(
+        default_factory=lambda: StreamConfig(name=FORCE_SENSOR_STREAM_NAME, type="Force", n_channels=3)
     )
     resolve_timeout_s: float = 5.0
     force_outlet: str = FORCE_OUT_STREAM_NAME
@@ -323,7 +324,7 @@ _SUBTABLES: dict[tuple[str, str], type] = {
     ("RuntimeConfig", "robot"): RobotConfig,
     ("LSLConfig", "emg"): StreamConfig,
     ("LSLConfig", "angles"): StreamConfig,
-    ("LSLConfig", "true_force"): StreamConfig,
+    ("LSLConfig", "force_sensor"): StreamConfig,
 }
 
 

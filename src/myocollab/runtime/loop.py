@@ -467,6 +467,7 @@ class OnlineLoop:
         duration_s: float | None = None,
         on_cycle: Callable[[CycleResult], None] | None = None,
         stop_on_operator: bool = True,
+        discard_backlog: bool = True,
     ) -> LoopStats:
         """Run cycles on the clock's grid until ``n_cycles``/``duration_s`` or the operator stops.
 
@@ -475,6 +476,10 @@ class OnlineLoop:
         is a *deadline miss*; the next cycle starts at once and is told the streak of misses
         (``late_streak``); slots that passed entirely are skipped, not run in a burst, and counted
         in :attr:`LoopStats.skipped_slots`.
+
+        Samples that sources buffered before the run starts (an LSL inlet opened seconds
+        earlier) are discarded when ``discard_backlog`` (sources with a ``discard_backlog``
+        method), so the first cycle is not a burst of stale data.
 
         The robot is always stopped when this method returns, whatever the reason (end of
         run, operator, exception).
@@ -488,6 +493,13 @@ class OnlineLoop:
             limit = min(limit, max(1, int(round(duration_s / self.cycle_s))))
         stats = self.stats
         clock = self.clock
+        if discard_backlog:
+            for key, src in self.streams.items():
+                drop = getattr(src, "discard_backlog", None)
+                if drop is not None:
+                    n = int(drop())
+                    if n:
+                        log.info("%s: discarded %d sample(s) buffered before the start", key, n)
         t0 = clock.now()
         slot = 0
         t_next = t0

@@ -159,6 +159,18 @@ class LSLSource:
             return Chunk.empty(self.n_channels)
         return Chunk(x.reshape(t.shape[0], -1), t + self.offset_s)
 
+    def discard_backlog(self) -> int:
+        """Drop everything buffered so far (called when a run starts); returns the sample count."""
+        n = 0
+        while True:
+            try:
+                _, ts = self._inlet.pull_chunk(timeout=0.0, max_samples=self.max_chunk)
+            except LostError as exc:
+                raise StreamLostError(f"LSL stream '{self.name}': {exc}") from exc
+            n += len(ts)
+            if len(ts) < self.max_chunk:
+                return n
+
     def close(self) -> None:
         if not self.closed:
             self.closed = True

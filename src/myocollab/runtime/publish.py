@@ -3,10 +3,9 @@
 * :func:`publish_recording` plays a :class:`~myocollab.data.recording.Recording` (EMG, angles
   and, when present, force) into three outlets at its sample rate.
 * :class:`ParticipantPublisher` runs the simulated participant
-  (``sim.participant.Participant(seed).stream(session_seed)``) block by block. Its hand either
-  follows a smooth force pattern with a compliant hand (``mode="pattern"``), or is held on the
-  robot and pushes toward alternating targets while moving with the velocity the runtime
-  commands (``mode="guiding"``, closed loop through the ``myocollab_velocity_cmd`` stream).
+  (``sim.participant.Participant(seed).stream(session_seed)``) chunk by chunk: the free-guiding
+  protocol or a simple force pattern, with the hand moved by the protocol's admittance or, with
+  ``follow=True``, by the velocity the runtime commands (closed loop through LSL).
 
 Both pace themselves on :func:`time.perf_counter` and stop after ``seconds`` or when the
 ``stop`` event is set. Stream names are those of :mod:`myocollab.runtime.config`.
@@ -27,7 +26,7 @@ from myocollab.data.recording import Recording
 from myocollab.runtime.config import (
     ANGLE_STREAM_NAME,
     EMG_STREAM_NAME,
-    TRUE_FORCE_STREAM_NAME,
+    FORCE_SENSOR_STREAM_NAME,
     VELOCITY_OUT_STREAM_NAME,
 )
 from myocollab.runtime.lsl import make_outlet
@@ -60,7 +59,7 @@ def make_outlets(
     return Outlets(
         emg=make_outlet(prefix + EMG_STREAM_NAME, "EMG", emg_names, "mV", fs_hz),
         angles=make_outlet(prefix + ANGLE_STREAM_NAME, "Angles", angle_names, "deg", fs_hz),
-        force=make_outlet(prefix + TRUE_FORCE_STREAM_NAME, "Force", FORCE_NAMES, "N", fs_hz) if with_force else None,
+        force=make_outlet(prefix + FORCE_SENSOR_STREAM_NAME, "Force", FORCE_NAMES, "N", fs_hz) if with_force else None,
     )
 
 
@@ -146,22 +145,23 @@ class ForcePattern:
 
 
 class ParticipantPublisher:
-    """The simulated participant, published into LSL block by block.
+    """The simulated participant, published into LSL chunk by chunk in real time.
 
     Parameters
     ----------
     seed : int
         Participant (body) seed.
     session_seed : int
-        Session seed (noise, pattern).
+        Session seed (electrodes, noise, the demanded forces).
     mode : str
-        ``"pattern"`` or ``"guiding"`` (see the module docstring).
-    hand_start_m : array_like, shape (3,), m
-        Start of the hand in the robot base frame.
-    damping_n_s_m : float
-        Hand compliance for ``"pattern"``: the hand moves at F / damping.
-    gain_n_m : float
-        ``"guiding"``: force toward the target per metre of distance (clipped at 10 N).
+        Where the hand force comes from: ``"free-guiding"`` (the participant's free-guiding
+        protocol, ``sim.participant.protocol.FreeGuidingProtocol``, as in
+        ``Participant.simulate_session``) or ``"pattern"`` (:class:`ForcePattern`, two slow
+        sines per axis).
+    follow : bool
+        False: the hand moves as the protocol's admittance robot lets it (open loop).
+        True: the hand rides on the robot, moving with the velocity the runtime commands on the
+        ``myocollab_velocity_cmd`` stream (closed loop; at rest until that stream appears).
     prefix : str
         Prefix of the stream names.
     """
@@ -170,29 +170,29 @@ class ParticipantPublisher:
         self,
         seed: int = 0,
         session_seed: int = 0,
-        mode: str = "pattern",
-        hand_start_m: np.ndarray | None = None,
-        damping_n_s_m: float = 400.0,
-        gain_n_m: float = 80.0,
+        mode: str = "free-guiding",
+        follow: bool = False,
         prefix: str = "",
+        fs_hz: float = 1000.0,
     ) -> None:
-        if mode not in ("pattern", "guiding"):
-            raise ValueError(f"mode must be 'pattern' or 'guiding', got {mode!r}")
-        from myocollab.sim.participant import Participant  # type: ignore[attr-defined]
+        if mode not in ("free-guiding", "pattern"):
+            raise ValueError(f"mode must be 'free-guiding' or 'pattern', got {mode!r}")
+        from myocollab.sim.participant import Participant
+        from myocollab.sim.participant.protocol import AdmittanceRobot, FreeGuidingProtocol
 
         self.participant = Participant(seed)
-        self.stream = self.participant.stream(session_seed)
-        self.fs_hz = float(getattr(self.stream, "fs_hz", getattr(self.participant, "fs_hz", 1000.0)))
-        rng = np.random.default_rng([seed, session_seed, 7])
+        self.stream = self.participant.stream(session_seed, fs_hz)
+        self.fs_hz = float(fs_hz)
+        cfg = self.participant.config
+        self.chunk = int(cfg.samples_per_solve(fs_hz))
+        rng = np.random.default_rng([seed, session_seed, 0x5EED])
+        self.protocol = FreeGuidingProtocol(cfg, rng)
         self.pattern = ForcePattern(rng)
+        self.admittance = AdmittanceRobot(cfg)
         self.mode = mode
-        self.hand_m = np.asarray(hand_start_m if hand_start_m is not None else [0.35, 0.0, 0.0], dtype=np.float64)
-        self.hand_start_m = self.hand_m.copy()
-        self.targets_m = [self.hand_start_m + np.array([0.0, dy, 0.0]) for dy in (0.15, -0.15)]
-        self.damping = float(damping_n_s_m)
-        self.gain = float(gain_n_m)
+        self.follow = follow
+        self.hand_m = self.participant.workspace_center_m
         self.prefix = prefix
-        self._target = 0
         self._vel_inlet: Any = None
 
     def _robot_velocity(self) -> np.ndarray | None:
@@ -205,33 +205,24 @@ class ParticipantPublisher:
             self._vel_inlet = pylsl.StreamInlet(infos[0], max_buflen=2, recover=False, as_numpy=True)
         try:
             x, ts = self._vel_inlet.pull_chunk(timeout=0.0)
-        except Exception:
+        except Exception:  # the runtime went away: hold still until it is back
             self._vel_inlet = None
-            return None
+            return np.zeros(3)
         if len(ts) == 0:
             return None
         return np.asarray(x, dtype=np.float64)[-1]
 
-    def hand_force(self, t_s: float) -> np.ndarray:
-        """The force the hand produces at time ``t_s`` (N)."""
+    def demand(self, t_s: float) -> np.ndarray:
+        """The hand force the participant wants to produce at ``t_s`` (N)."""
         if self.mode == "pattern":
             return self.pattern(t_s)
-        target = self.targets_m[self._target]
-        err = target - self.hand_m
-        if np.linalg.norm(err) < 0.01:
-            self._target = 1 - self._target
-        f = self.gain * err
-        n = np.linalg.norm(f)
-        return f * (10.0 / n) if n > 10.0 else f
+        return np.asarray(self.protocol.demand(t_s, self.hand_m), dtype=np.float64)
 
     def run(self, seconds: float, stop: threading.Event | None = None, progress: Any = None) -> int:
-        """Publish for ``seconds`` (real time); returns samples pushed."""
+        """Publish for ``seconds`` of real time; returns samples pushed."""
         from myocollab.runtime.lsl import local_clock
 
-        probe = self.stream.step(self.hand_m, np.zeros(3), 1)
-        n_emg = int(np.asarray(probe.emg).shape[1])
-        outs = make_outlets(n_emg, self.fs_hz, prefix=self.prefix)
-        block = max(1, int(round(BLOCK_S * self.fs_hz)))
+        outs = make_outlets(self.stream.n_channels, self.fs_hz, prefix=self.prefix)
         limit = int(round(seconds * self.fs_hz))
         t0_wall = time.perf_counter()
         t0_lsl = local_clock()
@@ -239,23 +230,22 @@ class ParticipantPublisher:
         v_robot = np.zeros(3)
         while sent < limit and not (stop is not None and stop.is_set()):
             due = min(limit, int((time.perf_counter() - t0_wall) * self.fs_hz) + 1)
-            while due - sent >= block or (due == limit and due > sent):
-                n = min(block, due - sent)
-                t_s = sent / self.fs_hz
-                f = self.hand_force(t_s)
-                if self.mode == "pattern":
-                    self.hand_m = self.hand_m + f / self.damping * (n / self.fs_hz)
-                else:
+            while due - sent >= self.chunk or (due == limit and due > sent):
+                n = min(self.chunk, limit - sent)
+                dt = n / self.fs_hz
+                out = self.stream.step(self.hand_m, self.demand(sent / self.fs_hz), n)
+                if self.follow:
                     v = self._robot_velocity()
                     if v is not None:
                         v_robot = v
-                    self.hand_m = self.hand_m + v_robot * (n / self.fs_hz)
-                ch = self.stream.step(self.hand_m, f, n)
+                    self.hand_m = np.asarray(out.hand_pos_m, dtype=np.float64) + v_robot * dt
+                else:
+                    self.hand_m = self.admittance.move(out.hand_pos_m, out.force_measured_n.mean(axis=0), dt)
                 t_last = t0_lsl + (sent + n - 1) / self.fs_hz
-                _push(outs.emg, np.asarray(ch.emg), t_last)
-                _push(outs.angles, np.asarray(ch.angles_deg), t_last)
+                _push(outs.emg, np.asarray(out.emg), t_last)
+                _push(outs.angles, np.asarray(out.angles_deg), t_last)
                 if outs.force is not None:
-                    _push(outs.force, np.asarray(ch.force_produced_n), t_last)
+                    _push(outs.force, np.asarray(out.force_measured_n), t_last)
                 sent += n
             if progress is not None:
                 progress(sent / self.fs_hz)

@@ -9,11 +9,14 @@ Layout (``format = "myocollab-runtime-session"``, ``format_version = 1``)::
 
     /                          attrs: format, format_version, config_json, streams_json,
                                cycle_s, created_utc, myocollab_version
-    /status                    (1,) int8: 0 while running, 1 after a clean close
-    /streams/<key>/samples     (N, C) float64  raw rows as received (incl. NaN, out of order)
-    /streams/<key>/timestamps  (N,)   float64  s, loop clock
-    /streams/<key>/cycle       (N,)   int64    cycle in which the row arrived
-    /cycles/<field>            one row per cycle, fields of ``loop.CycleRecord``
+    /status                (1,) int8: 0 while running, 1 after a clean close
+    /streams/<key>/table   (N, 2 + C) float64: timestamp (s, loop clock), cycle in which the
+                           row arrived, then the C raw values as received (incl. NaN, out of order)
+    /cycles/table          (n, W) float64: one row per cycle, the fields of ``loop.CycleRecord``
+                           side by side; attribute ``columns_json`` lists
+                           [name, first column, width, is_integer]
+
+Few, wide datasets keep a flush cheap (each dataset costs a resize and a write in SWMR mode).
 
 ``<key>`` is ``emg``, ``angles`` and, with a force stream, ``force``.
 """
@@ -35,28 +38,36 @@ from myocollab.runtime.loop import STAGES, CycleResult
 FORMAT = "myocollab-runtime-session"
 FORMAT_VERSION = 1
 
-#: Per-cycle vector fields and their widths.
-_VEC_FIELDS: dict[str, int] = {
-    "t_stage_s": len(STAGES),
-    "force_n": 3,
-    "dforce_n": 3,
-    "v_request_m_s": 3,
-    "v_command_m_s": 3,
-    "robot_position_m": 3,
-    "robot_contact_n": 3,
-}
-#: Per-cycle integer vector fields and their widths.
-_INT_VEC_FIELDS: dict[str, int] = {"submotion": 3}
-#: Per-cycle scalar fields and their dtypes.
-_SCALAR_FIELDS: dict[str, Any] = {
-    "cycle": np.int64,
-    "t_sched_s": np.float64,
-    "late_streak": np.int64,
-    "operator_stop": np.int8,
-    "flags": np.int64,
-    "robot_t_s": np.float64,
-}
+#: Per-cycle fields: (name, width, integer?). Stored side by side in one float64 table
+#: (integers are exact in float64 up to 2**53), so that a flush touches few datasets.
+_CYCLE_FIELDS: tuple[tuple[str, int, bool], ...] = (
+    ("cycle", 1, True),
+    ("t_sched_s", 1, False),
+    ("t_stage_s", len(STAGES), False),
+    ("late_streak", 1, True),
+    ("operator_stop", 1, True),
+    ("flags", 1, True),
+    ("force_n", 3, False),
+    ("dforce_n", 3, False),
+    ("submotion", 3, True),
+    ("v_request_m_s", 3, False),
+    ("v_command_m_s", 3, False),
+    ("robot_t_s", 1, False),
+    ("robot_position_m", 3, False),
+    ("robot_contact_n", 3, False),
+)
+#: Per-cycle, per-stream counters (``<name>_<stream>``, integers).
 _PER_STREAM: tuple[str, ...] = ("n_received", "n_accepted", "input_event", "bad_width")
+
+
+def _columns(streams: list[str]) -> list[tuple[str, int, int, bool]]:
+    """(name, start column, width, integer?) of the cycle table."""
+    out, start = [], 0
+    fields = list(_CYCLE_FIELDS) + [(f"{n}_{k}", 1, True) for k in streams for n in _PER_STREAM]
+    for name, width, is_int in fields:
+        out.append((name, start, width, is_int))
+        start += width
+    return out
 
 
 def is_session_file(path: str | Path) -> bool:
@@ -123,35 +134,21 @@ class SessionRecorder:
         self._ds: dict[str, h5py.Dataset] = {}
         for key, c in self.streams.items():
             g = f.create_group(f"streams/{key}")
-            self._ds[f"s/{key}/samples"] = g.create_dataset(
-                "samples", shape=(0, c), maxshape=(None, c), dtype=np.float64, chunks=(1024, c)
-            )
-            self._ds[f"s/{key}/timestamps"] = g.create_dataset(
-                "timestamps", shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(4096,)
-            )
-            self._ds[f"s/{key}/cycle"] = g.create_dataset(
-                "cycle", shape=(0,), maxshape=(None,), dtype=np.int64, chunks=(4096,)
-            )
-        cg = f.create_group("cycles")
-        for name, width in _VEC_FIELDS.items():
-            self._ds[f"c/{name}"] = cg.create_dataset(
-                name, shape=(0, width), maxshape=(None, width), dtype=np.float64, chunks=(256, width)
-            )
-        for name, width in _INT_VEC_FIELDS.items():
-            self._ds[f"c/{name}"] = cg.create_dataset(
-                name, shape=(0, width), maxshape=(None, width), dtype=np.int64, chunks=(256, width)
-            )
-        for name, dtype in _SCALAR_FIELDS.items():
-            self._ds[f"c/{name}"] = cg.create_dataset(
-                name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(1024,)
-            )
-        for key in self.streams:
-            for name in _PER_STREAM:
-                self._ds[f"c/{name}_{key}"] = cg.create_dataset(
-                    f"{name}_{key}", shape=(0,), maxshape=(None,), dtype=np.int64, chunks=(1024,)
-                )
+            # columns: timestamp, cycle, then the C channels
+            ds = g.create_dataset("table", shape=(0, c + 2), maxshape=(None, c + 2), dtype=np.float64, chunks=(2048, c + 2))
+            ds.attrs["columns"] = json.dumps(["timestamp_s", "cycle"] + [f"ch{i}" for i in range(c)])
+            self._ds[f"s/{key}"] = ds
+        self._columns = _columns(list(self.streams))
+        width = sum(w for _, _, w, _ in self._columns)
+        ds = f.create_group("cycles").create_dataset(
+            "table", shape=(0, width), maxshape=(None, width), dtype=np.float64, chunks=(512, width)
+        )
+        ds.attrs["columns_json"] = json.dumps(self._columns)
+        self._ds["cycles"] = ds
+        self._width = width
         f.swmr_mode = True
         self._buf: dict[str, list[np.ndarray]] = {k: [] for k in self._ds}
+        self._scalar_from_dicts = {f"{n}_{k}": (n, k) for k in self.streams for n in _PER_STREAM}
         self._pending = 0
         self.n_cycles = 0
         self.closed = False
@@ -166,19 +163,19 @@ class SessionRecorder:
             chunk = result.raw.get(key)
             if chunk is not None and chunk.n:
                 x = np.asarray(chunk.samples, dtype=np.float64)
-                b[f"s/{key}/samples"].append(x)
-                b[f"s/{key}/timestamps"].append(np.asarray(chunk.timestamps, dtype=np.float64))
-                b[f"s/{key}/cycle"].append(np.full(x.shape[0], rec.cycle, dtype=np.int64))
-            b[f"c/n_received_{key}"].append(np.array([rec.n_received.get(key, 0)]))
-            b[f"c/n_accepted_{key}"].append(np.array([rec.n_accepted.get(key, 0)]))
-            b[f"c/input_event_{key}"].append(np.array([rec.input_event.get(key, 0)]))
-            b[f"c/bad_width_{key}"].append(np.array([rec.bad_width.get(key, 0)]))
-        for name in _VEC_FIELDS:
-            b[f"c/{name}"].append(np.asarray(getattr(rec, name), dtype=np.float64).reshape(1, -1))
-        for name in _INT_VEC_FIELDS:
-            b[f"c/{name}"].append(np.asarray(getattr(rec, name), dtype=np.int64).reshape(1, -1))
-        for name in _SCALAR_FIELDS:
-            b[f"c/{name}"].append(np.array([getattr(rec, name)]))
+                rows = np.empty((x.shape[0], x.shape[1] + 2))
+                rows[:, 0] = chunk.timestamps
+                rows[:, 1] = rec.cycle
+                rows[:, 2:] = x
+                b[f"s/{key}"].append(rows)
+        row = np.empty((1, self._width))
+        for name, start, width, _ in self._columns:
+            if name in self._scalar_from_dicts:
+                field, key = self._scalar_from_dicts[name]
+                row[0, start] = getattr(rec, field).get(key, 0)
+            else:
+                row[0, start : start + width] = np.asarray(getattr(rec, name), dtype=np.float64).reshape(-1)
+        b["cycles"].append(row)
         self._pending += 1
         self.n_cycles += 1
         if self._pending >= self.flush_every_cycles:
@@ -335,26 +332,23 @@ def read_session(path: str | Path) -> SessionLog:
             raise ValueError(f"{path}: not a myocollab runtime session (attribute 'format' is {f.attrs.get('format')!r})")
         attrs = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in f.attrs.items()}
         streams_meta = json.loads(str(attrs["streams_json"]))
-        streams = {
-            key: StreamLog(
-                samples=f[f"streams/{key}/samples"][()],
-                timestamps=f[f"streams/{key}/timestamps"][()],
-                cycle=f[f"streams/{key}/cycle"][()],
-                name=str(meta.get("name", key)),
-            )
-            for key, meta in streams_meta.items()
-        }
-        cycles = {name: ds[()] for name, ds in f["cycles"].items()}
+        tables = {key: f[f"streams/{key}/table"][()] for key in streams_meta}
+        table = f["cycles/table"][()]
+        columns = json.loads(str(f["cycles/table"].attrs["columns_json"]))
         complete = bool(f["status"][0] == 1)
-    n = min((len(v) for v in cycles.values()), default=0)
-    cycles = {k: v[:n] for k, v in cycles.items()}
-    # rows of a stream that arrived after the last complete cycle are not part of the log
-    trimmed = {}
-    for k, s in streams.items():
-        m = min(s.samples.shape[0], s.timestamps.shape[0], s.cycle.shape[0])
-        m = min(m, int(np.searchsorted(s.cycle[:m], n, side="left")))
-        trimmed[k] = StreamLog(s.samples[:m], s.timestamps[:m], s.cycle[:m], s.name)
-    streams = trimmed
+    n = int(table.shape[0])
+    cycles: dict[str, np.ndarray] = {}
+    for name, start, width, is_int in columns:
+        col = table[:, start : start + width]
+        col = col[:, 0] if width == 1 and name not in ("submotion",) else col
+        cycles[name] = col.astype(np.int64) if is_int else col
+    streams: dict[str, StreamLog] = {}
+    for key, meta in streams_meta.items():
+        tab = tables[key]
+        m = int(np.searchsorted(tab[:, 1], n, side="left"))  # rows of cycles that were flushed
+        streams[key] = StreamLog(
+            samples=tab[:m, 2:], timestamps=tab[:m, 0], cycle=tab[:m, 1].astype(np.int64), name=str(meta.get("name", key))
+        )
     return SessionLog(
         path=path,
         config=json.loads(str(attrs["config_json"])),

@@ -88,7 +88,7 @@ def open_live_session(
         sources = {}
         wanted = [("emg", lc.emg), ("angles", lc.angles)]
         if cfg.force.kind == "stream":
-            wanted.append(("force", lc.true_force))
+            wanted.append(("force", lc.force_sensor))
         try:
             for key, sc in wanted:
                 src = open_source(sc.name, sc.type, sc.n_channels, lc.resolve_timeout_s, lc.time_correction_every_s)
