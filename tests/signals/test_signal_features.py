@@ -245,3 +245,11 @@ def test_extract_decimated_rate_check() -> None:
         extract_decimated(x, 1234.0, cfg)
     with pytest.raises(ValueError, match="decimation factor"):
         StreamingDecimator(0)
+
+
+def test_moving_rms_exact_zero_after_loud_part_never_negative() -> None:
+    x = np.concatenate([np.full(3000, 100.0) * np.sin(np.arange(3000)), np.zeros(200)])[:, None]
+    y = moving_rms(x, 64)
+    assert y[-1, 0] == 0.0 and np.all(y >= 0) and np.all(np.isfinite(y))
+    sf = StreamingFeatures(FeatureConfig(denoise=False, lpf_zeta=1.0), 1, 1000.0)
+    np.testing.assert_array_equal(np.concatenate([sf.process(x[:3100]), sf.process(x[3100:])])[-1], [0.0])

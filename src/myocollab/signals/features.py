@@ -51,7 +51,7 @@ __all__ = [
 _RMS_BLOCK = 1024
 #: Window sums below this fraction of the local block energy are recomputed directly.
 _RECOMPUTE_REL = 1e-3
-#: Fraction of the Nyquist frequency above which a filter corner is clipped.
+#: Fraction of the Nyquist frequency at or above which a filter corner is dropped.
 _NYQ_FRACTION = 0.95
 
 
@@ -67,9 +67,9 @@ def _public_lfilter(b: np.ndarray, a: np.ndarray, x: np.ndarray, zi: np.ndarray)
 
 
 def _public_sosfilt(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    # zi layout here: (n_sections, 2, C), scipy's layout for axis=0.
-    y, zf = _sig.sosfilt(sos, x, axis=0, zi=zi)
-    return np.asarray(y), np.asarray(zf)
+    # zi layout here: (C, n_sections, 2), the compiled kernel's; scipy's for axis=0 is (n_sections, 2, C)
+    y, zf = _sig.sosfilt(sos, x, axis=0, zi=np.moveaxis(zi, 0, 2))
+    return np.asarray(y), np.ascontiguousarray(np.moveaxis(np.asarray(zf), 2, 0))
 
 
 def _make_fast_kernels() -> tuple[Any, Any, bool]:
@@ -85,9 +85,9 @@ def _make_fast_kernels() -> tuple[Any, Any, bool]:
 
     def fast_sosfilt(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         xt = np.array(x.T, dtype=np.float64, order="C")  # (C, m), modified in place
-        z = np.array(np.moveaxis(zi, 2, 0), order="C")  # (C, n_sections, 2), a copy: _sosfilt works in place
+        z = zi.copy()  # (C, n_sections, 2) C-contiguous; a copy because _sosfilt works in place
         _sosfilt(sos, xt, z)
-        return xt.T, np.moveaxis(z, 0, 2)
+        return xt.T, z
 
     try:
         rng = np.random.default_rng(0)
@@ -96,7 +96,7 @@ def _make_fast_kernels() -> tuple[Any, Any, bool]:
         zi = rng.standard_normal((1, 3))
         ok = all(np.array_equal(p, q) for p, q in zip(fast_lfilter(b, a, x, zi), _public_lfilter(b, a, x, zi), strict=True))
         sos = np.asarray(_sig.butter(2, [0.1, 0.4], "bandpass", output="sos"))
-        zs = rng.standard_normal((sos.shape[0], 2, 3))
+        zs = rng.standard_normal((3, sos.shape[0], 2))
         ok = ok and all(
             np.array_equal(p, q) for p, q in zip(fast_sosfilt(sos, x, zs), _public_sosfilt(sos, x, zs), strict=True)
         )
@@ -145,8 +145,8 @@ def moving_rms(x: np.ndarray, window: int) -> np.ndarray:
     the round-off of each window sum is bounded by the energy of two blocks rather than of
     the whole recording (a plain global cumsum loses relative precision in quiet passages
     after loud ones); windows far quieter than their block are summed directly. The result
-    agrees with the direct definition to ~1e-12 relative. Tiny negative round-off is
-    clipped to 0 before the square root.
+    agrees with the direct definition to ~1e-12 relative and is never negative (a window sum
+    below the threshold, which includes any negative round-off, is recomputed).
     """
     window = int(window)
     if window < 1:
@@ -155,8 +155,7 @@ def moving_rms(x: np.ndarray, window: int) -> np.ndarray:
     n, c = arr.shape
     if n == 0:
         return np.zeros((0, c))
-    out = _window_sums(np.square(arr), window)
-    np.maximum(out, 0.0, out=out)
+    out = _window_sums(np.square(arr), window)  # >= 0: negative round-off is always recomputed
     out *= 1.0 / window
     np.sqrt(out, out=out)
     return out
@@ -168,10 +167,21 @@ def _window_sums(sq: np.ndarray, window: int, block: int = _RMS_BLOCK) -> np.nda
     Block-local cumulative sums make each window sum a difference of two partial sums of
     one block; its round-off is ~1e-14 of the energy of (at most) two blocks. Windows whose
     sum is below ``_RECOMPUTE_REL`` of that energy (a quiet passage right after a loud one,
-    where the relative error could exceed ~1e-10) are summed again directly.
+    where the relative error could exceed ~1e-10) are summed again directly; this includes
+    every negative round-off, so the result is >= 0 for finite input.
     """
     n, c = sq.shape
-    b = max(block, window) if n > block else n
+    if n <= block:  # one block (every streaming chunk): the same arithmetic, fewer steps
+        cs = np.cumsum(sq, axis=0)
+        out1 = cs.copy()
+        if n > window:
+            np.subtract(cs[window:], cs[:-window], out=out1[window:])
+            tail = out1[window:]
+            bad = tail < _RECOMPUTE_REL * cs[-1]
+            if bad.any():
+                _recompute(out1, sq, window, np.flatnonzero(bad) + window * c)
+        return out1
+    b = max(block, window)
     nb = -(-n // b)
     if nb * b != n:
         sq = np.concatenate([sq, np.zeros((nb * b - n, c))], axis=0)
@@ -186,6 +196,7 @@ def _window_sums(sq: np.ndarray, window: int, block: int = _RMS_BLOCK) -> np.nda
     energy = loc[:, -1, :].copy()  # (nb, C) block energies
     energy[1:] += loc[:-1, -1, :]
     flagged = out < _RECOMPUTE_REL * energy[:, None, :]
+    flagged[0, :k] = False  # plain prefix sums of the first block: no cancellation there
     if flagged.any():
         _recompute(out.reshape(nb * b, c), sq, window, np.flatnonzero(flagged.reshape(nb * b, c)))
     return out.reshape(nb * b, c)[:n]
@@ -296,11 +307,11 @@ class Denoiser:
 
     Notes
     -----
-    Corners must stay below Nyquist. The upper corner is clipped to ``0.95 * fs/2``; if the
-    requested upper corner is at or above ``0.95 * fs/2`` (e.g. 450 Hz for 200 Hz Myo data,
-    Nyquist 100 Hz) the band-pass becomes a high-pass at the lower corner (the acquisition's
-    own anti-alias filter already band-limits such data). If even the lower corner is at or
-    above ``0.95 * fs/2`` no band-pass is applied. A notch at or above ``0.95 * fs/2`` is
+    Corners must stay below Nyquist, so they are checked against ``0.95 * fs/2``. An upper
+    corner at or above it (e.g. 450 Hz for 200 Hz Myo data, Nyquist 100 Hz) is dropped and the
+    band-pass becomes a high-pass at the lower corner (the acquisition's own anti-alias filter
+    already band-limits such data). If even the lower corner is at or above it, no band-pass
+    is applied. A notch at or above it is
     skipped. All of this is listed in :attr:`notes`; with nothing left the denoiser is the
     identity (:attr:`active` is False).
 
@@ -378,8 +389,8 @@ class Denoiser:
         return self.sos_.shape[0] > 0
 
     def _initial_state(self, first: np.ndarray) -> np.ndarray:
-        # (n_sections, 2, C): steady state for a constant input equal to ``first`` (C,)
-        return self._zi_unit[:, :, None] * first[None, None, :]
+        # (C, n_sections, 2): steady state for a constant input equal to ``first`` (C,)
+        return first[:, None, None] * self._zi_unit[None, :, :]
 
     def apply(self, x: np.ndarray) -> np.ndarray:
         """Filter a whole recording (fresh state; does not touch the streaming state).
@@ -395,7 +406,7 @@ class Denoiser:
         arr = _as_2d(x, "x")
         if not self.active or arr.shape[0] == 0:
             return arr.copy()
-        y, _ = _sig.sosfilt(self.sos_, arr, axis=0, zi=self._initial_state(arr[0]))
+        y, _ = _sig.sosfilt(self.sos_, arr, axis=0, zi=np.moveaxis(self._initial_state(arr[0]), 0, 2))
         return np.asarray(y)
 
     def reset(self) -> None:
@@ -418,8 +429,8 @@ class Denoiser:
             return arr.copy()
         if self._state is None:
             self._state = self._initial_state(arr[0])
-        elif self._state.shape[2] != arr.shape[1]:
-            raise ValueError(f"chunk has {arr.shape[1]} channels, the stream has {self._state.shape[2]}")
+        elif self._state.shape[0] != arr.shape[1]:
+            raise ValueError(f"chunk has {arr.shape[1]} channels, the stream has {self._state.shape[0]}")
         y, self._state = _sosfilt_kernel(self.sos_, arr, self._state)
         return y
 
@@ -588,8 +599,7 @@ class StreamingFeatures:
         s = _window_sums(ext, n)[n - 1 :]  # full windows ending at each chunk sample
         if n > 1:
             self._hist = ext[m:]
-        np.maximum(s, 0.0, out=s)
-        s *= 1.0 / n
+        s *= 1.0 / n  # s >= 0: _window_sums recomputes any negative round-off
         np.sqrt(s, out=s)
         y, self._zi = _lfilter_kernel(self._b, self._a, s, self._zi)
         if not np.isfinite(y[-1]).all():
