@@ -497,7 +497,10 @@ class OnlineLoop:
             for key, src in self.streams.items():
                 drop = getattr(src, "discard_backlog", None)
                 if drop is not None:
-                    n = int(drop())
+                    try:
+                        n = int(drop())
+                    except StreamLostError:
+                        n = 0  # the first cycle sees it again and latches the fault
                     if n:
                         log.info("%s: discarded %d sample(s) buffered before the start", key, n)
         t0 = clock.now()
