@@ -17,7 +17,7 @@ separated by ``,`` and not quoted (the contract never needs quotes).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -25,9 +25,9 @@ import numpy as np
 from myocollab.data.validate import RecordingError
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class CsvTable:
-    """Header and raw text rows of a CSV file.
+    """Header and data rows of a CSV file.
 
     Attributes
     ----------
@@ -35,20 +35,32 @@ class CsvTable:
         Source file.
     header : tuple of str
         Column names (stripped of surrounding spaces).
-    rows : list of list of str
-        Data rows, each with ``len(header)`` fields.
+    lines : list of str
+        Data lines (header excluded), each with ``len(header)`` fields.
+    values : ndarray, shape (n_rows, n_columns), or None
+        All cells as float64 when every cell is numeric (the fast path); None otherwise, then
+        :meth:`numeric` converts the requested columns cell by cell and names the first bad one.
     header_lines : int
         Lines before the first data row (1), so data row ``r`` (1-based) is line ``r + 1``.
     """
 
     path: str
     header: tuple[str, ...]
-    rows: list[list[str]]
+    lines: list[str]
+    values: np.ndarray | None = None
     header_lines: int = 1
+    _rows: list[list[str]] = field(default_factory=list, repr=False)
 
     @property
     def n_rows(self) -> int:
-        return len(self.rows)
+        return len(self.lines)
+
+    @property
+    def rows(self) -> list[list[str]]:
+        """Data rows split into stripped text fields (computed on first use)."""
+        if not self._rows and self.lines:
+            self._rows.extend([f.strip() for f in line.split(",")] for line in self.lines)
+        return self._rows
 
     def index(self, column: str) -> int:
         """Position of ``column`` (must exist)."""
@@ -81,12 +93,15 @@ class CsvTable:
             At the first cell that is not a number, naming its line and column.
         """
         idx = [self.index(c) for c in columns]
-        n = len(self.rows)
+        if self.values is not None:
+            return np.ascontiguousarray(self.values[:, idx])
+        n = self.n_rows
         out = np.empty((n, len(idx)), dtype=np.float64)
         if n == 0:
             return out
+        rows = self.rows
         for k, j in enumerate(idx):
-            col = [r[j] for r in self.rows]
+            col = [r[j] for r in rows]
             try:
                 out[:, k] = np.asarray(col, dtype=np.float64)
             except ValueError:
@@ -104,6 +119,17 @@ class CsvTable:
                         ) from None
                 raise  # pragma: no cover - numpy and float() disagree
         return out
+
+
+def _fast_values(data: list[str], width: int) -> np.ndarray | None:
+    """All cells as floats through numpy's C parser, or None when any cell is not plain numeric."""
+    try:
+        values = np.loadtxt(data, delimiter=",", ndmin=2, dtype=np.float64, comments=None)
+    except ValueError:
+        return None
+    if values.shape != (len(data), width):
+        return None
+    return values
 
 
 def read_csv_table(path: str | Path) -> CsvTable:
@@ -143,21 +169,24 @@ def read_csv_table(path: str | Path) -> CsvTable:
     if len(lines) < 2:
         raise RecordingError(src, "header only: the file has no data rows")
     width = len(header)
-    rows: list[list[str]] = []
+    data = lines[1:]
+    fast = _fast_values(data, width)
+    if fast is not None:
+        return CsvTable(path=src, header=header, lines=data, values=fast)
     last = len(lines) - 1
-    for i, line in enumerate(lines[1:], start=1):
-        fields = line.split(",")
-        if len(fields) != width:
+    for i, line in enumerate(data, start=1):
+        fields = line.count(",") + 1
+        if fields != width:
+            fields_list = line.split(",")
             if not line.strip():
                 raise RecordingError(src, "blank line inside the data", row=i, line=i + 1)
-            truncated = i == last and not ends_with_newline and len(fields) < width
+            truncated = i == last and not ends_with_newline and len(fields_list) < width
             if truncated:
                 raise RecordingError(
                     src,
-                    f"truncated file: the last line stops after {len(fields)} of {width} fields "
+                    f"truncated file: the last line stops after {len(fields_list)} of {width} fields "
                     f"(was the recording interrupted?)",
-                    row=i, line=i + 1, column=header[len(fields) - 1],
+                    row=i, line=i + 1, column=header[len(fields_list) - 1],
                 )
-            raise RecordingError(src, f"row has {len(fields)} fields, the header has {width}", row=i, line=i + 1)
-        rows.append([f.strip() for f in fields])
-    return CsvTable(path=src, header=header, rows=rows)
+            raise RecordingError(src, f"row has {fields} fields, the header has {width}", row=i, line=i + 1)
+    return CsvTable(path=src, header=header, lines=data)
