@@ -137,6 +137,11 @@ class NeuromuscularParams:
         RMS of the amplifier/electrode noise.
     hum_mv : ndarray, shape (C,), mV
         Amplitude of the mains hum.
+    electrode_posture_gain : ndarray, shape (C, 4), 1/rad
+        Log-change of each electrode's gain per radian of each joint angle away from the
+        start posture: the muscle moves and changes shape under a skin electrode, so the
+        same activation gives a different surface amplitude in another posture (e.g.
+        Rainoldi et al. 2000; Doheny et al. 2008).
     band_hz : tuple[float, float]
         Corner frequencies of the surface-EMG spectrum (2nd-order band-pass), Hz.
     goniometer_noise_deg, imu_noise_deg : float
@@ -157,6 +162,7 @@ class NeuromuscularParams:
     electrode_gain_mv: np.ndarray
     electrode_noise_mv: np.ndarray
     hum_mv: np.ndarray
+    electrode_posture_gain: np.ndarray
     band_hz: tuple[float, float] = (20.0, 350.0)
     goniometer_noise_deg: float = 0.4
     imu_noise_deg: float = 0.3
@@ -169,6 +175,12 @@ class NeuromuscularParams:
             if arr.ndim != 1 or not np.all(np.isfinite(arr)):
                 raise ValueError(f"NeuromuscularParams.{name} must be a finite 1-D array")
             object.__setattr__(self, name, arr)
+        pg = _ro(self.electrode_posture_gain)
+        if pg.shape != (self.electrode_gain_mv.shape[0], 4) or not np.all(np.isfinite(pg)):
+            raise ValueError(
+                f"NeuromuscularParams.electrode_posture_gain must be a finite (C, 4) array, got shape {pg.shape}"
+            )
+        object.__setattr__(self, "electrode_posture_gain", pg)
         if np.any(self.a_min < 0) or np.any(self.a_min >= 0.2):
             raise ValueError("NeuromuscularParams.a_min must lie in [0, 0.2)")
         if np.any(self.emg_shape >= 0) or np.any(self.emg_shape < -3):
@@ -195,6 +207,7 @@ class NeuromuscularParams:
             electrode_gain_mv=np.clip(rng.lognormal(np.log(0.8), 0.35, n_channels), 0.25, 2.5),
             electrode_noise_mv=rng.uniform(0.002, 0.008, n_channels),
             hum_mv=rng.uniform(0.002, 0.02, n_channels),
+            electrode_posture_gain=rng.normal(0.0, 0.25, (n_channels, 4)),
             band_hz=(float(rng.uniform(15.0, 30.0)), float(rng.uniform(250.0, 400.0))),
             goniometer_noise_deg=float(rng.uniform(0.2, 0.8)),
             imu_noise_deg=float(rng.uniform(0.2, 0.6)),

@@ -50,19 +50,35 @@ def activation_response(
     u, a : ndarray, shape (n, M)
         Excitation and activation at the samples.
     """
-    k = np.arange(1, n + 1, dtype=np.float64)[:, None]
     ramp_n = max(int(ramp_n), 1)
+    m = min(n, ramp_n)
+    t = _sample_times(m, dt_s)
     slope = (u_end - u_start) / (ramp_n * dt_s)  # per second
-    t = k * dt_s
-    t_ramp = np.minimum(t, ramp_n * dt_s)
-    u = u_start + slope * t_ramp
-    decay = np.exp(-t_ramp / tau_s)
-    a_ramp = u - slope * tau_s + (a0 - u_start + slope * tau_s) * decay
+    u = u_start + t * slope
+    st = slope * tau_s
+    a = (u - st) + (a0 - u_start + st) * np.exp(t * (-1.0 / tau_s))
     if n > ramp_n:
-        a_m = a_ramp[ramp_n - 1]
-        after = np.exp(-(t[ramp_n:] - ramp_n * dt_s) / tau_s)
-        a_ramp[ramp_n:] = u_end + (a_m - u_end) * after
-    return u, a_ramp
+        u_m = u[-1]
+        a_m = a[-1]
+        after = u_m + (a_m - u_m) * np.exp(_sample_times(n - ramp_n, dt_s) * (-1.0 / tau_s))
+        u = np.concatenate([u, np.broadcast_to(u_m, after.shape)])
+        a = np.concatenate([a, after])
+    return u, a
+
+
+_TIMES: dict[tuple[int, float], np.ndarray] = {}
+
+
+def _sample_times(n: int, dt_s: float) -> np.ndarray:
+    """``(1..n) * dt_s`` as a column, cached (read-only)."""
+    key = (n, dt_s)
+    t = _TIMES.get(key)
+    if t is None:
+        t = (np.arange(1, n + 1, dtype=np.float64) * dt_s)[:, None]
+        t.setflags(write=False)
+        if len(_TIMES) < 256:
+            _TIMES[key] = t
+    return t
 
 
 def emg_envelope(u: np.ndarray, shape_a: np.ndarray) -> np.ndarray:
@@ -78,6 +94,67 @@ def emg_envelope(u: np.ndarray, shape_a: np.ndarray) -> np.ndarray:
     ndarray, shape (..., M), in [0, 1]; equals ``u`` at 0 and 1, below it in between.
     """
     return np.log1p(np.clip(u, 0.0, 1.0) * np.expm1(shape_a)) / shape_a
+
+
+class NoiseBank:
+    """Pre-generated noise served in arbitrary chunk sizes (same samples for any chunking).
+
+    Draws blocks of ``block`` rows of white Gaussian noise of width ``width`` from its own
+    generator, optionally passes the first ``n_filtered`` columns through a second-order-
+    sections filter (state carried across blocks) and scales each column. Serving from blocks
+    makes a 10-sample request as cheap as a slice, and the samples do not depend on how the
+    caller chunks its requests.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    width : int
+        Columns.
+    scale : ndarray, shape (width,)
+        Per-column factor applied after filtering.
+    sos : ndarray, shape (n_sections, 6), optional
+        Filter for the first ``n_filtered`` columns.
+    n_filtered : int
+    block : int
+        Rows generated at a time.
+    """
+
+    def __init__(
+        self,
+        rng: np.random.Generator,
+        width: int,
+        scale: np.ndarray,
+        sos: np.ndarray | None = None,
+        n_filtered: int = 0,
+        block: int = 2000,
+    ) -> None:
+        self.rng = rng
+        self.width = int(width)
+        self.scale = np.asarray(scale, dtype=np.float64)
+        self.sos = sos
+        self.n_filtered = int(n_filtered) if sos is not None else 0
+        self.block = int(block)
+        self._zi = None if sos is None else np.zeros((sos.shape[0], 2, self.n_filtered))
+        self._buf = np.empty((0, self.width))
+        self._pos = 0
+
+    def _refill(self, need: int) -> None:
+        rest = self._buf[self._pos :]
+        rows = max(self.block, need - rest.shape[0])
+        new = self.rng.standard_normal((rows, self.width))
+        if self.sos is not None and self.n_filtered:
+            new[:, : self.n_filtered], self._zi = signal.sosfilt(self.sos, new[:, : self.n_filtered], axis=0, zi=self._zi)
+        new *= self.scale
+        self._buf = np.concatenate([rest, new]) if rest.shape[0] else new
+        self._pos = 0
+
+    def take(self, n: int) -> np.ndarray:
+        """The next ``n`` rows, shape (n, width) (a view; do not modify)."""
+        if self._pos + n > self._buf.shape[0]:
+            self._refill(n)
+        out = self._buf[self._pos : self._pos + n]
+        self._pos += n
+        return out
 
 
 class EmgSynth:
@@ -120,40 +197,38 @@ class EmgSynth:
         self.sos = signal.butter(2, [lo, hi], btype="bandpass", fs=fs_hz, output="sos")
         impulse = np.zeros(int(fs_hz * 2))
         impulse[0] = 1.0
-        self._unit = 1.0 / float(np.sqrt(np.sum(signal.sosfilt(self.sos, impulse) ** 2)))
+        unit = 1.0 / float(np.sqrt(np.sum(signal.sosfilt(self.sos, impulse) ** 2)))
         self.mixing_t = np.ascontiguousarray(np.asarray(mixing, dtype=np.float64).T)  # (M, C)
+        self.n_muscles, self.n_channels = self.mixing_t.shape
         self.noise_mv = np.asarray(noise_mv, dtype=np.float64)
         self.hum_mv = np.asarray(hum_mv, dtype=np.float64)
         self.hum_phase = np.asarray(hum_phase, dtype=np.float64)
         self.omega = 2.0 * np.pi * mains_hz / fs_hz
-        self.rng = rng
-        self.n_muscles = self.mixing_t.shape[0]
-        self.reset()
-
-    def reset(self) -> None:
-        """Zero the filter state and the sample counter."""
-        self._zi = np.zeros((self.sos.shape[0], 2, self.n_muscles))
+        scale = np.concatenate([np.full(self.n_muscles, unit), self.noise_mv])
+        self._bank = NoiseBank(rng, self.n_muscles + self.n_channels, scale, self.sos, self.n_muscles)
         self._index = 0
 
-    def synth(self, envelope: np.ndarray) -> np.ndarray:
+    def synth(self, envelope: np.ndarray, gain: np.ndarray | None = None) -> np.ndarray:
         """Raw EMG for the next samples.
 
         Parameters
         ----------
         envelope : ndarray, shape (n, M)
             Normalised EMG amplitude per muscle.
+        gain : ndarray, shape (C,), optional
+            Extra per-electrode factor on the muscle signals for this chunk (posture effect).
 
         Returns
         -------
         ndarray, shape (n, C), mV
         """
         n = envelope.shape[0]
-        white = self.rng.standard_normal((n, self.n_muscles))
-        carrier, self._zi = signal.sosfilt(self.sos, white, axis=0, zi=self._zi)
-        emg = (envelope * carrier) @ self.mixing_t
-        emg *= self._unit
+        noise = self._bank.take(n)
+        emg = (envelope * noise[:, : self.n_muscles]) @ self.mixing_t
+        if gain is not None:
+            emg *= gain
+        emg += noise[:, self.n_muscles :]
         phase = self.omega * np.arange(self._index, self._index + n, dtype=np.float64)[:, None]
         emg += self.hum_mv * (np.sin(phase + self.hum_phase[0]) + 0.25 * np.sin(3.0 * phase + self.hum_phase[1]))
-        emg += self.rng.standard_normal(emg.shape) * self.noise_mv
         self._index += n
         return emg

@@ -152,7 +152,7 @@ def produced_force(
 
 def force_map(jac: np.ndarray) -> np.ndarray:
     """``J^{-T}`` as the pseudo-inverse of ``J^T``: shape (3, 4), ``(J J^T)^{-1} J``."""
-    return np.linalg.solve(jac @ jac.T, jac)
+    return _solve_pd(jac @ jac.T, jac)
 
 
 class MuscleSharing:
@@ -213,12 +213,13 @@ class MuscleSharing:
         """
         a_mat = moment_arms * f_active_max  # (4, M): torque per unit activation
         demand = jac.T @ hand_force_n + tau_gravity - moment_arms @ f_passive
-        cap_pos = np.maximum(a_mat, 0.0).sum(axis=1)
-        cap_neg = np.maximum(-a_mat, 0.0).sum(axis=1)
-        cap = np.where(demand >= 0, cap_pos, cap_neg)
-        scale = 1.0 / np.maximum(0.5 * (cap_pos + cap_neg), 1e-9)
-        effort = float(np.max(np.abs(demand) / np.maximum(cap, 1e-9)))
-        floor = np.minimum(self.a_min + float(np.clip(cocontraction, 0.0, 0.5)) * min(effort, 1.0), 0.6)
+        cap_abs = np.abs(a_mat).sum(axis=1)  # cap_pos + cap_neg
+        cap_sum = a_mat.sum(axis=1)  # cap_pos - cap_neg
+        cap = 0.5 * (cap_abs + np.where(demand >= 0, cap_sum, -cap_sum)) + 1e-9
+        scale = 2.0 / (cap_abs + 1e-9)
+        effort = float(np.max(np.abs(demand) / cap))
+        kappa = min(max(cocontraction, 0.0), 0.5)
+        floor = np.minimum(self.a_min + kappa * min(effort, 1.0), 0.6)
         a, self._mu, _ = solve_sharing_dual(
             a_mat * scale[:, None], demand * scale, floor, self._ones, self.torque_penalty, self._mu
         )

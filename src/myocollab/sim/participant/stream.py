@@ -17,6 +17,7 @@ Both the closed loop (assembly environment, LSL simulator) and the recorded sess
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,7 @@ from myocollab.sim.participant.base import ArmModel
 from myocollab.sim.participant.config import NeuromuscularParams, ParticipantConfig
 from myocollab.sim.participant.neuromuscular import (
     EmgSynth,
+    NoiseBank,
     activation_response,
     emg_envelope,
     time_constants,
@@ -147,7 +149,12 @@ class ParticipantStream:
         """
         r_emg, r_sensor, r_motor = (np.random.default_rng(self._child(1, self._trial, k)) for k in range(3))
         self._trial += 1
-        self._rng_sensor = r_sensor
+        t = self.traits
+        sensor_sd = np.array(
+            [t.goniometer_noise_deg] + [t.imu_noise_deg] * 3 + [t.imu_drift_deg_sqrt_s * np.sqrt(self.dt_s)] * 3
+            + [t.force_noise_n] * 3
+        )
+        self._sensor_noise = NoiseBank(r_sensor, 10, sensor_sd)
         self._rng_motor = r_motor
         self._emg = EmgSynth(
             self.fs_hz,
@@ -166,6 +173,7 @@ class ParticipantStream:
         pos = np.asarray(self.config.workspace_center_m if hand_pos_m is None else hand_pos_m, dtype=np.float64)
         self._check_vec(pos, "hand_pos_m")
         self._q = self.arm.inverse_kinematics(pos)
+        self._q_ref = self._q.copy()
         a, _ = self._share(self._q, np.zeros(3), self.traits.cocontraction)
         self._u = a.copy()
         self._a = a.copy()
@@ -224,15 +232,15 @@ class ParticipantStream:
         reached = self.arm.hand_position(q)
         in_reach = bool(np.max(np.abs(reached - pos)) < 1e-3)
         # Slowly drifting co-contraction and fast signal-dependent motor noise (OU processes).
-        rm = self._rng_motor
-        rho_cc = np.exp(-chunk_s / COCONTRACTION_TAU_S)
-        self._cc_state = rho_cc * self._cc_state + np.sqrt(1 - rho_cc**2) * float(rm.standard_normal())
-        cc = traits.cocontraction * float(np.clip(1.0 + COCONTRACTION_SPREAD * self._cc_state, 0.3, 2.0))
+        draw = self._rng_motor.standard_normal(self.n_muscles + 1)
+        rho_cc = math.exp(-chunk_s / COCONTRACTION_TAU_S)
+        self._cc_state = rho_cc * self._cc_state + math.sqrt(1 - rho_cc * rho_cc) * float(draw[-1])
+        cc = traits.cocontraction * min(max(1.0 + COCONTRACTION_SPREAD * self._cc_state, 0.3), 2.0)
         a_target, effort = self._share(q, force, cc)
         jac, r, fa, fp, tg = self._last_terms
-        rho_m = np.exp(-chunk_s / MOTOR_NOISE_TAU_S)
-        self._motor = rho_m * self._motor + np.sqrt(1 - rho_m**2) * rm.standard_normal(self.n_muscles)
-        u_target = np.clip(a_target * (1.0 + traits.motor_noise_cv * self._motor), 0.0, 1.0)
+        rho_m = math.exp(-chunk_s / MOTOR_NOISE_TAU_S)
+        self._motor = rho_m * self._motor + math.sqrt(1 - rho_m * rho_m) * draw[:-1]
+        u_target = np.minimum(np.maximum(a_target * (1.0 + traits.motor_noise_cv * self._motor), 0.0), 1.0)
         # Activation dynamics, then the electromechanical delay.
         tau = time_constants(u_target, self._a, traits.tau_act_s, traits.tau_deact_s)
         u, a = activation_response(self._a, self._u, u_target, tau, n, self.ramp_n, self.dt_s)
@@ -248,18 +256,15 @@ class ParticipantStream:
         pinv_jt = force_map(jac)
         f_true = (a_force * fa + fp) @ (pinv_jt @ r).T - pinv_jt @ tg
         # Sensors.
-        emg = self._emg.synth(emg_envelope(u, traits.emg_shape))
-        rs = self._rng_sensor
+        gain = np.exp(traits.electrode_posture_gain @ (q - self._q_ref))
+        emg = self._emg.synth(emg_envelope(u, traits.emg_shape), gain)
+        noise = self._sensor_noise.take(n)
         frac = (np.arange(1, n + 1, dtype=np.float64) / n)[:, None]
-        q_series = q_prev + frac * (q - q_prev)
-        drift = self._imu_drift + np.cumsum(rs.standard_normal((n, 3)), axis=0) * (
-            traits.imu_drift_deg_sqrt_s * np.sqrt(self.dt_s)
-        )
+        drift = self._imu_drift + np.cumsum(noise[:, 4:7], axis=0)
         self._imu_drift = drift[-1].copy()
-        noise_sd = np.array([traits.goniometer_noise_deg] + [traits.imu_noise_deg] * 3)
-        angles = q_series * RAD2DEG + self.angle_bias_deg + rs.standard_normal((n, 4)) * noise_sd
+        angles = (q_prev * RAD2DEG + self.angle_bias_deg) + frac * ((q - q_prev) * RAD2DEG) + noise[:, :4]
         angles[:, 1:] += drift
-        f_meas = f_true + self.force_bias_n + rs.standard_normal((n, 3)) * traits.force_noise_n
+        f_meas = f_true + self.force_bias_n + noise[:, 7:]
         self._q = q
         self.samples_done += n
         return StreamChunk(
