@@ -31,24 +31,39 @@ def test_nan_command_is_zero_and_counted() -> None:
     assert np.linalg.norm(r.read_state().velocity_m_s) < 1e-9
 
 
-def test_stop_is_idempotent_and_blocks_commands() -> None:
+def test_stop_is_idempotent_and_holds_until_next_command() -> None:
     r = MujocoRobot()
     r.send_velocity(np.array([0.02, 0.02, 0.0]))
     for _ in range(10):
         r.advance()
     r.stop()
     r.stop()
-    r.send_velocity(np.array([0.02, 0.0, 0.0]))
     x0 = r.read_state().position_m
     for _ in range(10):
         r.advance()
     s = r.read_state()
     assert s.stopped and np.linalg.norm(s.position_m - x0) < 0.002
-    r.enable()
-    r.send_velocity(np.array([0.02, 0.0, 0.0]))
+    x1 = s.position_m
+    r.send_velocity(np.array([0.02, 0.0, 0.0]))  # a new command releases the hold
     for _ in range(10):
         r.advance()
-    assert r.read_state().position_m[0] > x0[0] + 0.003
+    assert not r.read_state().stopped and r.read_state().position_m[0] > x1[0] + 0.003
+
+
+def test_clock_drives_the_physics() -> None:
+    class Clock:
+        t = 10.0
+
+        def now(self) -> float:
+            return self.t
+
+    c = Clock()
+    r = MujocoRobot(clock=c)
+    r.send_velocity(np.array([0.01, 0.0, 0.0]))
+    c.t += 1.0
+    s = r.read_state()
+    assert abs(s.t_s - 11.0) < 1e-6
+    assert abs(s.position_m[0] - (-0.3) - 0.01 * 1.0) < 0.001
 
 
 def test_excess_contact_force_stops_the_robot() -> None:
@@ -59,3 +74,14 @@ def test_excess_contact_force_stops_the_robot() -> None:
         if r.read_state().stopped:
             break
     assert r.read_state().stopped and r.safety_stops == 1
+    # latched: a new command does not move it until enable()
+    r.send_velocity(np.array([0.0, 0.0, -0.02]))
+    z0 = r.read_state().position_m[2]
+    for _ in range(5):
+        r.advance()
+    assert r.read_state().stopped and abs(r.read_state().position_m[2] - z0) < 5e-4  # elastic unloading only
+    r.enable()
+    r.send_velocity(np.array([0.0, 0.0, 0.01]))
+    for _ in range(5):
+        r.advance()
+    assert r.read_state().position_m[2] > z0
