@@ -123,10 +123,10 @@ def build_pipeline(cfg: RuntimeConfig, model_path: str | None = None, controller
 def build_robot(cfg: RobotConfig, clock: Clock) -> Robot:
     """The robot named by ``cfg.kind``."""
     if cfg.kind == "mujoco":
+        from myocollab.runtime.robot import SteppedSimRobot
         from myocollab.sim.assembly.robot import MujocoRobot
 
-        robot: Robot = MujocoRobot()
-        return robot
+        return SteppedSimRobot(MujocoRobot())
     from myocollab.runtime.robot import KinematicRobot
 
     return KinematicRobot(clock)

@@ -95,3 +95,41 @@ class CommandLog:
     def stop(self) -> None:
         self.n_stops += 1
         self.robot.stop()
+
+
+class SteppedSimRobot:
+    """Runs a simulated robot's physics one control cycle per command (for the live loop).
+
+    ``sim.assembly.robot.MujocoRobot`` holds a command and steps its physics only in
+    ``advance()``; this adapter advances it once per :meth:`send_velocity` / :meth:`stop`, so
+    the simulation moves in step with the loop. After a :meth:`stop` issued here, the next
+    command re-enables the robot; a stop the robot made itself (its own contact limit) is
+    never undone here.
+
+    Parameters
+    ----------
+    robot : object
+        Has ``send_velocity``, ``read_state``, ``stop``, ``advance`` and ``enable``.
+    """
+
+    def __init__(self, robot: object) -> None:
+        self.robot = robot
+        self._held_by_us = False
+
+    def send_velocity(self, velocity_m_s: np.ndarray) -> None:
+        r = self.robot
+        if self._held_by_us:
+            r.enable()  # type: ignore[attr-defined]
+            self._held_by_us = False
+        r.send_velocity(velocity_m_s)  # type: ignore[attr-defined]
+        r.advance()  # type: ignore[attr-defined]
+
+    def read_state(self) -> RobotState:
+        return self.robot.read_state()  # type: ignore[attr-defined,no-any-return]
+
+    def stop(self) -> None:
+        r = self.robot
+        if not r.read_state().stopped:  # type: ignore[attr-defined]
+            self._held_by_us = True
+        r.stop()  # type: ignore[attr-defined]
+        r.advance()  # type: ignore[attr-defined]
