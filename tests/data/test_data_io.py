@@ -9,11 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 from myocollab.data.columns import ColumnMap
 from myocollab.data.io import read_any, read_recording, sidecar_path, write_recording
 from myocollab.data.recording import Recording
-from myocollab.data.validate import RecordingError
+from myocollab.data.validate import RecordingError, ValidationConfig
 from myocollab.data.xdf import XdfStream, read_xdf, write_xdf
 
 CONTRACT = "t,emg1,emg2,emg3,emg4,emg5,emg6,elbow,shoulder_x,shoulder_y,shoulder_z,fx,fy,fz"
@@ -225,3 +228,35 @@ def test_csv_of_named_channels_keeps_the_contract_header(sim_recording: Recordin
     sidecar_path(p).unlink()
     plain = read_recording(p)
     assert plain.emg_names[0] == "emg1" and np.array_equal(plain.emg, named.emg)
+
+
+def test_interrupted_write_leaves_no_partial_file(sim_recording: Recording, tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    import myocollab.data.io as io_mod
+
+    def broken(rec: Recording, tmp: Path) -> None:
+        tmp.write_bytes(b"half a file")
+        raise OSError("disk full")
+
+    p = tmp_path / "r.npz"
+    write_recording(sim_recording, p)
+    good = p.read_bytes()
+    monkeypatch.setattr(io_mod, "_write_npz", broken)
+    with pytest.raises(OSError, match="disk full"):
+        write_recording(sim_recording, p)
+    assert p.read_bytes() == good and sorted(os.listdir(tmp_path)) == ["r.npz"]
+
+
+@settings(max_examples=25, deadline=None)
+@given(data=hnp.arrays(np.float64, st.tuples(st.integers(2, 40), st.integers(1, 5)),
+                       elements=st.floats(allow_nan=False, allow_infinity=False, width=64, min_value=-1e300,
+                                          max_value=1e300)))
+def test_csv_round_trip_is_bit_exact_for_any_finite_values(data: np.ndarray) -> None:
+    import tempfile
+
+    n = data.shape[0]
+    rec = Recording(t=np.arange(n) / 1000.0, emg=data, fs_hz=1000.0, units={"emg": "a.u.", "t": "s"})
+    with tempfile.TemporaryDirectory() as d:
+        back = read_recording(write_recording(rec, Path(d) / "r.csv", validate=False, sidecar=False),
+                              tolerances=ValidationConfig(clip_fraction=1.0))
+    assert np.array_equal(back.emg, data) and np.array_equal(back.t, rec.t)

@@ -167,6 +167,23 @@ def test_error_row_with_wrong_field_count(tmp_path: Path) -> None:
     assert e.row == 11 and "8 fields, the header has 7" in str(e)
 
 
+def test_error_blank_line_inside_the_data(tmp_path: Path) -> None:
+    rows = _rows(n=20)
+    lines = [",".join(map(repr, r)) for r in rows]
+    lines.insert(7, "")
+    p = tmp_path / "rec.csv"
+    p.write_text(HEADER + "\n" + "\n".join(lines) + "\n")
+    e = _err(p)
+    assert "blank line" in str(e) and e.row == 8
+
+
+def test_error_comment_character_is_not_a_comment(tmp_path: Path) -> None:
+    rows: list[list[object]] = [list(r) for r in _rows(n=20)]
+    rows[4][3] = "#1"
+    e = _err(_write(tmp_path, rows))
+    assert (e.column, e.row) == ("emg3", 5)
+
+
 def test_error_single_sample(tmp_path: Path) -> None:
     assert "only 1 sample" in str(_err(_write(tmp_path, _rows(n=1))))
 

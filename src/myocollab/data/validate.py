@@ -317,7 +317,8 @@ def emg_quality_warnings(
     emg = np.asarray(emg, dtype=np.float64)
     n, c = emg.shape
     min_run = max(2, int(np.ceil(cfg.flat_min_s * fs_hz)))
-    std = emg.std(axis=0)
+    with np.errstate(over="ignore", invalid="ignore"):  # absurdly large values: std = inf, no weak check
+        std = emg.std(axis=0)
     for j in range(c):
         x = emg[:, j]
         if float(np.ptp(x)) <= cfg.flat_ptp:
@@ -350,7 +351,7 @@ def emg_quality_warnings(
                     )
     if c >= 3:
         ref = float(np.median(std))
-        if ref > 0:
+        if 0 < ref < np.inf:
             for j in range(c):
                 if 0 < std[j] < cfg.weak_ratio * ref:
                     warnings.append(
