@@ -1,7 +1,74 @@
-"""CLI commands: `myocollab simulate ...`."""
+"""CLI commands: ``myocollab simulate participant``."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
+from rich.markup import escape
+
+from myocollab.cli._common import console, err_console, fail, seed_everything
 
 app = typer.Typer(no_args_is_help=True)
+
+_SUFFIXES = (".csv", ".npz", ".h5", ".hdf5")
+
+
+@app.command("participant")
+def participant(
+    seed: int = typer.Option(..., "--seed", help="Participant identity (>= 0): same seed, same person."),
+    seconds: float = typer.Option(..., "--seconds", help="Session duration, s."),
+    out: Path = typer.Option(..., "--out", help="Output file: .csv (with a .csv.json sidecar), .npz or .h5."),
+    session: int = typer.Option(0, "--session", help="Session of this person (>= 0): electrode placement, noise."),
+    arm: str = typer.Option("light", "--arm", help="Arm backend: light (4-DoF model) or myoarm (myo-sim MyoArm)."),
+    fs: float = typer.Option(1000.0, "--fs", help="Sample rate, Hz (a multiple of the 100 Hz sharing rate)."),
+) -> None:
+    """Record one free-guiding session of a simulated participant (paper section 2.1.1).
+
+    The person guides the robot with forces of varying size (up to ~40 N) and direction; the
+    file holds raw EMG of the six muscles (mV), the four joint angles (deg) and the
+    force-sensor reading (N, robot base frame).
+    """
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from myocollab.data.io import write_recording
+    from myocollab.sim.participant import Participant, available_arms
+
+    if out.suffix.lower() not in _SUFFIXES:
+        fail(f"--out {escape(str(out))}: unknown extension '{escape(out.suffix)}'; use .csv, .npz or .h5")
+    if seed < 0:
+        fail(f"--seed must be >= 0, got {seed}")
+    if session < 0:
+        fail(f"--session must be >= 0, got {session}")
+    if not seconds > 0:
+        fail(f"--seconds must be > 0, got {seconds}")
+    if arm not in available_arms():
+        fail(f"--arm {escape(arm)}: unknown backend; available: {', '.join(available_arms())}")
+    seed_everything(seed)
+    try:
+        person = Participant(seed, arm=arm)
+        person.config.samples_per_solve(fs)
+    except ValueError as e:
+        fail(escape(str(e)))
+    with Progress(
+        TextColumn(f"[bold]participant {seed}, session {session}[/]"),
+        BarColumn(),
+        TextColumn("{task.completed:.1f}/{task.total:.1f} s"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=err_console,
+        transient=True,
+    ) as prog:
+        task = prog.add_task("simulate", total=seconds)
+        rec = person.simulate_session(
+            seconds, session, fs_hz=fs, progress=lambda k, n: prog.update(task, completed=k / fs)
+        )
+    try:
+        path = write_recording(rec, out)
+    except (ValueError, OSError) as e:
+        fail(f"cannot write {escape(str(out))}: {escape(str(e))}")
+    console.print(
+        f"wrote {escape(str(path))}: {rec.n_samples} samples at {rec.fs_hz:g} Hz "
+        f"({rec.duration_s:g} s), participant {seed}, session {session}, arm {escape(arm)}",
+        soft_wrap=True,
+    )

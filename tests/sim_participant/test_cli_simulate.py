@@ -1,0 +1,46 @@
+"""`myocollab simulate participant`: writes readable files, refuses bad options cleanly."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from myocollab.cli import app
+from myocollab.data.io import read_recording
+from myocollab.sim.participant import Participant
+
+runner = CliRunner()
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".npz"])
+def test_simulate_participant_writes_a_recording_that_reads_back(tmp_path: Path, suffix: str) -> None:
+    out = tmp_path / f"p{suffix}"
+    res = runner.invoke(app, ["simulate", "participant", "--seed", "4", "--seconds", "1.5", "--session", "2", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    rec = read_recording(out)
+    assert rec.n_samples == 1500 and rec.emg.shape == (1500, 6) and rec.angles.shape == (1500, 4)
+    assert rec.meta["seeds"] == {"participant": 4, "session": 2} and rec.meta["source"] == "simulated"
+    direct = Participant(4).simulate_session(1.5, 2)
+    np.testing.assert_allclose(rec.emg, direct.emg, atol=1e-9)
+    np.testing.assert_allclose(rec.force, direct.force, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--seconds", "1", "--out", "x.txt"], "unknown extension"),
+        (["--seconds", "0", "--out", "x.csv"], "--seconds"),
+        (["--seconds", "1", "--out", "x.csv", "--arm", "wooden"], "--arm"),
+        (["--seconds", "1", "--out", "x.csv", "--fs", "1234"], "whole multiple"),
+        (["--seconds", "1", "--out", "x.csv", "--session", "-1"], "--session"),
+    ],
+)
+def test_simulate_participant_rejects_bad_options(tmp_path: Path, args: list[str], message: str) -> None:
+    args = [a if not a.startswith("x.") else str(tmp_path / a) for a in args]
+    res = runner.invoke(app, ["simulate", "participant", "--seed", "1", *args])
+    assert res.exit_code == 2
+    assert message in " ".join(res.output.split())
+    assert not any(tmp_path.iterdir())  # nothing half-written
