@@ -37,6 +37,8 @@ def test_single_demo_csv_has_the_plain_contract_header(tmp_path: Path) -> None:
     assert p.read_text().splitlines()[0] == "t,fx,fy,fz,vx,vy,vz"
     (back,) = read_demos(p)
     assert back.demo_id == "0" and back.n_samples == 300
+    write_demos([back], p)  # reading and writing again keeps the plain header
+    assert p.read_text().splitlines()[0] == "t,fx,fy,fz,vx,vy,vz"
 
 
 def test_multi_demo_csv_uses_a_demo_column(tmp_path: Path) -> None:

@@ -283,8 +283,9 @@ def _ids(demos: Sequence[Demonstration]) -> list[str]:
 def write_demos(demos: Sequence[Demonstration], path: str | Path, *, validate: bool = True) -> Path:
     """Write demonstrations atomically to ``.csv``, ``.npz`` or ``.h5``.
 
-    CSV gets a ``demo`` id column when there is more than one demonstration or any has a
-    ``demo_id``; ids default to the position ``"0", "1", ...``. CSV holds arrays and ids only;
+    CSV gets a ``demo`` id column when there is more than one demonstration or the only one has
+    a ``demo_id`` other than ``"0"`` (the id a file without the column reads back as); ids default
+    to the position ``"0", "1", ...``. CSV holds arrays and ids only;
     the native formats also keep each demonstration's metadata.
     """
     p = Path(path)
@@ -297,7 +298,7 @@ def write_demos(demos: Sequence[Demonstration], path: str | Path, *, validate: b
             validate_demonstration(d, source=f"{p} (writing)")
     suffix = p.suffix.lower()
     if suffix == ".csv":
-        with_id = len(demos) > 1 or any(d.demo_id for d in demos)
+        with_id = len(demos) > 1 or demos[0].demo_id not in ("", "0")
         with atomic_path(p) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
             fh.write(",".join((("demo",) if with_id else ()) + DEMO_COLUMNS) + "\n")
             for did, d in zip(ids, demos, strict=True):
