@@ -184,9 +184,11 @@ def convert(
         fail(f"invalid: {escape(str(e))}")
     except ValueError as e:
         fail(escape(f"cannot write {target}: {e}"))
-    n_warn = len(rec.meta.get("warnings", []))
-    console.print(f"[green]wrote[/] {target} ({rec.n_samples} samples, {rec.fs_hz:.6g} Hz, "
-                  f"{rec.n_channels} EMG ch, {n_warn} warning(s))")
+    warnings = rec.meta.get("warnings", [])
+    console.print(f"[green]wrote[/] {escape(str(target))} ({rec.n_samples} samples, {rec.fs_hz:.6g} Hz, "
+                  f"{rec.n_channels} EMG ch, {len(warnings)} warning(s))", soft_wrap=True)
+    for w in warnings:
+        console.print(f"  [yellow]-[/] {escape(w)}", highlight=False, soft_wrap=True)
     if target.suffix.lower() == ".csv":
         from myocollab.data.io import sidecar_path
 
