@@ -60,7 +60,10 @@ def _save(fig: Any, path: str | Path) -> Path:
     p.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=p.parent, suffix=p.suffix, prefix=f".{p.stem}.")
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
     try:
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual file mode
         fig.savefig(tmp, dpi=150, bbox_inches="tight")
         os.replace(tmp, p)
     finally:

@@ -89,8 +89,9 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
     criteria : SkillCriteria, optional
         Skill criteria of the expert reward; default :func:`default_criteria`.
     mode : {"assembly", "pretrain"}
-        Peg-in-hole, or the X-axis back-and-forth pre-training of section 4.4 (no fixture
-        contact; episodes end only by truncation).
+        Peg-in-hole, or the X-axis back-and-forth pre-training of section 4.4 (the peg stays
+        40 mm above the fixture level, away from it; no success, episodes end by truncation
+        or, should the fixture be hit, by the safety stop).
     reward : RewardModel, optional
         Replace the expert reward altogether (``reset()`` / ``step(force, velocity)`` returning
         an object with ``total``, ``total_axes`` and ``as_dict()``).
@@ -248,7 +249,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self._t = self._k * self.config.control_cycle_s
         contact = res.contact_force_max_n
         self._peak = max(self._peak, contact)
-        if self.mode == "assembly" and contact > self.config.f_stop_n:
+        if contact > self.config.f_stop_n:  # the safety rule holds in both modes
             self._safety = True
             phys.hold()
         depth = phys.insertion_depth_m()
