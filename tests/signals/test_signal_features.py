@@ -253,3 +253,21 @@ def test_moving_rms_exact_zero_after_loud_part_never_negative() -> None:
     assert y[-1, 0] == 0.0 and np.all(y >= 0) and np.all(np.isfinite(y))
     sf = StreamingFeatures(FeatureConfig(denoise=False, lpf_zeta=1.0), 1, 1000.0)
     np.testing.assert_array_equal(np.concatenate([sf.process(x[:3100]), sf.process(x[3100:])])[-1], [0.0])
+
+
+def test_decimation_without_antialias_filter_is_safe_on_emg_like_signal() -> None:
+    """The claim behind :func:`decimate`: Eq. 1-2 leave ~nothing above the 50 Hz model Nyquist."""
+    from scipy import signal
+
+    rng = np.random.default_rng(0)
+    fs, n = 1000.0, 60000
+    t = np.arange(n) / fs
+    env = 0.05 + 0.3 * np.clip(np.sin(2 * np.pi * 0.4 * t[:, None] + np.arange(3)), 0, None)
+    feats = extract_features(env * rng.standard_normal((n, 3)), fs, FeatureConfig())
+    f, p = signal.welch(feats[2000:], fs=fs, nperseg=4096, axis=0)
+    frac = p[f >= 50.0].sum(axis=0) / p[f > 0].sum(axis=0)
+    assert np.all(frac < 1e-5), frac  # measured ~1e-7 (-69 dB)
+    ref = signal.filtfilt(signal.firwin(401, 40.0, fs=fs), [1.0], feats, axis=0)[9::10]
+    ours = decimate(feats, 10)
+    rel = np.sqrt(np.mean((ours - ref)[200:-50] ** 2, axis=0)) / np.std(ref[200:-50], axis=0)
+    assert np.all(rel < 0.005), rel  # measured ~6e-4

@@ -48,9 +48,9 @@ def _criteria_table(c: SkillCriteria) -> Table:
     for a in _AXES:
         table.add_column(a, justify="right")
     table.add_column("overall", justify="right")
-    table.add_row("F_imt [N] (Eq. 11)", *(f"{v:.4g}" for v in c.f_imt_n), f"{c.f_imt_overall_n:.4g}")
-    table.add_row("V_imt [mm/s] (Eq. 14)", *(f"{1e3 * v:.4g}" for v in c.v_imt_m_s), f"{1e3 * c.v_imt_overall_m_s:.4g}")
-    table.add_row("P_imt [N] (Eq. 14)", *(f"{v:.4g}" for v in c.p_imt_n), f"{c.p_imt_overall_n:.4g}")
+    table.add_row("F_imt \\[N] (Eq. 11)", *(f"{v:.4g}" for v in c.f_imt_n), f"{c.f_imt_overall_n:.4g}")
+    table.add_row("V_imt \\[mm/s] (Eq. 14)", *(f"{1e3 * v:.4g}" for v in c.v_imt_m_s), f"{1e3 * c.v_imt_overall_m_s:.4g}")
+    table.add_row("P_imt \\[N] (Eq. 14)", *(f"{v:.4g}" for v in c.p_imt_n), f"{c.p_imt_overall_n:.4g}")
     return table
 
 
