@@ -4,8 +4,8 @@ A ``myocollab stream simulate`` subprocess publishes a simulated participant (fr
 this process runs the 50 ms loop with the AGA-TGNN streaming estimator (a small model fitted
 here on a simulated session unless ``--model`` is given), the ADC controller, the fuzzy
 classifier, the safety layer, both LSL outlets and the HDF5 recorder. It counts deadline
-misses and samples memory every 10 s — RSS from /proc, Python's allocated block count
-(``sys.getallocatedblocks``) and the number of gc-tracked objects — then replays the recorded
+misses and samples memory every 10 s — RSS from /proc and Python's allocated block count
+(``sys.getallocatedblocks``), both O(1) to read — then replays the recorded
 session and checks it reproduces the logged outputs. tracemalloc is not used during the soak:
 it hooks every allocation and slowed the torch forward pass of the estimator ~10x here
 (compute p50 2.1 -> 22.6 ms), which would turn the soak into a test of tracemalloc.
@@ -64,6 +64,9 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results" / "runtime_soak")
     ap.add_argument("--no-replay", action="store_true")
     args = ap.parse_args()
+    import signal
+
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # run the finally below: end the publisher
     torch.set_num_threads(1)
     work = Path(tempfile.mkdtemp(prefix="myocollab_soak_"))
     t_fit = time.perf_counter()
@@ -102,7 +105,6 @@ def main() -> None:
                         "t_s": now - t_start,
                         "rss_mb": rss_mb(),
                         "py_blocks": float(sys.getallocatedblocks()),
-                        "gc_objects": float(len(gc.get_objects())),
                     }
                 )
                 next_sample[0] += 10.0
@@ -120,7 +122,6 @@ def main() -> None:
     t = np.array([s["t_s"] for s in samples])
     rss = np.array([s["rss_mb"] for s in samples])
     blocks = np.array([s["py_blocks"] for s in samples])
-    objs = np.array([s["gc_objects"] for s in samples])
     after = t >= 60.0  # after the first minute (imports, buffers, caches settle)
     slope_rss = float(np.polyfit(t[after], rss[after], 1)[0] * 60) if after.sum() > 2 else float("nan")
     slope_bl = float(np.polyfit(t[after], blocks[after], 1)[0] * 60) if after.sum() > 2 else float("nan")
@@ -141,8 +142,7 @@ def main() -> None:
             "py_blocks_first": float(blocks[0]) if len(blocks) else None,
             "py_blocks_last": float(blocks[-1]) if len(blocks) else None,
             "py_blocks_slope_per_min_after_1min": slope_bl,
-            "gc_objects_first": float(objs[0]) if len(objs) else None,
-            "gc_objects_last": float(objs[-1]) if len(objs) else None,
+            "gc_collections": gc.get_stats(),
         },
         "record_file_mb": record.stat().st_size / 2**20,
     }
@@ -175,7 +175,6 @@ def main() -> None:
         f"| RSS first / last sample | {result['memory']['rss_mb_first']:.1f} / {result['memory']['rss_mb_last']:.1f} MB |",
         f"| RSS slope after the first minute | {slope_rss:+.3f} MB/min |",
         f"| Python allocated blocks first / last | {blocks[0]:.0f} / {blocks[-1]:.0f} (slope after 1 min {slope_bl:+.0f}/min) |",
-        f"| gc-tracked objects first / last | {objs[0]:.0f} / {objs[-1]:.0f} |",
         f"| session file | {result['record_file_mb']:.1f} MB |",
     ]
     if "replay" in result:
