@@ -459,14 +459,15 @@ class _Evaluator:
         omega = R_THORAX_FROM_MODEL @ self._jacr @ C[:, 1:]
         return _inv3(euler_rate_matrix(e))[0] @ omega
 
-    def rec_from_model(self, qm: np.ndarray) -> np.ndarray:
+    def rec_from_model(self, qm: np.ndarray, posed: bool = False) -> np.ndarray:
         """Recording angles (4,) of model coordinates ``qm`` (4,) (forward map).
 
         The pair is remembered, so that later queries at exactly these angles skip the Newton
         solve of :meth:`model_from_rec`.
         """
         qm = np.array(qm, dtype=float)
-        self.pose(qm)
+        if not posed:
+            self.pose(qm)
         q = np.concatenate([[qm[0]], shoulder_euler(self.humerus_rotation())])
         self._known[q.tobytes()] = qm
         if len(self._known) > 256:
@@ -740,7 +741,11 @@ class MyoArm:
 
     def to_model_coordinates(self, q: np.ndarray) -> np.ndarray:
         """myoArm model coordinates (4,) rad for recording angles ``q`` (4,) rad (Newton solve)."""
-        return self._ev.model_from_rec(self._check_q(q))[0].copy()
+        q = self._check_q(q)
+        known = self._ev._known.get(q.tobytes())
+        if known is not None:
+            return known.copy()
+        return self._ev.model_from_rec(q)[0].copy()
 
     def _check_q(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
@@ -889,13 +894,15 @@ class MyoArm:
             if np.max(np.abs(q_new - qm)) < 1e-12:
                 break  # stuck on the box: the nearest reachable posture
             qm = q_new
-        e_best, qm = best
+        e_best, q_best = best
+        posed = bool(np.array_equal(q_best, qm))  # MjData is still at the last pose
+        qm = q_best
         if strict and e_best > 1e-3:
             raise ValueError(
                 f"myoArm cannot reach hand position {np.round(target, 4).tolist()} m inside its comfortable "
                 f"posture box (residual {e_best * 1000:.1f} mm)"
             )
-        return ev.rec_from_model(qm)
+        return ev.rec_from_model(qm, posed=posed)
 
     def posture_terms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(J, R, F_active_max, F_passive, tau_gravity)`` at ``q`` from one (cached) MuJoCo evaluation.
