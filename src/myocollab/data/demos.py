@@ -280,7 +280,13 @@ def _ids(demos: Sequence[Demonstration]) -> list[str]:
     return ids
 
 
-def write_demos(demos: Sequence[Demonstration], path: str | Path, *, validate: bool = True) -> Path:
+def write_demos(
+    demos: Sequence[Demonstration],
+    path: str | Path,
+    *,
+    validate: bool = True,
+    tolerances: ValidationConfig = DEFAULT_VALIDATION,
+) -> Path:
     """Write demonstrations atomically to ``.csv``, ``.npz`` or ``.h5``.
 
     CSV gets a ``demo`` id column when there is more than one demonstration or the only one has
@@ -295,7 +301,7 @@ def write_demos(demos: Sequence[Demonstration], path: str | Path, *, validate: b
     ids = _ids(demos)
     if validate:
         for d in demos:
-            validate_demonstration(d, source=f"{p} (writing)")
+            validate_demonstration(d, source=f"{p} (writing)", tolerances=tolerances)
     suffix = p.suffix.lower()
     if suffix == ".csv":
         with_id = len(demos) > 1 or demos[0].demo_id not in ("", "0")

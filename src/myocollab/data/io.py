@@ -119,7 +119,14 @@ def read_recording(
     raise RecordingError(str(p), f"unknown recording format '{p.suffix}' (use .csv, .npz, .h5/.hdf5 or .xdf)")
 
 
-def write_recording(rec: Recording, path: str | Path, *, validate: bool = True, sidecar: bool = True) -> Path:
+def write_recording(
+    rec: Recording,
+    path: str | Path,
+    *,
+    validate: bool = True,
+    sidecar: bool = True,
+    tolerances: ValidationConfig = DEFAULT_VALIDATION,
+) -> Path:
     """Write ``rec`` to ``path`` atomically; the format follows the extension.
 
     Parameters
@@ -136,6 +143,8 @@ def write_recording(rec: Recording, path: str | Path, *, validate: bool = True, 
         the CSV reads back losslessly whatever its names and units. Without it the CSV must
         follow the contract names (or be read with a column map) and its units are taken as
         the contract's. An existing sidecar is removed when ``sidecar=False``.
+    tolerances : ValidationConfig
+        Thresholds used when ``validate`` is on.
 
     Returns
     -------
@@ -157,7 +166,7 @@ def write_recording(rec: Recording, path: str | Path, *, validate: bool = True, 
         hint = " (XDF is read-only here)" if suffix in XDF_SUFFIXES else ""
         raise RecordingError(str(p), f"cannot write format '{p.suffix}'{hint}; use .csv, .npz or .h5")
     if validate:
-        validate_recording(rec, source=f"{p} (writing)")
+        validate_recording(rec, source=f"{p} (writing)", tolerances=tolerances)
     if suffix in CSV_SUFFIXES:
         sc = sidecar_path(p)
         if sidecar:
