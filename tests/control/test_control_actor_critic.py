@@ -72,9 +72,9 @@ def test_learns_to_move_with_the_force_on_a_bandit(fuzzy: bool) -> None:
     for _ in range(400):  # bounded
         f = rng.uniform(-10, 10, 3)
         df = rng.uniform(-1, 1, 3)
-        u = agent.sample_action(agent.normalise(f, df))
+        z, u = agent.sample_action(agent.normalise(f, df))
         r = np.where(u * f > 0, 1.0, -1.0)
-        agent.store(f, df, u, r, f, df, terminal=True)
+        agent.store(f, df, z, r, f, df, terminal=True)
         if agent.ready():
             agent.update()
     f_test = np.array([-8.0, -4.0, 4.0, 8.0])
@@ -86,7 +86,19 @@ def test_store_classifies_per_axis_and_checks_lengths() -> None:
     agent = ImitationActorCritic(SMALL)
     part = agent.store(np.array([10.0, 0.0, -5.0]), np.array([1.0, 0.0, 0.0]), np.zeros(3), np.ones(3), np.zeros(3), np.zeros(3), False)
     assert part.shape == (3,)
-    assert len(agent.replay) == 3
+    assert len(agent.replay) == 6  # each transition also stored mirrored
+    # mirrored copies: (-F, -dF, -z) with the same reward, classified by their own cell
+    agent2 = ImitationActorCritic(replace(SMALL, mirror_augment=False))
+    agent2.store(np.array([10.0, 0.0, -5.0]), np.zeros(3), np.zeros(3), np.ones(3), np.zeros(3), np.zeros(3), False)
+    assert len(agent2.replay) == 3
+    # the mirrored copies: (-F, -dF, -z), same reward
+    single = ImitationActorCritic(replace(SMALL, fuzzy_replay=False))
+    single.store(np.array([10.0, 0.0, -5.0]), np.array([1.0, 0.5, 0.0]), np.array([0.3, -0.2, 0.1]), np.array([1.0, 2.0, 3.0]),
+                 np.zeros(3), np.zeros(3), False)
+    d = single.replay.state_dict()
+    np.testing.assert_allclose(d["state"][3:], -d["state"][:3])
+    np.testing.assert_allclose(d["action"], [0.3, -0.2, 0.1, -0.3, 0.2, -0.1])
+    np.testing.assert_allclose(d["reward"], [1, 2, 3, 1, 2, 3])
     with pytest.raises(ValueError, match="actions"):
         agent.store(np.zeros(3), np.zeros(3), np.zeros(2), np.zeros(3), np.zeros(3), np.zeros(3), False)
 
@@ -105,15 +117,16 @@ def test_controller_is_deterministic_clamped_and_refuses_nan() -> None:
     v = ctl.act(np.ones(3), np.zeros(3))
     np.testing.assert_array_equal(v, np.zeros(3))
     assert ctl.nonfinite_commands_ == 1
-    assert np.all(agent.sample_action(agent.normalise(np.ones(3), np.zeros(3))) == 0.0)
+    z, u = agent.sample_action(agent.normalise(np.ones(3), np.zeros(3)))
+    assert np.all(z == 0.0) and np.all(u == 0.0)
     assert agent.nonfinite_actions_ == 3
 
 
 def test_same_seed_same_agent_other_seed_other_agent() -> None:
     s = np.random.default_rng(0).normal(size=(6, 2))
     a, b, c = (ImitationActorCritic(SMALL, seed=k) for k in (5, 5, 6))
-    np.testing.assert_array_equal(a.sample_action(s), b.sample_action(s))
-    assert not np.array_equal(a.sample_action(s), c.sample_action(s))
+    np.testing.assert_array_equal(a.sample_action(s)[0], b.sample_action(s)[0])
+    assert not np.array_equal(a.sample_action(s)[0], c.sample_action(s)[0])
     # construction must not move the global torch RNG
     torch.manual_seed(123)
     expected = torch.rand(1)

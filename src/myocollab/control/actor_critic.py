@@ -8,8 +8,11 @@ Read top to bottom:
    Every environment step yields three per-axis transitions, each with its own per-axis
    reward ``info["reward_axes"][d]`` (Eq. 18).
 2. **Actor (Eq. 19-20).** Two ReLU hidden layers, a linear mean ``mu`` and a softplus
-   ``sigma``; the normalised action ``u ~ N(mu, sigma)`` is clipped to [-1, 1] and the robot
-   speed is ``v = u * v_max`` (so C1 of Eq. 17, |v| <= 0.02 m/s, holds by construction).
+   ``sigma``; ``z ~ N(mu, sigma)`` and the robot speed is ``v = v_max * tanh(z)``, so C1 of
+   Eq. 17 (|v| <= 0.02 m/s) holds by construction. We squash with ``tanh`` rather than clip:
+   with a hard clip, a mean that drifts past the limit executes the same speed for every
+   sample, the policy gradient loses its restoring signal and the mean sticks at the limit
+   (observed in our first runs). The log-probability is taken at the stored ``z``.
 3. **Critic (Eq. 21).** The critic takes ``[F_d, dF_d, v]``. Our reading: ``V(S)`` is the
    critic evaluated at the speed the current policy commands in ``S``,
    ``V(S) = C([S, mu(S)])`` (``mu`` detached), i.e. the value of the policy's own speed in
@@ -22,6 +25,16 @@ Read top to bottom:
    uniform ``4T`` for the no-fuzzy ablation). Critic: semi-gradient of ``0.5 * A^2``
    (the gradient ``A * grad V`` of Eq. 27, up to the constant); actor: ``-log pi(u|S) * A``
    with ``A`` held fixed; both averaged over the batch, one Adam step each.
+   Three additions to the bare Eq. 27, each a config switch (``ACConfig``): the actor term of
+   a replayed sample is weighted by the truncated importance ratio ``min(1, pi/beta)`` of the
+   current to the behaviour policy (replayed samples from a much older policy otherwise
+   dominate the gradient through ``(z - mu)^2 / sigma^3`` and collapse sigma within a few
+   hundred steps — observed), advantages are standardised per batch, and a small entropy
+   bonus keeps exploration alive. A fourth, ``mirror_augment``, stores each per-axis
+   transition also reflected in sign (the reward is invariant under it): without it the
+   pre-training operator pushes one way for the whole first stroke, the policy learns "move
+   +" for every force and, with its exploration spent, never finds the other direction
+   (observed: +0.02 m/s for every force after 2000 iterations).
 
 Shapes: every per-sample tensor is 1-D ``(B,)``; network heads are squeezed from ``(B, 1)``
 before they meet the rewards (an ``(B, 1) - (B,)`` difference would silently broadcast to
@@ -91,6 +104,19 @@ class ACConfig:
         Bounds of sigma, normalised units.
     grad_clip : float
         Global gradient-norm clip per network (<= 0 disables).
+    normalize_advantage : bool
+        Standardise the advantages of a batch before the actor step (the critic still
+        regresses the raw TD error).
+    entropy_coef : float
+        Weight of the policy-entropy bonus in the actor loss (0 = the paper's bare Eq. 27).
+    ratio_max : float
+        Truncation of the importance weight ``min(ratio_max, pi(z|S) / beta(z|S))`` applied to
+        each replayed sample's policy-gradient term (0 disables = the bare Eq. 27).
+    mirror_augment : bool
+        Also store every per-axis transition mirrored, ``(F, dF, z) -> (-F, -dF, -z)`` with the
+        same reward. Eq. 18 per axis depends on F and v only through ``|F * dx|``,
+        ``sign(F * dx)``, ``|dV|`` and ``|dF|``, so it is invariant under that reflection;
+        the paper makes the same kind of assumption when it pre-trains one axis for all three.
     fuzzy_replay : bool
         Partition replay by sub-motion (False = the paper's ablation model).
     v_max_m_s : float
@@ -110,9 +136,13 @@ class ACConfig:
     learning_starts: int = 256
     updates_per_step: int = 1
     init_sigma: float = 0.3
-    sigma_min: float = 0.02
+    sigma_min: float = 0.05
     sigma_max: float = 1.0
     grad_clip: float = 1.0
+    normalize_advantage: bool = True
+    entropy_coef: float = 1e-3
+    ratio_max: float = 1.0
+    mirror_augment: bool = True
     fuzzy_replay: bool = True
     v_max_m_s: float = V_MAX_M_S
     state_clip: float = 5.0
@@ -126,6 +156,10 @@ class ACConfig:
         for name in ("hidden_units", "batch_per_partition", "buffer_capacity", "updates_per_step"):
             if getattr(self, name) < 1:
                 raise ValueError(f"ACConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if self.ratio_max < 0:
+            raise ValueError(f"ACConfig.ratio_max must be >= 0, got {self.ratio_max}")
+        if self.entropy_coef < 0:
+            raise ValueError(f"ACConfig.entropy_coef must be >= 0, got {self.entropy_coef}")
         if self.learning_starts < 0:
             raise ValueError(f"ACConfig.learning_starts must be >= 0, got {self.learning_starts}")
         if not 0.0 <= self.gamma < 1.0:
@@ -156,7 +190,10 @@ class ACConfig:
 
 
 class Actor(nn.Module):
-    """Eq. 19: two ReLU layers, a linear mean and a softplus standard deviation (normalised units)."""
+    """Eq. 19: two ReLU layers, a linear mean and a softplus standard deviation.
+
+    Both are in the pre-squash action space ``z``; the speed is ``v_max * tanh(z)``.
+    """
 
     def __init__(self, hidden: int, init_sigma: float, sigma_min: float, sigma_max: float) -> None:
         super().__init__()
@@ -248,42 +285,44 @@ class ImitationActorCritic:
         return np.clip(np.stack([f, df], axis=1), -c, c)
 
     def policy(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``mu`` and ``sigma`` (normalised action units), each shape (n,)."""
+        """``mu`` and ``sigma`` of the pre-squash action ``z``, each shape (n,)."""
         with torch.no_grad():
             mu, sigma = self.actor(torch.as_tensor(states, dtype=torch.float64))
         return mu.numpy().copy(), sigma.numpy().copy()
 
-    def sample_action(self, states: np.ndarray) -> np.ndarray:
-        """Exploratory normalised actions ``clip(u ~ N(mu, sigma), -1, 1)``, shape (n,) (Eq. 20).
+    def sample_action(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Exploratory actions (Eq. 20): ``z ~ N(mu, sigma)`` and the normalised speed ``u = tanh(z)``.
 
-        A non-finite policy output gives action 0 (no motion) and is counted in
-        ``nonfinite_actions_``.
+        Returns ``(z, u)``, each shape (n,); store ``z`` (the log-probability is taken there),
+        command ``u * v_max``. A non-finite policy output gives ``z = u = 0`` (no motion) and
+        is counted in ``nonfinite_actions_``.
         """
         with torch.no_grad():
             mu, sigma = self.actor(torch.as_tensor(states, dtype=torch.float64))
             noise = torch.randn(mu.shape, generator=self.torch_gen, dtype=torch.float64)
-            u = (mu + sigma * noise).numpy().copy()
-        return self._finite_clip(u)
+            z = (mu + sigma * noise).numpy().copy()
+        z = self._finite(z)
+        return z, np.tanh(z)
 
     def mean_action(self, states: np.ndarray) -> np.ndarray:
-        """Deterministic normalised actions ``clip(mu, -1, 1)``, shape (n,)."""
+        """Deterministic normalised speed ``tanh(mu)``, shape (n,), in (-1, 1)."""
         mu, _ = self.policy(states)
-        return self._finite_clip(mu)
+        return np.tanh(self._finite(mu))
 
-    def _finite_clip(self, u: np.ndarray) -> np.ndarray:
-        bad = ~np.isfinite(u)
+    def _finite(self, z: np.ndarray) -> np.ndarray:
+        bad = ~np.isfinite(z)
         if bad.any():
             self.nonfinite_actions_ += int(bad.sum())
             log.warning("actor produced a non-finite action for %d axis/axes; commanding zero speed", int(bad.sum()))
-            u = np.where(bad, 0.0, u)
-        return np.clip(u, -1.0, 1.0)
+            z = np.where(bad, 0.0, z)
+        return z
 
     # ------------------------------------------------------------------------- replay
     def store(
         self,
         force_n: np.ndarray,
         dforce_n: np.ndarray,
-        action_u: np.ndarray,
+        action_z: np.ndarray,
         reward: np.ndarray,
         next_force_n: np.ndarray,
         next_dforce_n: np.ndarray,
@@ -295,8 +334,8 @@ class ImitationActorCritic:
         ----------
         force_n, dforce_n : ndarray, shape (n,), N
             F_d[t], dF_d[t] of the axes used (n = 3 in the task, 1 in X-only pre-training).
-        action_u : ndarray, shape (n,)
-            Executed normalised action.
+        action_z : ndarray, shape (n,)
+            The sampled pre-squash action ``z`` (from :meth:`sample_action`).
         reward : ndarray, shape (n,)
             Per-axis reward r_d[t].
         next_force_n, next_dforce_n : ndarray, shape (n,), N
@@ -304,20 +343,31 @@ class ImitationActorCritic:
         terminal : bool
             The episode terminated at t + 1 (no bootstrap).
         """
-        s = self.normalise(force_n, dforce_n)
-        s2 = self.normalise(next_force_n, next_dforce_n)
-        n = s.shape[0]
-        a = np.asarray(action_u, dtype=np.float64).reshape(-1)
+        f = np.asarray(force_n, dtype=np.float64).reshape(-1)
+        df = np.asarray(dforce_n, dtype=np.float64).reshape(-1)
+        f2 = np.asarray(next_force_n, dtype=np.float64).reshape(-1)
+        df2 = np.asarray(next_dforce_n, dtype=np.float64).reshape(-1)
+        n = f.shape[0]
+        a = np.asarray(action_z, dtype=np.float64).reshape(-1)
         r = np.asarray(reward, dtype=np.float64).reshape(-1)
         if a.shape[0] != n or r.shape[0] != n:
             raise ValueError(f"store: {n} axes of state but {a.shape[0]} actions and {r.shape[0]} rewards")
-        part = self.classifier.classify(force_n, dforce_n)
-        term = np.full(n, bool(terminal))
+        part_own = self.classifier.classify(f, df)
+        if self.config.mirror_augment:  # (F, dF, v) -> (-F, -dF, -v) leaves Eq. 18 unchanged
+            f, df, f2, df2 = np.concatenate([f, -f]), np.concatenate([df, -df]), np.concatenate([f2, -f2]), np.concatenate([df2, -df2])
+            a, r = np.concatenate([a, -a]), np.concatenate([r, r])
+        s = self.normalise(f, df)
+        s2 = self.normalise(f2, df2)
+        part = self.classifier.classify(f, df)
+        term = np.full(f.shape[0], bool(terminal))
+        with torch.no_grad():  # behaviour log-density: the actor has not changed since sampling
+            mu, sigma = self.actor(torch.as_tensor(s, dtype=torch.float64))
+            logp_b = torch.distributions.Normal(mu, sigma).log_prob(torch.as_tensor(a)).numpy()
         if isinstance(self.replay, PartitionedReplay):
-            self.replay.add(s, a, r, s2, term, part)
+            self.replay.add(s, a, r, s2, term, part, logp_b)
         else:
-            self.replay.add(s, a, r, s2, term)
-        return part
+            self.replay.add(s, a, r, s2, term, logp_b)
+        return part_own
 
     def ready(self) -> bool:
         """Enough transitions stored to start updating."""
@@ -330,7 +380,7 @@ class ImitationActorCritic:
         if batch is None:
             batch = self.replay.sample_batch(cfg.batch_per_partition)
         s = torch.as_tensor(batch.state, dtype=torch.float64)
-        u = torch.as_tensor(batch.action, dtype=torch.float64)
+        z = torch.as_tensor(batch.action, dtype=torch.float64)
         r = torch.as_tensor(batch.reward, dtype=torch.float64)
         s2 = torch.as_tensor(batch.next_state, dtype=torch.float64)
         term = torch.as_tensor(batch.terminal, dtype=torch.float64)
@@ -338,8 +388,8 @@ class ImitationActorCritic:
         with torch.no_grad():
             mu_s, _ = self.actor(s)
             mu_s2, _ = self.actor(s2)
-            next_value = self.critic(s2, mu_s2.clamp(-1.0, 1.0))
-        value = self.critic(s, mu_s.clamp(-1.0, 1.0))  # V(S): the critic at the policy's own speed
+            next_value = self.critic(s2, torch.tanh(mu_s2))
+        value = self.critic(s, torch.tanh(mu_s))  # V(S): the critic at the policy's own speed
         advantage = td_advantage(r, value, next_value, term, cfg.gamma)  # (B,)
         critic_loss = 0.5 * (advantage**2).mean()
         self.critic_opt.zero_grad()
@@ -349,8 +399,17 @@ class ImitationActorCritic:
         self.critic_opt.step()
 
         mu, sigma = self.actor(s)
-        logp = torch.distributions.Normal(mu, sigma).log_prob(u)  # (B,)
-        actor_loss = -(logp * advantage.detach()).mean()
+        dist = torch.distributions.Normal(mu, sigma)
+        logp = dist.log_prob(z)  # (B,); the tanh Jacobian depends on z only, not on the weights
+        adv = advantage.detach()
+        if cfg.normalize_advantage and adv.shape[0] > 1:
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        if cfg.ratio_max > 0:  # truncated importance weight of the replayed (older-policy) sample
+            logp_b = torch.as_tensor(batch.behaviour_logp, dtype=torch.float64)
+            weight = torch.exp(logp.detach() - logp_b).clamp(max=cfg.ratio_max)
+        else:
+            weight = torch.ones_like(logp)
+        actor_loss = -(weight * logp * adv).mean() - cfg.entropy_coef * dist.entropy().mean()
         self.actor_opt.zero_grad()
         actor_loss.backward()
         if cfg.grad_clip > 0:
@@ -468,9 +527,9 @@ class ImitationACController:
         """Stateless between cycles; nothing to reset."""
 
     def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
-        """``v = clip(mu(S_d), -1, 1) * v_max`` per axis, through ``sanitize_velocity``; shape (3,), m/s."""
+        """``v = tanh(mu(S_d)) * v_max`` per axis, through ``sanitize_velocity``; shape (3,), m/s."""
         mu, _ = self.agent.policy(self.agent.normalise(force_n, dforce_n))
-        out = sanitize_velocity(mu * self.agent.config.v_max_m_s, self.agent.config.v_max_m_s)
+        out = sanitize_velocity(np.tanh(mu) * self.agent.config.v_max_m_s, self.agent.config.v_max_m_s)
         if out.nonfinite:
             self.nonfinite_commands_ += 1
             log.warning("ImitationACController: non-finite policy output %s; commanding zero velocity", mu)

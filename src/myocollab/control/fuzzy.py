@@ -62,6 +62,8 @@ RULE_TABLE: np.ndarray = np.array(
     dtype=np.int64,
 )
 RULE_TABLE.setflags(write=False)
+#: One-hot of Table 1: (36 cells, 4 sub-motions), row-major over (force-change level, force level).
+_CELL_TO_MOTION: np.ndarray = np.eye(len(SubMotion))[RULE_TABLE.reshape(-1)]
 
 
 def memberships(x: np.ndarray, max_value: float) -> np.ndarray:
@@ -128,10 +130,7 @@ def sub_motion_scores(
     lam_a = memberships(f, force_max_n)  # (N, 6) over force levels (columns)
     lam_b = memberships(df, dforce_max_n)  # (N, 6) over force-change levels (rows)
     cell = lam_b[:, :, None] * lam_a[:, None, :]  # (N, 6 rows, 6 cols)
-    z = np.zeros((f.shape[0], len(SubMotion)))
-    for p in SubMotion:
-        z[:, p] = cell[:, RULE_TABLE == p].sum(axis=1)
-    return z
+    return cell.reshape(f.shape[0], -1) @ _CELL_TO_MOTION  # sum of the cells naming each p
 
 
 def classify_sub_motion(

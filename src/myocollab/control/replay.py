@@ -30,7 +30,7 @@ class Batch:
     state : ndarray, shape (B, S)
         Normalised state ``[F_d, dF_d]``.
     action : ndarray, shape (B,)
-        Executed (clipped) normalised action, ``v / v_max``.
+        The sampled pre-squash action ``z`` (the speed was ``v_max * tanh(z)``).
     reward : ndarray, shape (B,)
         Per-axis reward ``r[t]`` (Eq. 18).
     next_state : ndarray, shape (B, S)
@@ -39,6 +39,8 @@ class Batch:
         True when ``t + 1`` ended the episode by termination (no bootstrap).
     partition : ndarray of int, shape (B,)
         Partition each sample came from (sub-motion; 0 for a single buffer).
+    behaviour_logp : ndarray, shape (B,)
+        Log-density of ``action`` under the policy that chose it (for off-policy weighting).
     """
 
     state: np.ndarray
@@ -47,6 +49,7 @@ class Batch:
     next_state: np.ndarray
     terminal: np.ndarray
     partition: np.ndarray
+    behaviour_logp: np.ndarray
 
     def __len__(self) -> int:
         return int(self.reward.shape[0])
@@ -78,6 +81,7 @@ class ReplayBuffer:
         self._r = np.zeros(capacity)
         self._s2 = np.zeros((capacity, state_dim))
         self._term = np.zeros(capacity, dtype=bool)
+        self._logp = np.zeros(capacity)
         self._next = 0
         self._size = 0
 
@@ -91,6 +95,7 @@ class ReplayBuffer:
         reward: np.ndarray,
         next_state: np.ndarray,
         terminal: np.ndarray,
+        behaviour_logp: np.ndarray | None = None,
     ) -> None:
         """Append a batch of transitions.
 
@@ -99,6 +104,8 @@ class ReplayBuffer:
         state, next_state : array_like, shape (n, S)
         action, reward : array_like, shape (n,)
         terminal : array_like of bool, shape (n,)
+        behaviour_logp : array_like, shape (n,), optional
+            Log-density of each action under the behaviour policy (0 when omitted).
         """
         s = np.asarray(state, dtype=np.float64).reshape(-1, self.state_dim)
         n = s.shape[0]
@@ -106,16 +113,20 @@ class ReplayBuffer:
         r = np.asarray(reward, dtype=np.float64).reshape(-1)
         s2 = np.asarray(next_state, dtype=np.float64).reshape(-1, self.state_dim)
         term = np.asarray(terminal, dtype=bool).reshape(-1)
-        if not (a.shape[0] == r.shape[0] == s2.shape[0] == term.shape[0] == n):
+        lp = np.zeros(n) if behaviour_logp is None else np.asarray(behaviour_logp, dtype=np.float64).reshape(-1)
+        if not (a.shape[0] == r.shape[0] == s2.shape[0] == term.shape[0] == lp.shape[0] == n):
             raise ValueError(
                 f"transition arrays disagree in length: state {n}, action {a.shape[0]}, "
-                f"reward {r.shape[0]}, next_state {s2.shape[0]}, terminal {term.shape[0]}"
+                f"reward {r.shape[0]}, next_state {s2.shape[0]}, terminal {term.shape[0]}, "
+                f"behaviour_logp {lp.shape[0]}"
             )
         if n > self.capacity:  # only the newest `capacity` survive
-            s, a, r, s2, term = s[-self.capacity :], a[-self.capacity :], r[-self.capacity :], s2[-self.capacity :], term[-self.capacity :]
+            keep = slice(n - self.capacity, n)
+            s, a, r, s2, term, lp = s[keep], a[keep], r[keep], s2[keep], term[keep], lp[keep]
             n = self.capacity
         idx = (self._next + np.arange(n)) % self.capacity
         self._s[idx], self._a[idx], self._r[idx], self._s2[idx], self._term[idx] = s, a, r, s2, term
+        self._logp[idx] = lp
         self._next = int((self._next + n) % self.capacity)
         self._size = int(min(self._size + n, self.capacity))
 
@@ -132,6 +143,7 @@ class ReplayBuffer:
             self._s2[idx].copy(),
             self._term[idx].copy(),
             np.full(idx.shape[0], partition, dtype=np.int64),
+            self._logp[idx].copy(),
         )
 
     def sample(self, n: int, partition: int = 0) -> Batch:
@@ -154,13 +166,14 @@ class ReplayBuffer:
             "reward": self._r[order],
             "next_state": self._s2[order],
             "terminal": self._term[order],
+            "behaviour_logp": self._logp[order],
         }
 
     def load_state_dict(self, d: dict[str, np.ndarray]) -> None:
         """Restore from :meth:`state_dict` (replaces the content)."""
         self._next, self._size = 0, 0
         if np.asarray(d["reward"]).shape[0]:
-            self.add(d["state"], d["action"], d["reward"], d["next_state"], d["terminal"])
+            self.add(d["state"], d["action"], d["reward"], d["next_state"], d["terminal"], d.get("behaviour_logp"))
 
 
 class PartitionedReplay:
@@ -195,6 +208,7 @@ class PartitionedReplay:
         next_state: np.ndarray,
         terminal: np.ndarray,
         partition: np.ndarray,
+        behaviour_logp: np.ndarray | None = None,
     ) -> None:
         """Append transitions, each to the buffer of its sub-motion ``partition`` (shape (n,) int)."""
         part = np.asarray(partition, dtype=np.int64).reshape(-1)
@@ -205,9 +219,12 @@ class PartitionedReplay:
         r = np.asarray(reward, dtype=np.float64).reshape(-1)
         s2 = np.asarray(next_state, dtype=np.float64).reshape(part.shape[0], -1)
         term = np.asarray(terminal, dtype=bool).reshape(-1)
+        lp = np.zeros(part.shape[0]) if behaviour_logp is None else np.asarray(behaviour_logp, dtype=np.float64).reshape(-1)
+        if lp.shape[0] != part.shape[0]:
+            raise ValueError(f"behaviour_logp has {lp.shape[0]} entries for {part.shape[0]} transitions")
         for p in np.unique(part):
             m = part == p
-            self.partitions[int(p)].add(s[m], a[m], r[m], s2[m], term[m])
+            self.partitions[int(p)].add(s[m], a[m], r[m], s2[m], term[m], lp[m])
 
     def sample_batch(self, per_partition: int) -> Batch:
         """``per_partition`` (T) draws from every non-empty partition, concatenated."""
@@ -229,4 +246,5 @@ class PartitionedReplay:
     def load_state_dict(self, d: dict[str, np.ndarray]) -> None:
         """Restore from :meth:`state_dict`."""
         for i, buf in enumerate(self.partitions):
-            buf.load_state_dict({k: d[f"p{i}_{k}"] for k in ("state", "action", "reward", "next_state", "terminal")})
+            keys = ("state", "action", "reward", "next_state", "terminal", "behaviour_logp")
+            buf.load_state_dict({k: d[f"p{i}_{k}"] for k in keys if f"p{i}_{k}" in d})

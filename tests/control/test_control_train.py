@@ -1,0 +1,82 @@
+"""Training loop on the toy env: both phases run, learn, checkpoint and resume."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import torch
+
+from myocollab.control.actor_critic import ACConfig, ImitationActorCritic
+from myocollab.control.train import TrainConfig, train_imitation_ac
+
+torch.set_num_threads(1)
+CFG = ACConfig(force_max_n=10.0, dforce_max_n=1.0, hidden_units=16, batch_per_partition=8, learning_starts=32)
+
+
+def test_two_phases_learn_to_follow_the_operator(toy_env_factory: Any, tmp_path: Path) -> None:
+    res = train_imitation_ac(toy_env_factory, CFG, TrainConfig(pretrain_iters=600, task_episodes=4, seed=0), out_dir=tmp_path)
+    c = res.curves
+    assert len(c.pretrain_reward) == 600 and len(c.task_mean_reward) == 4
+    # pre-training improves the X reward (penalty for moving against the force goes away)
+    assert np.mean(c.pretrain_reward[-150:]) > np.mean(c.pretrain_reward[:150]) + 0.3
+    ctl = res.controller()
+    v = ctl.act(np.array([8.0, -8.0, 0.0]), np.zeros(3))
+    assert v[0] > 0 and v[1] < 0
+    # artefacts
+    assert (tmp_path / "model" / "model.pt").is_file()
+    curves = json.loads((tmp_path / "curves.json").read_text())
+    assert curves["demo_reward_level"] == 2.0 and len(curves["task_mean_reward"]) == 4
+    back = ImitationActorCritic.load(tmp_path / "model", expected_config=CFG)
+    s = np.random.default_rng(0).normal(size=(5, 2))
+    np.testing.assert_array_equal(back.mean_action(s), res.agent.mean_action(s))
+
+
+def test_same_seed_repeats_other_seed_differs(toy_env_factory: Any) -> None:
+    tc = TrainConfig(pretrain_iters=80, task_episodes=1, seed=3)
+    a = train_imitation_ac(toy_env_factory, CFG, tc).curves.task_total_reward
+    b = train_imitation_ac(toy_env_factory, CFG, tc).curves.task_total_reward
+    c = train_imitation_ac(toy_env_factory, CFG, replace(tc, seed=4)).curves.task_total_reward
+    assert a == b and a != c
+
+
+def test_resume_continues_from_the_checkpoint(toy_env_factory: Any, tmp_path: Path) -> None:
+    train_imitation_ac(toy_env_factory, CFG, TrainConfig(pretrain_iters=60, task_episodes=2, seed=1, checkpoint_every=1), out_dir=tmp_path)
+    res = train_imitation_ac(
+        toy_env_factory, CFG, TrainConfig(pretrain_iters=60, task_episodes=3, seed=1, checkpoint_every=1), out_dir=tmp_path, resume=True
+    )
+    assert len(res.curves.pretrain_reward) == 60  # not redone
+    assert len(res.curves.task_mean_reward) == 3  # one more episode
+    with pytest.raises(ValueError, match="another controller config"):
+        train_imitation_ac(toy_env_factory, replace(CFG, hidden_units=8), TrainConfig(pretrain_iters=60, task_episodes=3), out_dir=tmp_path, resume=True)
+
+
+def test_train_config_validation() -> None:
+    with pytest.raises(ValueError, match="pretrain_iters"):
+        TrainConfig(pretrain_iters=-1)
+    with pytest.raises(ValueError, match="pretrain_axes"):
+        TrainConfig(pretrain_axes=(3,))
+
+
+def test_missing_reward_axes_is_a_clear_error(toy_env_factory: Any) -> None:
+    class NoAxes:
+        def __init__(self) -> None:
+            self.env = toy_env_factory("pretrain")
+
+        def reset(self, seed: int | None = None) -> Any:
+            return self.env.reset(seed=seed)
+
+        def step(self, a: np.ndarray) -> Any:
+            o, r, te, tr, info = self.env.step(a)
+            info.pop("reward_axes")
+            return o, r, te, tr, info
+
+        def close(self) -> None:
+            pass
+
+    with pytest.raises(KeyError, match="reward_axes"):
+        train_imitation_ac(lambda m: NoAxes(), CFG, TrainConfig(pretrain_iters=3, task_episodes=0))
