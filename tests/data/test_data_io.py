@@ -207,13 +207,31 @@ def test_xdf_errors(tmp_path: Path) -> None:
         read_xdf(tmp_path / "junk.xdf")
 
 
-def test_xdf_emg_gap_is_an_error(tmp_path: Path) -> None:
-    t = np.concatenate([np.arange(2000), np.arange(2100, 3000)]) / 1000.0
-    p = tmp_path / "gap.xdf"
-    write_xdf([XdfStream("emg", "EMG", t, np.random.default_rng(0).normal(size=(t.size, 2)), 1000.0,
-                         units=["mV", "mV"])], p)
+def _emg_only(tmp_path: Path, t: np.ndarray) -> Path:
+    p = tmp_path / "e.xdf"
+    x = np.random.default_rng(0).normal(size=(t.size, 2))
+    write_xdf([XdfStream("emg", "EMG", t, x, 1000.0, units=["mV", "mV"])], p)
+    return p
+
+
+def test_xdf_emg_break_is_a_gap_error(tmp_path: Path) -> None:
+    t = np.concatenate([np.arange(2000), np.arange(3200, 4000)]) / 1000.0  # 1.2 s of samples missing
     with pytest.raises(RecordingError, match="gap"):
-        read_xdf(p)
+        read_xdf(_emg_only(tmp_path, t))
+    # a tighter break threshold also catches a 100-sample gap
+    t = np.concatenate([np.arange(2000), np.arange(2100, 3000)]) / 1000.0
+    with pytest.raises(RecordingError, match="gap"):
+        read_xdf(_emg_only(tmp_path, t), break_threshold_s=0.0, break_threshold_samples=1.5)
+
+
+def test_xdf_short_gap_is_a_rate_warning_and_jitter_is_removed(tmp_path: Path) -> None:
+    t = np.concatenate([np.arange(2000), np.arange(2100, 3000)]) / 1000.0
+    rec = read_xdf(_emg_only(tmp_path, t))
+    assert any("stored rate 1000 Hz differs" in w for w in rec.meta["warnings"])
+    jitter = np.random.default_rng(5).uniform(-0.4e-3, 0.4e-3, size=3000)  # +-40 % of a period
+    rec = read_xdf(_emg_only(tmp_path, np.arange(3000) / 1000.0 + jitter))
+    assert rec.meta["warnings"] == [] and rec.fs_hz == 1000.0
+    assert np.allclose(np.diff(rec.t), 1e-3, atol=1e-6)
 
 
 def test_csv_of_named_channels_keeps_the_contract_header(sim_recording: Recording, tmp_path: Path) -> None:

@@ -7,9 +7,11 @@ stream is slower, anti-aliased when it is faster). The recording covers the time
 streams share; ``t`` starts at 0 and the LSL time of the first kept EMG sample is kept in
 ``meta["xdf_t0_s"]``.
 
-Time stamps are dejittered per segment; a segment break is any step longer than
-``ValidationConfig.max_gap_factor`` nominal periods, so dropped samples stay visible and the
-validation reports them as a gap (error) instead of being smoothed over.
+Time stamps are dejittered per segment (pyxdf); a segment break (by default a step over 1 s or
+500 samples) stays a visible gap, which the validation reports as an error. Shorter runs of dropped
+samples are spread over the linear fit by dejittering; they show up as a warning that the rate of
+the time stamps differs from the nominal rate (``ValidationConfig.rate_mismatch_tol``). A tighter
+break threshold would turn jittery (chunk-stamped) streams into false gaps, so it is an option.
 
 Stream selection (case-insensitive): a role is filled by the stream whose ``type`` is one of
 ``EMG`` / ``Angles, Angle, MoCap, Kinematics, Goniometer`` / ``Force, Forces, Wrench, FT``, or,
@@ -141,6 +143,8 @@ def read_xdf(
     angles: str | None = None,
     force: str | None = None,
     tolerances: ValidationConfig = DEFAULT_VALIDATION,
+    break_threshold_s: float = 1.0,
+    break_threshold_samples: float = 500,
 ) -> Recording:
     """Read EMG (and angle / force streams if present) from an XDF file, on the EMG clock.
 
@@ -152,6 +156,11 @@ def read_xdf(
         Stream names to use for each role (default: found by type/name, see module docstring).
     tolerances : ValidationConfig
         Validation thresholds.
+    break_threshold_s, break_threshold_samples : float
+        pyxdf's dejitter segment break: a step longer than ``max(s, samples / nominal rate)``
+        starts a new segment (pyxdf's defaults). Such a break stays a visible gap and is an
+        error; shorter gaps are absorbed by the linear fit and show up as a warning that the
+        time stamps' rate differs from the nominal one.
 
     Returns
     -------
@@ -169,11 +178,9 @@ def read_xdf(
     p = Path(path)
     src = str(p)
     try:
-        # a break threshold of max_gap_factor periods keeps dropped samples visible as gaps
-        # (pyxdf's default, 500 samples or 1 s, would fit one line across them and hide them)
         streams, _ = pyxdf.load_xdf(
             str(p), synchronize_clocks=True, dejitter_timestamps=True,
-            jitter_break_threshold_seconds=0.0, jitter_break_threshold_samples=tolerances.max_gap_factor,
+            jitter_break_threshold_seconds=break_threshold_s, jitter_break_threshold_samples=break_threshold_samples,
         )
     except Exception as e:  # pyxdf raises bare Exceptions/IOError for broken files
         raise RecordingError(src, f"cannot read XDF: {e}") from e
