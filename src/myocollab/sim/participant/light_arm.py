@@ -49,6 +49,8 @@ Q_NEUTRAL.setflags(write=False)
 #: Joint limits (low, high) per coordinate, rad; IK results are clipped to them.
 Q_LIMITS = np.array([[0.0, 150.0], [-30.0, 120.0], [-50.0, 170.0], [-80.0, 90.0]]) * DEG
 Q_LIMITS.setflags(write=False)
+_Q_LO = Q_LIMITS[:, 0].copy()
+_Q_HI = Q_LIMITS[:, 1].copy()
 
 
 @dataclass(frozen=True)
@@ -462,7 +464,7 @@ class LightArm:
         """
         p = self.params
         target = np.asarray(hand_pos_m, dtype=np.float64)
-        if target.shape != (3,) or not np.all(np.isfinite(target)):
+        if target.shape != (3,) or not math.isfinite(float(target[0]) + float(target[1]) + float(target[2])):
             raise ValueError(f"hand_pos_m must be a finite (3,) position in m, got {target!r}")
         s = p.shoulder_pos_m
         # base -> thorax (R_BASE_FROM_THORAX = diag(-1, -1, 1) is its own inverse)
@@ -512,7 +514,7 @@ class LightArm:
         if q0 is not None:
             q0 = _check_q(q0)
             q[1:] = q0[1:] + (q[1:] - q0[1:] + np.pi) % (2 * np.pi) - np.pi
-        return np.clip(q, Q_LIMITS[:, 0], Q_LIMITS[:, 1])
+        return np.minimum(np.maximum(q, _Q_LO), _Q_HI)
 
     def moment_arms(self, q: np.ndarray) -> np.ndarray:
         """Moment-arm matrix R(q), shape (4, M), m; joint torque = R @ muscle force.

@@ -93,7 +93,7 @@ def emg_envelope(u: np.ndarray, shape_a: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (..., M), in [0, 1]; equals ``u`` at 0 and 1, below it in between.
     """
-    return np.log1p(np.clip(u, 0.0, 1.0) * np.expm1(shape_a)) / shape_a
+    return np.log1p(np.minimum(np.maximum(u, 0.0), 1.0) * np.expm1(shape_a)) / shape_a
 
 
 class NoiseBank:

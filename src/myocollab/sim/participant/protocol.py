@@ -115,4 +115,4 @@ class AdmittanceRobot:
         v = sanitize_velocity(np.asarray(force_n, dtype=np.float64) / self.damping, self.v_max).velocity_m_s
         v = np.where((position_m >= self.high) & (v > 0), 0.0, v)
         v = np.where((position_m <= self.low) & (v < 0), 0.0, v)
-        return np.clip(position_m + v * dt_s, self.low, self.high)
+        return np.minimum(np.maximum(position_m + v * dt_s, self.low), self.high)

@@ -94,6 +94,7 @@ def solve_sharing_dual(
     key = below.tobytes() + above.tobytes()
     free = ~(below | above)
     grad = mu * inv_rho + a_mat @ x - b
+    val: float | None = None  # phi(mu), computed only when a line search needs it
     for it in range(1, max_iter + 1):
         if float(grad @ grad) < tol:
             return x, mu, it - 1
@@ -105,19 +106,24 @@ def solve_sharing_dual(
         new_below, new_above = s <= lb, s >= ub
         new_key = new_below.tobytes() + new_above.tobytes()
         same_piece = new_key == key
+        new_val: float | None = None
         if not same_piece:
             # The step crosses a kink of phi: backtrack (Armijo) on the convex dual.
-            val = phi(mu)
+            if val is None:
+                val = phi(mu)
             slope = float(grad @ step)
             for _ in range(40):
-                if phi(new_mu) <= val + 1e-4 * t * slope:
+                new_val = phi(new_mu)
+                if new_val <= val + 1e-4 * t * slope:
                     break
                 t *= 0.5
                 new_mu = mu + t * step
-            s = a_mat.T @ new_mu
-            new_below, new_above = s <= lb, s >= ub
-            new_key = new_below.tobytes() + new_above.tobytes()
+            if t != 1.0:
+                s = a_mat.T @ new_mu
+                new_below, new_above = s <= lb, s >= ub
+                new_key = new_below.tobytes() + new_above.tobytes()
         mu = new_mu
+        val = new_val
         x = np.minimum(np.maximum(s, lb), ub)
         grad = mu * inv_rho + a_mat @ x - b
         if same_piece:

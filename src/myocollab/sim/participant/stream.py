@@ -186,7 +186,8 @@ class ParticipantStream:
 
     @staticmethod
     def _check_vec(v: np.ndarray, name: str) -> None:
-        if v.shape != (3,) or not np.all(np.isfinite(v)):
+        # inf - inf and nan propagate into the sum, so one scalar check covers all three
+        if v.shape != (3,) or not math.isfinite(float(v[0]) + float(v[1]) + float(v[2])):
             raise ValueError(f"{name} must be a finite array of shape (3,), got {v!r}")
 
     def _terms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
