@@ -85,3 +85,16 @@ def test_convert_shared_datasets(shared_data: Path, tmp_path: Path) -> None:
     assert read_recording(tmp_path / "j.csv").angle_names == ("elbow",)
     res = runner.invoke(app, ["data", "check", str(shared_data / "atusa-myo-grip-ati/Dataset/Raw/02.csv")])
     assert res.exit_code == 0 and "counts" in res.output
+
+
+def test_check_xdf(tmp_path: Path) -> None:
+    import numpy as np
+
+    from myocollab.data.xdf import XdfStream, write_xdf
+
+    t = np.arange(2000) / 1000.0
+    write_xdf([XdfStream("emg", "EMG", t, np.random.default_rng(0).normal(size=(2000, 3)), 1000.0,
+                         units=["mV"] * 3)], tmp_path / "s.xdf")
+    res = runner.invoke(app, ["data", "check", str(tmp_path / "s.xdf")])
+    assert res.exit_code == 0, res.output
+    assert "3 channel(s)" in res.output

@@ -95,3 +95,43 @@ def test_jiruifu_alignment(shared_data: Path, tmp_path: Path) -> None:
     assert np.allclose(rec.angles[::10, 0], ang[: rec.angles[::10].shape[0]], atol=1e-9)
     back = read_recording(write_recording(rec, tmp_path / "j.npz"))
     assert back.equals(rec)
+
+
+def _fake_dutra(path: Path, *, normalised: bool = False, n: int = 400, bad: bool = False) -> Path:
+    import scipy.io as sio
+
+    rng = np.random.default_rng(7)
+    emg = rng.integers(-60, 60, size=(n, 8)).astype(np.int16)
+    counts = (200 + 100 * np.sin(np.arange(n) / 50.0)).astype(np.uint16)[:, None]
+    if normalised:
+        sio.savemat(path, {"emg": emg / 128.0, "Force": counts.T / counts.max(), "Myo_entradas": np.array([[1, 3, 8]])})
+    else:
+        sio.savemat(path, {"emg": emg, "Force": counts[: n - 1] if bad else counts, "Myo_entradas": np.array([[4, 5, 6]])})
+    return path
+
+
+def test_dutra_loader_on_synthetic_files(tmp_path: Path) -> None:
+    raw = load_dutra_mat(_fake_dutra(tmp_path / "recording_force_v10_2.mat"))
+    assert raw.units["force"] == "N" and raw.fs_hz == 200.0 and raw.meta["duplicate_of"] == "recording_force_v10"
+    counts = (200 + 100 * np.sin(np.arange(400) / 50.0)).astype(np.uint16)
+    assert np.allclose(raw.force[:, 0], dutra_force_n(counts))  # type: ignore[index]
+    norm = load_dutra_mat(_fake_dutra(tmp_path / "recording_force_v1.mat", normalised=True))
+    assert norm.units["force"] == "a.u." and np.array_equal(norm.emg, raw.emg)  # raw/128 scaled back exactly
+    from myocollab.data.validate import RecordingError
+
+    with pytest.raises(RecordingError, match="'Force' has 399 samples"):
+        load_dutra_mat(_fake_dutra(tmp_path / "x.mat", bad=True))
+
+
+def test_convert_folder_writes_the_valid_files_and_exits_2(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from myocollab.cli import app
+
+    src = tmp_path / "src"
+    src.mkdir()
+    _fake_dutra(src / "a.mat")
+    _fake_dutra(src / "b.mat", bad=True)
+    res = CliRunner().invoke(app, ["data", "convert", str(src), str(tmp_path / "out"), "--format", "dutra"])
+    assert res.exit_code == 2 and "1 of 2 file(s) invalid" in " ".join(res.output.split())
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["a.npz"]
