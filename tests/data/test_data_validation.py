@@ -184,6 +184,12 @@ def test_error_comment_character_is_not_a_comment(tmp_path: Path) -> None:
     assert (e.column, e.row) == ("emg3", 5)
 
 
+def test_error_wrong_separator(tmp_path: Path) -> None:
+    p = tmp_path / "rec.csv"
+    p.write_text("t;emg1\n0;0,5\n0,001;0,7\n")
+    assert "separated by semicolons" in str(_err(p))
+
+
 def test_error_single_sample(tmp_path: Path) -> None:
     assert "only 1 sample" in str(_err(_write(tmp_path, _rows(n=1))))
 

@@ -159,6 +159,11 @@ def read_csv_table(path: str | Path) -> CsvTable:
     while lines and not lines[-1].strip():
         lines.pop()
     header = tuple(h.strip() for h in lines[0].split(","))
+    if len(header) == 1:
+        for sep, name in ((";", "semicolons"), ("\t", "tabs")):
+            if sep in lines[0]:
+                raise RecordingError(src, f"the header is separated by {name}; CSV files here use ',' "
+                                          f"(and '.' as the decimal point)", line=1)
     if any(not h for h in header):
         j = next(i for i, h in enumerate(header) if not h)
         raise RecordingError(src, f"empty column name at position {j + 1} of the header", line=1)
