@@ -12,7 +12,9 @@ start and end of each measurement is recorded too):
 2. one closed-loop ``ParticipantStream.step`` of 50 samples (one 50 ms control cycle at
    1 kHz) on a slowly moving hand with a varying force, and one 10-sample step (the session's
    sub-step), median and 95th percentile;
-3. the parts of a step: inverse kinematics, ``posture_terms``, the sharing solve.
+3. the parts of a step: inverse kinematics, ``posture_terms``, the sharing solve;
+4. what a session looks like (not a speed): force sizes, posture ranges, EMG amplitudes and
+   the EMG lead over force, for a few participants.
 """
 
 from __future__ import annotations
@@ -118,11 +120,53 @@ def bench_parts(n: int) -> dict[str, float]:
     return out
 
 
+def emg_force_lead_ms(rec: Any) -> tuple[int, float]:
+    """Lag (ms) at which a linear map from zero-phase EMG envelopes best explains the force."""
+    from scipy import signal
+
+    b, a = signal.butter(2, 5.0, fs=rec.fs_hz)
+    env = signal.filtfilt(b, a, np.abs(rec.emg - rec.emg.mean(axis=0)), axis=0)
+    x = np.column_stack([env, np.ones(len(env))])
+    best = (0, -np.inf)
+    step = max(int(round(rec.fs_hz / 1000.0)), 1)
+    for lag in range(-60 * step, 161 * step, 5 * step):
+        xs, ys = (x[: len(x) - lag], rec.force[lag:]) if lag >= 0 else (x[-lag:], rec.force[:lag])
+        w, *_ = np.linalg.lstsq(xs, ys, rcond=None)
+        r2 = 1 - float(np.sum((ys - xs @ w) ** 2) / np.sum((ys - ys.mean(axis=0)) ** 2))
+        if r2 > best[1]:
+            best = (int(round(lag * 1000.0 / rec.fs_hz)), r2)
+    return best
+
+
+def characterise(seconds: float, participants: int) -> list[dict[str, Any]]:
+    """What a session looks like: force sizes, posture ranges, EMG amplitudes, EMG lead."""
+    rows = []
+    for seed in range(participants):
+        rec = Participant(seed).simulate_session(seconds, session_seed=0)
+        fmag = np.linalg.norm(rec.force, axis=1)
+        lead, r2 = emg_force_lead_ms(rec)
+        rows.append(
+            {
+                "participant": seed,
+                "force_norm_p50_n": float(np.percentile(fmag, 50)),
+                "force_norm_p95_n": float(np.percentile(fmag, 95)),
+                "force_norm_max_n": float(fmag.max()),
+                "angle_range_deg": [float(v) for v in np.ptp(rec.angles, axis=0)],
+                "emg_rms_mv": [float(v) for v in np.sqrt(np.mean(rec.emg**2, axis=0))],
+                "emg_lead_ms": lead,
+                "linear_r2_at_lead": r2,
+            }
+        )
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--session-s", type=float, default=300.0)
     ap.add_argument("--trials", type=int, default=2)
     ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--char-s", type=float, default=60.0, help="session length for the characterisation")
+    ap.add_argument("--char-participants", type=int, default=3)
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results")
     args = ap.parse_args()
     results: dict[str, Any] = {
@@ -133,6 +177,7 @@ def main() -> None:
         "stream_step_10": bench_step(args.steps, 10),
         "parts": bench_parts(min(args.steps, 2000)),
         "session": bench_session(args.session_s, args.trials),
+        "characterisation": characterise(args.char_s, args.char_participants),
     }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "bench_participant.json").write_text(json.dumps(results, indent=1))
@@ -163,7 +208,23 @@ def main() -> None:
         f"{parts['inverse_kinematics_cpu_us']:.0f} us, posture terms (J, R, force-length, gravity) "
         f"{parts['posture_terms_cpu_us']:.0f} us, muscle-sharing solve {parts['sharing_solve_cpu_us']:.0f} us.",
         "",
+        f"## What a {args.char_s:g} s free-guiding session looks like",
+        "",
+        "EMG lead: the lag at which a linear map from zero-phase (5 Hz) EMG envelopes best explains the "
+        "measured force (R^2 at that lag beside it).",
+        "",
+        "| participant | force norm median / p95 / max (N) | angle ranges elbow, sx, sy, sz (deg) "
+        "| EMG RMS per channel (mV) | EMG lead (ms) | R^2 |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
+    for row in results["characterisation"]:
+        lines.append(
+            f"| {row['participant']} | {row['force_norm_p50_n']:.1f} / {row['force_norm_p95_n']:.1f} / "
+            f"{row['force_norm_max_n']:.1f} | {', '.join(f'{v:.0f}' for v in row['angle_range_deg'])} | "
+            f"{', '.join(f'{v:.3f}' for v in row['emg_rms_mv'])} | {row['emg_lead_ms']} | "
+            f"{row['linear_r2_at_lead']:.3f} |"
+        )
+    lines.append("")
     (args.out / "bench_participant.md").write_text("\n".join(lines))
     print("\n".join(lines))
 
