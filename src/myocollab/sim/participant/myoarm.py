@@ -21,29 +21,29 @@ follows ``shoulder_elv_r`` and ``shoulder1_r2_r`` follows ``elv_angle_r`` throug
 joint-equality constraints (polynomial couplings). Forearm rotation, wrist, thumb and fingers are
 held at :data:`NEUTRAL_JOINTS` (0 rad unless listed).
 
-The recording's angles ``q = (elbow, shoulder_x, shoulder_y, shoulder_z)`` (rad) map onto the
-model joints by :data:`ANGLE_MAP` (a constant linear map ``q_model = offset + P @ q``)::
+The recording's angles ``q = (elbow, shoulder_x, shoulder_y, shoulder_z)`` (rad) mean what they
+mean for the light model: elbow flexion and the intrinsic Y-X-Z Euler angles (abduction, flexion,
+internal rotation) of the humerus relative to the thorax, ``R_sh = Ry(-flex) Rx(-abd) Rz(rot)``,
+identity with the arm hanging. For myoArm ``R_sh`` is the orientation of ``humerus_r`` (girdle
+motion included, as an upper-arm IMU sees it) relative to the model's zero pose. The model
+coordinates ``qm = (elbow_flexion_r, elv_angle_r, shoulder_elv_r, shoulder_rot_r)`` follow from
+``q`` by Newton's method (:meth:`_Evaluator.model_from_rec`), with the exact coordinate Jacobian
+``T = d qm / d q`` from MuJoCo's rotational body Jacobian.
 
-    elbow_flexion_r = elbow            (0 = straight, + = flexion)
-    elv_angle_r     = shoulder_x       (plane of elevation: 0 = abduction plane, pi/2 = flexion plane)
-    shoulder_elv_r  = shoulder_y       (elevation of the humerus away from the trunk)
-    shoulder_rot_r  = shoulder_z       (axial rotation, + = internal)
+Generalised forces in model joint space are projected onto the recording's angles through the
+coupling Jacobian ``C(qm) = d qpos / d qm`` (virtual work: the ideal equality constraints do no
+work along the constraint manifold) and then through ``T``::
 
-which is the ISB humerus-thorax Y-X-Y' sequence that an IMU on the upper arm reports.
-
-Generalised forces in model joint space are projected onto the four independent coordinates
-through the coupling Jacobian ``C(q) = d q_full / d q_model`` (virtual work: the ideal equality
-constraints do no work along the constraint manifold) and then through ``P``::
-
-    R(q)   = - P^T C^T M_act^T          (4, M)  with M_act = MuJoCo's actuator_moment (nu, nv)
-    g(q)   =   P^T C^T qfrc_bias        (4,)    at zero velocity (gravity only)
-    J(q)   =   R_base J_site C P        (3, 4)
+    R(q)   = - T^T C^T M_act^T          (4, M)  with M_act = MuJoCo's actuator_moment (nu, nv)
+    g(q)   =   T^T C^T qfrc_bias        (4,)    at zero velocity (gravity only)
+    J(q)   =   R_base J_site C T        (3, 4)
 
 MuJoCo's muscle force is negative (pulling), so ``moment @ actuator_force`` is the joint torque;
 with tension ``f = -actuator_force >= 0`` our convention ``tau = R @ f`` needs the minus sign
-above. Active and passive force are separated with ``mj_fwdActuation`` at activation 1 and 0 (at
-zero muscle velocity: the guiding speeds of the protocols, <= 0.02 m/s at the hand, change muscle
-lengths by mm/s, where the force-velocity factor is within 1e-3 of 1).
+above. Active and passive force are separated with ``mj_fwdActuation`` at activation 1 and 0, at
+zero muscle velocity: at the protocols' hand speeds (<= 0.02 m/s) muscles change length by a few
+mm/s against a maximal shortening velocity of about 1 m/s, where MuJoCo's force-velocity factor
+is within about 1 % of 1.
 
 Frame of the force axes
 -----------------------
