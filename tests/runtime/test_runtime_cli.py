@@ -151,3 +151,95 @@ def test_cli_default_config(tmp_path: Path) -> None:
 
     assert load_config(target).to_dict() == RuntimeConfig().to_dict()
     assert runner.invoke(app, ["runtime", "default-config", str(target)]).exit_code == 2
+
+
+def test_actor_critic_controller_from_checkpoint(tmp_path: Path) -> None:
+    from myocollab.control.actor_critic import ACConfig, ImitationActorCritic
+    from myocollab.runtime.config import ControllerConfig
+    from myocollab.runtime.factory import build_controller
+
+    torch.set_num_threads(1)
+    agent = ImitationActorCritic(ACConfig(force_max_n=12.0, dforce_max_n=2.0, buffer_capacity=64), seed=3)
+    agent.save(tmp_path / "ac")
+    ctrl, classify = build_controller(ControllerConfig(kind="actor_critic", path=str(tmp_path / "ac")), 0.05, 0.02)
+    v = ctrl.act(np.array([5.0, -3.0, 0.0]), np.array([0.5, 0.0, -0.2]))
+    assert v.shape == (3,) and np.all(np.isfinite(v)) and np.all(np.abs(v) <= 0.02)
+    from myocollab.control.actor_critic import ImitationACController
+
+    np.testing.assert_array_equal(v, ImitationACController(agent).act(np.array([5.0, -3.0, 0.0]), np.array([0.5, 0.0, -0.2])))
+    from myocollab.control.fuzzy import classify_sub_motion
+
+    f, df = np.array([5.0, -3.0, 0.0]), np.array([0.5, 0.0, -0.2])
+    np.testing.assert_array_equal(classify(f, df), classify_sub_motion(f, df, 12.0, 2.0))
+    with pytest.raises(FileNotFoundError, match="controller.path"):
+        build_controller(ControllerConfig(kind="actor_critic", path=str(tmp_path / "none")), 0.05, 0.02)
+
+
+@pytest.mark.lsl
+@pytest.mark.timeout(90)
+def test_cli_run_live_and_sigterm_stops_robot(tmp_path: Path) -> None:
+    """`runtime run` against published streams; SIGTERM ends it with the robot stopped."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import threading
+    import time
+    import uuid
+
+    from myocollab.data.recording import Recording
+    from myocollab.runtime.publish import publish_recording
+    from myocollab.runtime.safety import Stop
+
+    prefix = f"t{uuid.uuid4().hex[:8]}_"
+    n = 30000
+    t = np.arange(n) / 1000.0
+    rec = Recording(
+        t=t, emg=0.1 * np.random.default_rng(0).standard_normal((n, 6)), fs_hz=1000.0,
+        angles=np.zeros((n, 4)), force=np.column_stack([4 * np.sin(t), np.ones(n), np.zeros(n)]),
+    )
+    stop = threading.Event()
+    pub = threading.Thread(target=publish_recording, args=(rec,), kwargs={"seconds": 30.0, "stop": stop, "prefix": prefix})
+    pub.start()
+    d = RuntimeConfig().to_dict()
+    for key in ("emg", "angles", "force_sensor"):
+        d["lsl"][key]["name"] = prefix + d["lsl"][key]["name"]
+    d["lsl"]["force_outlet"] = prefix + "fe"
+    d["lsl"]["velocity_outlet"] = prefix + "vc"
+    cfg = tmp_path / "c.json"
+    cfg.write_text(json.dumps(d))
+    session, summary = tmp_path / "s.h5", tmp_path / "summary.json"
+    env = {**os.environ, "LSLAPICFG": os.environ["LSLAPICFG"]}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "myocollab", "runtime", "run", "--config", str(cfg), "--no-view",
+         "--record", str(session), "--summary-json", str(summary)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    try:
+        deadline = time.monotonic() + 45.0
+        n_cycles = 0
+        while time.monotonic() < deadline and proc.poll() is None:
+            if session.exists():
+                try:
+                    n_cycles = read_session(session).n_cycles
+                except (OSError, ValueError, KeyError):
+                    n_cycles = 0
+                if n_cycles >= 40:
+                    break
+            time.sleep(0.1)
+        assert n_cycles >= 40, proc.stdout.read() if proc.poll() is not None else "no cycles in time"
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        stop.set()
+        pub.join(timeout=5)
+    assert proc.returncode == 0, out
+    summ = json.loads(summary.read_text())
+    assert summ["operator_stop"] == "signal SIGTERM" and summ["cycles"] >= 40
+    s = read_session(session)
+    assert s.complete
+    assert s.cycles["flags"][-1] & Stop.OPERATOR
+    np.testing.assert_array_equal(s.cycles["v_command_m_s"][-1], np.zeros(3))
+    assert np.any(s.cycles["v_command_m_s"][:-1] != 0)  # it did move before the stop
