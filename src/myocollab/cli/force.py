@@ -1,7 +1,241 @@
-"""CLI commands: `myocollab force ...`."""
+"""CLI commands: ``myocollab force train | evaluate | compare | export``."""
 
 from __future__ import annotations
 
+import json
+import os
+from pathlib import Path
+from typing import Any
+
 import typer
+from rich.markup import escape
+from rich.table import Table
+
+from myocollab.cli._common import console, fail, seed_everything
 
 app = typer.Typer(no_args_is_help=True)
+
+_FORMAT_HELP = "Input format: auto, csv, npz, h5, xdf, dutra, atusa, jiruifu (see `myocollab data check --help`)."
+_COLUMNS_HELP = "Column map for a generic CSV, e.g. 't=time,emg=ch1..ch8,angles=,force=Fz' (see docs/data.md)."
+
+
+def _read(path: Path, fmt: str, columns: str | None) -> Any:
+    from myocollab.data.columns import ColumnMap
+    from myocollab.data.io import read_any
+
+    try:
+        cmap = ColumnMap.from_option(columns) if columns else None
+        return read_any(path, fmt, cmap)
+    except (ValueError, OSError) as exc:
+        fail(escape(str(exc)))
+
+
+def _feature_config(fs_hz: float, rms_window: int | None, lpf_zeta: float | None, model_rate_hz: float | None,
+                    no_denoise: bool) -> Any:
+    from dataclasses import replace
+
+    from myocollab.config import FeatureConfig
+
+    cfg = FeatureConfig()
+    kw: dict[str, Any] = {}
+    if rms_window is not None:
+        kw["rms_window"] = rms_window
+    if lpf_zeta is not None:
+        kw["lpf_zeta"] = lpf_zeta
+    if model_rate_hz is not None:
+        kw["model_rate_hz"] = model_rate_hz
+    if no_denoise:
+        kw["denoise"] = False
+    try:
+        cfg = replace(cfg, **kw)
+        cfg.decimation(fs_hz)
+    except ValueError as exc:
+        fail(escape(str(exc)))
+    return cfg
+
+
+def _parse_hp(items: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            fail(f"--hp {item!r}: use KEY=VALUE (VALUE as JSON, e.g. hidden_size=32, logit_relu=false)")
+        k, v = item.split("=", 1)
+        try:
+            out[k.strip()] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k.strip()] = v
+    return out
+
+
+@app.command()
+def train(
+    data: Path = typer.Option(..., "--data", help="Training recording (one participant's calibration session)."),
+    model: str = typer.Option("aga-tgnn", "--model", help="aga-tgnn, fixed-tgnn, lstm-only, fos, lstm, deep-lstm."),
+    out: Path = typer.Option(..., "--out", help="MODEL directory to write."),
+    columns: str | None = typer.Option(None, "--columns", help=_COLUMNS_HELP),
+    format: str = typer.Option("auto", "--format", "-f", help=_FORMAT_HELP),
+    epochs: int | None = typer.Option(None, "--epochs", help="Epoch budget of neural models (default 80)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of weight initialisation and shuffling."),
+    hp: list[str] = typer.Option([], "--hp", help="Extra hyperparameter KEY=VALUE (repeatable)."),
+    rms_window: int | None = typer.Option(None, "--rms-window", help="N of Eq. 1, samples (default 64)."),
+    lpf_zeta: float | None = typer.Option(None, "--lpf-zeta", help="zeta of Eq. 2 (default 0.00628)."),
+    model_rate_hz: float | None = typer.Option(None, "--model-rate", help="Model rate, Hz (default 100)."),
+    no_denoise: bool = typer.Option(False, "--no-denoise", help="Skip the band-pass/notch before the RMS."),
+    checkpoint_dir: Path | None = typer.Option(None, "--checkpoint-dir", help="Write a checkpoint each epoch."),
+    resume: bool = typer.Option(False, "--resume", help="Continue from --checkpoint-dir after an interruption."),
+) -> None:
+    """Calibrate a force model on one participant's recording and save it."""
+    from myocollab.force import make_estimator
+
+    seed_everything(seed)
+    rec = _read(data, format, columns)
+    params = _parse_hp(hp)
+    params["feature_config"] = _feature_config(rec.fs_hz, rms_window, lpf_zeta, model_rate_hz, no_denoise)
+    if epochs is not None and model != "fos":
+        params["epochs"] = epochs
+    try:
+        est = make_estimator(model, seed=seed, **params)
+        est.fit([rec], checkpoint_dir=checkpoint_dir, resume=resume, progress=True)
+        path = est.save(out)
+    except (ValueError, TypeError) as exc:
+        fail(escape(str(exc)))
+    info = est.fit_info_
+    console.print(
+        f"[green]trained[/] {model} on {escape(str(data))}: {info['train_steps']} train / {info['val_steps']} "
+        f"validation steps"
+        + (f", best epoch {info['best_epoch']} of {info['epochs_run']}" if "best_epoch" in info else "")
+        + f", {info.get('train_seconds', float('nan')):.1f} s -> {escape(str(path))}"
+    )
+
+
+@app.command()
+def evaluate(
+    model: Path = typer.Option(..., "--model", help="MODEL directory."),
+    data: Path = typer.Option(..., "--data", help="Recording with measured force."),
+    json_out: Path = typer.Option(..., "--json", help="Metrics JSON to write; predictions go beside it."),
+    columns: str | None = typer.Option(None, "--columns", help=_COLUMNS_HELP),
+    format: str = typer.Option("auto", "--format", "-f", help=_FORMAT_HELP),
+) -> None:
+    """Per-axis median/mean/max error, RMSE, R2 and NRMSE of a model on a recording."""
+    import numpy as np
+
+    from myocollab.force import ModelFileError, axis_metrics, load_model
+    from myocollab.force.metrics import axis_labels
+
+    try:
+        est = load_model(model)
+    except ModelFileError as exc:
+        fail(escape(str(exc)))
+    rec = _read(data, format, columns)
+    try:
+        mi, _, _ = est.normalised_inputs(rec, need_force=True)
+        pred = est.predict(rec)
+    except ValueError as exc:
+        fail(escape(str(exc)))
+    assert mi.force is not None
+    labels = axis_labels(est.spec_.force_names)
+    metrics = axis_metrics(mi.force, pred.force, labels)
+    json_out.parent.mkdir(parents=True, exist_ok=True)
+    stem = json_out.with_suffix("")
+    csv_path = stem.with_name(stem.name + "_predictions.csv")
+    npz_path = stem.with_name(stem.name + "_predictions.npz")
+    header = ",".join(["t"] + [f"{n}_true" for n in est.spec_.force_names] + [f"{n}_pred" for n in est.spec_.force_names])
+    tmp_csv = csv_path.with_name(csv_path.name + ".tmp")
+    np.savetxt(tmp_csv, np.column_stack([pred.t, mi.force, pred.force]), delimiter=",", header=header, comments="")
+    os.replace(tmp_csv, csv_path)
+    tmp_npz = npz_path.with_name(npz_path.stem + ".tmp.npz")
+    np.savez(tmp_npz, t=pred.t, force_true=mi.force, force_pred=pred.force)
+    os.replace(tmp_npz, npz_path)
+    doc = {
+        "model": est.name,
+        "model_dir": str(model),
+        "data": str(data),
+        "model_rate_hz": est.spec_.feature_config.model_rate_hz,
+        "n_steps": int(pred.t.shape[0]),
+        "axes": metrics,
+        "predictions": {"csv": csv_path.name, "npz": npz_path.name},
+    }
+    tmp = json_out.with_name(json_out.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=2, allow_nan=True))
+    os.replace(tmp, json_out)
+    table = Table(title=f"{est.name} on {data.name}")
+    for col in ("axis", "median", "mean", "max", "RMSE", "R²", "NRMSE"):
+        table.add_column(col)
+    for axis, m in metrics.items():
+        table.add_row(axis, *(f"{m[k]:.3f}" for k in ("median_error", "mean_error", "max_error", "rmse", "r2", "nrmse")))
+    console.print(table)
+    console.print(f"wrote {escape(str(json_out))}, {escape(csv_path.name)}, {escape(npz_path.name)}")
+
+
+@app.command()
+def compare(
+    train_path: Path = typer.Option(..., "--train", help="Training recording."),
+    test_path: Path | None = typer.Option(None, "--test", help="Test recording (default: tail of --train)."),
+    out: Path = typer.Option(..., "--out", help="Output directory for tables, figures and models."),
+    seeds: int = typer.Option(3, "--seeds", help="Training runs per model (seeds 0..N-1)."),
+    models: str = typer.Option("aga-tgnn,fixed-tgnn,lstm-only,fos,lstm,deep-lstm", "--models", help="Comma list."),
+    epochs: int | None = typer.Option(None, "--epochs", help="Epoch budget of neural models."),
+    test_fraction: float = typer.Option(0.3, "--test-fraction", help="Without --test: chronological tail used as test."),
+    format: str = typer.Option("auto", "--format", "-f", help=_FORMAT_HELP),
+    rms_window: int | None = typer.Option(None, "--rms-window", help="N of Eq. 1, samples (default 64)."),
+    lpf_zeta: float | None = typer.Option(None, "--lpf-zeta", help="zeta of Eq. 2 (default 0.00628)."),
+    no_denoise: bool = typer.Option(False, "--no-denoise", help="Skip the band-pass/notch before the RMS."),
+) -> None:
+    """Train all models over seeds; write Tables 2-3 (with the paper's values) and Figures 9-11."""
+    from myocollab.data.splits import chronological_split
+    from myocollab.experiments.force_compare import run_force_compare
+
+    seed_everything(0)
+    if seeds < 1:
+        fail("--seeds must be >= 1")
+    train_rec = _read(train_path, format, None)
+    if test_path is None:
+        if not 0 < test_fraction < 1:
+            fail("--test-fraction must be in (0, 1)")
+        tr, _, te = chronological_split(train_rec.n_samples, (1 - test_fraction, 0.0, test_fraction), 0)
+        test_rec = train_rec.slice(te.start, te.stop)
+        train_rec = train_rec.slice(tr.start, tr.stop)
+    else:
+        test_rec = _read(test_path, format, None)
+    fcfg = _feature_config(train_rec.fs_hz, rms_window, lpf_zeta, None, no_denoise)
+    names = [m.strip() for m in models.split(",") if m.strip()]
+    try:
+        res = run_force_compare(
+            train_rec, test_rec, out, seeds=tuple(range(seeds)), models=names, epochs=epochs,
+            feature_config=fcfg, progress=True, label=f"train={train_path} test={test_path or 'tail'}",
+        )
+    except ValueError as exc:
+        fail(escape(str(exc)))
+    for t in ("table2", "table3"):
+        p = out / f"{t}.md"
+        if p.exists():
+            console.print(p.read_text())
+    w = res["winner"]
+    console.print(f"lowest mean absolute error: [bold]{w['by_mean_abs_error']}[/] (ranking {', '.join(w['ranking'])})")
+
+
+@app.command()
+def export(
+    model: Path = typer.Option(..., "--model", help="MODEL directory of a neural model."),
+) -> None:
+    """Export the streaming step to MODEL/step.onnx and check it against the torch model."""
+    import numpy as np
+
+    from myocollab.force import ModelFileError, load_model
+    from myocollab.force.export import OnnxForceModel, export_onnx
+
+    try:
+        est = load_model(model)
+        path = export_onnx(est, model)
+        onnx_model = OnnxForceModel.load(model)
+    except (ModelFileError, ValueError) as exc:
+        fail(escape(str(exc)))
+    rng = np.random.default_rng(0)
+    d, c, a = est.history_len, est.spec_.n_channels, est.spec_.n_angles
+    e_hist, a_hist = rng.standard_normal((d, c)), rng.standard_normal((d, a))
+    y1, _ = est.step_normalised(e_hist, a_hist, est.init_state())
+    y2, _ = onnx_model.step_normalised(e_hist, a_hist, onnx_model.init_state())
+    diff = float(np.max(np.abs(np.asarray(y1) - np.asarray(y2))))
+    console.print(f"wrote {escape(str(path))}; max |torch - onnx| on a random step = {diff:.2e}")
+    if diff > 1e-6:
+        fail(f"exported step differs from the torch model by {diff:.2e}")

@@ -24,6 +24,8 @@ deep-lstm  [H[..., -1], theta], 3 stacked LSTM layers     concatenated none
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import torch
 from scipy.special import expit as _expit
@@ -296,12 +298,13 @@ class NumpyStep:
         self.w_f = p["head.weight"]
         self.b_f = p["head.bias"]
         self.hidden = self.cfg.hidden_size
-        self.act = {
+        acts: dict[str, Callable[[np.ndarray], np.ndarray]] = {
             "relu": lambda z: np.maximum(z, 0.0),
             "tanh": np.tanh,
             "elu": lambda z: np.where(z > 0, z, np.expm1(np.minimum(z, 0.0))),
             "identity": lambda z: z,
-        }[self.cfg.graph_activation]
+        }
+        self.act = acts[self.cfg.graph_activation]
         self.w_g = p.get("gconv.weight")
         self.static = None
         self.mlp = None

@@ -1,0 +1,342 @@
+"""The force-estimation comparison of sections 4.2-4.3 (Tables 2-3, Figures 9-11).
+
+Protocol: every model is trained on the ``train`` recording (its last ``val_fraction`` held out
+chronologically for early stopping, normalisers fitted on the rest) once per seed, then
+evaluated on the separate ``test`` recording at the model rate. Errors are absolute
+per-axis errors in N (median, mean, max as in the paper) plus RMSE and R^2, reported as mean and
+standard deviation over the seeds. FOS is deterministic and is fitted once.
+
+No algorithm logic lives here: models come from :func:`myocollab.force.make_estimator`,
+metrics from :func:`myocollab.force.metrics.axis_metrics`, figures from
+:mod:`myocollab.report.force`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from myocollab.config import FeatureConfig
+from myocollab.data.recording import Recording
+from myocollab.force import MODEL_NAMES, make_estimator
+from myocollab.force.metrics import axis_labels, axis_metrics
+
+#: Models of the ablation table (Table 2) and the baseline table (Table 3), paper order.
+TABLE2_MODELS: tuple[str, ...] = ("aga-tgnn", "fixed-tgnn", "lstm-only")
+TABLE3_MODELS: tuple[str, ...] = ("aga-tgnn", "fos", "lstm", "deep-lstm")
+
+#: Published values (N): model -> axis -> (median, mean, max error). Copied once from the paper.
+PAPER_TABLE2: dict[str, dict[str, tuple[float, float, float]]] = {
+    "aga-tgnn": {"x": (1.832, 2.693, 11.228), "y": (1.889, 2.579, 10.482), "z": (1.586, 1.806, 9.896)},
+    "fixed-tgnn": {"x": (3.248, 3.784, 17.469), "y": (2.776, 3.437, 17.545), "z": (2.361, 2.948, 16.166)},
+    "lstm-only": {"x": (4.664, 5.136, 17.583), "y": (3.702, 4.327, 16.898), "z": (2.908, 3.471, 15.392)},
+}
+PAPER_TABLE3: dict[str, dict[str, tuple[float, float, float]]] = {
+    "aga-tgnn": {"x": (1.825, 2.616, 11.388), "y": (1.725, 2.561, 10.805), "z": (1.626, 2.090, 10.237)},
+    "fos": {"x": (2.730, 3.264, 11.726), "y": (3.201, 3.631, 11.302), "z": (2.003, 2.308, 13.034)},
+    "lstm": {"x": (4.012, 5.443, 11.346), "y": (4.346, 5.028, 12.143), "z": (2.692, 2.997, 12.068)},
+    "deep-lstm": {"x": (2.082, 2.854, 12.191), "y": (2.181, 2.884, 11.974), "z": (1.699, 2.332, 11.473)},
+}
+DISPLAY_NAMES: dict[str, str] = {
+    "aga-tgnn": "AGA-TGNN",
+    "fixed-tgnn": "Fixed-Adjacency TGNN",
+    "lstm-only": "LSTM-only",
+    "fos": "FOS",
+    "lstm": "LSTM",
+    "deep-lstm": "Deep-LSTM",
+}
+_TABLE_METRICS: tuple[str, ...] = ("median_error", "mean_error", "max_error", "rmse", "r2")
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _summarise(per_seed: list[dict[str, dict[str, float]]]) -> dict[str, dict[str, dict[str, float]]]:
+    """axis -> metric -> {"mean", "std", "n"} over seeds (population std)."""
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for axis in per_seed[0]:
+        out[axis] = {}
+        for key in per_seed[0][axis]:
+            vals = np.array([m[axis][key] for m in per_seed], dtype=float)
+            out[axis][key] = {"mean": float(np.mean(vals)), "std": float(np.std(vals)), "n": int(vals.size)}
+    return out
+
+
+def run_force_compare(
+    train: Recording,
+    test: Recording,
+    out_dir: str | os.PathLike[str],
+    seeds: Sequence[int] = (0, 1, 2),
+    models: Sequence[str] = MODEL_NAMES,
+    epochs: int | None = None,
+    *,
+    max_train_s: float | None = None,
+    hyperparameters: dict[str, dict[str, Any]] | None = None,
+    feature_config: FeatureConfig | None = None,
+    figures: bool = True,
+    progress: bool = False,
+    label: str = "",
+) -> dict[str, Any]:
+    """Train and evaluate ``models`` over ``seeds``; write tables, predictions and figures.
+
+    Parameters
+    ----------
+    train, test : Recording
+        Same channels/angles/force axes and rate; ``test`` must have force.
+    out_dir : path
+        Receives ``force_compare.json``, ``table2.{md,csv,json}``, ``table3.{md,csv,json}``,
+        ``predictions_<model>.npz`` (seed ``seeds[0]``), ``fig_*.png`` and ``models/<model>``.
+    seeds : sequence of int
+        One training run per seed (FOS: once).
+    models : sequence of str
+        Subset of :data:`~myocollab.force.MODEL_NAMES`.
+    epochs : int, optional
+        Override the epoch budget of the neural models (a quick demo uses a few).
+    max_train_s : float, optional
+        Wall-clock budget per neural training run, s.
+    hyperparameters : dict, optional
+        Per-model extra hyperparameters, ``{"aga-tgnn": {"hidden_size": 32}}``.
+    feature_config : FeatureConfig, optional
+        EMG feature settings for all models.
+    figures : bool
+        Draw the figures (matplotlib Agg).
+    progress : bool
+        Rich progress bars while training.
+    label : str
+        Free text stored in the JSON (e.g. which data).
+
+    Returns
+    -------
+    dict
+        ``{"models": {name: {"per_seed": [...], "summary": {...}, "train_seconds": [...]}},
+        "table2": {...}, "table3": {...}, "winner": {...}, "files": [...], "figures": [...]}``.
+    """
+    unknown = [m for m in models if m not in MODEL_NAMES]
+    if unknown:
+        raise ValueError(f"unknown models {unknown}; choose from {', '.join(MODEL_NAMES)}")
+    if not seeds:
+        raise ValueError("seeds must not be empty")
+    if test.force is None:
+        raise ValueError("the test recording has no force column")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    hyper = hyperparameters or {}
+    results: dict[str, Any] = {}
+    preds: dict[str, Any] = {}
+    fitted: dict[str, Any] = {}
+    for name in models:
+        hp: dict[str, Any] = dict(hyper.get(name, {}))
+        if feature_config is not None:
+            hp["feature_config"] = feature_config
+        if name != "fos":
+            if epochs is not None:
+                hp["epochs"] = int(epochs)
+            if max_train_s is not None:
+                hp["max_train_s"] = float(max_train_s)
+        run_seeds = list(seeds)[:1] if name == "fos" else list(seeds)
+        per_seed, seconds, infos = [], [], []
+        for seed in run_seeds:
+            est = make_estimator(name, seed=int(seed), **hp)
+            t0 = time.perf_counter()
+            est.fit([train], progress=progress)
+            seconds.append(time.perf_counter() - t0)
+            pred = est.predict(test)
+            truth = est.normalised_inputs(test, need_force=True)[0].force
+            assert truth is not None
+            labels = axis_labels(est.spec_.force_names)
+            per_seed.append(axis_metrics(truth, pred.force, labels))
+            infos.append({k: v for k, v in est.fit_info_.items() if k not in ("history", "val_mse_path")})
+            if seed == run_seeds[0]:
+                preds[name] = {"t": pred.t, "pred": pred.force, "true": truth, "labels": labels}
+                fitted[name] = est
+                est.save(out / "models" / name)
+                np.savez(out / f"predictions_{name}.npz", t=pred.t, force_pred=pred.force, force_true=truth)
+        results[name] = {
+            "display_name": DISPLAY_NAMES[name],
+            "seeds": run_seeds,
+            "per_seed": per_seed,
+            "summary": _summarise(per_seed),
+            "train_seconds": seconds,
+            "fit_info": infos,
+            "hyperparameters": {k: v for k, v in fitted[name].get_params().items()},
+        }
+    files: list[str] = []
+    tables: dict[str, Any] = {}
+    for tname, tmodels, paper in (
+        ("table2", TABLE2_MODELS, PAPER_TABLE2),
+        ("table3", TABLE3_MODELS, PAPER_TABLE3),
+    ):
+        present = [m for m in tmodels if m in results]
+        if not present:
+            continue
+        rows = _table_rows(present, results, paper)
+        tables[tname] = rows
+        md = _markdown(rows, tname, results)
+        _write_text_atomic(out / f"{tname}.md", md)
+        _write_text_atomic(out / f"{tname}.csv", _csv(rows))
+        _write_text_atomic(out / f"{tname}.json", json.dumps(rows, indent=2))
+        files += [f"{tname}.md", f"{tname}.csv", f"{tname}.json"]
+    winner = _winner(results)
+    fig_files: list[str] = []
+    if figures:
+        from myocollab.report.force import adjacency_heatmaps, error_boxplots, prediction_curves
+
+        groups = [("fig9_ablation_curves.png", [m for m in TABLE2_MODELS if m in preds]),
+                  ("fig10_baseline_curves.png", [m for m in TABLE3_MODELS if m in preds])]
+        for fname, names in groups:
+            if names:
+                prediction_curves({n: preds[n] for n in names}, out / fname, display=DISPLAY_NAMES)
+                fig_files.append(fname)
+        error_boxplots(preds, out / "fig11_error_boxplots.png", display=DISPLAY_NAMES)
+        fig_files.append("fig11_error_boxplots.png")
+        for name in ("aga-tgnn", "fixed-tgnn"):
+            if name in fitted and fitted[name].spec_.n_angles:
+                fname = f"adjacency_{name}.png"
+                adjacency_heatmaps(fitted[name], test, out / fname, title=DISPLAY_NAMES[name])
+                fig_files.append(fname)
+    summary = {
+        "label": label,
+        "train": {"source": str(train.meta.get("source", "")), "session": str(train.meta.get("session", "")),
+                  "duration_s": train.duration_s, "fs_hz": train.fs_hz},
+        "test": {"source": str(test.meta.get("source", "")), "session": str(test.meta.get("session", "")),
+                 "duration_s": test.duration_s, "fs_hz": test.fs_hz},
+        "seeds": list(seeds),
+        "epochs": epochs,
+        "max_train_s": max_train_s,
+        "models": results,
+        "winner": winner,
+        "tables": tables,
+        "files": files,
+        "figures": fig_files,
+    }
+    _write_text_atomic(out / "force_compare.json", json.dumps(_clean(summary), indent=2))
+    return summary
+
+
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    if isinstance(obj, np.generic):
+        return _clean(obj.item())
+    if isinstance(obj, FeatureConfig):
+        return str(obj)
+    return obj
+
+
+def _table_rows(models: Sequence[str], results: dict[str, Any], paper: dict[str, Any]) -> list[dict[str, Any]]:
+    rows = []
+    for m in models:
+        summ = results[m]["summary"]
+        for axis in summ:
+            row: dict[str, Any] = {"model": DISPLAY_NAMES[m], "axis": axis}
+            for key in _TABLE_METRICS:
+                row[f"{key}_mean"] = summ[axis][key]["mean"]
+                row[f"{key}_std"] = summ[axis][key]["std"]
+            pv = paper.get(m, {}).get(axis)
+            row["paper_median_error"], row["paper_mean_error"], row["paper_max_error"] = pv if pv else (None, None, None)
+            rows.append(row)
+    return rows
+
+
+def _fmt(mean: float, std: float) -> str:
+    return f"{mean:.3f} ± {std:.3f}"
+
+
+def _markdown(rows: list[dict[str, Any]], tname: str, results: dict[str, Any]) -> str:
+    title = "Ablations (Table 2)" if tname == "table2" else "Baselines (Table 3)"
+    buf = io.StringIO()
+    buf.write(f"### {title}: absolute error per axis, N (mean ± std over seeds); paper values in brackets\n\n")
+    buf.write("| Model | Axis | Median | Mean | Max | RMSE | R² | Paper median / mean / max |\n")
+    buf.write("|---|---|---|---|---|---|---|---|\n")
+    for r in rows:
+        paper = (
+            f"{r['paper_median_error']:.3f} / {r['paper_mean_error']:.3f} / {r['paper_max_error']:.3f}"
+            if r["paper_median_error"] is not None
+            else "—"
+        )
+        buf.write(
+            f"| {r['model']} | {r['axis']} | {_fmt(r['median_error_mean'], r['median_error_std'])} | "
+            f"{_fmt(r['mean_error_mean'], r['mean_error_std'])} | {_fmt(r['max_error_mean'], r['max_error_std'])} | "
+            f"{_fmt(r['rmse_mean'], r['rmse_std'])} | {_fmt(r['r2_mean'], r['r2_std'])} | {paper} |\n"
+        )
+    buf.write("\nTraining time per run, s (mean): ")
+    names = list(dict.fromkeys(r["model"] for r in rows))
+    inv = {v: k for k, v in DISPLAY_NAMES.items()}
+    buf.write(", ".join(f"{n} {np.mean(results[inv[n]]['train_seconds']):.1f}" for n in names))
+    buf.write("\n")
+    return buf.getvalue()
+
+
+def _csv(rows: list[dict[str, Any]]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def _winner(results: dict[str, Any]) -> dict[str, Any]:
+    """Model with the lowest mean absolute error averaged over axes (and its margin)."""
+    score = {
+        m: float(np.mean([r["summary"][a]["mean_error"]["mean"] for a in r["summary"]])) for m, r in results.items()
+    }
+    order = sorted(score, key=score.__getitem__)
+    return {"by_mean_abs_error": order[0], "ranking": order, "mean_abs_error_n": score}
+
+
+def run_force_sweep(
+    train: Recording,
+    models: Sequence[str],
+    grid: Sequence[dict[str, Any]],
+    *,
+    seed: int = 0,
+    feature_config: FeatureConfig | None = None,
+) -> list[dict[str, Any]]:
+    """Small hyperparameter sweep scored on the *validation* split of ``train`` only.
+
+    Every combination in ``grid`` is trained for every model; the score is the best validation
+    MSE (normalised force units) reached by early stopping. The test recording is never seen,
+    so choosing defaults from this sweep does not leak test data.
+
+    Returns
+    -------
+    list of dict
+        ``{"model", "params", "best_val_mse", "best_epoch", "epochs_run", "train_seconds"}`` per run.
+    """
+    rows = []
+    for name in models:
+        for params in grid:
+            hp = dict(params)
+            if feature_config is not None:
+                hp["feature_config"] = feature_config
+            est = make_estimator(name, seed=seed, **hp)
+            t0 = time.perf_counter()
+            est.fit([train])
+            hist = est.fit_info_.get("history", [])
+            rows.append(
+                {
+                    "model": name,
+                    "params": dict(params),
+                    "best_val_mse": float(min(h["val_mse"] for h in hist)) if hist else float("nan"),
+                    "best_epoch": est.fit_info_.get("best_epoch"),
+                    "epochs_run": est.fit_info_.get("epochs_run"),
+                    "train_seconds": time.perf_counter() - t0,
+                }
+            )
+    return rows
