@@ -35,16 +35,17 @@ def test_moving_rms_window_one_is_abs_and_multichannel() -> None:
     np.testing.assert_allclose(moving_rms(x, 1), np.abs(x), rtol=1e-15)
 
 
-def test_moving_rms_matches_naive_definition_across_blocks() -> None:
+@pytest.mark.parametrize("rows", [40000, 3072 + 5, 2048 + 100, 1025])
+@pytest.mark.parametrize("n", [64, 5, 1500])
+def test_moving_rms_matches_naive_definition_across_blocks(rows: int, n: int) -> None:
     rng = np.random.default_rng(3)
-    # longer than one block (16384 rows) so the block-boundary correction is exercised
-    x = rng.standard_normal((40000, 2)) * np.array([1.0, 1e-3])
-    n = 64
+    # longer than one block (1024 rows) so the block-border correction is exercised, with a
+    # last block shorter and longer than the window
+    x = rng.standard_normal((rows, 2)) * np.array([1.0, 1e-3])
     got = moving_rms(x, n)
-    for i in (0, 5, 63, 64, 16383, 16384, 16385, 16384 + 62, 32768, 39999):
-        lo = max(0, i - n + 1)
-        ref = np.sqrt(np.sum(x[lo : i + 1] ** 2, axis=0) / n)
-        np.testing.assert_allclose(got[i], ref, rtol=1e-12)
+    padded = np.concatenate([np.zeros((n - 1, 2)), x**2])
+    ref = np.sqrt(np.lib.stride_tricks.sliding_window_view(padded, n, axis=0).sum(axis=-1) / n)
+    np.testing.assert_allclose(got, ref, rtol=1e-11)
 
 
 def test_moving_rms_precise_in_quiet_part_after_loud_part() -> None:

@@ -181,25 +181,54 @@ def _window_sums(sq: np.ndarray, window: int, block: int = _RMS_BLOCK) -> np.nda
             if bad.any():
                 _recompute(out1, sq, window, np.flatnonzero(bad) + window * c)
         return out1
-    b = max(block, window)
-    nb = -(-n // b)
-    if nb * b != n:
-        sq = np.concatenate([sq, np.zeros((nb * b - n, c))], axis=0)
-    blocks = sq.reshape(nb, b, c)
-    loc = np.cumsum(blocks, axis=1)  # block-local cumulative sums
-    out = np.empty_like(loc)
-    k = min(window, b)
-    out[:, :k] = loc[:, :k]
-    np.subtract(loc[:, window:], loc[:, :-window], out=out[:, window:])
-    if nb > 1:  # the first window-1 rows of each block also need the previous block's tail
-        out[1:, :window] += loc[:-1, b - 1 : b] - loc[:-1, b - window : b]
-    energy = loc[:, -1, :].copy()  # (nb, C) block energies
-    energy[1:] += loc[:-1, -1, :]
-    flagged = out < _RECOMPUTE_REL * energy[:, None, :]
-    flagged[0, :k] = False  # plain prefix sums of the first block: no cancellation there
+    w = window
+    b = max(block, w)
+    nbf, rem = divmod(n, b)
+    full = nbf * b
+    loc = np.empty_like(sq)  # block-local cumulative sums, then window sums (in place)
+    blk = loc[:full].reshape(nbf, b, c)
+    np.cumsum(sq[:full].reshape(nbf, b, c), axis=1, out=blk)
+    if rem:
+        np.cumsum(sq[full:], axis=0, out=loc[full:])
+    ends = np.arange(b - 1, full, b)
+    if rem:
+        ends = np.append(ends, n - 1)
+    energy = loc[ends]  # (n_blocks, C) block energies, a copy
+    starts = np.arange(b, n, b)  # first row of every block after the first
+    # the first w rows of each later block also need the previous block's tail; take it now,
+    # before the in-place differencing overwrites the previous block
+    head = starts[:, None] + np.arange(w)[None, :]  # (n_blocks - 1, w) rows to correct
+    tails = energy[:-1, None, :] - loc[head - w]
+    _diff_in_place(blk, w)
+    if rem > w:
+        _diff_in_place(loc[full:][None], w)
+    keep = head < n  # a short last block has fewer than w rows
+    loc[head[keep]] += tails[keep]
+    thr = energy.copy()
+    thr[1:] += energy[:-1]
+    thr *= _RECOMPUTE_REL
+    flagged = np.empty((n, c), dtype=bool)
+    np.less(blk, thr[:nbf, None, :], out=flagged[:full].reshape(nbf, b, c))
+    if rem:
+        np.less(loc[full:], thr[-1], out=flagged[full:])
+    flagged[: min(w, n)] = False  # plain prefix sums of the first block: no cancellation there
     if flagged.any():
-        _recompute(out.reshape(nb * b, c), sq, window, np.flatnonzero(flagged.reshape(nb * b, c)))
-    return out.reshape(nb * b, c)[:n]
+        _recompute(loc, sq, w, np.flatnonzero(flagged))
+    return loc
+
+
+def _diff_in_place(blocks: np.ndarray, w: int) -> None:
+    """``blocks[:, j] -= blocks[:, j - w]`` for every ``j >= w`` (axis 1), without a full copy."""
+    b = blocks.shape[1]
+    if w < 16:
+        tmp = blocks[:, : b - w].copy()
+        blocks[:, w:] -= tmp
+        return
+    e = b
+    while e > w:  # from the end backwards, so every read row is still a cumulative sum
+        st = max(w, e - w)
+        blocks[:, st:e] -= blocks[:, st - w : e - w]
+        e = st
 
 
 def _recompute(out: np.ndarray, sq: np.ndarray, window: int, flat: np.ndarray) -> None:
@@ -275,7 +304,7 @@ def alias_gain(cfg: FeatureConfig, fs_hz: float) -> float:
 
 
 # ----------------------------------------------------------------------------- denoiser
-@dataclass
+@dataclass(eq=False)
 class Denoiser:
     """Causal band-pass (Butterworth, second-order sections) plus mains notch filters.
 
@@ -455,13 +484,16 @@ def extract_features(emg: np.ndarray, fs_hz: float, cfg: FeatureConfig | None = 
         (or use :func:`extract_decimated`) for the model rate.
     """
     cfg = cfg or FeatureConfig()
-    x = _as_2d(emg, "emg")
-    if not np.all(np.isfinite(x)):
-        bad = np.argwhere(~np.isfinite(x))[0]
-        raise ValueError(f"emg holds a non-finite value (first at row {bad[0]}, channel {bad[1]})")
-    if cfg.denoise:
-        x = Denoiser.from_config(cfg, fs_hz).apply(x)
-    return lowpass(moving_rms(x, cfg.rms_window), cfg.lpf_zeta)
+    raw = _as_2d(emg, "emg")
+    x = Denoiser.from_config(cfg, fs_hz).apply(raw) if cfg.denoise else raw
+    y = lowpass(moving_rms(x, cfg.rms_window), cfg.lpf_zeta)
+    # A NaN/inf sample makes every later output of the IIR chain non-finite, so the last row
+    # tells whether the input was finite without a separate pass over it.
+    if y.shape[0] and not np.isfinite(y[-1]).all():
+        bad = np.argwhere(~np.isfinite(raw))
+        where = f" (first at row {bad[0][0]}, channel {bad[0][1]})" if bad.size else ""
+        raise ValueError(f"emg holds a non-finite value{where}")
+    return y
 
 
 def extract_decimated(emg: np.ndarray, fs_hz: float, cfg: FeatureConfig | None = None) -> np.ndarray:
