@@ -52,7 +52,7 @@ def activation_response(
     """
     ramp_n = max(int(ramp_n), 1)
     m = min(n, ramp_n)
-    t = _sample_times(m, dt_s)
+    t = sample_times(m, dt_s)
     slope = (u_end - u_start) / (ramp_n * dt_s)  # per second
     u = u_start + t * slope
     st = slope * tau_s
@@ -60,7 +60,7 @@ def activation_response(
     if n > ramp_n:
         u_m = u[-1]
         a_m = a[-1]
-        after = u_m + (a_m - u_m) * np.exp(_sample_times(n - ramp_n, dt_s) * (-1.0 / tau_s))
+        after = u_m + (a_m - u_m) * np.exp(sample_times(n - ramp_n, dt_s) * (-1.0 / tau_s))
         u = np.concatenate([u, np.broadcast_to(u_m, after.shape)])
         a = np.concatenate([a, after])
     return u, a
@@ -69,7 +69,7 @@ def activation_response(
 _TIMES: dict[tuple[int, float], np.ndarray] = {}
 
 
-def _sample_times(n: int, dt_s: float) -> np.ndarray:
+def sample_times(n: int, dt_s: float) -> np.ndarray:
     """``(1..n) * dt_s`` as a column, cached (read-only)."""
     key = (n, dt_s)
     t = _TIMES.get(key)

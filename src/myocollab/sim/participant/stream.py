@@ -29,6 +29,7 @@ from myocollab.sim.participant.neuromuscular import (
     NoiseBank,
     activation_response,
     emg_envelope,
+    sample_times,
     time_constants,
 )
 from myocollab.sim.participant.sharing import MuscleSharing, force_map
@@ -127,6 +128,10 @@ class ParticipantStream:
             )
         self._seq = session_seed_seq
         self._posture_terms = getattr(arm, "posture_terms", None)
+        self._terms_key = b""
+        self._terms_cache: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] = ()  # type: ignore[assignment]
+        self._ik_key = b""
+        self._ik_cache: tuple[np.ndarray, np.ndarray, bool] = ()  # type: ignore[assignment]
         self._sharing = MuscleSharing(self.n_muscles, traits.a_min)
         self._emd_n = int(round(traits.emd_s * self.fs_hz))
         # Session-level properties: electrode placement, hum, sensor biases.
@@ -191,10 +196,28 @@ class ParticipantStream:
             raise ValueError(f"{name} must be a finite array of shape (3,), got {v!r}")
 
     def _terms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        key = q.tobytes()
+        if key == self._terms_key:  # the hand did not move: same posture, same terms
+            return self._terms_cache
         if self._posture_terms is not None:
-            return self._posture_terms(q)  # type: ignore[no-any-return]
-        arm = self.arm
-        return arm.jacobian(q), arm.moment_arms(q), arm.max_active_force(q), arm.passive_force(q), arm.gravity_torque(q)
+            terms = self._posture_terms(q)
+        else:
+            arm = self.arm
+            terms = arm.jacobian(q), arm.moment_arms(q), arm.max_active_force(q), arm.passive_force(q), arm.gravity_torque(q)
+        self._terms_key, self._terms_cache = key, terms
+        return terms  # type: ignore[no-any-return]
+
+    def _posture(self, pos: np.ndarray, q_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """``(q, reached position, in_reach)`` for a hand position (cached for a still hand)."""
+        key = pos.tobytes() + q_prev.tobytes()
+        if key == self._ik_key:
+            return self._ik_cache
+        q = self.arm.inverse_kinematics(pos, q_prev)
+        reached = self.arm.hand_position(q)
+        dx, dy, dz = (reached - pos).tolist()
+        out = (q, reached, max(abs(dx), abs(dy), abs(dz)) < 1e-3)
+        self._ik_key, self._ik_cache = key, out
+        return out
 
     def _share(self, q: np.ndarray, force: np.ndarray, cc: float) -> tuple[np.ndarray, float]:
         jac, r, fa, fp, tg = self._terms(q)
@@ -229,9 +252,7 @@ class ParticipantStream:
         traits = self.traits
         chunk_s = n * self.dt_s
         q_prev = self._q
-        q = self.arm.inverse_kinematics(pos, q_prev)
-        reached = self.arm.hand_position(q)
-        in_reach = bool(np.max(np.abs(reached - pos)) < 1e-3)
+        q, reached, in_reach = self._posture(pos, q_prev)
         # Slowly drifting co-contraction and fast signal-dependent motor noise (OU processes).
         draw = self._rng_motor.standard_normal(self.n_muscles + 1)
         rho_cc = math.exp(-chunk_s / COCONTRACTION_TAU_S)
@@ -260,7 +281,7 @@ class ParticipantStream:
         gain = np.exp(traits.electrode_posture_gain @ (q - self._q_ref))
         emg = self._emg.synth(emg_envelope(u, traits.emg_shape), gain)
         noise = self._sensor_noise.take(n)
-        frac = (np.arange(1, n + 1, dtype=np.float64) / n)[:, None]
+        frac = sample_times(n, 1.0 / n)
         drift = self._imu_drift + np.cumsum(noise[:, 4:7], axis=0)
         self._imu_drift = drift[-1].copy()
         angles = (q_prev * RAD2DEG + self.angle_bias_deg) + frac * ((q - q_prev) * RAD2DEG) + noise[:, :4]
@@ -277,7 +298,7 @@ class ParticipantStream:
             activation=a,
             excitation=u,
             q_rad=q.copy(),
-            hand_pos_m=reached,
+            hand_pos_m=reached.copy(),
             effort=effort,
             in_reach=in_reach,
         )
