@@ -30,7 +30,7 @@ class RecordingSource:
 
 def test_estimated_path_feeds_emg_and_angles(reward) -> None:
     src = RecordingSource()
-    env = CollabAssemblyEnv(force_source=src, config=SHORT, reward=reward)
+    env = CollabAssemblyEnv(force_source=src, config=SHORT, reward=reward, force_warmup_s=0.0)
     assert env.force_path == "estimated"
     obs0, _ = env.reset(seed=0)
     assert src.resets == 1
@@ -41,9 +41,18 @@ def test_estimated_path_feeds_emg_and_angles(reward) -> None:
     assert src.calls[0] == ((50, 6), (50, 4))  # one 50 ms chunk of 1 kHz EMG and angles per cycle
     assert len(src.calls) == 6
     assert not np.allclose(obs[:3], info["true_force_n"])  # the controller sees the estimate
-    env2 = CollabAssemblyEnv(force_source=RecordingSource(), config=SHORT, reward=reward)
+    env2 = CollabAssemblyEnv(force_source=RecordingSource(), config=SHORT, reward=reward, force_warmup_s=0.0)
     again = [env2.reset(seed=0)[0]] + [env2.step(np.array([0.005, 0.0, 0.0]))[0] for _ in range(5)]
     np.testing.assert_allclose(np.asarray(trace), np.asarray(again))
+
+
+def test_estimated_path_warms_up_the_estimator_at_reset(reward) -> None:
+    src = RecordingSource()
+    env = CollabAssemblyEnv(force_source=src, config=SHORT, reward=reward, force_warmup_s=0.5)
+    env.reset(seed=0)
+    assert src.resets == 1 and len(src.calls) == 10 + 1  # 0.5 s of 50 ms chunks, then t = 0
+    with pytest.raises(ValueError, match="force_warmup_s"):
+        CollabAssemblyEnv(force_source=src, reward=reward, force_warmup_s=-1.0)
 
 
 def test_default_expert_reward_and_criteria() -> None:

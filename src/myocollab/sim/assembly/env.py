@@ -100,6 +100,11 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         (3,) m/s to the observation (not available to a real robot controller).
     reward_velocity : {"commanded", "achieved"}
         Which velocity the reward judges: the sanitised command (default) or the mean achieved one.
+    force_warmup_s : float
+        On the estimated path, seconds of the participant holding the handle at the start pose
+        (with the operator's initial force) that are streamed through the ``ForceSource`` at
+        ``reset`` before the trial begins, so its filters and recurrent state have settled (a
+        real estimator runs before the robot is released). Default 2 s.
     render_mode : {"rgb_array"}, optional
         Offscreen MuJoCo rendering (set ``MUJOCO_GL=egl`` on headless machines).
     """
@@ -118,6 +123,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         extra_obs: bool = False,
         reward_velocity: str = "commanded",
         render_mode: str | None = None,
+        force_warmup_s: float = 2.0,
     ) -> None:
         super().__init__()
         if force_path is None:
@@ -130,6 +136,8 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"mode must be 'assembly' or 'pretrain', got {mode!r}")
         if reward_velocity not in ("commanded", "achieved"):
             raise ValueError(f"reward_velocity must be 'commanded' or 'achieved', got {reward_velocity!r}")
+        if not (np.isfinite(force_warmup_s) and force_warmup_s >= 0):
+            raise ValueError(f"force_warmup_s must be >= 0 s, got {force_warmup_s}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.config = config if config is not None else AssemblyConfig()
@@ -140,6 +148,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self.extra_obs = bool(extra_obs)
         self.reward_velocity = reward_velocity
         self.render_mode = render_mode
+        self.force_warmup_s = float(force_warmup_s)
         self.physics = AssemblyPhysics(self.config)
         self.operator_params = OperatorParams.sample(self.participant_seed)
         self.operator = SimulatedOperator(self.operator_params, self.config, mode=mode)
@@ -227,6 +236,9 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         out = self.operator.step(self.physics.position_m(), np.zeros(3), np.zeros(3))
         self._f_true = out.force_n
         self._phase = out.phase
+        if self.force_path == "estimated":
+            for _ in range(int(round(self.force_warmup_s / self.config.control_cycle_s))):
+                self._sense(self._f_true)
         self._f_obs = self._sense(self._f_true)
         obs = self._obs(self._f_obs, np.zeros(3))
         info = {
