@@ -159,6 +159,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             reward = ExpertReward(crit, dt_s=self.config.control_cycle_s)
         self.reward_model: RewardModel = reward
         self._stream: Any = None
+        self._hand_in_reach = True
         self._hand_offset = np.zeros(3)
         if force_path == "estimated":
             from myocollab.sim.participant import Participant
@@ -207,6 +208,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         assert self._stream is not None and self.force_source is not None
         hand = self.physics.position_m() + self._hand_offset
         chunk = self._stream.step(hand, f_true, self._n_emg)
+        self._hand_in_reach = bool(getattr(chunk, "in_reach", True))
         est = np.asarray(self.force_source.update(chunk.emg, chunk.angles_deg), dtype=np.float64).reshape(-1)[:3]
         if not np.all(np.isfinite(est)):
             est = np.zeros(3)
@@ -311,6 +313,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             "action_nonfinite": sv.nonfinite,
             "action_clamped": sv.clamped,
             "t_s": self._t,
+            "hand_in_reach": self._hand_in_reach,
         }
         if self._done:
             info["trial"] = self.trial_summary()
