@@ -320,3 +320,19 @@ def test_stream_produces_the_intended_force_with_myoarm() -> None:
                 produced.append(out.force_produced_n)
         np.testing.assert_allclose(np.mean(produced, axis=0), target, atol=2.5)
         assert np.max(out.activation) < 0.9
+
+
+def test_angle_map_round_trip_and_singularity() -> None:
+    arm = MyoArm(None)
+    rng = np.random.default_rng(4)
+    for _ in range(20):  # cold starts: each query far from the previous one
+        q = np.radians([rng.uniform(20, 130), rng.uniform(-10, 40), rng.uniform(10, 90), rng.uniform(-30, 30)])
+        qm = arm.to_model_coordinates(q)
+        np.testing.assert_allclose(arm.from_model_coordinates(qm), q, atol=1e-8)
+        assert qm[0] == q[0]  # the elbow is the elbow
+    # near the hanging arm the map is strongly nonlinear: restarts still find it
+    for q in (np.zeros(4), np.radians([90.0, 1.0, 1.0, 0.0]), np.radians([90.0, 3.0, 2.0, 10.0])):
+        np.testing.assert_allclose(arm.from_model_coordinates(arm.to_model_coordinates(q)), q, atol=1e-8)
+    # humerus across the front of the trunk: beyond MoBL's plane-of-elevation range
+    with pytest.raises(ValueError, match="outside the model's ranges"):
+        arm.moment_arms(np.radians([90.0, -5.0, 2.0, 10.0]))

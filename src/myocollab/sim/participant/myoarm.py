@@ -506,33 +506,26 @@ class _Evaluator:
             ea0 = float(np.arctan2(down[0], -down[1]))
             qm = np.array([q[0], ea0, max(se0, 0.05), q[3]])
         qm[0] = q[0]
-        # chord Newton: reuse the Jacobian of the previous posture while it converges fast
-        converged = False
-        prev = np.inf
-        for _ in range(40):
-            self.pose(qm)
-            e = shoulder_euler(self.humerus_rotation())
-            r = e - target
-            if np.any(np.abs(r) > np.pi):
-                r = _wrap(r)
-            err = float(np.max(np.abs(r)))
-            if err < 1e-9:
-                converged = True
-                break
-            if D is None or err > 0.1 * prev:
-                self._mj.mj_comPos(self.c.model, self.data)
-                D = self.euler_jacobian(self.coupling(qm), e)
-            prev = err
-            Dinv, scaled = _inv3(D)
-            step = Dinv @ r if scaled > 1e-12 else np.linalg.lstsq(D, r, rcond=None)[0]
-            n = float(np.max(np.abs(step)))
-            if n > 0.3:
-                step *= 0.3 / n
-            qm[1:] -= step
+        qm, e, D, converged = self._newton(qm, target, D)
+        if not converged:
+            # cold restarts over the plane of elevation (the map is strongly nonlinear near the
+            # hanging arm, where the plane of elevation barely changes the humerus orientation)
+            se0 = float(np.clip(qm[2], 0.05, 1.5))
+            for ea0 in (-1.5, -0.75, 0.0, 0.75, 1.5, 2.2):
+                start = np.array([q[0], ea0, se0, q[3]])
+                qm, e, D, converged = self._newton(start, target, None)
+                if converged:
+                    break
         if not converged:
             raise ValueError(
                 f"recording angles {np.round(q, 4).tolist()} rad have no myoArm posture "
                 f"(shoulder orientation unreachable by elv_angle/shoulder_elv/shoulder_rot)"
+            )
+        rng_m = self.c.model_range
+        if np.any(qm < rng_m[:, 0] - 1e-6) or np.any(qm > rng_m[:, 1] + 1e-6):
+            raise ValueError(
+                f"recording angles {np.round(q, 4).tolist()} rad need myoArm joint angles "
+                f"{np.round(qm, 4).tolist()} rad outside the model's ranges {np.round(rng_m, 3).tolist()}"
             )
         self._mj.mj_comPos(self.c.model, self.data)
         C = self.coupling(qm)
@@ -550,6 +543,37 @@ class _Evaluator:
         self._last = (q.copy(), qm.copy(), D, T)
         self.C = C
         return qm, T
+
+    def _newton(
+        self, qm: np.ndarray, target: np.ndarray, D: np.ndarray | None, max_iter: int = 40
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, bool]:
+        """Chord Newton on the shoulder Euler angles; reuses D while it converges fast.
+
+        Returns ``(qm, e, D, converged)`` with MjData posed (kinematics only) at ``qm``.
+        """
+        qm = qm.copy()
+        prev = np.inf
+        e = np.zeros(3)
+        for _ in range(max_iter):
+            self.pose(qm)
+            e = shoulder_euler(self.humerus_rotation())
+            r = e - target
+            if np.any(np.abs(r) > np.pi):
+                r = _wrap(r)
+            err = float(np.max(np.abs(r)))
+            if err < 1e-9:
+                return qm, e, D, True
+            if D is None or err > 0.1 * prev:
+                self._mj.mj_comPos(self.c.model, self.data)
+                D = self.euler_jacobian(self.coupling(qm), e)
+            prev = err
+            Dinv, scaled = _inv3(D)
+            step = Dinv @ r if scaled > 1e-12 else np.linalg.lstsq(D, r, rcond=None)[0]
+            n = float(np.max(np.abs(step)))
+            if n > 0.3:
+                step *= 0.3 / n
+            qm[1:] -= step
+        return qm, e, D, False
 
     # ----------------------------------------------------------------- queries
     def hand(self) -> np.ndarray:
