@@ -18,7 +18,13 @@ import numpy as np
 
 @runtime_checkable
 class ArmModel(Protocol):
-    """Posture-dependent arm biomechanics for one participant (parameters fixed at construction)."""
+    """Posture-dependent arm biomechanics for one participant (parameters fixed at construction).
+
+    Optional, for speed: a backend may also define ``posture_terms(q) -> (J, R, F_active_max,
+    F_passive, tau_gravity)`` returning exactly what the five methods below return at ``q``;
+    ``ParticipantStream`` calls it once per sub-step instead of the five separate methods.
+    It is not part of the protocol, so backends without it still satisfy ``ArmModel``.
+    """
 
     #: Names of all force-producing muscles, length M.
     muscle_names: tuple[str, ...]
