@@ -272,3 +272,15 @@ def test_decimation_without_antialias_filter_is_safe_on_emg_like_signal() -> Non
     ours = decimate(feats, 10)
     rel = np.sqrt(np.mean((ours - ref)[200:-50] ** 2, axis=0)) / np.std(ref[200:-50], axis=0)
     assert np.all(rel < 0.005), rel  # measured ~6e-4
+
+
+@pytest.mark.parametrize("sizes", [[3000, 7, 1500], [1, 2999, 1500]])
+def test_streaming_long_chunks_and_quiet_after_loud(sizes: list[int]) -> None:
+    # long chunks take the blocked path; a 1e5 amplitude drop tests the round-off handling
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal((4500, 2))
+    x[:2000] *= 100.0
+    x[2000:] *= 1e-3
+    cfg = FeatureConfig(denoise=False)
+    sf = StreamingFeatures(cfg, 2, 1000.0)
+    np.testing.assert_allclose(_stream(sf, x, sizes), extract_features(x, 1000.0, cfg), rtol=1e-9, atol=0.0)

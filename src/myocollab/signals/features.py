@@ -25,6 +25,7 @@ Nothing here reads files; shapes are ``(n_samples, n_channels)`` throughout, EMG
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -172,14 +173,15 @@ def _window_sums(sq: np.ndarray, window: int, block: int = _RMS_BLOCK) -> np.nda
     """
     n, c = sq.shape
     if n <= block:  # one block (every streaming chunk): the same arithmetic, fewer steps
-        cs = np.cumsum(sq, axis=0)
+        cs = np.add.accumulate(sq, axis=0)
         out1 = cs.copy()
         if n > window:
-            np.subtract(cs[window:], cs[:-window], out=out1[window:])
             tail = out1[window:]
-            bad = tail < _RECOMPUTE_REL * cs[-1]
-            if bad.any():
-                _recompute(out1, sq, window, np.flatnonzero(bad) + window * c)
+            np.subtract(cs[window:], cs[:-window], out=tail)
+            if tail.min() < _RECOMPUTE_REL * cs[-1].max():  # cheap pre-check, exact test below
+                bad = tail < _RECOMPUTE_REL * cs[-1]
+                if bad.any():
+                    _recompute(out1, sq, window, np.flatnonzero(bad) + window * c)
         return out1
     w = window
     b = max(block, w)
@@ -628,13 +630,21 @@ class StreamingFeatures:
             x = self.denoiser.process(x)
         n = self.cfg.rms_window
         ext = np.concatenate([self._hist, np.square(x)], axis=0)  # (N-1+m, C)
-        s = _window_sums(ext, n)[n - 1 :]  # full windows ending at each chunk sample
+        if m <= _RMS_BLOCK:
+            # Short chunk: one prefix sum over N-1+m rows (round-off ~1e-15 of the chunk's own
+            # energy, which the low-pass output cannot resolve), clipped at 0 against round-off.
+            cs = np.add.accumulate(ext, axis=0)
+            s = cs[n - 1 :].copy()  # full windows ending at each chunk sample
+            s[1:] -= cs[: m - 1]
+            np.maximum(s, 0.0, out=s)
+        else:  # long chunk: the blocked, recomputing sums of the batch path
+            s = _window_sums(ext, n)[n - 1 :]
         if n > 1:
             self._hist = ext[m:]
-        s *= 1.0 / n  # s >= 0: _window_sums recomputes any negative round-off
+        s *= 1.0 / n
         np.sqrt(s, out=s)
         y, self._zi = _lfilter_kernel(self._b, self._a, s, self._zi)
-        if not np.isfinite(y[-1]).all():
+        if not math.isfinite(y[-1].sum()):
             self._hist, self._zi = saved[0], saved[1]
             if self.denoiser is not None:
                 self.denoiser._state = saved[2]
