@@ -34,8 +34,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "src"))
 
 from myocollab.sim.assembly import AssemblyConfig, HumanFollower  # noqa: E402
-from myocollab.sim.assembly.demos import _NoReward  # noqa: E402
-from myocollab.sim.assembly.env import CollabAssemblyEnv  # noqa: E402
+from myocollab.sim.assembly.env import CollabAssemblyEnv, NullReward  # noqa: E402
 
 
 class RmsForceSource:
@@ -126,7 +125,7 @@ class Integrating:
 def outcomes(make: Any, participants: int, cfg: AssemblyConfig) -> dict[str, Any]:
     rows = []
     for p in range(participants):
-        env = CollabAssemblyEnv(participant_seed=p, force_path="true", config=cfg, reward=_NoReward())
+        env = CollabAssemblyEnv(participant_seed=p, force_path="true", config=cfg, reward=NullReward())
         ctrl = make()
         obs, _ = env.reset(seed=p)
         ctrl.reset()
@@ -155,14 +154,14 @@ def main() -> None:
     cfg = AssemblyConfig()
     results: dict[str, Any] = {}
     notes: list[str] = []
-    results["true"] = run_case(CollabAssemblyEnv(force_path="true", config=cfg, reward=_NoReward()), args.trials)
+    results["true"] = run_case(CollabAssemblyEnv(force_path="true", config=cfg, reward=NullReward()), args.trials)
     try:
         env = CollabAssemblyEnv(force_path="true", config=cfg)
         results["true+expert_reward"] = run_case(env, args.trials)
     except ImportError as exc:
         notes.append(f"expert reward unavailable ({exc}); case skipped")
     try:
-        env = CollabAssemblyEnv(force_source=RmsForceSource(), force_path="estimated", config=cfg, reward=_NoReward())
+        env = CollabAssemblyEnv(force_source=RmsForceSource(), force_path="estimated", config=cfg, reward=NullReward())
         results["estimated"] = run_case(env, max(1, args.trials // 2))
         notes.append("estimated path uses a trivial RMS-linear ForceSource, not a trained StreamingForceEstimator")
     except ImportError as exc:

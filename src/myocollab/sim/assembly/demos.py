@@ -25,23 +25,6 @@ from myocollab.sim.assembly.follower import FollowerParams, HumanFollower
 __all__ = ["HumanFollower", "FollowerParams", "simulate_demos", "simulate_demo"]
 
 
-class _NoReward:
-    """Demonstrations need no reward (and the default criteria come from them)."""
-
-    class _Terms:
-        total = 0.0
-        total_axes = np.zeros(3)
-
-        def as_dict(self) -> dict[str, Any]:
-            return {}
-
-    def reset(self) -> None:
-        pass
-
-    def step(self, force_n: np.ndarray, velocity_m_s: np.ndarray) -> Any:
-        return self._Terms()
-
-
 def simulate_demo(
     leader_seed: int,
     follower_seed: int,
@@ -69,10 +52,11 @@ def simulate_demo(
         (N, 3) m/s the follower moved with; ``meta["phase"]`` the leader's planned sub-motion
         per sample.
     """
-    from myocollab.sim.assembly.env import CollabAssemblyEnv
+    from myocollab.sim.assembly.env import CollabAssemblyEnv, NullReward
 
     cfg = config if config is not None else AssemblyConfig()
-    env = CollabAssemblyEnv(participant_seed=leader_seed, force_path="true", config=cfg, reward=_NoReward())
+    # no reward: the default skill criteria are extracted from these demonstrations
+    env = CollabAssemblyEnv(participant_seed=leader_seed, force_path="true", config=cfg, reward=NullReward())
     follower = HumanFollower(FollowerParams.sample(follower_seed), dt_s=cfg.control_cycle_s)
     obs, info = env.reset(seed=episode_seed)
     follower.reset()

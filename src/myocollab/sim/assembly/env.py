@@ -39,7 +39,7 @@ from myocollab.sim.assembly.operator import OperatorParams, SimulatedOperator
 from myocollab.sim.assembly.physics import AssemblyPhysics
 from myocollab.sim.assembly.task import TrialRecord, assembly_error_mm
 
-__all__ = ["CollabAssemblyEnv", "RewardModel", "default_criteria", "DEFAULT_CRITERIA_SEED", "DEFAULT_CRITERIA_N"]
+__all__ = ["CollabAssemblyEnv", "NullReward", "RewardModel", "default_criteria", "DEFAULT_CRITERIA_SEED", "DEFAULT_CRITERIA_N"]
 
 #: Seed and number of the simulated demonstrations the default skill criteria come from.
 DEFAULT_CRITERIA_SEED = 0
@@ -54,6 +54,27 @@ class RewardModel(Protocol):
     def reset(self) -> None: ...
 
     def step(self, force_n: np.ndarray, velocity_m_s: np.ndarray) -> Any: ...
+
+
+class _NullTerms:
+    total = 0.0
+
+    def __init__(self) -> None:
+        self.total_axes = np.zeros(3)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {}
+
+
+class NullReward:
+    """A reward model that always returns 0 (demonstrations, speed benchmarks, pure data collection)."""
+
+    def reset(self) -> None:
+        """Nothing to forget."""
+
+    def step(self, force_n: np.ndarray, velocity_m_s: np.ndarray) -> _NullTerms:
+        """Zero reward, empty terms."""
+        return _NullTerms()
 
 
 @functools.lru_cache(maxsize=4)

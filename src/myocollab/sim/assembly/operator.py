@@ -326,8 +326,7 @@ class SimulatedOperator:
             n_lat = math.hypot(float(f_lat[0]), float(f_lat[1]))
             if n_lat > 0.15 * f_c:
                 self._hole_est[:2] = x_seen[:2] + 0.002 * f_lat / n_lat
-            elif r_lat > self._r_hole:
-                pass  # flat contact: not over the hole; vision keeps refining.
+            # a flat (vertical) contact says only "not over the hole"; vision keeps refining
         if self._stage == "transfer":
             self._tau += dt * slow
             self._seg_end = self._hover_point()
@@ -368,7 +367,6 @@ class SimulatedOperator:
         return "fine", "lift"
 
     def _plan_pretrain(self, slow: float) -> tuple[str, str]:
-        p = self.params
         if self._stage == "stroke":
             self._tau += self.dt_s * slow
             x, v, phase = self._segment(self._stroke_vc)
@@ -383,7 +381,6 @@ class SimulatedOperator:
             self._stroke_sign = -self._stroke_sign
             self._new_stroke(self._x_plan)
             self._go("stroke")
-        del p
         return "fine", "pause"
 
     def _go(self, stage: str) -> None:
