@@ -126,10 +126,11 @@ def _check_pair(a: np.ndarray, b: np.ndarray, names: tuple[str, str]) -> tuple[n
 def _force_sums(force: np.ndarray, dx: np.ndarray, axis: int = 0) -> tuple[np.ndarray, ...]:
     """Sums of Eq. 11/12 along ``axis``: (energy, distance, effective distance, moving count)."""
     work = force * dx
-    energy = np.abs(work).sum(axis=axis)
-    distance = np.abs(dx).sum(axis=axis)
-    effective = (np.sign(work) * np.abs(dx)).sum(axis=axis)
-    n_move = np.count_nonzero(dx, axis=axis)
+    adx = np.abs(dx)
+    energy = np.add.reduce(np.abs(work), axis=axis)
+    distance = np.add.reduce(adx, axis=axis)
+    effective = np.add.reduce(np.sign(work) * adx, axis=axis)
+    n_move = np.add.reduce(dx != 0, axis=axis)
     return energy, distance, effective, n_move
 
 

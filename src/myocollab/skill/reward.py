@@ -31,19 +31,14 @@ from per-cycle rewards). One second is also well inside one sub-motion of the ~1
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from myocollab.config import CONTROL_CYCLE_S
-from myocollab.skill.criteria import (
-    SkillCriteria,
-    _cnt_from_sums,
-    _comfort_value,
-    _force_sums,
-    _rel_diff,
-)
+from myocollab.skill.criteria import SkillCriteria, _force_sums
 
 __all__ = ["REWARD_WEIGHTS", "ExpertReward", "RewardTerms", "expert_reward_trace", "expert_reward_terms_trace"]
 
@@ -110,22 +105,36 @@ def _terms(
     n_move: np.ndarray,
     dv_mean: np.ndarray,
     dp_mean: np.ndarray,
-    n_diff: np.ndarray,
+    n_diff: np.ndarray | np.integer,
     aligned: np.ndarray,
     criteria: SkillCriteria,
     r_a: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Comfort, smoothness, penalty, degenerate from window sums (any leading shape, last axis 3)."""
+    """Comfort, smoothness, penalty, degenerate from window sums (any leading shape, last axis 3).
+
+    The same rules as :func:`~myocollab.skill.criteria.equivalent_force_cnt`, ``comfort`` and
+    ``smoothness_reward`` (Eq. 12, 13, 16), written with few array operations because it runs
+    once per control cycle; the criteria tests pin both to the same hand-computed cases.
+    """
+    f_imt, v_imt, p_imt = criteria.f_imt_n, criteria.v_imt_m_s, criteria.p_imt_n
     moved = n_move > 0
-    f_cnt = _cnt_from_sums(energy, effective, n_move)
-    rf, rf_zero = _comfort_value(f_cnt, np.broadcast_to(criteria.f_imt_n, f_cnt.shape))
-    rf = np.where(moved, rf, 1.0)
-    rv_v, zv = _rel_diff(dv_mean, np.broadcast_to(criteria.v_imt_m_s, dv_mean.shape))
-    rv_p, zp = _rel_diff(dp_mean, np.broadcast_to(criteria.p_imt_n, dp_mean.shape))
+    good = moved & (effective > 0)  # Eq. 12 defined; elsewhere F_cnt = inf (moved) or no motion
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = energy / effective + f_imt
+        rf = 2.0 * f_imt / s  # Eq. 13 as 2 F_imt / (F_cnt + F_imt)
+        sv = dv_mean + v_imt
+        sp = dp_mean + p_imt
+        hv = (dv_mean - v_imt) / sv
+        hp = (dp_mean - p_imt) / sp
+    rf_zero = good & (s == 0)
+    rf = np.where(good & ~rf_zero, rf, np.where(moved & ~good, 0.0, 1.0))
+    zv = sv == 0
+    zp = sp == 0
     have = n_diff > 0
-    rv = np.where(have, 1.0 - 0.5 * rv_v - 0.5 * rv_p, 1.0)
+    rv = 1.0 - 0.5 * np.where(zv, 0.0, hv) - 0.5 * np.where(zp, 0.0, hp)
+    rv = np.where(have, rv, 1.0)
     penalty = np.where(aligned, 0.0, float(r_a))
-    degenerate = ~moved | (moved & ~(effective > 0)) | rf_zero | ~have | (have & (zv | zp))
+    degenerate = ~good | rf_zero | ~have | zv | zp
     return rf, rv, penalty, degenerate
 
 
@@ -188,7 +197,7 @@ class ExpertReward:
         v = np.asarray(velocity_m_s, dtype=np.float64).reshape(-1)
         if f.shape != (3,) or v.shape != (3,):
             raise ValueError(f"force_n and velocity_m_s must have shape (3,), got {f.shape} and {v.shape}")
-        if not (np.all(np.isfinite(f)) and np.all(np.isfinite(v))):
+        if not (math.isfinite(f.sum()) and math.isfinite(v.sum())):
             raise ValueError("force_n and velocity_m_s must be finite")
         w = self.window_cycles
         self._f[:-1] = self._f[1:]
@@ -201,15 +210,15 @@ class ExpertReward:
         vw = self._v[w - k :]
         energy, _, effective, n_move = _force_sums(fw, vw * self.dt_s)
         if k >= 2:
-            dv = np.abs(np.diff(vw, axis=0)).mean(axis=0)
-            dp = np.abs(np.diff(fw, axis=0)).mean(axis=0)
+            dv = np.add.reduce(np.abs(vw[1:] - vw[:-1]), axis=0) / (k - 1)
+            dp = np.add.reduce(np.abs(fw[1:] - fw[:-1]), axis=0) / (k - 1)
         else:
             dv = dp = np.zeros(3)
         rf, rv, pen, deg = _terms(
-            energy, effective, n_move, dv, dp, np.full(3, k - 1), v * f > 0, self.criteria, self.r_a
+            energy, effective, n_move, dv, dp, np.int64(k - 1), v * f > 0, self.criteria, self.r_a
         )
         total_axes = rf + rv - pen
-        return RewardTerms(rf, rv, pen, total_axes, float(total_axes.mean()), deg)
+        return RewardTerms(rf, rv, pen, total_axes, float(total_axes.sum()) / 3.0, deg)
 
 
 def expert_reward_terms_trace(
