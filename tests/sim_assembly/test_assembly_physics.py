@@ -118,3 +118,15 @@ def test_hold_freezes_the_servo() -> None:
         p.step_cycle(np.zeros(3))
     assert np.linalg.norm(p.position_m() - x0) < 0.002
     assert np.linalg.norm(p.velocity_m_s()) < 1e-4
+
+
+def test_control_cycle_length_does_not_change_the_motion() -> None:
+    """The same held command gives the same trajectory whether cycles are 10 ms or 50 ms."""
+    out = []
+    for cycle in (0.01, 0.05):
+        p = AssemblyPhysics(AssemblyConfig(control_cycle_s=cycle))
+        for _ in range(int(round(1.0 / cycle))):
+            p.step_cycle(np.array([0.01, -0.005, 0.002]))
+        assert p.time_s == pytest.approx(1.0)
+        out.append(p.position_m())
+    np.testing.assert_allclose(out[0], out[1], atol=2e-5)

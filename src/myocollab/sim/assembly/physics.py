@@ -294,8 +294,10 @@ class AssemblyPhysics:
         v_from = self._v_ref
         diff = cmd - v_from
         dmax = max(abs(float(diff[0])), abs(float(diff[1])), abs(float(diff[2])))
-        k_ramp = min(n, int(math.ceil(dmax / self._dv_step - 1e-9)))
-        self._v_ref = cmd.copy()
+        k_full = int(math.ceil(dmax / self._dv_step - 1e-9))  # steps to reach the command
+        k_ramp = min(n, k_full)  # of which in this cycle
+        v_end = cmd.copy() if k_ramp == k_full else v_from + diff * (k_ramp / k_full)
+        self._v_ref = v_end
         if d.ncon == 0 and not self._contact_possible(self._margin_m):
             # Free space for the whole cycle: no contact can occur, so collision detection is
             # switched off and the steps run in C. The ramp is applied as its mean over the
@@ -303,7 +305,7 @@ class AssemblyPhysics:
             m.opt.disableflags |= _NO_CONTACT
             try:
                 if k_ramp > 0:
-                    d.ctrl[:] = v_from + diff * ((k_ramp + 1) / (2.0 * k_ramp))
+                    d.ctrl[:] = v_from + diff * ((k_ramp + 1) / (2.0 * k_full))
                     mujoco.mj_step(m, d, nstep=k_ramp)
                 if k_ramp < n:
                     d.ctrl[:] = cmd
@@ -312,7 +314,7 @@ class AssemblyPhysics:
                 m.opt.disableflags &= ~_NO_CONTACT
         else:
             for k in range(n):
-                d.ctrl[:] = v_from + diff * ((k + 1) / k_ramp) if k < k_ramp else cmd
+                d.ctrl[:] = v_from + diff * ((k + 1) / k_full) if k < k_ramp else cmd
                 mujoco.mj_step(m, d)
                 if d.ncon:
                     f = self.contact_force_now_n()
@@ -320,7 +322,7 @@ class AssemblyPhysics:
                     fm = math.sqrt(float(f @ f))
                     if fm > f_max:
                         f_max = fm
-        d.ctrl[:] = cmd
+        d.ctrl[:] = v_end
         self._last = CycleResult(f_max, f_sum / n, (d.qpos - p0) / cfg.control_cycle_s)
         return self._last
 
