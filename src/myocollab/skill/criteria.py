@@ -140,25 +140,29 @@ def _imt_from_sums(energy: np.ndarray, distance: np.ndarray, n_move: np.ndarray)
 
 
 def _cnt_from_sums(energy: np.ndarray, effective: np.ndarray, n_move: np.ndarray) -> np.ndarray:
+    """Eq. 12 from its sums: ratio where defined, +inf where moved without effective motion, else 0."""
     moved = n_move > 0
-    good = moved & (effective > 0)
-    out = np.where(moved, np.inf, 0.0)
-    return np.divide(energy, effective, out=out, where=good)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = energy / effective
+    return np.where(moved & (effective > 0), ratio, np.where(moved, np.inf, 0.0))
 
 
 def _comfort_value(f_cnt: np.ndarray, f_imt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 13 as ``2 F_imt / (F_cnt + F_imt)`` (algebraically equal; finite for F_cnt = inf)."""
-    s = f_cnt + f_imt
+    """Eq. 13 as ``2 F_imt / (F_cnt + F_imt)`` (algebraically equal; 0 for F_cnt = inf); 1 where both are 0."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = f_cnt + f_imt
+        val = 2.0 * f_imt / s
     zero = s == 0
-    val = np.divide(2.0 * f_imt, s, out=np.ones_like(s, dtype=np.float64), where=~zero)
-    return val, zero
+    return np.where(zero, 1.0, val), zero
 
 
 def _rel_diff(cnt: np.ndarray, imt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(cnt - imt) / (cnt + imt)``; 0 where both are 0."""
-    s = cnt + imt
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = cnt + imt
+        val = (cnt - imt) / s
     zero = s == 0
-    return np.divide(cnt - imt, s, out=np.zeros_like(s, dtype=np.float64), where=~zero), zero
+    return np.where(zero, 0.0, val), zero
 
 
 def _overall(per_axis: np.ndarray, counts: np.ndarray) -> float:

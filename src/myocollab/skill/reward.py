@@ -38,7 +38,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from myocollab.config import CONTROL_CYCLE_S
-from myocollab.skill.criteria import SkillCriteria, _force_sums
+from myocollab.skill.criteria import SkillCriteria, _cnt_from_sums, _comfort_value, _force_sums, _rel_diff
 
 __all__ = ["REWARD_WEIGHTS", "ExpertReward", "RewardTerms", "expert_reward_trace", "expert_reward_terms_trace"]
 
@@ -112,27 +112,17 @@ def _terms(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Comfort, smoothness, penalty, degenerate from window sums (any leading shape, last axis 3).
 
-    The same rules as :func:`~myocollab.skill.criteria.equivalent_force_cnt`, ``comfort`` and
-    ``smoothness_reward`` (Eq. 12, 13, 16), written with few array operations because it runs
-    once per control cycle; the criteria tests pin both to the same hand-computed cases.
+    Uses the helpers behind :func:`~myocollab.skill.criteria.equivalent_force_cnt`, ``comfort``
+    and ``smoothness_reward`` (Eq. 12, 13, 16), so the rules are written once.
     """
-    f_imt, v_imt, p_imt = criteria.f_imt_n, criteria.v_imt_m_s, criteria.p_imt_n
     moved = n_move > 0
-    good = moved & (effective > 0)  # Eq. 12 defined; elsewhere F_cnt = inf (moved) or no motion
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = energy / effective + f_imt
-        rf = 2.0 * f_imt / s  # Eq. 13 as 2 F_imt / (F_cnt + F_imt)
-        sv = dv_mean + v_imt
-        sp = dp_mean + p_imt
-        hv = (dv_mean - v_imt) / sv
-        hp = (dp_mean - p_imt) / sp
-    rf_zero = good & (s == 0)
-    rf = np.where(good & ~rf_zero, rf, np.where(moved & ~good, 0.0, 1.0))
-    zv = sv == 0
-    zp = sp == 0
+    good = moved & (effective > 0)
+    rf, rf_zero = _comfort_value(_cnt_from_sums(energy, effective, n_move), criteria.f_imt_n)
+    rf = np.where(moved, rf, 1.0)  # no motion in the window: no evidence, neutral comfort
+    hv, zv = _rel_diff(dv_mean, criteria.v_imt_m_s)
+    hp, zp = _rel_diff(dp_mean, criteria.p_imt_n)
     have = n_diff > 0
-    rv = 1.0 - 0.5 * np.where(zv, 0.0, hv) - 0.5 * np.where(zp, 0.0, hp)
-    rv = np.where(have, rv, 1.0)
+    rv = np.where(have, 1.0 - 0.5 * hv - 0.5 * hp, 1.0)  # < 2 cycles: neutral smoothness
     penalty = np.where(aligned, 0.0, float(r_a))
     degenerate = ~good | rf_zero | ~have | zv | zp
     return rf, rv, penalty, degenerate
