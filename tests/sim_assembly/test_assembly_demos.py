@@ -99,3 +99,25 @@ def test_plots(tmp_path: Path, demos: list, reward) -> None:
     rec = env.trial_record()
     assert plot_trial(rec, tmp_path / "t.png").stat().st_size > 10_000
     assert plot_trial(rec.to_dict(), tmp_path / "t2.pdf").exists()
+
+
+def test_cli_demos_plot(tmp_path: Path, demos: list) -> None:
+    from myocollab.cli import app
+    from myocollab.data.demos import write_demos
+
+    h5 = tmp_path / "d.npz"
+    write_demos(demos, h5)
+    fig = tmp_path / "f.png"
+    res = CliRunner().invoke(app, ["demos", "plot", str(h5), "--out", str(fig), "--demo", "1", "--axis", "x"])
+    assert res.exit_code == 0, res.output
+    assert fig.stat().st_size > 10_000
+    csv = tmp_path / "d.csv"
+    write_demos(demos, csv)
+    for args in (
+        [str(csv), "--out", str(fig)],  # CSV keeps no phase labels
+        [str(h5), "--out", str(fig), "--demo", "5"],
+        [str(h5), "--out", str(fig), "--axis", "w"],
+        [str(tmp_path / "missing.npz"), "--out", str(fig)],
+    ):
+        bad = CliRunner().invoke(app, ["demos", "plot", *args])
+        assert bad.exit_code == 2, args

@@ -105,7 +105,7 @@ def test_ramming_controller_hits_safety_stop(reward) -> None:
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_follower_assembles_with_the_operator(reward, seed: int) -> None:
+def test_follower_assembles_with_the_operator(reward, seed: int, tmp_path) -> None:
     """The human follower as controller: the operator brings the peg in within 30 s."""
     env = make(reward, config=AssemblyConfig(), participant_seed=seed)
     ctrl = HumanFollower()
@@ -129,6 +129,13 @@ def test_follower_assembles_with_the_operator(reward, seed: int) -> None:
     back = TrialRecord.from_dict(rec.to_dict())
     np.testing.assert_array_equal(back.position_m, rec.position_m)
     assert back.phase == rec.phase
+    path = rec.save_json(tmp_path / "trial.json")
+    again = TrialRecord.load_json(path)
+    np.testing.assert_array_equal(again.force_obs_n, rec.force_obs_n)
+    assert again.assembly_time_s == rec.assembly_time_s
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(ValueError, match="bad.json"):
+        TrialRecord.load_json(tmp_path / "bad.json")
 
 
 def test_pretrain_mode_moves_back_and_forth_along_x(reward) -> None:

@@ -45,3 +45,34 @@ def simulate(
 
         plot_demo_phases(demos[0], plot, axis=1)
         console.print(f"wrote Figure 6 to {plot}")
+
+
+@demos_app.command("plot")
+def plot(
+    demos_file: Path = typer.Argument(..., help="Demonstrations (.npz or .h5 keep the phase labels; .csv does not)."),
+    out: Path = typer.Option(..., "--out", help="Figure file (.png, .pdf, .svg)."),
+    demo: int = typer.Option(0, "--demo", help="Index of the demonstration in the file."),
+    axis: str = typer.Option("y", "--axis", help="x, y or z (the paper's Figure 6 shows y)."),
+) -> None:
+    """Figure 6: one demonstration's force and speed along an axis with the sub-motions shaded."""
+    from myocollab.data.demos import read_demos
+    from myocollab.report.assembly import plot_demo_phases
+
+    ax = {"x": 0, "y": 1, "z": 2}.get(axis.lower())
+    if ax is None:
+        fail(f"--axis must be x, y or z, got {axis!r}")
+    if out.suffix.lower() not in (".png", ".pdf", ".svg"):
+        fail(f"--out must end in .png, .pdf or .svg, got {out.name!r}")
+    if not demos_file.is_file():
+        fail(f"{demos_file}: no such file")
+    try:
+        demos = read_demos(demos_file)
+    except (ValueError, OSError) as exc:
+        fail(str(exc))
+    if not 0 <= demo < len(demos):
+        fail(f"--demo {demo} out of range: {demos_file} holds {len(demos)} demonstration(s)")
+    try:
+        plot_demo_phases(demos[demo], out, axis=ax)
+    except ValueError as exc:
+        fail(str(exc))
+    console.print(f"wrote {out}")

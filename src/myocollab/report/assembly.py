@@ -6,8 +6,6 @@ dict, a :class:`~myocollab.data.demos.Demonstration`) and write the file atomica
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -56,19 +54,11 @@ def _shade(ax: Any, spans: list[tuple[str, float, float]], label: bool) -> None:
 
 
 def _save(fig: Any, path: str | Path) -> Path:
+    from myocollab.data._atomic import atomic_path
+
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, suffix=p.suffix, prefix=f".{p.stem}.")
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual file mode
-        fig.savefig(tmp, dpi=150, bbox_inches="tight")
-        os.replace(tmp, p)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with atomic_path(p) as tmp:
+        fig.savefig(tmp, dpi=150, bbox_inches="tight", format=p.suffix.lstrip(".") or "png")
     return p
 
 

@@ -9,8 +9,10 @@
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -134,3 +136,21 @@ class TrialRecord:
             peak_contact_force_n=float(d["peak_contact_force_n"]),
             meta=dict(d.get("meta", {})),
         )
+
+    def save_json(self, path: str | Path) -> Path:
+        """Write :meth:`to_dict` as JSON, atomically (temporary file, then rename)."""
+        from myocollab.data._atomic import atomic_path
+
+        p = Path(path)
+        with atomic_path(p) as tmp:
+            tmp.write_text(json.dumps(self.to_dict()) + "\n", encoding="utf-8")
+        return p
+
+    @classmethod
+    def load_json(cls, path: str | Path) -> TrialRecord:
+        """Read a file written by :meth:`save_json`; a malformed file raises ``ValueError`` naming it."""
+        p = Path(path)
+        try:
+            return cls.from_dict(json.loads(p.read_text(encoding="utf-8")))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{p}: not a trial record ({exc.__class__.__name__}: {exc})") from exc
