@@ -19,6 +19,17 @@ _FORMAT_HELP = "Input format: auto, csv, npz, h5, xdf, dutra, atusa, jiruifu (se
 _COLUMNS_HELP = "Column map for a generic CSV, e.g. 't=time,emg=ch1..ch8,angles=,force=Fz' (see docs/data.md)."
 
 
+_THREADS_HELP = "torch CPU threads (1 is fastest for these small recurrent nets on a shared CPU)."
+
+
+def _threads(n: int) -> None:
+    import torch
+
+    if n < 1:
+        fail("--threads must be >= 1")
+    torch.set_num_threads(n)
+
+
 def _read(path: Path, fmt: str, columns: str | None) -> Any:
     from myocollab.data.columns import ColumnMap
     from myocollab.data.io import read_any
@@ -83,11 +94,13 @@ def train(
     no_denoise: bool = typer.Option(False, "--no-denoise", help="Skip the band-pass/notch before the RMS."),
     checkpoint_dir: Path | None = typer.Option(None, "--checkpoint-dir", help="Write a checkpoint each epoch."),
     resume: bool = typer.Option(False, "--resume", help="Continue from --checkpoint-dir after an interruption."),
+    threads: int = typer.Option(1, "--threads", help=_THREADS_HELP),
 ) -> None:
     """Calibrate a force model on one participant's recording and save it."""
     from myocollab.force import make_estimator
 
     seed_everything(seed)
+    _threads(threads)
     rec = _read(data, format, columns)
     params = _parse_hp(hp)
     params["feature_config"] = _feature_config(rec.fs_hz, rms_window, lpf_zeta, model_rate_hz, no_denoise)
@@ -180,12 +193,14 @@ def compare(
     rms_window: int | None = typer.Option(None, "--rms-window", help="N of Eq. 1, samples (default 64)."),
     lpf_zeta: float | None = typer.Option(None, "--lpf-zeta", help="zeta of Eq. 2 (default 0.00628)."),
     no_denoise: bool = typer.Option(False, "--no-denoise", help="Skip the band-pass/notch before the RMS."),
+    threads: int = typer.Option(1, "--threads", help=_THREADS_HELP),
 ) -> None:
     """Train all models over seeds; write Tables 2-3 (with the paper's values) and Figures 9-11."""
     from myocollab.data.splits import chronological_split
     from myocollab.experiments.force_compare import run_force_compare
 
     seed_everything(0)
+    _threads(threads)
     if seeds < 1:
         fail("--seeds must be >= 1")
     train_rec = _read(train_path, format, None)
@@ -212,6 +227,50 @@ def compare(
             console.print(p.read_text())
     w = res["winner"]
     console.print(f"lowest mean absolute error: [bold]{w['by_mean_abs_error']}[/] (ranking {', '.join(w['ranking'])})")
+
+
+@app.command("compare-per-file")
+def compare_per_file(
+    data: list[Path] = typer.Argument(..., help="Recordings (each is split into train head / test tail)."),
+    out: Path = typer.Option(..., "--out", help="Output directory."),
+    seeds: int = typer.Option(3, "--seeds", help="Training runs per model (seeds 0..N-1)."),
+    models: str = typer.Option("aga-tgnn,fixed-tgnn,lstm-only,fos,lstm,deep-lstm", "--models", help="Comma list."),
+    epochs: int | None = typer.Option(None, "--epochs", help="Epoch budget of neural models."),
+    test_fraction: float = typer.Option(0.3, "--test-fraction", help="Chronological tail of each file used as test."),
+    skip_duplicates: bool = typer.Option(True, "--skip-duplicates/--keep-duplicates",
+                                         help="Drop recordings whose meta marks them duplicate_of another."),
+    require_unit: str | None = typer.Option(None, "--require-force-unit", help="Drop recordings whose force unit differs (e.g. N)."),
+    format: str = typer.Option("auto", "--format", "-f", help=_FORMAT_HELP),
+    rms_window: int | None = typer.Option(None, "--rms-window", help="N of Eq. 1, samples (default 64)."),
+    lpf_zeta: float | None = typer.Option(None, "--lpf-zeta", help="zeta of Eq. 2 (default 0.00628)."),
+    no_denoise: bool = typer.Option(False, "--no-denoise", help="Skip the band-pass/notch before the RMS."),
+    threads: int = typer.Option(1, "--threads", help=_THREADS_HELP),
+) -> None:
+    """Within-file comparison over many short recordings (e.g. the Dutra grip-force set)."""
+    from myocollab.experiments.force_compare import run_force_compare_per_file
+
+    seed_everything(0)
+    _threads(threads)
+    recs = []
+    for p in data:
+        rec = _read(p, format, None)
+        if skip_duplicates and rec.meta.get("duplicate_of"):
+            console.print(f"skipping {escape(p.name)}: duplicate of {escape(str(rec.meta['duplicate_of']))}")
+            continue
+        if require_unit is not None and rec.units.get("force") != require_unit:
+            console.print(f"skipping {escape(p.name)}: force unit {rec.units.get('force')!r} is not {require_unit!r}")
+            continue
+        recs.append(rec)
+    if not recs:
+        fail("no recordings left to compare")
+    fcfg = _feature_config(recs[0].fs_hz, rms_window, lpf_zeta, None, no_denoise)
+    names = [m.strip() for m in models.split(",") if m.strip()]
+    try:
+        doc = run_force_compare_per_file(recs, out, test_fraction=test_fraction, seeds=tuple(range(seeds)),
+                                         models=names, epochs=epochs, feature_config=fcfg, progress=True)
+    except ValueError as exc:
+        fail(escape(str(exc)))
+    console.print(doc["markdown"])
 
 
 @app.command()

@@ -340,3 +340,77 @@ def run_force_sweep(
                 }
             )
     return rows
+
+
+def run_force_compare_per_file(
+    recordings: Sequence[Recording],
+    out_dir: str | os.PathLike[str],
+    *,
+    test_fraction: float = 0.3,
+    seeds: Sequence[int] = (0, 1, 2),
+    models: Sequence[str] = MODEL_NAMES,
+    epochs: int | None = None,
+    feature_config: FeatureConfig | None = None,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Within-recording protocol for sets of short sessions (e.g. the Dutra grip-force files).
+
+    Each recording is cut chronologically: the first ``1 - test_fraction`` trains (its own tail
+    again held out for early stopping), the last ``test_fraction`` tests. :func:`run_force_compare`
+    runs per recording into ``out_dir/<name>/``; the summary gives, per model and axis, the mean
+    and standard deviation *over recordings* of the seed-averaged metrics, and the per-recording
+    winner counts.
+    """
+    from myocollab.data.splits import chronological_split
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    per_file: dict[str, Any] = {}
+    for rec in recordings:
+        name = Path(str(rec.meta.get("source", rec.meta.get("session", f"rec{len(per_file)}")))).stem
+        tr, _, te = chronological_split(rec.n_samples, (1.0 - test_fraction, 0.0, test_fraction), 0)
+        res = run_force_compare(
+            rec.slice(tr.start, tr.stop), rec.slice(te.start, te.stop), out / name, seeds=seeds, models=models,
+            epochs=epochs, feature_config=feature_config, figures=True, progress=progress, label=name,
+        )
+        per_file[name] = {
+            m: {a: {k: v["mean"] for k, v in s.items()} for a, s in r["summary"].items()}
+            for m, r in res["models"].items()
+        }
+        per_file[name]["_winner"] = res["winner"]["by_mean_abs_error"]
+    files = list(per_file)
+    summary: dict[str, Any] = {}
+    for m in models:
+        axes = per_file[files[0]][m]
+        summary[m] = {
+            a: {
+                k: {
+                    "mean": float(np.mean([per_file[f][m][a][k] for f in files])),
+                    "std": float(np.std([per_file[f][m][a][k] for f in files])),
+                    "median": float(np.median([per_file[f][m][a][k] for f in files])),
+                }
+                for k in axes[a]
+            }
+            for a in axes
+        }
+    wins = {m: sum(1 for f in files if per_file[f]["_winner"] == m) for m in models}
+    doc = {"files": files, "test_fraction": test_fraction, "seeds": list(seeds), "epochs": epochs,
+           "per_file": per_file, "summary": summary, "wins": wins}
+    _write_text_atomic(out / "force_compare_per_file.json", json.dumps(_clean(doc), indent=2))
+    lines = [
+        f"### Per-recording protocol ({len(files)} recordings, first {1 - test_fraction:.0%} train / last "
+        f"{test_fraction:.0%} test, seeds {list(seeds)}): metrics averaged over seeds, then mean ± std over recordings",
+        "",
+        "| Model | Axis | Median err | Mean err | Max err | RMSE | R² (mean) | R² (median) | recordings won |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for m in models:
+        for a, s in summary[m].items():
+            lines.append(
+                f"| {DISPLAY_NAMES[m]} | {a} | {_fmt(s['median_error']['mean'], s['median_error']['std'])} | "
+                f"{_fmt(s['mean_error']['mean'], s['mean_error']['std'])} | {_fmt(s['max_error']['mean'], s['max_error']['std'])} | "
+                f"{_fmt(s['rmse']['mean'], s['rmse']['std'])} | {s['r2']['mean']:.3f} | {s['r2']['median']:.3f} | {wins[m]} |"
+            )
+    _write_text_atomic(out / "force_compare_per_file.md", "\n".join(lines) + "\n")
+    doc["markdown"] = "\n".join(lines)
+    return doc

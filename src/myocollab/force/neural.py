@@ -63,7 +63,7 @@ class NeuralForceEstimator(ForceEstimator):
         self_loop_init: float = 2.0,
         epochs: int = 80,
         batch_size: int = 16,
-        window_s: float = 3.0,
+        window_s: float = 2.0,
         stride_s: float = 1.0,
         learning_rate: float = 3e-3,
         weight_decay: float = 0.0,
