@@ -68,11 +68,13 @@ def _path(n: int, rng: np.random.Generator, center: np.ndarray, step_m: float) -
     return pos, force
 
 
-def bench_step(n_steps: int, n_samples: int) -> dict[str, float]:
+def bench_step(n_steps: int, n_samples: int, still: bool = False) -> dict[str, float]:
     person = Participant(0)
     stream = person.stream(0)
     rng = np.random.default_rng(0)
     pos, force = _path(n_steps, rng, person.workspace_center_m, 0.0005 * n_samples / 50)
+    if still:  # the hand held still (e.g. pushing against a wall): IK and posture terms are reused
+        pos[:] = person.workspace_center_m
     for k in range(50):  # warm-up
         stream.step(pos[k], force[k], n_samples)
     stream.reset()
@@ -86,6 +88,7 @@ def bench_step(n_steps: int, n_samples: int) -> dict[str, float]:
     cpu = time.process_time() - c
     return {
         "n_samples": n_samples,
+        "still_hand": still,
         "calls": n_steps,
         "wall_median_us": float(np.median(wall) * 1e6),
         "wall_p95_us": float(np.percentile(wall, 95) * 1e6),
@@ -175,6 +178,7 @@ def main() -> None:
         "numpy": np.__version__,
         "stream_step_50": bench_step(args.steps, 50),
         "stream_step_10": bench_step(args.steps, 10),
+        "stream_step_50_still": bench_step(args.steps, 50, still=True),
         "parts": bench_parts(min(args.steps, 2000)),
         "session": bench_session(args.session_s, args.trials),
         "characterisation": characterise(args.char_s, args.char_participants),
@@ -197,9 +201,10 @@ def main() -> None:
             f"| {row['seconds_simulated']:.0f} s session at 1 kHz, participant {row['participant']} "
             f"| {row['wall_s']:.1f} s | {row['cpu_s']:.1f} s | {row['load_start']:.1f} -> {row['load_end']:.1f} |"
         )
-    for s in (s50, s10):
+    for s in (s50, s10, results["stream_step_50_still"]):
+        what = ", hand still" if s["still_hand"] else ", hand moving"
         lines.append(
-            f"| `stream.step` of {s['n_samples']} samples ({s['calls']} calls) | median {s['wall_median_us']:.0f} us, "
+            f"| `stream.step` of {s['n_samples']} samples{what} ({s['calls']} calls) | median {s['wall_median_us']:.0f} us, "
             f"p95 {s['wall_p95_us']:.0f} us | {s['cpu_mean_us']:.0f} us | {s['load_start']:.1f} -> {s['load_end']:.1f} |"
         )
     lines += [
