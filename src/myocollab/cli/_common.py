@@ -9,8 +9,8 @@ import numpy as np
 import typer
 from rich.console import Console
 
-console = Console()
-err_console = Console(stderr=True)
+console = Console(soft_wrap=True)
+err_console = Console(stderr=True, soft_wrap=True)
 
 #: Exit code for invalid input (bad file, failed validation, bad option values).
 EXIT_INVALID = 2
