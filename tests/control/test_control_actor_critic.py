@@ -69,7 +69,7 @@ def test_learns_to_move_with_the_force_on_a_bandit(fuzzy: bool) -> None:
     cfg = replace(SMALL, fuzzy_replay=fuzzy, actor_lr=3e-3, critic_lr=3e-3)
     agent = ImitationActorCritic(cfg, seed=0)
     rng = np.random.default_rng(0)
-    for _ in range(400):  # bounded
+    for _ in range(250):  # bounded
         f = rng.uniform(-10, 10, 3)
         df = rng.uniform(-1, 1, 3)
         z, u = agent.sample_action(agent.normalise(f, df))

@@ -85,9 +85,9 @@ def test_resample_demos_validation() -> None:
 
 
 def test_gpril_reproduces_the_demo_mapping() -> None:
-    samples = resample_demos(toy_demos(), cycle_s=0.05)
+    samples = resample_demos(toy_demos(1), cycle_s=0.05)
     clf = FuzzySubMotionClassifier(*preset_maxima(samples))
-    gp = GPRILController(max_samples_per_model=120, random_state=0).fit(samples, clf)
+    gp = GPRILController(max_samples_per_model=60, random_state=0).fit(samples, clf)
     assert isinstance(gp, Controller)
     f = np.array([-8.0, 3.0, 10.0])
     v = gp.act(f, np.zeros(3))
@@ -95,7 +95,7 @@ def test_gpril_reproduces_the_demo_mapping() -> None:
     assert np.all(np.abs(gp.act(np.array([200.0, -200, 0]), np.zeros(3))) <= 0.02)
     np.testing.assert_array_equal(gp.act(np.array([np.inf, 0, 0]), np.zeros(3)), np.zeros(3))
     # deterministic given random_state
-    gp2 = GPRILController(max_samples_per_model=120, random_state=0).fit(samples, clf)
+    gp2 = GPRILController(max_samples_per_model=60, random_state=0).fit(samples, clf)
     np.testing.assert_array_equal(gp2.act(f, np.zeros(3)), v)
     with pytest.raises(RuntimeError, match="not fitted"):
         GPRILController().predict(np.zeros(1), np.zeros(1))

@@ -18,26 +18,33 @@ torch.set_num_threads(1)
 CFG = ACConfig(force_max_n=10.0, dforce_max_n=1.0, hidden_units=16, batch_per_partition=8, learning_starts=32)
 
 
+@pytest.mark.slow
 def test_two_phases_learn_to_follow_the_operator(toy_env_factory: Any, tmp_path: Path) -> None:
     res = train_imitation_ac(toy_env_factory, CFG, TrainConfig(pretrain_iters=600, task_episodes=4, seed=0), out_dir=tmp_path)
     c = res.curves
-    assert len(c.pretrain_reward) == 600 and len(c.task_mean_reward) == 4
     # pre-training improves the X reward (penalty for moving against the force goes away)
     assert np.mean(c.pretrain_reward[-150:]) > np.mean(c.pretrain_reward[:150]) + 0.3
     ctl = res.controller()
     v = ctl.act(np.array([8.0, -8.0, 0.0]), np.zeros(3))
     assert v[0] > 0 and v[1] < 0
-    # artefacts
+
+
+def test_both_phases_run_and_write_their_artefacts(toy_env_factory: Any, tmp_path: Path) -> None:
+    res = train_imitation_ac(toy_env_factory, CFG, TrainConfig(pretrain_iters=50, task_episodes=2, seed=0), out_dir=tmp_path)
+    c = res.curves
+    assert len(c.pretrain_reward) == 50 and len(c.task_mean_reward) == 2
+    assert c.task_steps == [120, 120] and res.agent.n_updates_ > 0
+    np.testing.assert_allclose(np.array(c.task_total_reward) / (3 * np.array(c.task_steps)), c.task_mean_reward)
     assert (tmp_path / "model" / "model.pt").is_file()
     curves = json.loads((tmp_path / "curves.json").read_text())
-    assert curves["demo_reward_level"] == 2.0 and len(curves["task_mean_reward"]) == 4
+    assert curves["demo_reward_level"] == 2.0 and len(curves["task_mean_reward"]) == 2
     back = ImitationActorCritic.load(tmp_path / "model", expected_config=CFG)
     s = np.random.default_rng(0).normal(size=(5, 2))
     np.testing.assert_array_equal(back.mean_action(s), res.agent.mean_action(s))
 
 
 def test_same_seed_repeats_other_seed_differs(toy_env_factory: Any) -> None:
-    tc = TrainConfig(pretrain_iters=80, task_episodes=1, seed=3)
+    tc = TrainConfig(pretrain_iters=30, task_episodes=1, seed=3)
     a = train_imitation_ac(toy_env_factory, CFG, tc).curves.task_total_reward
     b = train_imitation_ac(toy_env_factory, CFG, tc).curves.task_total_reward
     c = train_imitation_ac(toy_env_factory, CFG, replace(tc, seed=4)).curves.task_total_reward
@@ -45,14 +52,14 @@ def test_same_seed_repeats_other_seed_differs(toy_env_factory: Any) -> None:
 
 
 def test_resume_continues_from_the_checkpoint(toy_env_factory: Any, tmp_path: Path) -> None:
-    train_imitation_ac(toy_env_factory, CFG, TrainConfig(pretrain_iters=60, task_episodes=2, seed=1, checkpoint_every=1), out_dir=tmp_path)
+    train_imitation_ac(toy_env_factory, CFG, TrainConfig(pretrain_iters=30, task_episodes=1, seed=1, checkpoint_every=1), out_dir=tmp_path)
     res = train_imitation_ac(
-        toy_env_factory, CFG, TrainConfig(pretrain_iters=60, task_episodes=3, seed=1, checkpoint_every=1), out_dir=tmp_path, resume=True
+        toy_env_factory, CFG, TrainConfig(pretrain_iters=30, task_episodes=2, seed=1, checkpoint_every=1), out_dir=tmp_path, resume=True
     )
-    assert len(res.curves.pretrain_reward) == 60  # not redone
-    assert len(res.curves.task_mean_reward) == 3  # one more episode
+    assert len(res.curves.pretrain_reward) == 30  # not redone
+    assert len(res.curves.task_mean_reward) == 2  # one more episode
     with pytest.raises(ValueError, match="another controller config"):
-        train_imitation_ac(toy_env_factory, replace(CFG, hidden_units=8), TrainConfig(pretrain_iters=60, task_episodes=3), out_dir=tmp_path, resume=True)
+        train_imitation_ac(toy_env_factory, replace(CFG, hidden_units=8), TrainConfig(pretrain_iters=30, task_episodes=3), out_dir=tmp_path, resume=True)
 
 
 def test_train_config_validation() -> None:

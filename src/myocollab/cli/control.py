@@ -1,8 +1,149 @@
-"""CLI commands: `myocollab control ...` and `myocollab assembly ...`."""
+"""CLI commands: ``myocollab control ...`` (train, plot) and ``myocollab assembly ...`` (compare)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import typer
+
+from myocollab.cli._common import console, fail, seed_everything
 
 app = typer.Typer(no_args_is_help=True)
 assembly_app = typer.Typer(no_args_is_help=True)
+
+
+def _progress() -> Any:
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+    )
+
+
+def _force_source_factory(force_model: Path | None) -> Any:
+    """Factory of StreamingForceEstimator for a saved force model, or None (true-force path)."""
+    if force_model is None:
+        return None
+    try:
+        from myocollab.force.io import load_model
+        from myocollab.force.streaming import StreamingForceEstimator
+    except ImportError as exc:  # pragma: no cover - force is part of the package
+        fail(f"the force stage is not available: {exc}")
+    try:
+        model = load_model(force_model)
+    except (OSError, ValueError) as exc:
+        fail(f"cannot load force model {force_model}: {exc}")
+    return lambda: StreamingForceEstimator(model)
+
+
+@app.command("train")
+def train(
+    out: Path = typer.Option(..., "--out", help="Output folder (checkpoint/, model/, curves.json, figure12.png)."),
+    pretrain_iters: int = typer.Option(2000, "--pretrain-iters", help="Pre-training control cycles (X axis only)."),
+    task_episodes: int = typer.Option(40, "--task-episodes", help="Task-training episodes in the assembly world."),
+    participant: int = typer.Option(1, "--participant", help="Simulated participant seed."),
+    force_model: Path | None = typer.Option(None, "--force-model", help="Saved force model folder: train on the EMG-estimated force."),
+    true_force: bool = typer.Option(False, "--true-force", help="Use the true force plus sensor noise (the default without --force-model)."),
+    no_fuzzy: bool = typer.Option(False, "--no-fuzzy", help="Single replay buffer (the paper's ablation model)."),
+    seed: int = typer.Option(0, "--seed", help="Training seed."),
+    resume: bool = typer.Option(False, "--resume", help="Continue from OUT/checkpoint when present."),
+) -> None:
+    """Pre-train and task-train the imitation actor-critic (paper section 4.4)."""
+    import torch
+
+    from myocollab.control.train import TrainConfig, ac_config_from_demos, curves_to_json, train_imitation_ac
+    from myocollab.experiments.assembly_compare import prepare_participant
+    from myocollab.report.control import plot_reward_curves
+
+    if force_model is not None and true_force:
+        fail("--force-model and --true-force are mutually exclusive")
+    if force_model is not None and not force_model.exists():
+        fail(f"force model {force_model} does not exist")
+    try:
+        tc = TrainConfig(pretrain_iters=pretrain_iters, task_episodes=task_episodes, seed=seed)
+    except ValueError as exc:
+        fail(str(exc))
+    seed_everything(seed)
+    torch.set_num_threads(1)
+    fsf = _force_source_factory(force_model)
+    with console.status("simulating demonstrations and skill criteria"):
+        setup = prepare_participant(participant, force_source_factory=fsf)
+    cfg = ac_config_from_demos(setup.samples, fuzzy_replay=not no_fuzzy)
+    console.print(
+        f"participant {participant}, force path: {setup.force_path_label}; "
+        f"fuzzy maxima F={cfg.force_max_n:.2f} N, dF={cfg.dforce_max_n:.3f} N/cycle; replay: "
+        f"{'partitioned (fuzzy)' if cfg.fuzzy_replay else 'single buffer (ablation)'}"
+    )
+    with _progress() as progress:
+        try:
+            res = train_imitation_ac(setup.env_factory, cfg, tc, out_dir=out, resume=resume, progress=progress)
+        except ValueError as exc:
+            fail(str(exc))
+    png = plot_reward_curves(curves_to_json(res.curves, tc), out / "figure12.png",
+                             title=f"participant {participant}, {setup.force_path_label}")
+    c = res.curves
+    tail = c.task_mean_reward[-5:] if c.task_mean_reward else []
+    console.print(f"model: {out / 'model'}  curves: {out / 'curves.json'}  figure: {png}")
+    console.print(
+        f"wall: pre-training {c.wall_s['pretrain']:.1f} s, task {c.wall_s['task']:.1f} s; "
+        f"last task episodes mean reward {[round(x, 2) for x in tail]}, successes {sum(c.task_success)}/{len(c.task_success)}"
+    )
+
+
+@app.command("plot")
+def plot(run: Path = typer.Option(..., "--run", help="A folder written by `myocollab control train`.")) -> None:
+    """Redraw Figure 12 from RUN/curves.json."""
+    from myocollab.report.control import plot_reward_curves
+
+    curves = run / "curves.json"
+    if not curves.is_file():
+        fail(f"{curves} not found")
+    console.print(str(plot_reward_curves(curves, run / "figure12.png")))
+
+
+@assembly_app.command("compare")
+def compare(
+    out: Path = typer.Option(..., "--out", help="Output folder."),
+    trials: int = typer.Option(30, "--trials", help="Evaluation trials per controller."),
+    participants: int = typer.Option(1, "--participants", help="1: Table 4; 2: also Table 5."),
+    train_budget: str = typer.Option("quick", "--train-budget", help="smoke | quick | full."),
+    controllers: str = typer.Option("GPRIL,ADC,proposed,ablation,SAC", "--controllers", help="Comma-separated subset."),
+    seed: int = typer.Option(0, "--seed", help="Training seed."),
+) -> None:
+    """Train every controller and evaluate all on the same seeded trials (Table 4, Figure 13)."""
+    import torch
+
+    from myocollab.experiments.assembly_compare import BUDGETS, CONTROLLER_ORDER, run_assembly_compare
+
+    names = [c.strip() for c in controllers.split(",") if c.strip()]
+    bad = [n for n in names if n not in CONTROLLER_ORDER]
+    if bad:
+        fail(f"--controllers: unknown {bad}; choose from {list(CONTROLLER_ORDER)}")
+    if train_budget not in BUDGETS:
+        fail(f"--train-budget must be one of {sorted(BUDGETS)}, got {train_budget!r}")
+    if participants not in (1, 2):
+        fail(f"--participants must be 1 or 2, got {participants}")
+    if trials < 1:
+        fail(f"--trials must be >= 1, got {trials}")
+    seed_everything(seed)
+    torch.set_num_threads(1)
+    with _progress() as progress:
+        result = run_assembly_compare(out, trials=trials, participants=participants, budget=train_budget,
+                                      seed=seed, include=names, progress=progress)
+    from rich.markdown import Markdown
+
+    console.print(Markdown((out / "assembly_compare.md").read_text()))
+    console.print(f"written: {out / 'assembly_compare.json'}, .csv, .md, figure13.png; wall {result['wall_seconds']:.0f} s")
