@@ -237,7 +237,6 @@ class SimulatedOperator:
         self.mode = mode
         self.dt_s = config.control_cycle_s
         self.delay_cycles = max(0, int(round(params.reaction_delay_s / self.dt_s)))
-        self._r_hole = 0.5 * config.hole_diameter_m
         self.rng = np.random.default_rng(0)
         self.reset(np.array([-config.start_offset_m[0], -config.start_offset_m[1], config.start_offset_m[2]]))
 
@@ -310,7 +309,6 @@ class SimulatedOperator:
         slow = 1.0 / (1.0 + (lag / 0.015) ** 2)
         if self.mode == "pretrain":
             return self._plan_pretrain(slow)
-        r_lat = math.hypot(x_seen[0], x_seen[1])
         f_c = math.sqrt(float(f_seen @ f_seen))
         in_contact = f_c > 1.0
         # Close-range vision: within a few cm of the hole the perceived hole converges to
@@ -345,8 +343,8 @@ class SimulatedOperator:
         if self._stage in ("descend", "contact"):
             depth_goal = -(self.config.success_depth_m + 0.005)
             goal = np.array([self._hole_est[0], self._hole_est[1], depth_goal])
-            if x_seen[2] < -0.001 and r_lat < self._r_hole:
-                goal[:2] = x_seen[:2]  # it is in: keep the axis, push down
+            if x_seen[2] < -0.001:
+                goal[:2] = x_seen[:2]  # below the fixture top it can only be in the hole: push down
             if in_contact and f_c > p.contact_target_n and x_seen[2] > -0.002:
                 self._stage = "contact"
                 # Stop descending; hold where the robot is and regulate the press.
