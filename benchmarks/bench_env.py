@@ -11,6 +11,12 @@ Cases (controller: the human follower; a step = one 50 ms control cycle = 25 phy
    The ForceSource is a trivial linear map of each chunk's EMG RMS (no trained model is needed
    for a speed measurement); a trained StreamingForceEstimator adds its own cost on top.
 
+With ``--estimator NAME`` (e.g. ``fos``, ``lstm``) a third, slow section trains that force model
+(``myocollab.force``) on a simulated free-guiding session of participant 0 whose workspace box
+is widened to cover the task (+-170 x +-120 x +-100 mm), checks it on a second session, and
+runs the follower through the estimated-force path: open loop (the follower acts on the true
+force, the estimate is only logged) and closed loop (the follower acts on the estimate).
+
 A second table checks that the task discriminates between controllers (true-force path,
 participants 0..P-1, episode seed = participant): the human follower, proportional admittances
 ``v = (F - dead zone) / D`` of several D, a bang-bang controller and an integrating controller
@@ -145,10 +151,65 @@ def outcomes(make: Any, participants: int, cfg: AssemblyConfig) -> dict[str, Any
     }
 
 
+def estimated_path_check(name: str, epochs: int | None, seconds: float, episodes: int) -> dict[str, Any]:
+    """Train force model ``name`` on simulated sessions and run the follower through it."""
+    import torch
+
+    from myocollab.force.registry import make_estimator
+    from myocollab.force.streaming import StreamingForceEstimator
+    from myocollab.sim.participant import Participant
+    from myocollab.sim.participant.config import ParticipantConfig
+
+    torch.set_num_threads(1)
+    pcfg = ParticipantConfig(workspace_half_extent_m=(0.17, 0.12, 0.10))
+    recs = [Participant(0, arm="light", config=pcfg).simulate_session(seconds, session_seed=s) for s in (0, 1)]
+    kw: dict[str, Any] = {} if epochs is None else {"epochs": epochs}
+    model = make_estimator(name, **kw).fit(recs[0])
+    pred = model.predict(recs[1])
+    f_ref = np.stack([np.interp(pred.t, recs[1].t, recs[1].force[:, i]) for i in range(3)], axis=1)
+    out: dict[str, Any] = {
+        "model": name,
+        "epochs": epochs,
+        "session_s": seconds,
+        "holdout_rmse_n": np.sqrt(((pred.force - f_ref) ** 2).mean(0)).tolist(),
+        "holdout_force_std_n": f_ref.std(0).tolist(),
+    }
+
+    def trial(seed: int, closed: bool) -> tuple[dict[str, Any], np.ndarray]:
+        env = CollabAssemblyEnv(
+            force_source=StreamingForceEstimator(model), participant_seed=0, reward=NullReward()
+        )
+        ctrl = HumanFollower()
+        obs, info = env.reset(seed=seed)
+        ctrl.reset()
+        f_true = info["true_force_n"]
+        for _ in range(env.config.max_cycles):
+            f = obs[:3] if closed else f_true
+            df = obs[3:] if closed else np.zeros(3)
+            obs, _, term, trunc, info = env.step(ctrl.act(f, df))
+            f_true = info["true_force_n"]
+            if term or trunc:
+                break
+        rec = env.trial_record()
+        rmse = np.sqrt(((rec.force_obs_n - rec.force_true_n) ** 2).mean(0))
+        return env.trial_summary(), rmse
+
+    summary, rmse = trial(0, closed=False)
+    out["open_loop"] = {"success": summary["success"], "estimate_rmse_n": rmse.tolist()}
+    closed = [trial(s, closed=True) for s in range(episodes)]
+    out["closed_loop"] = [
+        {**s, "estimate_rmse_n": r.tolist()} for s, r in closed
+    ]
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--participants", type=int, default=10, help="participants per controller in the outcome table")
+    ap.add_argument("--estimator", default=None, help="also train this force model and run the estimated path (slow)")
+    ap.add_argument("--epochs", type=int, default=None, help="epochs for a neural --estimator")
+    ap.add_argument("--session-s", type=float, default=100.0, help="length of each simulated training/test session")
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results")
     args = ap.parse_args()
     cfg = AssemblyConfig()
@@ -175,14 +236,18 @@ def main() -> None:
         "integrating k=2e-5": lambda: Integrating(2e-5),
     }
     table = {name: outcomes(mk, args.participants, cfg) for name, mk in controllers.items()}
+    check = None
+    if args.estimator:
+        check = estimated_path_check(args.estimator, args.epochs, args.session_s, episodes=3)
     doc = {
         "benchmark": "bench_env",
-        "command": f".venv/bin/python benchmarks/bench_env.py --trials {args.trials} --participants {args.participants}",
+        "command": " ".join([".venv/bin/python", "benchmarks/bench_env.py", *sys.argv[1:]]),
         "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count(), "platform": platform.platform()},
         "targets": {"true_steps_per_s": 2000, "true_20s_trial_s": 0.2, "estimated_steps_per_s": 500},
         "load_average_1min": os.getloadavg()[0],
         "results": results,
         "controller_outcomes": table,
+        "estimated_path_check": check,
         "notes": notes,
     }
     args.out.mkdir(parents=True, exist_ok=True)
@@ -220,6 +285,23 @@ def main() -> None:
             f"| {name} | {r['success_rate']:.0%} | {r['safety_stop_rate']:.0%} | {t} | "
             f"{r['mean_error_mm']:.2f} | {r['mean_peak_contact_n']:.1f} |"
         )
+    if check is not None:
+        fmt = lambda xs: ", ".join(f"{x:.1f}" for x in xs)  # noqa: E731
+        lines += [
+            "",
+            f"## Estimated-force path with a trained `{check['model']}` (epochs {check['epochs']})",
+            "",
+            f"Trained on a {check['session_s']:.0f} s free-guiding session of participant 0 (workspace box widened to the task),",
+            f"tested on a second session: RMSE (x, y, z) {fmt(check['holdout_rmse_n'])} N "
+            f"(force std {fmt(check['holdout_force_std_n'])} N).",
+            "",
+            f"- open loop (follower on the true force): estimate RMSE along the trial {fmt(check['open_loop']['estimate_rmse_n'])} N",
+        ]
+        for i, c in enumerate(check["closed_loop"]):
+            lines.append(
+                f"- closed loop, episode {i}: success {c['success']}, safety stop {c['safety_stop']}, "
+                f"error {c['assembly_error_mm']:.1f} mm, estimate RMSE {fmt(c['estimate_rmse_n'])} N"
+            )
     (args.out / "bench_env.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -177,4 +177,5 @@ def test_render_rgb_array(reward) -> None:
         pytest.skip(f"offscreen rendering unavailable: {exc}")
     assert img is not None and img.shape == (480, 640, 3) and img.dtype == np.uint8
     assert img.std() > 1.0
+    check_env(env)  # including Gymnasium's render checks
     env.close()
