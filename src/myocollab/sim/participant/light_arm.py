@@ -1,8 +1,8 @@
 """The light 4-DoF arm: analytic kinematics, posture-dependent moment arms, Hill-type strength.
 
 A right arm with a 3-DoF shoulder (Euler angles measured by the upper-arm IMU) and a 1-DoF
-elbow (the goniometer), upper arm and forearm as rigid links, 14 lumped muscles of which six
-lie under the electrodes (``config.MUSCLE_NAMES``) and eight are unrecorded synergists. Fast
+elbow (the goniometer), upper arm and forearm as rigid links, 15 lumped muscles of which six
+lie under the electrodes (``config.MUSCLE_NAMES``) and nine are unrecorded synergists. Fast
 enough (tens of microseconds per posture) to drive the closed loop at 1 kHz.
 
 Frames (see also ``docs/participant.md``)
@@ -84,7 +84,7 @@ class MuscleSpec:
     shoulder_slope: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
-#: The 14 lumped muscles. The first six are the recorded ones in EMG channel order.
+#: The 15 lumped muscles. The first six are the recorded ones in EMG channel order.
 MUSCLES: tuple[MuscleSpec, ...] = (
     # recorded ---------------------------------------------------------------------------
     MuscleSpec("biceps", 1059.9, 0.124, (0.020, 0.042, 95.0), (0.004, 0.012, 0.002)),
@@ -102,6 +102,7 @@ MUSCLES: tuple[MuscleSpec, ...] = (
     MuscleSpec("latissimus_dorsi", 1059.9, 0.255, None, (-0.028, -0.022, 0.010), (0.0, -0.010, 0.0)),
     MuscleSpec("teres_major", 425.4, 0.162, None, (-0.022, -0.025, 0.010), (0.0, -0.008, 0.0)),
     MuscleSpec("coracobrachialis", 242.5, 0.093, None, (-0.006, 0.015, 0.002), (0.0, 0.0, 0.0)),
+    MuscleSpec("teres_minor", 354.3, 0.074, None, (-0.003, -0.005, -0.018), (0.0, 0.0, 0.003)),
 )
 LIGHT_MUSCLE_NAMES: tuple[str, ...] = tuple(m.name for m in MUSCLES)
 assert LIGHT_MUSCLE_NAMES[: len(MUSCLE_NAMES)] == MUSCLE_NAMES
@@ -132,6 +133,8 @@ CROSSTALK: tuple[tuple[str, str, float], ...] = (
     ("infraspinatus", "teres_major", 0.08),
     ("infraspinatus", "supraspinatus", 0.03),
     ("infraspinatus", "latissimus_dorsi", 0.03),
+    ("infraspinatus", "teres_minor", 0.10),
+    ("deltoid_posterior", "teres_minor", 0.04),
 )
 
 # Winter (2009), "Biomechanics and Motor Control of Human Movement", Table 4.1.
@@ -276,8 +279,8 @@ class ArmParams:
         )
         # Strength: a global factor (the nominal model is a strong male; Holzbaur 2005 scaled to
         # match strong subjects) times a per-muscle factor.
-        strength = float(np.clip(rng.lognormal(np.log(0.75), 0.22), 0.45, 1.25))
-        fmax = np.array([m.fmax_n for m in MUSCLES]) * strength * np.clip(rng.lognormal(0.0, 0.15, n_m), 0.65, 1.5)
+        strength = float(np.clip(rng.lognormal(np.log(0.75), 0.22), 0.5, 1.25))
+        fmax = np.array([m.fmax_n for m in MUSCLES]) * strength * np.clip(rng.lognormal(0.0, 0.15, n_m), 0.7, 1.4)
         fiber = np.array([m.fiber_m for m in MUSCLES]) * (height / 1.75) * rng.uniform(0.9, 1.1, n_m)
         length_offset = rng.uniform(-0.12, 0.12, n_m)
         size = height / 1.75
