@@ -28,6 +28,15 @@ def test_simulate_participant_writes_a_recording_that_reads_back(tmp_path: Path,
     np.testing.assert_allclose(rec.force, direct.force, atol=1e-9)
 
 
+def test_simulate_participant_draws_an_overview(tmp_path: Path) -> None:
+    out, fig = tmp_path / "p.npz", tmp_path / "p.png"
+    res = runner.invoke(
+        app, ["simulate", "participant", "--seed", "0", "--seconds", "1", "--out", str(out), "--plot", str(fig)]
+    )
+    assert res.exit_code == 0, res.output
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and fig.stat().st_size > 10_000
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -36,6 +45,7 @@ def test_simulate_participant_writes_a_recording_that_reads_back(tmp_path: Path,
         (["--seconds", "1", "--out", "x.csv", "--arm", "wooden"], "--arm"),
         (["--seconds", "1", "--out", "x.csv", "--fs", "1234"], "whole multiple"),
         (["--seconds", "1", "--out", "x.csv", "--session", "-1"], "--session"),
+        (["--seconds", "1", "--out", "x.csv", "--plot", "x.jpg"], "--plot"),
     ],
 )
 def test_simulate_participant_rejects_bad_options(tmp_path: Path, args: list[str], message: str) -> None:

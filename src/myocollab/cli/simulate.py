@@ -22,6 +22,10 @@ def participant(
     session: int = typer.Option(0, "--session", help="Session of this person (>= 0): electrode placement, noise."),
     arm: str = typer.Option("light", "--arm", help="Arm backend: light (4-DoF model) or myoarm (myo-sim MyoArm)."),
     fs: float = typer.Option(1000.0, "--fs", help="Sample rate, Hz (a multiple of the 100 Hz sharing rate)."),
+    plot: Path | None = typer.Option(
+        None, "--plot", help="Also draw force, angles and EMG of the first --plot-seconds to this .png/.pdf/.svg."
+    ),
+    plot_seconds: float = typer.Option(20.0, "--plot-seconds", help="Window of the --plot figure, s."),
 ) -> None:
     """Record one free-guiding session of a simulated participant (paper section 2.1.1).
 
@@ -42,6 +46,8 @@ def participant(
         fail(f"--session must be >= 0, got {session}")
     if not seconds > 0:
         fail(f"--seconds must be > 0, got {seconds}")
+    if plot is not None and plot.suffix.lower() not in (".png", ".pdf", ".svg"):
+        fail(f"--plot {escape(str(plot))}: use a .png, .pdf or .svg file")
     if arm not in available_arms():
         fail(f"--arm {escape(arm)}: unknown backend; available: {', '.join(available_arms())}")
     seed_everything(seed)
@@ -67,6 +73,14 @@ def participant(
         path = write_recording(rec, out)
     except (ValueError, OSError) as e:
         fail(f"cannot write {escape(str(out))}: {escape(str(e))}")
+    if plot is not None:
+        from myocollab.sim.participant.plot import plot_session
+
+        try:
+            plot_session(rec, plot, seconds=plot_seconds)
+        except (ValueError, OSError) as e:
+            fail(f"cannot draw {escape(str(plot))}: {escape(str(e))}")
+        console.print(f"figure {escape(str(plot))}", soft_wrap=True)
     console.print(
         f"wrote {escape(str(path))}: {rec.n_samples} samples at {rec.fs_hz:g} Hz "
         f"({rec.duration_s:g} s), participant {seed}, session {session}, arm {escape(arm)}",
