@@ -87,3 +87,38 @@ def test_missing_reward_axes_is_a_clear_error(toy_env_factory: Any) -> None:
 
     with pytest.raises(KeyError, match="reward_axes"):
         train_imitation_ac(lambda m: NoAxes(), CFG, TrainConfig(pretrain_iters=3, task_episodes=0))
+
+
+def test_sb3_rng_guard_restores_the_global_generators() -> None:
+    import random
+
+    from myocollab.control.train import _global_rng_guard
+
+    random.seed(1)
+    np.random.seed(1)  # noqa: NPY002 - this test checks the legacy global state
+    torch.manual_seed(1)
+    expected = (random.random(), np.random.random(), torch.rand(1))  # noqa: NPY002
+    random.seed(1)
+    np.random.seed(1)  # noqa: NPY002
+    torch.manual_seed(1)
+    with _global_rng_guard():
+        random.seed(99)
+        np.random.seed(99)  # noqa: NPY002
+        torch.manual_seed(99)
+        random.random()
+    got = (random.random(), np.random.random(), torch.rand(1))  # noqa: NPY002
+    assert got[0] == expected[0] and got[1] == expected[1] and torch.equal(got[2], expected[2])
+
+
+def test_ac_config_from_demos_uses_the_95th_percentiles() -> None:
+    from myocollab.control.demo_data import DemoSamples
+    from myocollab.control.train import ac_config_from_demos
+
+    rng = np.random.default_rng(0)
+    f = rng.normal(0, 5, (400, 3))
+    df = rng.normal(0, 0.5, (400, 3))
+    s = DemoSamples(f, df, np.zeros((400, 3)), np.zeros(400, dtype=np.int64), 0.05)
+    cfg = ac_config_from_demos(s, fuzzy_replay=False, hidden_units=8)
+    assert cfg.force_max_n == pytest.approx(np.quantile(np.abs(f), 0.95))
+    assert cfg.dforce_max_n == pytest.approx(np.quantile(np.abs(df), 0.95))
+    assert not cfg.fuzzy_replay and cfg.hidden_units == 8
