@@ -72,10 +72,21 @@ def test_noise_bank_serves_the_same_samples_for_any_chunking(chunks: list[int]) 
 
     sos = signal.butter(2, [20, 350], btype="bandpass", fs=1000, output="sos")
     total = sum(chunks)
-    ref = NoiseBank(np.random.default_rng(5), 4, np.arange(1, 5.0), sos, 2, block=300).take(total).copy()
-    bank = NoiseBank(np.random.default_rng(5), 4, np.arange(1, 5.0), sos, 2, block=300)
-    got = np.concatenate([bank.take(n).copy() for n in chunks])
+
+    def ramp(first: int, rows: int) -> np.ndarray:
+        return np.arange(first, first + rows, dtype=float)[:, None]
+
+    def bank() -> NoiseBank:
+        return NoiseBank(np.random.default_rng(5), 4, np.arange(1, 5.0), sos, 2, block=300, walk=(2, 3), deterministic=ramp)
+
+    ref = bank().take(total).copy()
+    b = bank()
+    got = np.concatenate([b.take(n).copy() for n in chunks])
     np.testing.assert_allclose(got, ref, atol=1e-12)
+    # The walk column integrates white noise of SD 3; the last column is white (SD 4) plus the ramp.
+    white = np.random.default_rng(5).standard_normal((max(total, 300), 4))[:total]
+    np.testing.assert_allclose(ref[:, 2], np.cumsum(3.0 * white[:, 2]), atol=1e-9)
+    np.testing.assert_allclose(ref[:, 3], 4.0 * white[:, 3] + np.arange(total), atol=1e-9)
 
 
 def _synth(hum: float = 0.0, noise: float = 0.0, fs: float = 1000.0) -> EmgSynth:

@@ -16,6 +16,8 @@ mains hum at the mains frequency and its third harmonic.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy import signal
 
@@ -81,19 +83,22 @@ def sample_times(n: int, dt_s: float) -> np.ndarray:
     return t
 
 
-def emg_envelope(u: np.ndarray, shape_a: np.ndarray) -> np.ndarray:
+def emg_envelope(u: np.ndarray, shape_a: np.ndarray, expm1_a: np.ndarray | None = None) -> np.ndarray:
     """Normalised EMG amplitude for excitation ``u`` (inverse Lloyd & Besier relation).
 
     Parameters
     ----------
     u : ndarray, shape (..., M), in [0, 1]
     shape_a : ndarray, shape (M,), in [-3, 0)
+    expm1_a : ndarray, shape (M,), optional
+        ``expm1(shape_a)``, precomputed by callers on a hot path.
 
     Returns
     -------
     ndarray, shape (..., M), in [0, 1]; equals ``u`` at 0 and 1, below it in between.
     """
-    return np.log1p(np.minimum(np.maximum(u, 0.0), 1.0) * np.expm1(shape_a)) / shape_a
+    k = np.expm1(shape_a) if expm1_a is None else expm1_a
+    return np.log1p(np.minimum(np.maximum(u, 0.0), 1.0) * k) / shape_a
 
 
 class NoiseBank:
@@ -117,6 +122,12 @@ class NoiseBank:
     n_filtered : int
     block : int
         Rows generated at a time.
+    walk : tuple of 2 int, optional
+        Columns ``walk[0]:walk[1]`` are integrated over rows (a random walk whose increments
+        are the scaled noise), continuing across blocks.
+    deterministic : callable, optional
+        ``deterministic(first_row_index, rows) -> (rows, k)`` added to the last ``k`` columns
+        (e.g. mains hum, a function of the absolute sample index).
     """
 
     def __init__(
@@ -127,6 +138,8 @@ class NoiseBank:
         sos: np.ndarray | None = None,
         n_filtered: int = 0,
         block: int = 2000,
+        walk: tuple[int, int] | None = None,
+        deterministic: Callable[[int, int], np.ndarray] | None = None,
     ) -> None:
         self.rng = rng
         self.width = int(width)
@@ -134,9 +147,13 @@ class NoiseBank:
         self.sos = sos
         self.n_filtered = int(n_filtered) if sos is not None else 0
         self.block = int(block)
+        self.walk = walk
+        self.deterministic = deterministic
         self._zi = None if sos is None else np.zeros((sos.shape[0], 2, self.n_filtered))
+        self._walk_end = np.zeros(0 if walk is None else walk[1] - walk[0])
         self._buf = np.empty((0, self.width))
         self._pos = 0
+        self._generated = 0
 
     def _refill(self, need: int) -> None:
         rest = self._buf[self._pos :]
@@ -145,6 +162,14 @@ class NoiseBank:
         if self.sos is not None and self.n_filtered:
             new[:, : self.n_filtered], self._zi = signal.sosfilt(self.sos, new[:, : self.n_filtered], axis=0, zi=self._zi)
         new *= self.scale
+        if self.walk is not None:
+            lo, hi = self.walk
+            new[:, lo:hi] = self._walk_end + np.cumsum(new[:, lo:hi], axis=0)
+            self._walk_end = new[-1, lo:hi].copy()
+        if self.deterministic is not None:
+            extra = self.deterministic(self._generated, rows)
+            new[:, self.width - extra.shape[1] :] += extra
+        self._generated += rows
         self._buf = np.concatenate([rest, new]) if rest.shape[0] else new
         self._pos = 0
 
@@ -205,8 +230,14 @@ class EmgSynth:
         self.hum_phase = np.asarray(hum_phase, dtype=np.float64)
         self.omega = 2.0 * np.pi * mains_hz / fs_hz
         scale = np.concatenate([np.full(self.n_muscles, unit), self.noise_mv])
-        self._bank = NoiseBank(rng, self.n_muscles + self.n_channels, scale, self.sos, self.n_muscles)
-        self._index = 0
+        self._bank = NoiseBank(
+            rng, self.n_muscles + self.n_channels, scale, self.sos, self.n_muscles, deterministic=self.hum
+        )
+
+    def hum(self, first: int, rows: int) -> np.ndarray:
+        """Mains hum (fundamental and 0.25 x third harmonic) at samples ``first .. first+rows-1``, (rows, C) mV."""
+        phase = self.omega * np.arange(first, first + rows, dtype=np.float64)[:, None]
+        return self.hum_mv * (np.sin(phase + self.hum_phase[0]) + 0.25 * np.sin(3.0 * phase + self.hum_phase[1]))
 
     def synth(self, envelope: np.ndarray, gain: np.ndarray | None = None) -> np.ndarray:
         """Raw EMG for the next samples.
@@ -222,13 +253,9 @@ class EmgSynth:
         -------
         ndarray, shape (n, C), mV
         """
-        n = envelope.shape[0]
-        noise = self._bank.take(n)
+        noise = self._bank.take(envelope.shape[0])
         emg = (envelope * noise[:, : self.n_muscles]) @ self.mixing_t
         if gain is not None:
             emg *= gain
-        emg += noise[:, self.n_muscles :]
-        phase = self.omega * np.arange(self._index, self._index + n, dtype=np.float64)[:, None]
-        emg += self.hum_mv * (np.sin(phase + self.hum_phase[0]) + 0.25 * np.sin(3.0 * phase + self.hum_phase[1]))
-        self._index += n
+        emg += noise[:, self.n_muscles :]  # electrode noise + hum
         return emg

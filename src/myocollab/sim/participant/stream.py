@@ -134,6 +134,7 @@ class ParticipantStream:
         self._ik_cache: tuple[np.ndarray, np.ndarray, bool] = ()  # type: ignore[assignment]
         self._sharing = MuscleSharing(self.n_muscles, traits.a_min)
         self._emd_n = int(round(traits.emd_s * self.fs_hz))
+        self._expm1_a = np.expm1(traits.emg_shape)
         # Session-level properties: electrode placement, hum, sensor biases.
         rng = np.random.default_rng(self._child(0))
         gains = traits.electrode_gain_mv * np.clip(rng.lognormal(0.0, 0.15, self.n_channels), 0.6, 1.6)
@@ -159,7 +160,8 @@ class ParticipantStream:
             [t.goniometer_noise_deg] + [t.imu_noise_deg] * 3 + [t.imu_drift_deg_sqrt_s * np.sqrt(self.dt_s)] * 3
             + [t.force_noise_n] * 3
         )
-        self._sensor_noise = NoiseBank(r_sensor, 10, sensor_sd)
+        # columns: goniometer + IMU white noise (4), IMU drift as a random walk (3), force noise (3)
+        self._sensor_noise = NoiseBank(r_sensor, 10, sensor_sd, walk=(4, 7))
         self._rng_motor = r_motor
         self._emg = EmgSynth(
             self.fs_hz,
@@ -174,7 +176,6 @@ class ParticipantStream:
         self._sharing.reset()
         self._motor = np.zeros(self.n_muscles)
         self._cc_state = 0.0
-        self._imu_drift = np.zeros(3)
         pos = np.asarray(self.config.workspace_center_m if hand_pos_m is None else hand_pos_m, dtype=np.float64)
         self._check_vec(pos, "hand_pos_m")
         self._q = self.arm.inverse_kinematics(pos)
@@ -279,13 +280,11 @@ class ParticipantStream:
         f_true = (a_force * fa + fp) @ (pinv_jt @ r).T - pinv_jt @ tg
         # Sensors.
         gain = np.exp(traits.electrode_posture_gain @ (q - self._q_ref))
-        emg = self._emg.synth(emg_envelope(u, traits.emg_shape), gain)
+        emg = self._emg.synth(emg_envelope(u, traits.emg_shape, self._expm1_a), gain)
         noise = self._sensor_noise.take(n)
         frac = sample_times(n, 1.0 / n)
-        drift = self._imu_drift + np.cumsum(noise[:, 4:7], axis=0)
-        self._imu_drift = drift[-1].copy()
         angles = (q_prev * RAD2DEG + self.angle_bias_deg) + frac * ((q - q_prev) * RAD2DEG) + noise[:, :4]
-        angles[:, 1:] += drift
+        angles[:, 1:] += noise[:, 4:7]  # IMU drift
         f_meas = f_true + self.force_bias_n + noise[:, 7:]
         self._q = q
         self.samples_done += n
