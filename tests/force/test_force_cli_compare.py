@@ -96,3 +96,19 @@ def test_paper_tables_are_complete() -> None:
     assert set(PAPER_TABLE3) == {"aga-tgnn", "fos", "lstm", "deep-lstm"}
     assert PAPER_TABLE3["deep-lstm"]["x"] == (2.082, 2.854, 12.191)
     assert all(len(v) == 3 for t in (PAPER_TABLE2, PAPER_TABLE3) for m in t.values() for v in m.values())
+
+
+def test_per_file_protocol_splits_each_recording_and_aggregates(tmp_path: Path) -> None:
+    from myocollab.experiments.force_compare import run_force_compare_per_file
+
+    recs = [synthetic_recording(6, s, n_channels=4, n_angles=0, n_forces=1).with_meta(source=f"f{s}.npz")
+            for s in (0, 1)]
+    doc = run_force_compare_per_file(recs, tmp_path, test_fraction=0.3, seeds=(0,), models=("fos",),
+                                     feature_config=small_feature_config())
+    assert doc["files"] == ["f0", "f1"]
+    per = [doc["per_file"][f]["fos"]["force1"]["mean_error"] for f in doc["files"]]
+    assert doc["summary"]["fos"]["force1"]["mean_error"]["mean"] == pytest.approx(np.mean(per))
+    assert doc["wins"] == {"fos": 2}
+    # each file's test part is its last 30 %: 1.8 s -> 180 model steps
+    assert np.load(tmp_path / "f0" / "predictions_fos.npz")["force_pred"].shape == (180, 1)
+    assert (tmp_path / "force_compare_per_file.md").is_file()
