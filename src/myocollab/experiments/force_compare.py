@@ -78,7 +78,7 @@ def run_force_compare(
     test: Recording,
     out_dir: str | os.PathLike[str],
     seeds: Sequence[int] = (0, 1, 2),
-    models: Sequence[str] = MODEL_NAMES,
+    models: Sequence[str] | None = None,
     epochs: int | None = None,
     *,
     max_train_s: float | None = None,
@@ -99,8 +99,8 @@ def run_force_compare(
         ``predictions_<model>.npz`` (seed ``seeds[0]``), ``fig_*.png`` and ``models/<model>``.
     seeds : sequence of int
         One training run per seed (FOS: once).
-    models : sequence of str
-        Subset of :data:`~myocollab.force.MODEL_NAMES`.
+    models : sequence of str, optional
+        Subset of :data:`~myocollab.force.MODEL_NAMES` (None: all six).
     epochs : int, optional
         Override the epoch budget of the neural models (a quick demo uses a few).
     max_train_s : float, optional
@@ -122,6 +122,7 @@ def run_force_compare(
         ``{"models": {name: {"per_seed": [...], "summary": {...}, "train_seconds": [...]}},
         "table2": {...}, "table3": {...}, "winner": {...}, "files": [...], "figures": [...]}``.
     """
+    models = tuple(MODEL_NAMES if models is None else models)
     unknown = [m for m in models if m not in MODEL_NAMES]
     if unknown:
         raise ValueError(f"unknown models {unknown}; choose from {', '.join(MODEL_NAMES)}")
@@ -348,7 +349,7 @@ def run_force_compare_per_file(
     *,
     test_fraction: float = 0.3,
     seeds: Sequence[int] = (0, 1, 2),
-    models: Sequence[str] = MODEL_NAMES,
+    models: Sequence[str] | None = None,
     epochs: int | None = None,
     feature_config: FeatureConfig | None = None,
     progress: bool = False,
@@ -363,6 +364,7 @@ def run_force_compare_per_file(
     """
     from myocollab.data.splits import chronological_split
 
+    models = tuple(MODEL_NAMES if models is None else models)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     per_file: dict[str, Any] = {}
