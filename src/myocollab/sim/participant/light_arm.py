@@ -407,8 +407,16 @@ class LightArm:
         self._pk = params.elbow_arm[:, 1]
         self._th = params.elbow_arm[:, 2]
         self._crosses_elbow = np.any(params.elbow_arm[:, :2] != 0.0, axis=1)
+        self._elbow_mask = self._crosses_elbow.astype(np.float64)
+        self._inv_th = 1.0 / self._th
+        self._drop = self._pk - self._ext
+        self._sh_arm = np.asarray(params.shoulder_arm_m)
+        self._sh_slope = np.asarray(params.shoulder_slope_m)
         # Moment arms at the neutral posture (used for the fibre-length integral).
         self._r_neutral = self.moment_arms(Q_NEUTRAL)
+        # d(normalised fibre length)/dq at the neutral posture, (M, 4)
+        self._dl_dq = -self._r_neutral.T / params.fiber_m[:, None]
+        self._fmax_pe = params.fmax_n / (np.exp(_PE_K) - 1.0)
         lu, lf = params.upper_arm_m, params.forearm_m
         #: reachable shell of shoulder-grip distances (elbow inside its limits), m
         self._d_max = (lu + lf) * 0.995
@@ -528,11 +536,9 @@ class LightArm:
         """
         q = _check_q(q)
         r = np.empty((4, len(MUSCLES)))
-        x = (q[0] - self._th) / self._th
-        r[0] = self._pk - (self._pk - self._ext) * x * x
-        r[0, ~self._crosses_elbow] = 0.0
-        p = self.params
-        r[1:] = p.shoulder_arm_m + p.shoulder_slope_m * (q[1:] - Q_NEUTRAL[1:])[:, None]
+        x = (q[0] - self._th) * self._inv_th
+        r[0] = (self._pk - self._drop * (x * x)) * self._elbow_mask
+        r[1:] = self._sh_arm + self._sh_slope * (q[1:] - Q_NEUTRAL[1:])[:, None]
         return r
 
     def normalized_fiber_length(self, q: np.ndarray) -> np.ndarray:
@@ -572,10 +578,9 @@ class LightArm:
         p = self.params
         kin = _kinematics(q, p.upper_arm_m, p.forearm_m)
         jac = _FLIP @ np.array(_point_jacobian(kin, kin[1], distal=True)).T
-        lt = 1.0 + p.length_offset - (self._r_neutral.T @ (q - Q_NEUTRAL)) / p.fiber_m
-        dl = lt - 1.0
-        fa = p.fmax_n * np.exp(-(dl * dl) / _FL_GAMMA)
-        fp = p.fmax_n * (np.exp(_PE_K * np.maximum(dl, 0.0) / _PE_STRAIN0) - 1.0) / (np.exp(_PE_K) - 1.0)
+        dl = p.length_offset + self._dl_dq @ (q - Q_NEUTRAL)  # normalised fibre length - 1
+        fa = p.fmax_n * np.exp(dl * dl * (-1.0 / _FL_GAMMA))
+        fp = self._fmax_pe * np.expm1(np.maximum(dl, 0.0) * (_PE_K / _PE_STRAIN0))
         return jac, self.moment_arms(q), fa, fp, self._gravity(kin)
 
 
