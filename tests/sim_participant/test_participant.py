@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy import signal
 
 from myocollab.config import ANGLE_NAMES, FORCE_NAMES, MUSCLE_NAMES
@@ -184,3 +186,17 @@ def test_config_validation_names_the_field() -> None:
         ParticipantConfig(workspace_half_extent_m=(0.1, 0.0, 0.1))
     with pytest.raises(ValueError, match="admittance_damping"):
         ParticipantConfig(admittance_damping_n_s_m=0.0)
+
+
+@settings(max_examples=6, deadline=None)
+@given(st.floats(min_value=0.05, max_value=0.4), st.floats(min_value=0.05, max_value=0.4))
+def test_session_prefix_does_not_depend_on_its_length(a: float, b: float) -> None:
+    # Lengths on the 10 ms sub-step grid: the session is causal, so the shorter one is a prefix.
+    short, long_ = sorted((round(a, 2), round(a + b, 2)))
+    p = Participant(9)
+    rec_short = p.simulate_session(short, session_seed=4)
+    rec_long = p.simulate_session(long_, session_seed=4)
+    n = rec_short.n_samples
+    np.testing.assert_array_equal(rec_long.emg[:n], rec_short.emg)
+    np.testing.assert_array_equal(rec_long.angles[:n], rec_short.angles)
+    np.testing.assert_array_equal(rec_long.force[:n], rec_short.force)
