@@ -101,7 +101,7 @@ def test_ramming_controller_hits_safety_stop(reward) -> None:
         if term or trunc:
             break
     assert term and info["safety_stop"] and not info["success"]
-    assert info["contact_force_n"] > 50.0
+    assert info["contact_force_n"] > 50.0 and info["safety_reason"] == "contact_force"
 
 
 @pytest.mark.parametrize("seed", [0, 1])

@@ -71,3 +71,27 @@ def test_default_expert_reward_and_criteria() -> None:
     _, r_with, _, _, i_with = env.step(0.01 * sign)
     _, r_against, _, _, i_against = env.step(-0.01 * sign)
     assert r_against < r_with
+
+
+class ConstantSource:
+    def __init__(self, f: float) -> None:
+        self.f = f
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, emg: np.ndarray, angles: np.ndarray | None) -> np.ndarray:
+        return np.array([self.f, 0.0, 0.0])
+
+
+def test_implausible_estimate_is_a_safety_stop(reward) -> None:
+    env = CollabAssemblyEnv(force_source=ConstantSource(60.0), config=SHORT, reward=reward, force_warmup_s=0.0)
+    env.reset(seed=0)
+    _, _, term, trunc, info = env.step(np.zeros(3))
+    assert term and info["safety_stop"] and info["safety_reason"] == "estimated_force"
+    assert env.trial_record().meta["safety_reason"] == "estimated_force"
+    cfg = AssemblyConfig(time_limit_s=1.0, stop_on_estimated_force=False)
+    env = CollabAssemblyEnv(force_source=ConstantSource(60.0), config=cfg, reward=reward, force_warmup_s=0.0)
+    env.reset(seed=0)
+    _, _, term, _, info = env.step(np.zeros(3))
+    assert not term and not info["safety_stop"] and info["safety_reason"] is None

@@ -62,6 +62,9 @@ class AssemblyConfig:
         Peg-fixture contact force that stops the trial at once (paper: 50 N).
     force_sensor_noise_n : float
         Standard deviation of the force-sensor noise on the ``force_path="true"`` route, N.
+    stop_on_estimated_force : bool
+        Also stop (safety stop, failed trial) when the force the controller sees exceeds
+        ``f_stop_n``, as the runtime safety layer does with an implausible estimate.
     """
 
     physics_dt_s: float = 0.002
@@ -82,6 +85,7 @@ class AssemblyConfig:
     time_limit_s: float = 30.0
     f_stop_n: float = F_STOP_N
     force_sensor_noise_n: float = 0.3
+    stop_on_estimated_force: bool = True
 
     def __post_init__(self) -> None:
         def need(ok: bool, msg: str) -> None:

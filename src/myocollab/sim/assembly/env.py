@@ -26,6 +26,7 @@ The participant's identity (operator habits, arm) comes from ``participant_seed`
 from __future__ import annotations
 
 import functools
+import math
 from typing import Any, Protocol
 
 import gymnasium as gym
@@ -215,6 +216,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self._done = False
         self._success = False
         self._safety = False
+        self._safety_reason: str | None = None
         self._t_assembled: float | None = None
         self._peak = 0.0
         self._log: dict[str, list[Any]] = {
@@ -286,6 +288,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self._peak = max(self._peak, contact)
         if contact > self.config.f_stop_n:  # the safety rule holds in both modes
             self._safety = True
+            self._safety_reason = "contact_force"
             phys.hold()
         depth = phys.insertion_depth_m()
         if self.mode == "assembly" and not self._safety and depth > self.config.success_depth_m:
@@ -303,6 +306,16 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         f_obs = self._sense(f_true)
         df = f_obs - self._f_obs
         self._f_obs, self._f_true, self._phase = f_obs, f_true, out.phase
+        if (
+            self.config.stop_on_estimated_force
+            and not self._safety
+            and not self._success
+            and math.sqrt(float(f_obs @ f_obs)) > self.config.f_stop_n
+        ):
+            # as the runtime safety layer does: an implausible force estimate stops the robot
+            self._safety = True
+            self._safety_reason = "estimated_force"
+            phys.hold()
         terminated = self._success or self._safety
         truncated = (not terminated) and self._k >= self.config.max_cycles
         self._done = terminated or truncated
@@ -331,6 +344,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             "stage": out.stage,
             "success": self._success,
             "safety_stop": self._safety,
+            "safety_reason": self._safety_reason,
             "action_nonfinite": sv.nonfinite,
             "action_clamped": sv.clamped,
             "t_s": self._t,
@@ -346,6 +360,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         return {
             "success": self._success,
             "safety_stop": self._safety,
+            "safety_reason": self._safety_reason,
             "assembly_time_s": self._t_assembled,
             "assembly_error_mm": assembly_error_mm(self.physics.position_m()),
             "peak_contact_force_n": self._peak,
@@ -379,6 +394,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             peak_contact_force_n=float(s["peak_contact_force_n"]),
             meta={
                 "participant_seed": self.participant_seed,
+                "safety_reason": self._safety_reason,
                 "force_path": self.force_path,
                 "mode": self.mode,
                 "operator": self.operator_params.to_dict(),
