@@ -240,6 +240,59 @@ def workspace_feasibility(grid: int = 3) -> dict[str, Any]:
     return {"grid": grid, "rows": rows}
 
 
+def observability(seconds: float = 120.0, seed: int = 1) -> dict[str, Any]:
+    """How much of the hand force the six electrodes can explain at best, per backend.
+
+    Runs the free-guiding protocol through the participant stream (as ``simulate_session`` does)
+    and keeps, per 10 ms sub-step, the true activations of all muscles, the noise-free electrode
+    drive ``crosstalk @ a`` (what the EMG envelope follows, before electrode noise and gain), the
+    joint angles and the produced hand force. Fits ordinary least squares on the first half and
+    reports R^2 per axis on the second half for feature sets of increasing richness. A linear
+    fit is a floor on what a learned model can get from the same inputs, and the "all muscles"
+    row shows what is lost by recording six.
+    """
+    from myocollab.sim.participant.protocol import AdmittanceRobot, FreeGuidingProtocol
+
+    out: dict[str, Any] = {}
+    for backend in ("light", "myoarm"):
+        p = Participant(seed, arm=backend)
+        s = p.stream(0)
+        proto = FreeGuidingProtocol(p.config, np.random.default_rng(seed))
+        robot = AdmittanceRobot(p.config)
+        pos = p.workspace_center_m
+        n_sub = int(round(seconds * p.config.share_rate_hz))
+        chunk = p.config.samples_per_solve(1000.0)
+        mix = np.asarray(p.arm.crosstalk())
+        A, E, Q, F = [], [], [], []
+        for k in range(n_sub):
+            demand = proto.demand(k * chunk / 1000.0, pos)
+            o = s.step(pos, demand, chunk)
+            pos = robot.move(o.hand_pos_m, o.force_measured_n.mean(axis=0), chunk / 1000.0)
+            A.append(o.activation[-1])
+            E.append(mix @ o.activation[-1])
+            Q.append(o.q_rad)
+            F.append(o.force_true_n[-1])
+        a, e, q, f = (np.asarray(x) for x in (A, E, Q, F))
+        rec = [list(p.arm.muscle_names).index(m) for m in getattr(p.arm, "recorded_model_muscles", p.arm.recorded_muscles)]
+        sets = {
+            "all muscle activations (M)": a,
+            "recorded muscles' activations (6)": a[:, rec],
+            "electrode drive crosstalk @ a (6)": e,
+            "electrode drive and angles (10)": np.hstack([e, q]),
+        }
+        half = len(f) // 2
+        res: dict[str, list[float]] = {}
+        for name, x in sets.items():
+            X = np.hstack([np.ones((len(x), 1)), x])
+            w = np.linalg.lstsq(X[:half], f[:half], rcond=None)[0]
+            pred = X[half:] @ w
+            ss_res = ((f[half:] - pred) ** 2).sum(axis=0)
+            ss_tot = ((f[half:] - f[half:].mean(axis=0)) ** 2).sum(axis=0)
+            res[name] = (1.0 - ss_res / ss_tot).round(3).tolist()
+        out[backend] = {"muscles": len(p.arm.muscle_names), "r2_test_half": res}
+    return {"seconds": seconds, "seed": seed, "backends": out}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--session-s", type=float, default=300.0, help="free-guiding session length, s")
@@ -250,7 +303,24 @@ def main() -> None:
         action="store_true",
         help="only the +-40 N feasibility over the workspace (writes myoarm_workspace.md/json)",
     )
+    ap.add_argument(
+        "--observability-only",
+        action="store_true",
+        help="only the linear force-observability analysis (writes myoarm_observability.md/json)",
+    )
     args = ap.parse_args()
+    if args.observability_only:
+        ob = observability()
+        args.out.mkdir(parents=True, exist_ok=True)
+        tmp = args.out / "myoarm_observability.json.tmp"
+        tmp.write_text(json.dumps(ob, indent=2))
+        os.replace(tmp, args.out / "myoarm_observability.json")
+        md = _observability_markdown(ob)
+        tmp = args.out / "myoarm_observability.md.tmp"
+        tmp.write_text(md)
+        os.replace(tmp, args.out / "myoarm_observability.md")
+        print(md)
+        return
     if args.workspace_only:
         ws = workspace_feasibility()
         args.out.mkdir(parents=True, exist_ok=True)
@@ -338,6 +408,33 @@ def _markdown(r: dict[str, Any]) -> str:
         "- The assembly environment builds a light participant; for the myoarm row the benchmark replaces "
         "`env._participant` before `reset` (no arm option in the environment yet).",
         "- ForceSource in the assembly rows is a trivial RMS-linear map, not a trained estimator.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _observability_markdown(ob: dict[str, Any]) -> str:
+    lines = [
+        "# How much hand force do six electrodes see? (light vs myoArm)",
+        "",
+        "Command: `.venv/bin/python benchmarks/bench_myoarm.py --observability-only`",
+        "",
+        f"Participant seed {ob['seed']}, session 0, {ob['seconds']:g} s of free guiding, one sample per 10 ms "
+        "sub-step. Ordinary least squares (with intercept) fitted on the first half, R^2 of the produced hand "
+        "force per axis (x, y, z) on the second half. Noise-free signals: this is about what the muscles "
+        "under the electrodes carry, not about EMG noise.",
+        "",
+        "| features | light R^2 (x, y, z) | myoarm R^2 (x, y, z) |",
+        "| --- | --- | --- |",
+    ]
+    b = ob["backends"]
+    for name in b["light"]["r2_test_half"]:
+        lines.append(f"| {name} | {b['light']['r2_test_half'][name]} | {b['myoarm']['r2_test_half'][name]} |")
+    lines += [
+        "",
+        f"Muscles: light {b['light']['muscles']}, myoarm {b['myoarm']['muscles']}. Adding the angles as linear "
+        "terms can lower the held-out R^2 (the second half visits postures the first half did not, and a "
+        "linear posture term extrapolates badly); it is shown for completeness.",
         "",
     ]
     return "\n".join(lines)
