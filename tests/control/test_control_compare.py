@@ -111,3 +111,24 @@ def test_figure12_from_curves(tmp_path: Path) -> None:
     (tmp_path / "curves.json").write_text(json.dumps(curves))
     out = plot_reward_curves(tmp_path / "curves.json", tmp_path / "fig.png")
     assert out.stat().st_size > 1000
+
+
+def test_probe_controllers_are_sanitised_controllers() -> None:
+    from myocollab.experiments.assembly_compare import probe_controllers
+    from myocollab.interfaces import Controller
+
+    ctls = probe_controllers()
+    assert set(ctls) == {"zero speed", "bang-bang 0.02*sign(F)", "proportional 1 mm/s per N"}
+    f = np.array([5.0, -40.0, np.nan])
+    for c in ctls.values():
+        assert isinstance(c, Controller)
+        np.testing.assert_array_equal(c.act(f, np.zeros(3)), np.zeros(3))  # NaN -> no motion
+    np.testing.assert_allclose(ctls["proportional 1 mm/s per N"].act(np.array([5.0, -40.0, 0.0]), np.zeros(3)), [0.005, -0.02, 0.0])
+
+
+@pytest.mark.slow
+def test_reward_probe_runs_both_modes() -> None:
+    from myocollab.experiments.assembly_compare import probe_controllers, reward_probe
+
+    rows = reward_probe({"zero speed": probe_controllers()["zero speed"]}, modes=("pretrain",))
+    assert rows[0]["cycles"] == 600 and len(rows[0]["reward_axes"]) == 3

@@ -147,3 +147,22 @@ def compare(
 
     console.print(Markdown((out / "assembly_compare.md").read_text()))
     console.print(f"written: {out / 'assembly_compare.json'}, .csv, .md, figure13.png; wall {result['wall_seconds']:.0f} s")
+
+
+@assembly_app.command("reward-probe")
+def reward_probe_cmd(
+    checkpoint: Path | None = typer.Option(None, "--checkpoint", help="Also probe a trained controller (model folder)."),
+    participant: int = typer.Option(1, "--participant", help="Simulated participant seed."),
+    seed: int = typer.Option(123, "--seed", help="Episode seed."),
+) -> None:
+    """Mean per-axis expert reward earned by fixed policies (which behaviour does Eq. 18 prefer?)."""
+    from myocollab.experiments.assembly_compare import probe_controllers, reward_probe
+
+    if checkpoint is not None and not (checkpoint / "model.pt").is_file():
+        fail(f"{checkpoint} holds no model.pt")
+    rows = reward_probe(probe_controllers(checkpoint), participant_seed=participant, seed=seed)
+    console.print("| mode | controller | mean reward per axis (x, y, z) | success | cycles |")
+    console.print("|---|---|---|---|---|")
+    for r in rows:
+        ra = ", ".join(f"{v:.2f}" for v in r["reward_axes"])
+        console.print(f"| {r['mode']} | {r['controller']} | {ra} | {r['success']} | {r['cycles']} |")

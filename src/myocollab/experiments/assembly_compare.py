@@ -509,3 +509,76 @@ __all__ = [
     "table_markdown",
     "table_csv",
 ]
+
+
+def reward_probe(
+    controllers: dict[str, Any],
+    participant_seed: int = 1,
+    seed: int = 123,
+    modes: Sequence[str] = ("pretrain", "assembly"),
+) -> list[dict[str, Any]]:
+    """Mean per-axis expert reward (Eq. 18) that fixed controllers earn in one episode per mode.
+
+    A diagnostic of the reward itself: which behaviour does the per-cycle reward prefer? Uses
+    the environment's default criteria and the true-force path; one episode per (mode,
+    controller) with ``env.reset(seed=seed)``.
+
+    Returns
+    -------
+    list of dict
+        ``mode``, ``controller``, ``reward_axes`` (3,), ``success``, ``cycles``.
+    """
+    from myocollab.sim.assembly.env import CollabAssemblyEnv
+
+    rows = []
+    for mode in modes:
+        for name, ctl in controllers.items():
+            env = CollabAssemblyEnv(participant_seed=participant_seed, mode=mode)
+            obs, _ = env.reset(seed=seed)
+            ctl.reset()
+            rs: list[np.ndarray] = []
+            info: dict[str, Any] = {}
+            done = False
+            while not done:  # bounded by the time limit
+                obs, _, te, tr, info = env.step(ctl.act(obs[:3], obs[3:6]))
+                rs.append(info["reward_axes"])
+                done = bool(te or tr)
+            env.close()
+            rows.append({
+                "mode": mode,
+                "controller": name,
+                "reward_axes": np.mean(rs, axis=0).tolist(),
+                "success": bool(info["trial"]["success"]),
+                "cycles": len(rs),
+            })
+    return rows
+
+
+class FunctionController:
+    """A fixed force-to-speed map as a Controller (for :func:`reward_probe`)."""
+
+    def __init__(self, fn: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> None:
+        self.fn = fn
+
+    def reset(self) -> None:
+        """Stateless."""
+
+    def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        """``sanitize_velocity(fn(F, dF))``."""
+        from myocollab.safety import sanitize_velocity
+
+        return sanitize_velocity(self.fn(np.asarray(force_n), np.asarray(dforce_n))).velocity_m_s
+
+
+def probe_controllers(checkpoint: str | Path | None = None) -> dict[str, Any]:
+    """The fixed policies of the reward probe: zero, sign (bang-bang), 1 mm/s/N, and optionally a checkpoint."""
+    ctls: dict[str, Any] = {
+        "zero speed": FunctionController(lambda f, df: np.zeros(3)),
+        "bang-bang 0.02*sign(F)": FunctionController(lambda f, df: 0.02 * np.sign(f)),
+        "proportional 1 mm/s per N": FunctionController(lambda f, df: 0.001 * f),
+    }
+    if checkpoint is not None:
+        from myocollab.control.actor_critic import ImitationACController
+
+        ctls[f"learned ({Path(checkpoint).name})"] = ImitationACController.load(checkpoint)
+    return ctls
