@@ -8,7 +8,8 @@ sent (exact per-cycle values, not histogram bins). Three force sources:
 
 * ``stream``  - the newest sample of a force stream (no model: the loop's own overhead);
 * ``fos``     - the FOS estimator (fast linear baseline);
-* ``aga-tgnn`` - the paper's AGA-TGNN (small, 3 training epochs; speed does not depend on accuracy).
+* ``aga-tgnn`` - the paper's AGA-TGNN (small, 3 training epochs; speed does not depend on accuracy);
+* ``stream`` without the fuzzy sub-motion classifier, to show its share.
 
     .venv/bin/python benchmarks/bench_runtime.py
 
@@ -37,7 +38,7 @@ from myocollab.runtime.sources import ArraySource
 REPO = Path(__file__).resolve().parents[1]
 
 
-def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float) -> dict[str, object]:  # type: ignore[no-untyped-def]
+def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classify: bool = True) -> dict[str, object]:  # type: ignore[no-untyped-def]
     from myocollab.force.streaming import StreamingForceEstimator
 
     clock = PerfClock()
@@ -50,7 +51,7 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float) -> dic
         force_stream=force_stream,
         force_source=NullForceSource() if model is None else StreamingForceEstimator(model),
         controller=ctrl,
-        classifier=classifier,
+        classifier=classifier if classify else None,
         robot=KinematicRobot(clock),
         clock=clock,
         cycle_s=cycle_s,
@@ -67,7 +68,7 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float) -> dic
     c = np.array(comp[1:]) * 1e3  # the first cycle carries start-up effects
     st = np.array(stage[1:]) * 1e3
     return {
-        "force": force_kind,
+        "force": force_kind if classify else f"{force_kind} (no fuzzy classifier)",
         "cycle_ms": cycle_s * 1e3,
         "cycles": stats.cycles,
         "deadline_misses": stats.deadline_misses,
@@ -102,13 +103,14 @@ def main() -> None:
         models[name] = make_estimator(name, **hp).fit(train)
         fit_s[name] = time.perf_counter() - t
     cases = []
-    for kind, model in models.items():
+    plan = [(kind, model, True) for kind, model in models.items()] + [("stream", None, False)]
+    for kind, model, classify in plan:
         for cycle_s, seconds in ((0.05, args.seconds_50ms), (0.001, args.seconds_1ms)):
-            res = run_case(test, kind, model, cycle_s, seconds)
+            res = run_case(test, kind, model, cycle_s, seconds, classify)
             cases.append(res)
             comp = res["compute_ms"]
             assert isinstance(comp, dict)
-            print(f"{kind:>9} {cycle_s * 1e3:>4.0f} ms: p50 {comp['p50']:.3f} p99 {comp['p99']:.3f} max {comp['max']:.3f} ms, misses {res['deadline_misses']}/{res['cycles']}")
+            print(f"{res['force']:>9} {cycle_s * 1e3:>4.0f} ms: p50 {comp['p50']:.3f} p99 {comp['p99']:.3f} max {comp['max']:.3f} ms, misses {res['deadline_misses']}/{res['cycles']}")
     load = os.getloadavg()
     out = {
         "command": ".venv/bin/python benchmarks/bench_runtime.py",
@@ -129,7 +131,7 @@ def main() -> None:
         "Compute latency = cycle start -> velocity command sent (inputs, force, Delta F, fuzzy, ADC, safety, robot).",
         "In-process sources (no LSL). Target at 1 ms cycles: p99 <= 0.5 ms.",
         "",
-        "| force source | cycle | cycles | p50 ms | p99 ms | max ms | deadline misses | force-stage p50 / p99 ms |",
+        "| force source | cycle | cycles | p50 ms | p99 ms | max ms | deadline misses | stage p50 ms: inputs / force / fuzzy / control / safety / send |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in cases:
@@ -138,7 +140,7 @@ def main() -> None:
         assert isinstance(c, dict) and isinstance(s50, dict) and isinstance(s99, dict)
         lines.append(
             f"| {r['force']} | {r['cycle_ms']:g} ms | {r['cycles']} | {c['p50']:.3f} | {c['p99']:.3f} | {c['max']:.3f} | "
-            f"{r['deadline_misses']} | {s50['force']:.3f} / {s99['force']:.3f} |"
+            f"{r['deadline_misses']} | " + " / ".join(f"{s50[k]:.3f}" for k in ("inputs", "force", "classify", "control", "safety", "sent")) + " |"
         )
     lines.append("")
     args.out.with_suffix(".md").write_text("\n".join(lines))

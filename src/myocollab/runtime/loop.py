@@ -47,6 +47,9 @@ log = logging.getLogger("myocollab.runtime")
 #: Clock reads taken in every cycle, in order.
 STAGES: tuple[str, ...] = ("start", "inputs", "force", "classify", "control", "safety", "sent")
 
+_CLAMPED = int(Stop.CLAMPED)
+_FLAG_BITS: tuple[tuple[int, str], ...] = tuple((int(f), str(f.name)) for f in Stop if f)
+
 #: ``input_event`` codes stored per stream and cycle (what replay must reproduce).
 EVENT_OK, EVENT_CHANNELS, EVENT_LOST = 0, 1, 2
 
@@ -146,7 +149,7 @@ class CycleRecord:
 
     @property
     def stopped(self) -> bool:
-        return bool(Stop(self.flags) & ~(Stop.CLAMPED))
+        return bool(self.flags & ~_CLAMPED)
 
 
 @dataclass
@@ -180,12 +183,12 @@ class LoopStats:
         self.wake_jitter.add(rec.t_stage_s[0] - rec.t_sched_s)
         for i, name in enumerate(STAGES[1:], start=1):
             self.stages[name].add(rec.t_stage_s[i] - rec.t_stage_s[i - 1])
-        if rec.stopped:
-            self.stopped_cycles += 1
-        for flag in Stop:
-            if flag and rec.flags & flag:
-                key = str(flag.name)
-                self.flag_counts[key] = self.flag_counts.get(key, 0) + 1
+        if rec.flags:
+            if rec.flags & ~_CLAMPED:
+                self.stopped_cycles += 1
+            for bit, key in _FLAG_BITS:
+                if rec.flags & bit:
+                    self.flag_counts[key] = self.flag_counts.get(key, 0) + 1
 
     def summary(self) -> dict[str, object]:
         """JSON-ready summary (latencies in ms)."""

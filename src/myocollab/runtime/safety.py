@@ -21,6 +21,7 @@ Every transition into a stop is logged once with its reason.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 from dataclasses import dataclass
 from enum import IntFlag
@@ -52,6 +53,10 @@ class Stop(IntFlag):
 LATCHING = Stop.OPERATOR | Stop.FORCE | Stop.CONTACT | Stop.FAULT
 #: Reasons that zero the command (CLAMPED only limits it).
 STOPPING = LATCHING | Stop.WATCHDOG | Stop.OVERRUN | Stop.NONFINITE_FORCE | Stop.NONFINITE_VELOCITY
+_TRANSIENT = int(Stop.WATCHDOG | Stop.OVERRUN | Stop.NONFINITE_FORCE | Stop.NONFINITE_VELOCITY)
+_STOPPING = int(STOPPING)
+_WATCHDOG, _OVERRUN, _CLAMPED = int(Stop.WATCHDOG), int(Stop.OVERRUN), int(Stop.CLAMPED)
+_NONFINITE_FORCE, _NONFINITE_VELOCITY = int(Stop.NONFINITE_FORCE), int(Stop.NONFINITE_VELOCITY)
 
 
 @dataclass(frozen=True)
@@ -120,7 +125,8 @@ class SafetyLayer:
         self.latch_message = ""
         self.stale_cycles: dict[str, int] = {}
         self._was_stopped = False
-        self._active_logged = Stop.NONE
+        self._active_logged = 0
+        self._stop_after = self.config.deadline_policy == "stop-after"
 
     def latch(self, reason: Stop, message: str) -> None:
         """Latch ``reason`` (e.g. an input fault seen by the loop) with a log line."""
@@ -158,21 +164,18 @@ class SafetyLayer:
             The stop button is pressed.
         """
         cfg = self.config
-        flags = Stop.NONE
         if operator_stop:
             self.latch(Stop.OPERATOR, "operator stop")
         f = np.asarray(force_n, dtype=np.float64).reshape(-1)
-        finite_force = bool(np.all(np.isfinite(f)))
-        if finite_force and float(np.linalg.norm(f)) > cfg.f_stop_n:
-            self.latch(
-                Stop.FORCE,
-                f"estimated force |F| = {np.linalg.norm(f):.1f} N exceeds {cfg.f_stop_n:g} N",
-            )
+        f_norm = math.sqrt(float(f @ f))  # NaN when any element is NaN, inf with inf
+        finite_force = math.isfinite(f_norm)
+        if finite_force and f_norm > cfg.f_stop_n:
+            self.latch(Stop.FORCE, f"estimated force |F| = {f_norm:.1f} N exceeds {cfg.f_stop_n:g} N")
         c = np.asarray(contact_force_n, dtype=np.float64).reshape(-1)
-        c_norm = float(np.linalg.norm(c)) if np.all(np.isfinite(c)) else np.inf
-        if c_norm > cfg.f_stop_n:
+        c_norm = math.sqrt(float(c @ c))
+        if not c_norm <= cfg.f_stop_n:  # also NaN: an unknown contact force stops
             self.latch(Stop.CONTACT, f"contact force |F| = {c_norm:.1f} N exceeds {cfg.f_stop_n:g} N")
-        flags |= self.latched
+        flags = int(self.latched)  # plain ints in the hot path (IntFlag arithmetic is slow)
         stale_names = []
         for name, ok in fresh.items():
             n = 0 if ok else self.stale_cycles.get(name, 0) + 1
@@ -180,27 +183,28 @@ class SafetyLayer:
             if n >= cfg.watchdog_cycles:
                 stale_names.append(f"{name} ({n} cycles)")
         if stale_names:
-            flags |= Stop.WATCHDOG
-        if cfg.deadline_policy == "stop-after" and late_streak >= cfg.max_consecutive_overruns:
-            flags |= Stop.OVERRUN
+            flags |= _WATCHDOG
+        if self._stop_after and late_streak >= cfg.max_consecutive_overruns:
+            flags |= _OVERRUN
         if not finite_force:
-            flags |= Stop.NONFINITE_FORCE
+            flags |= _NONFINITE_FORCE
         sanitized = sanitize_velocity(requested_m_s, cfg.v_max_m_s)
         if sanitized.nonfinite:
-            flags |= Stop.NONFINITE_VELOCITY
+            flags |= _NONFINITE_VELOCITY
         if sanitized.clamped:
-            flags |= Stop.CLAMPED
-        stopped = bool(flags & STOPPING)
-        self._log_transitions(flags, stale_names, late_streak)
+            flags |= _CLAMPED
+        stopped = bool(flags & _STOPPING)
+        transient = flags & _TRANSIENT
+        if transient != self._active_logged:
+            self._log_transitions(transient, stale_names, late_streak)
         newly = stopped and not self._was_stopped
         self._was_stopped = stopped
         v = np.zeros(3) if stopped else sanitized.velocity_m_s
-        return SafetyDecision(v, flags, stopped, newly)
+        return SafetyDecision(v, Stop(flags), stopped, newly)
 
-    def _log_transitions(self, flags: Stop, stale: list[str], late_streak: int) -> None:
-        transient = flags & (Stop.WATCHDOG | Stop.OVERRUN | Stop.NONFINITE_FORCE | Stop.NONFINITE_VELOCITY)
-        started = transient & ~self._active_logged
-        ended = self._active_logged & ~transient
+    def _log_transitions(self, transient: int, stale: list[str], late_streak: int) -> None:
+        started = Stop(transient & ~self._active_logged)
+        ended = Stop(self._active_logged & ~transient)
         if started & Stop.WATCHDOG:
             log.warning("SAFETY STOP (watchdog): no fresh sample from %s", ", ".join(stale))
         if started & Stop.OVERRUN:
@@ -212,4 +216,4 @@ class SafetyLayer:
         for reason in (Stop.WATCHDOG, Stop.OVERRUN, Stop.NONFINITE_FORCE, Stop.NONFINITE_VELOCITY):
             if ended & reason:
                 log.info("safety: %s cleared", reason.name)
-        self._active_logged = Stop(transient)
+        self._active_logged = int(transient)

@@ -266,6 +266,11 @@ class InputGuard:
         m = x.shape[0]
         if m == 0:
             return GuardResult(x, ts, 0, 0, 0)
+        # fast path: all finite, strictly increasing and after the newest accepted sample
+        if ts[0] > self.last_t_s and np.isfinite(x).all() and (m == 1 or bool((ts[1:] > ts[:-1]).all())):
+            if np.isfinite(ts[-1]):
+                self.last_t_s = float(ts[-1])
+                return GuardResult(x, ts, m, 0, 0)
         finite = np.all(np.isfinite(x), axis=1) & np.isfinite(ts)
         # Timestamps must exceed the running maximum (of earlier chunks and earlier rows).
         prev_max = np.maximum.accumulate(np.concatenate(([self.last_t_s], ts[:-1])))
