@@ -336,3 +336,15 @@ def test_angle_map_round_trip_and_singularity() -> None:
     # humerus across the front of the trunk: beyond MoBL's plane-of-elevation range
     with pytest.raises(ValueError, match="outside the model's ranges"):
         arm.moment_arms(np.radians([90.0, -5.0, 2.0, 10.0]))
+
+
+def test_girdle_follows_the_model_equality_constraints(arm: MyoArm, postures: list[np.ndarray]) -> None:
+    """The dependent joints we set satisfy MuJoCo's own joint-equality constraints."""
+    import mujoco
+
+    for q in postures:
+        m, d = arm.mujoco_state(q)
+        mujoco.mj_forward(m, d)
+        eq_rows = d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        assert eq_rows.sum() == m.neq
+        np.testing.assert_allclose(d.efc_pos[eq_rows], 0.0, atol=1e-12)

@@ -117,8 +117,8 @@ CROSSTALK_NEIGHBOURS: Mapping[str, Mapping[str, float]] = {
 #: Independent model joints driven by the recording's four angles (order of ``q_model``).
 MODEL_JOINTS: tuple[str, ...] = ("elbow_flexion_r", "elv_angle_r", "shoulder_elv_r", "shoulder_rot_r")
 
-#: Joints held away from 0 rad at the neutral pose (all other non-driven joints are 0):
-#: forearm mid-prone (hand-shake grip of a handle) and fingers closed around it.
+#: Joints of the neutral pose listed explicitly (all other non-driven joints are 0 rad): forearm
+#: rotation at the model's zero and the fingers' MCP and PIP joints closed around a handle.
 NEUTRAL_JOINTS: Mapping[str, float] = {
     "pro_sup_r": 0.0,
     "mcp2_flexion_r": 0.8,
@@ -197,10 +197,12 @@ def _silence_mujoco_warnings() -> Any:
 def _prune(spec: Any) -> None:
     """Delete the actuators outside :data:`MYOARM_MUSCLES` and every tendon none of the kept ones pulls.
 
-    Forearm and hand muscles act on joints held at the neutral pose; their passive torque on the
-    four driven joints is zero to 1e-3 N m over the comfort box (checked by the tests against
-    the full model), and the glenohumeral ligament tendons carry no stiffness. Pruning makes a
-    posture evaluation about three times faster.
+    Forearm and hand muscles act on joints held at the neutral pose; their passive force has no
+    moment on the four driven joints anywhere in :data:`COMFORT_BOX_MODEL` (0 N m at 300 random
+    postures of the full model; only SUP is stretched, and it acts on forearm rotation alone),
+    and the glenohumeral ligament tendons carry no stiffness. The tests check that every
+    quantity of the kept muscles is identical with and without pruning. Pruning makes a posture
+    evaluation about three times faster.
     """
     keep = set(MYOARM_MUSCLES)
     kept_tendons: set[str] = set()
@@ -273,6 +275,9 @@ def _compiled(prune: bool = True) -> _Compiled:
                 raise RuntimeError(
                     f"myoArm equality {e} couples joint {j1} to {j2}, which is not one of {MODEL_JOINTS}"
                 )
+            if model.qpos0[model.jnt_qposadr[j1]] != 0.0 or model.qpos0[model.jnt_qposadr[j2]] != 0.0:
+                # MuJoCo's joint equality is polynomial in offsets from qpos0; all zero in myoArm
+                raise RuntimeError(f"myoArm equality {e} has joints with non-zero reference positions")
             couplings.append(
                 (
                     int(model.jnt_qposadr[j1]),
