@@ -348,3 +348,28 @@ def test_girdle_follows_the_model_equality_constraints(arm: MyoArm, postures: li
         eq_rows = d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
         assert eq_rows.sum() == m.neq
         np.testing.assert_allclose(d.efc_pos[eq_rows], 0.0, atol=1e-12)
+
+
+def test_dropped_muscles_exert_no_torque_on_the_driven_joints() -> None:
+    """The 40 forearm/hand muscles left out of M have no passive moment on the 4 driven joints."""
+    import mujoco
+
+    from myocollab.sim.participant import myoarm
+
+    ev = myoarm._Evaluator(prune=False)
+    m, d = ev.c.model, ev.data
+    keep = set(MYOARM_MUSCLES)
+    dropped = [i for i in range(m.nu) if mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i) not in keep]
+    assert len(dropped) == m.nu - len(MYOARM_MUSCLES) == 40
+    lo, hi = myoarm.COMFORT_BOX_MODEL
+    moment = np.zeros((m.nu, m.nv))
+    for qm in np.random.default_rng(5).uniform(lo, hi, size=(30, 4)):
+        C = ev.kin_model(qm)
+        mujoco.mj_tendon(m, d)
+        mujoco.mj_transmission(m, d)
+        d.act[:] = 0.0
+        d.actuator_velocity[:] = 0.0
+        mujoco.mj_fwdActuation(m, d)
+        mujoco.mju_sparse2dense(moment, d.actuator_moment, d.moment_rownnz, d.moment_rowadr, d.moment_colind)
+        tau = C.T @ (moment[dropped].T @ d.actuator_force[dropped])
+        np.testing.assert_allclose(tau, 0.0, atol=1e-9)
