@@ -57,3 +57,42 @@ def test_registry_builds_light_and_accepts_new_backends() -> None:
         make_arm("broken_for_test", np.random.default_rng(0))
     with pytest.raises(ValueError, match="name"):
         register_arm("", make_light_arm)
+
+
+def test_all_config_fields_are_validated_by_name() -> None:
+    cases = {
+        "share_rate_hz": {"share_rate_hz": 0.0},
+        "rest_probability": {"rest_probability": 1.0},
+        "ramp_s": {"ramp_s": (0.0, 1.0)},
+        "wobble_fraction": {"wobble_fraction": -0.1},
+        "v_max_m_s": {"v_max_m_s": 0.0},
+        "workspace_center_m": {"workspace_center_m": (0.5, float("nan"), 0.3)},
+        "mains_hz": {"mains_hz": 0.0},
+    }
+    for field, kwargs in cases.items():
+        with pytest.raises(ValueError, match=field):
+            ParticipantConfig(**kwargs)
+    assert ParticipantConfig().samples_per_solve(2000.0) == 20
+
+
+def test_neuromuscular_params_are_validated_by_name() -> None:
+    from dataclasses import replace
+
+    from myocollab.sim.participant import NeuromuscularParams
+
+    good = NeuromuscularParams.sample(np.random.default_rng(0), n_muscles=15, n_channels=6)
+    assert good.a_min.shape == (15,) and good.electrode_posture_gain.shape == (6, 4)
+    cases = {
+        "a_min": {"a_min": np.full(15, 0.5)},
+        "emg_shape": {"emg_shape": np.full(15, 0.5)},
+        "tau_act_s": {"tau_act_s": 0.0},
+        "emd_s": {"emd_s": -0.01},
+        "cocontraction": {"cocontraction": 0.9},
+        "electrode_posture_gain": {"electrode_posture_gain": np.zeros((6, 3))},
+        "electrode_gain_mv": {"electrode_gain_mv": np.array([np.inf] * 6)},
+    }
+    for field, kwargs in cases.items():
+        with pytest.raises(ValueError, match=field):
+            replace(good, **kwargs)
+    other = NeuromuscularParams.sample(np.random.default_rng(1), n_muscles=15, n_channels=6)
+    assert other.cocontraction != good.cocontraction
