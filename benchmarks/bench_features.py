@@ -122,6 +122,12 @@ def main() -> None:
     fz, vz = rng.normal(size=3), rng.normal(scale=0.01, size=3)
     reward = _summary_us(*_per_call_us(lambda: rew.step(fz, vz), calls, reps))
 
+    # calibration: what a trivial numpy call and a plain memory pass cost on this machine right now
+    a6 = np.ones(6)
+    tiny = _summary_us(*_per_call_us(lambda: np.add(a6, a6), calls, reps))
+    copy_rate = _summary_rate(n_scalar, *_times(lambda: x.copy(), reps))
+    calibration = {"tiny_numpy_call": tiny, "array_copy": copy_rate}
+
     load_after = os.getloadavg()
     result = {
         "command": ".venv/bin/python benchmarks/bench_features.py" + (" --quick" if args.quick else ""),
@@ -138,6 +144,7 @@ def main() -> None:
         "batch": {"rows": rows, "channels": 6, "fs_hz": fs, "repeats": reps, **batch},
         "streaming_50x6": {"calls": calls, "repeats": reps, **stream},
         "expert_reward_step": {"window_cycles": 20, "calls": calls, "repeats": reps, **reward},
+        "calibration": calibration,
         "targets": {"batch_rms_lpf_msamples_per_s": 50.0, "stream_us_per_chunk": 20.0},
     }
     OUT.mkdir(parents=True, exist_ok=True)
@@ -166,6 +173,8 @@ def main() -> None:
            for k, v in stream.items()]
     md += ["", f"ExpertReward.step (window 20): best {reward['best_wall_us']:.1f} us wall, median "
            f"{reward['median_wall_us']:.1f} us, best {reward['best_cpu_us']:.1f} us CPU.", "",
+           f"Calibration at the same time: one numpy call on 6 elements (np.add) {tiny['best_cpu_us']:.2f} us CPU; "
+           f"copying the batch array {copy_rate['best_cpu_msamples_per_s']:.0f} M samples/s CPU.", "",
            "CPU time counts only the time this process ran, so it is less disturbed by other jobs on the shared "
            "machine than wall time; both are best-of-repeats unless marked median.", ""]
     (OUT / "bench_features.md").write_text("\n".join(md))
