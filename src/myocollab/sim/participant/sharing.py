@@ -37,6 +37,20 @@ def _solve_pd(m: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     return np.asarray(x)
 
 
+_REG: dict[tuple[int, float], np.ndarray] = {}
+
+
+def _regulariser(k: int, rho: float) -> np.ndarray:
+    """``I / rho`` (cached, read-only)."""
+    reg = _REG.get((k, rho))
+    if reg is None:
+        reg = np.eye(k) / rho
+        reg.setflags(write=False)
+        if len(_REG) < 64:
+            _REG[(k, rho)] = reg
+    return reg
+
+
 def solve_sharing_dual(
     a_mat: np.ndarray,
     b: np.ndarray,
@@ -80,15 +94,16 @@ def solve_sharing_dual(
     """
     k = b.shape[0]
     mu = np.zeros(k) if mu0 is None else np.array(mu0, dtype=np.float64)
-    reg = np.eye(k) / rho
+    reg = _regulariser(k, rho)
     inv_rho = 1.0 / rho
+    at = a_mat.T
 
     def phi(m: np.ndarray) -> float:
-        s = a_mat.T @ m
+        s = at @ m
         psi = np.where(s < lb, s * lb - 0.5 * lb * lb, np.where(s > ub, s * ub - 0.5 * ub * ub, 0.5 * s * s))
         return 0.5 * inv_rho * float(m @ m) - float(b @ m) + float(psi.sum())
 
-    s = a_mat.T @ mu
+    s = at @ mu
     x = np.minimum(np.maximum(s, lb), ub)
     below, above = s <= lb, s >= ub
     key = below.tobytes() + above.tobytes()
@@ -102,7 +117,7 @@ def solve_sharing_dual(
         step = _solve_pd(reg + af @ af.T, -grad)
         t = 1.0
         new_mu = mu + step
-        s = a_mat.T @ new_mu
+        s = at @ new_mu
         new_below, new_above = s <= lb, s >= ub
         new_key = new_below.tobytes() + new_above.tobytes()
         same_piece = new_key == key
@@ -119,7 +134,7 @@ def solve_sharing_dual(
                 t *= 0.5
                 new_mu = mu + t * step
             if t != 1.0:
-                s = a_mat.T @ new_mu
+                s = at @ new_mu
                 new_below, new_above = s <= lb, s >= ub
                 new_key = new_below.tobytes() + new_above.tobytes()
         mu = new_mu
@@ -219,11 +234,10 @@ class MuscleSharing:
         """
         a_mat = moment_arms * f_active_max  # (4, M): torque per unit activation
         demand = jac.T @ hand_force_n + tau_gravity - moment_arms @ f_passive
-        cap_abs = np.abs(a_mat).sum(axis=1)  # cap_pos + cap_neg
-        cap_sum = a_mat.sum(axis=1)  # cap_pos - cap_neg
-        cap = 0.5 * (cap_abs + np.where(demand >= 0, cap_sum, -cap_sum)) + 1e-9
-        scale = 2.0 / (cap_abs + 1e-9)
-        effort = float(np.max(np.abs(demand) / cap))
+        cap_abs = np.abs(a_mat).sum(axis=1) + 1e-9  # cap_pos + cap_neg
+        cap = 0.5 * (cap_abs + np.sign(demand) * a_mat.sum(axis=1))  # capacity in the demanded direction
+        scale = 2.0 / cap_abs
+        effort = float(np.max(np.abs(demand) / (cap + 1e-9)))
         kappa = min(max(cocontraction, 0.0), 0.5)
         floor = np.minimum(self.a_min + kappa * min(effort, 1.0), 0.6)
         a, self._mu, _ = solve_sharing_dual(
