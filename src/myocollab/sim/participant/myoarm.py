@@ -702,9 +702,10 @@ class MyoArm:
     Notes
     -----
     All queries take the recording's angles ``q`` (4,) rad. Each distinct posture costs one
-    MuJoCo evaluation (kinematics, tendons, transmission, two ``mj_fwdActuation`` and one
-    ``mj_rne``, about 0.15 ms); results are kept in an LRU cache so the five quantities of one
-    posture cost one evaluation.
+    evaluation (the angle map by Newton's method, then MuJoCo kinematics, tendons, transmission,
+    two ``mj_fwdActuation``, ``mj_rne`` and the Jacobians; about 0.5 ms CPU, see
+    ``benchmarks/bench_myoarm.py``); results are kept in an LRU cache so the five quantities of
+    one posture (:meth:`posture_terms`) cost one evaluation.
     """
 
     muscle_names: tuple[str, ...] = MYOARM_MUSCLES
