@@ -115,3 +115,11 @@ def test_load_config_errors(tmp_path: Path) -> None:
     bad.write_text("cycle_s = = 1")
     with pytest.raises(ValueError, match=r"bad\.toml: cannot parse"):
         load_config(bad)
+
+
+def test_classifier_can_be_switched_off() -> None:
+    from myocollab.runtime.factory import build_pipeline
+
+    assert build_pipeline(RuntimeConfig()).classifier is not None
+    off = config_from_dict({"controller": {"classify_submotion": False}})
+    assert build_pipeline(off).classifier is None

@@ -144,6 +144,10 @@ class ControllerConfig:
     force_max_n, dforce_max_n : float
         Preset maxima of the fuzzy sub-motion classifier (Eq. 22), N and N per cycle; an
         actor-critic checkpoint brings its own and overrides these.
+    classify_submotion : bool
+        Classify the sub-motion every cycle (logged and shown; the deployed controllers do not
+        need it). It is the largest single cost of a cycle without a model (~0.25 ms here, see
+        ``docs/results/runtime_bench.md``); switch it off for 1 ms cycles.
     """
 
     kind: str = "adc"
@@ -154,6 +158,7 @@ class ControllerConfig:
     adc_f_max_n: float = 15.0
     force_max_n: float = 10.0
     dforce_max_n: float = 1.0
+    classify_submotion: bool = True
 
     def __post_init__(self) -> None:
         for name in ("adc_kp_min_mm_s_n", "adc_kp_max_mm_s_n", "adc_f_max_n", "force_max_n", "dforce_max_n"):

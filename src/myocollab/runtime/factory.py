@@ -110,7 +110,7 @@ def build_pipeline(cfg: RuntimeConfig, model_path: str | None = None, controller
     return Pipeline(
         force_source=force,
         controller=ctrl,
-        classifier=classifier,
+        classifier=classifier if ccfg.classify_submotion else None,
         description={
             "force": cfg.force.kind if not model_path else "model",
             "force_model": model_path or cfg.force.model_path,
