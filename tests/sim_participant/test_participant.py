@@ -27,6 +27,8 @@ def test_recording_shapes_units_and_meta(rec) -> None:
     assert rec.meta["source"] == "simulated" and rec.meta["arm"] == "light"
     assert rec.meta["seeds"] == {"participant": 3, "session": 1}
     assert rec.meta["participant"] == "sim3" and rec.meta["session"] == "s1"
+    assert rec.meta["body"]["height_m"] == pytest.approx(Participant(3).arm.params.height_m, abs=1e-3)
+    assert 0.0 < rec.meta["neuromuscular"]["cocontraction"] <= 0.5
     assert all(np.all(np.isfinite(a)) for a in (rec.emg, rec.angles, rec.force))
 
 

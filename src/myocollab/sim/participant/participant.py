@@ -60,6 +60,15 @@ class Participant:
     def _seq(self, *key: int) -> np.random.SeedSequence:
         return np.random.SeedSequence(entropy=self.seed, spawn_key=key)
 
+    def body_summary(self) -> dict[str, float]:
+        """Headline anthropometry of the arm backend (empty when the backend offers none)."""
+        params = getattr(self.arm, "params", None)
+        summary = getattr(params, "summary", None)
+        if not callable(summary):
+            return {}
+        out = summary()
+        return {str(k): float(v) for k, v in out.items()} if isinstance(out, dict) else {}
+
     # ------------------------------------------------------------------ workspace
     @property
     def workspace_center_m(self) -> np.ndarray:
@@ -143,7 +152,7 @@ class Participant:
             if progress is not None and (k >= next_report or k == n_total):
                 progress(k, n_total)
                 next_report = k + report_every
-        warnings = []
+        warnings: list[str] = []
         if out_of_reach:
             warnings.append(f"{out_of_reach} sub-steps had the hand out of reach (projected onto reach)")
         return Recording(
@@ -163,6 +172,8 @@ class Participant:
                 "seeds": {"participant": self.seed, "session": session_seed},
                 "protocol": "free_guiding",
                 "simulator_version": SIMULATOR_VERSION,
+                "body": self.body_summary(),
+                "neuromuscular": self.traits.summary(),
                 "warnings": warnings,
             },
         )
