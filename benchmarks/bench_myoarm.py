@@ -293,6 +293,64 @@ def observability(seconds: float = 120.0, seed: int = 1) -> dict[str, Any]:
     return {"seconds": seconds, "seed": seed, "backends": out}
 
 
+def moment_arm_figure(path: Path) -> dict[str, Any]:
+    """Figure: MuJoCo moment arms of the main muscles along elbow flexion and shoulder flexion.
+
+    Elbow sweep 5-125 deg at the nominal shoulder posture; shoulder-flexion sweep 20-90 deg
+    (abduction and rotation of the nominal posture, elbow 90 deg). Values in mm, recording
+    coordinates (positive = flexion).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from myocollab.sim.participant.myoarm import MYOARM_MUSCLES, MyoArm
+
+    arm = MyoArm(None)
+    q0 = arm.nominal_q.copy()
+    elbow_deg = np.linspace(5, 125, 25)  # model range 0-130 deg
+    flex_deg = np.linspace(20, 90, 15)
+    elbow_muscles = ("BIClong", "BICshort", "BRA", "BRD", "TRIlong", "TRIlat", "ANC")
+    shoulder_muscles = ("DELT1", "DELT3", "PECM1", "PECM3", "LAT2", "TMAJ", "BIClong", "TRIlong")
+    r_el = np.array([arm.moment_arms(np.r_[np.radians(e), q0[1:]])[0] for e in elbow_deg]) * 1e3
+    r_sh = []
+    for f in flex_deg:
+        q = q0.copy()
+        q[2] = np.radians(f)
+        r_sh.append(arm.moment_arms(q)[2] * 1e3)
+    r_sh_a = np.array(r_sh)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for name in elbow_muscles:
+        axes[0].plot(elbow_deg, r_el[:, MYOARM_MUSCLES.index(name)], label=name)
+    axes[0].set(xlabel="elbow flexion (deg)", ylabel="elbow moment arm (mm, + = flexion)", title="Elbow")
+    for name in shoulder_muscles:
+        axes[1].plot(flex_deg, r_sh_a[:, MYOARM_MUSCLES.index(name)], label=name)
+    axes[1].set(
+        xlabel="shoulder flexion (deg)",
+        ylabel="shoulder-flexion moment arm (mm)",
+        title=f"Shoulder (abduction {np.degrees(q0[1]):.0f} deg, rotation {np.degrees(q0[3]):.0f} deg)",
+    )
+    for ax in axes:
+        ax.axhline(0.0, color="0.6", lw=0.8)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, ncol=2)
+    fig.suptitle("myoArm (MoBL-ARMS) moment arms from MuJoCo, projected onto the recording's angles")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+    i_bic, i_brd = MYOARM_MUSCLES.index("BIClong"), MYOARM_MUSCLES.index("BRD")
+    return {
+        "biceps_long_peak_mm": float(r_el[:, i_bic].max()),
+        "biceps_long_peak_at_deg": float(elbow_deg[int(np.argmax(r_el[:, i_bic]))]),
+        "brd_peak_mm": float(r_el[:, i_brd].max()),
+        "brd_peak_at_deg": float(elbow_deg[int(np.argmax(r_el[:, i_brd]))]),
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--session-s", type=float, default=300.0, help="free-guiding session length, s")
@@ -308,7 +366,13 @@ def main() -> None:
         action="store_true",
         help="only the linear force-observability analysis (writes myoarm_observability.md/json)",
     )
+    ap.add_argument(
+        "--figure-only", action="store_true", help="only the moment-arm figure (myoarm_moment_arms.png)"
+    )
     args = ap.parse_args()
+    if args.figure_only:
+        print(json.dumps(moment_arm_figure(args.out / "myoarm_moment_arms.png"), indent=2))
+        return
     if args.observability_only:
         ob = observability()
         args.out.mkdir(parents=True, exist_ok=True)
