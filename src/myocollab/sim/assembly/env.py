@@ -8,7 +8,8 @@ The environment only wires the parts together (dm_control's physics / task split
 2. :class:`~myocollab.sim.assembly.physics.AssemblyPhysics` executes it for one control cycle
    (50 ms) and reports the peak peg-fixture contact force;
 3. the task rules (:mod:`~myocollab.sim.assembly.task`): contact force > 50 N stops the trial
-   (terminated, failed); insertion > 10 mm is success (terminated); 30 s is truncation;
+   (terminated, failed), and so does a force estimate above 50 N (the runtime safety rule);
+   insertion > 10 mm is success (terminated); 30 s is truncation;
 4. the :class:`~myocollab.sim.assembly.operator.SimulatedOperator` perceives the robot and
    pushes the handle;
 5. the hand force reaches the controller either through the participant's arm
