@@ -284,3 +284,14 @@ def test_streaming_long_chunks_and_quiet_after_loud(sizes: list[int]) -> None:
     cfg = FeatureConfig(denoise=False)
     sf = StreamingFeatures(cfg, 2, 1000.0)
     np.testing.assert_allclose(_stream(sf, x, sizes), extract_features(x, 1000.0, cfg), rtol=1e-9, atol=0.0)
+
+
+@pytest.mark.parametrize("denoise", [False, True])
+def test_extract_features_is_the_composition_of_the_stages(denoise: bool) -> None:
+    # extract_features runs in cache-sized blocks; it must equal the stages applied in turn
+    rng = np.random.default_rng(11)
+    x = rng.standard_normal((70000, 3)) * np.array([1.0, 0.01, 30.0]) + 0.3
+    cfg = FeatureConfig(denoise=denoise)
+    stages = Denoiser.from_config(cfg, 1000.0).apply(x) if denoise else x
+    ref = lowpass(moving_rms(stages, cfg.rms_window), cfg.lpf_zeta)
+    np.testing.assert_allclose(extract_features(x, 1000.0, cfg), ref, rtol=1e-11, atol=0.0)

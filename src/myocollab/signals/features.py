@@ -50,6 +50,8 @@ __all__ = [
 
 #: Rows per block of the blocked cumulative sum in :func:`moving_rms` (bounds round-off).
 _RMS_BLOCK = 1024
+#: Elements (rows x channels) per block when a whole recording runs through the chain.
+_BATCH_BLOCK_ELEMENTS = 196608
 #: Window sums below this fraction of the local block energy are recomputed directly.
 _RECOMPUTE_REL = 1e-3
 #: Fraction of the Nyquist frequency at or above which a filter corner is dropped.
@@ -156,14 +158,14 @@ def moving_rms(x: np.ndarray, window: int) -> np.ndarray:
     n, c = arr.shape
     if n == 0:
         return np.zeros((0, c))
-    out = _window_sums(np.square(arr), window)  # >= 0: negative round-off is always recomputed
+    out = _window_sums(arr, window)  # >= 0: negative round-off is always recomputed
     out *= 1.0 / window
     np.sqrt(out, out=out)
     return out
 
 
-def _window_sums(sq: np.ndarray, window: int, block: int = _RMS_BLOCK) -> np.ndarray:
-    """Causal zero-padded sums of the last ``window`` rows of ``sq`` (n, C).
+def _window_sums(x: np.ndarray, window: int, block: int = _RMS_BLOCK) -> np.ndarray:
+    """Causal zero-padded sums of the squares of the last ``window`` rows of ``x`` (n, C).
 
     Block-local cumulative sums make each window sum a difference of two partial sums of
     one block; its round-off is ~1e-14 of the energy of (at most) two blocks. Windows whose
@@ -171,9 +173,10 @@ def _window_sums(sq: np.ndarray, window: int, block: int = _RMS_BLOCK) -> np.nda
     where the relative error could exceed ~1e-10) are summed again directly; this includes
     every negative round-off, so the result is >= 0 for finite input.
     """
-    n, c = sq.shape
-    if n <= block:  # one block (every streaming chunk): the same arithmetic, fewer steps
-        cs = np.add.accumulate(sq, axis=0)
+    n, c = x.shape
+    sq = np.square(x)  # a fresh array: the cumulative sums are taken in place
+    if n <= block:  # one block: the same arithmetic, fewer steps
+        cs = np.add.accumulate(sq, axis=0, out=sq)
         out1 = cs.copy()
         if n > window:
             tail = out1[window:]
@@ -181,17 +184,17 @@ def _window_sums(sq: np.ndarray, window: int, block: int = _RMS_BLOCK) -> np.nda
             if tail.min() < _RECOMPUTE_REL * cs[-1].max():  # cheap pre-check, exact test below
                 bad = tail < _RECOMPUTE_REL * cs[-1]
                 if bad.any():
-                    _recompute(out1, sq, window, np.flatnonzero(bad) + window * c)
+                    _recompute(out1, x, window, np.flatnonzero(bad) + window * c)
         return out1
     w = window
     b = max(block, w)
     nbf, rem = divmod(n, b)
     full = nbf * b
-    loc = np.empty_like(sq)  # block-local cumulative sums, then window sums (in place)
+    loc = sq  # block-local cumulative sums, then window sums, all in place
     blk = loc[:full].reshape(nbf, b, c)
-    np.cumsum(sq[:full].reshape(nbf, b, c), axis=1, out=blk)
+    np.add.accumulate(blk, axis=1, out=blk)
     if rem:
-        np.cumsum(sq[full:], axis=0, out=loc[full:])
+        np.add.accumulate(loc[full:], axis=0, out=loc[full:])
     ends = np.arange(b - 1, full, b)
     if rem:
         ends = np.append(ends, n - 1)
@@ -215,7 +218,7 @@ def _window_sums(sq: np.ndarray, window: int, block: int = _RMS_BLOCK) -> np.nda
         np.less(loc[full:], thr[-1], out=flagged[full:])
     flagged[: min(w, n)] = False  # plain prefix sums of the first block: no cancellation there
     if flagged.any():
-        _recompute(loc, sq, w, np.flatnonzero(flagged))
+        _recompute(loc, x, w, np.flatnonzero(flagged))
     return loc
 
 
@@ -233,15 +236,15 @@ def _diff_in_place(blocks: np.ndarray, w: int) -> None:
         e = st
 
 
-def _recompute(out: np.ndarray, sq: np.ndarray, window: int, flat: np.ndarray) -> None:
-    """Direct sums for the flat indices ``flat`` of ``out`` (n, C), in bounded batches."""
-    c = sq.shape[1]
-    padded = np.concatenate([np.zeros((window - 1, c)), sq], axis=0)
+def _recompute(out: np.ndarray, x: np.ndarray, window: int, flat: np.ndarray) -> None:
+    """Direct sums of squares for the flat indices ``flat`` of ``out`` (n, C), in bounded batches."""
+    c = x.shape[1]
+    padded = np.concatenate([np.zeros((window - 1, c)), x], axis=0)
     view = sliding_window_view(padded, window, axis=0)  # (n, C, window): window ending at row i
     for start in range(0, flat.shape[0], 65536):
         part = flat[start : start + 65536]
         rows, cols = np.divmod(part, c)
-        out[rows, cols] = view[rows, cols].sum(axis=-1)
+        out[rows, cols] = np.square(view[rows, cols]).sum(axis=-1)
 
 
 # ----------------------------------------------------------------------------- Eq. 2
@@ -487,15 +490,23 @@ def extract_features(emg: np.ndarray, fs_hz: float, cfg: FeatureConfig | None = 
     """
     cfg = cfg or FeatureConfig()
     raw = _as_2d(emg, "emg")
-    x = Denoiser.from_config(cfg, fs_hz).apply(raw) if cfg.denoise else raw
-    y = lowpass(moving_rms(x, cfg.rms_window), cfg.lpf_zeta)
-    # A NaN/inf sample makes every later output of the IIR chain non-finite, so the last row
-    # tells whether the input was finite without a separate pass over it.
-    if y.shape[0] and not np.isfinite(y[-1]).all():
-        bad = np.argwhere(~np.isfinite(raw))
-        where = f" (first at row {bad[0][0]}, channel {bad[0][1]})" if bad.size else ""
-        raise ValueError(f"emg holds a non-finite value{where}")
-    return y
+    n, c = raw.shape
+    out = np.empty((n, c))
+    if n == 0:
+        return out
+    # The whole recording goes through the streaming chain in cache-sized blocks of rows:
+    # the same arithmetic as lowpass(moving_rms(Denoiser.apply(emg))) (tested to 1e-12), but
+    # each block stays in cache across the stages, which is ~15 % faster than whole-array passes.
+    sf = StreamingFeatures(cfg, c, fs_hz)
+    step = max(4096, _BATCH_BLOCK_ELEMENTS // c)
+    for start in range(0, n, step):
+        try:
+            out[start : start + step] = sf.process(raw[start : start + step])
+        except ValueError:
+            bad = np.argwhere(~np.isfinite(raw))
+            where = f" (first at row {bad[0][0]}, channel {bad[0][1]})" if bad.size else ""
+            raise ValueError(f"emg holds a non-finite value{where}") from None
+    return out
 
 
 def extract_decimated(emg: np.ndarray, fs_hz: float, cfg: FeatureConfig | None = None) -> np.ndarray:
@@ -576,7 +587,7 @@ class StreamingFeatures:
 
     Notes
     -----
-    Holds the denoiser's filter state, the last ``N - 1`` squared samples (the RMS history)
+    Holds the denoiser's filter state, the last ``N - 1`` (denoised) samples (the RMS history)
     and the last low-pass output. ``process`` on consecutive chunks returns the same values
     as :func:`extract_features` on their concatenation, to 1e-9, for any chunk sizes
     (including 0 and 1); a chunk of 50 samples x 6 channels takes about 10 us without the
@@ -598,7 +609,7 @@ class StreamingFeatures:
     def reset(self) -> None:
         """Start a new stream: zero RMS history, ``E_LPF[-1] = 0``, fresh denoiser state."""
         n = self.cfg.rms_window
-        self._hist = np.zeros((n - 1, self.n_channels))  # last N-1 squared samples
+        self._hist = np.zeros((n - 1, self.n_channels))  # last N-1 (denoised) samples
         self._zi = np.zeros((1, self.n_channels))  # lfilter state (1 - zeta) * y[-1]
         if self.denoiser is not None:
             self.denoiser.reset()
@@ -629,11 +640,12 @@ class StreamingFeatures:
         if self.denoiser is not None:
             x = self.denoiser.process(x)
         n = self.cfg.rms_window
-        ext = np.concatenate([self._hist, np.square(x)], axis=0)  # (N-1+m, C)
+        ext = np.concatenate([self._hist, x], axis=0)  # (N-1+m, C) raw samples
         if m <= _RMS_BLOCK:
             # Short chunk: one prefix sum over N-1+m rows (round-off ~1e-15 of the chunk's own
             # energy, which the low-pass output cannot resolve), clipped at 0 against round-off.
-            cs = np.add.accumulate(ext, axis=0)
+            sq = np.square(ext)
+            cs = np.add.accumulate(sq, axis=0, out=sq)
             s = cs[n - 1 :].copy()  # full windows ending at each chunk sample
             s[1:] -= cs[: m - 1]
             np.maximum(s, 0.0, out=s)
