@@ -179,3 +179,27 @@ def test_render_rgb_array(reward) -> None:
     assert img.std() > 1.0
     check_env(env)  # including Gymnasium's render checks
     env.close()
+
+
+def test_any_action_becomes_a_safe_command(reward) -> None:
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    env = make(reward, config=AssemblyConfig(time_limit_s=30.0))
+    env.reset(seed=0)
+    elem = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-0.05, 0.05))
+
+    @settings(max_examples=60, deadline=None, database=None)
+    @given(st.lists(elem, min_size=3, max_size=3))
+    def check(a: list) -> None:
+        if env._done:
+            env.reset(seed=0)
+        action = np.asarray(a, dtype=np.float64)
+        _, _, _, _, info = env.step(action)
+        v = info["velocity_cmd"]
+        assert np.all(np.isfinite(v)) and np.all(np.abs(v) <= 0.02)
+        assert info["action_nonfinite"] == (not np.all(np.isfinite(action)))
+        if info["action_nonfinite"]:
+            assert np.all(v == 0.0)
+
+    check()
