@@ -604,6 +604,8 @@ class StreamingFeatures:
         self.fs_hz = float(fs_hz)
         self.denoiser: Denoiser | None = Denoiser.from_config(cfg, fs_hz) if cfg.denoise else None
         self._b, self._a = _lpf_coeffs(cfg.lpf_zeta)
+        self._b_scaled = self._b / math.sqrt(cfg.rms_window)  # folds Eq. 1's 1/N into Eq. 2
+        self._zero_row = np.zeros((1, self.n_channels))
         self.reset()
 
     def reset(self) -> None:
@@ -640,22 +642,24 @@ class StreamingFeatures:
         if self.denoiser is not None:
             x = self.denoiser.process(x)
         n = self.cfg.rms_window
-        ext = np.concatenate([self._hist, x], axis=0)  # (N-1+m, C) raw samples
         if m <= _RMS_BLOCK:
-            # Short chunk: one prefix sum over N-1+m rows (round-off ~1e-15 of the chunk's own
-            # energy, which the low-pass output cannot resolve), clipped at 0 against round-off.
-            sq = np.square(ext)
-            cs = np.add.accumulate(sq, axis=0, out=sq)
-            s = cs[n - 1 :].copy()  # full windows ending at each chunk sample
-            s[1:] -= cs[: m - 1]
+            # Short chunk: one prefix sum over a zero row, the N-1 history rows and the chunk
+            # (round-off ~1e-15 of this short stretch's own energy), clipped at 0.
+            ext = np.concatenate([self._zero_row, self._hist, x], axis=0)  # (N+m, C)
+            cs = np.square(ext)
+            np.add.accumulate(cs, axis=0, out=cs)
+            s = np.subtract(cs[n:], cs[:m])  # full windows ending at each chunk sample
             np.maximum(s, 0.0, out=s)
+            hist = ext[m + 1 :]
         else:  # long chunk: the blocked, recomputing sums of the batch path
+            ext = np.concatenate([self._hist, x], axis=0)  # (N-1+m, C)
             s = _window_sums(ext, n)[n - 1 :]
+            hist = ext[m:]
         if n > 1:
-            self._hist = ext[m:]
-        s *= 1.0 / n
+            self._hist = hist
+        # sqrt(S / N) filtered with weight zeta == sqrt(S) filtered with weight zeta / sqrt(N)
         np.sqrt(s, out=s)
-        y, self._zi = _lfilter_kernel(self._b, self._a, s, self._zi)
+        y, self._zi = _lfilter_kernel(self._b_scaled, self._a, s, self._zi)
         if not math.isfinite(y[-1].sum()):
             self._hist, self._zi = saved[0], saved[1]
             if self.denoiser is not None:
