@@ -67,6 +67,7 @@ import numpy as np
 
 from myocollab.config import MUSCLE_NAMES
 from myocollab.sim.participant.base import R_BASE_FROM_THORAX, WORKSPACE_CENTER_M
+from myocollab.sim.participant.sharing import produced_force
 
 #: Shoulder and elbow muscles of myoArm that this backend uses (MuJoCo actuator names), M = 23.
 #: Forearm, wrist and hand muscles are left out: their joints are held at the neutral pose.
@@ -863,14 +864,14 @@ class MyoArm:
         """Hand force (3,) N produced by ``activation`` (M,) at ``q`` (Eq. 3, least-squares J^-T).
 
         ``F = pinv(J^T) (R (a * F_max + F_pass) - g)``: the force on the environment that the
-        joint torques left over after gravity balance through the hand's Jacobian.
+        joint torques left over after gravity balance produce through the hand's Jacobian
+        (computed by the participant core's :func:`~myocollab.sim.participant.sharing.produced_force`).
         """
         a = np.asarray(activation, dtype=float)
         if a.shape != (len(MYOARM_MUSCLES),):
             raise ValueError(f"activation must have shape ({len(MYOARM_MUSCLES)},), got {a.shape}")
-        pq = self.quantities(q)
-        tau = pq.moment_arms @ ((a * pq.max_active_n + pq.passive_n) * self._strength) - pq.gravity_nm
-        return np.linalg.lstsq(pq.jacobian.T, tau, rcond=None)[0]
+        jac, r, fa, fp, g = self.posture_terms(q)
+        return np.asarray(produced_force(jac, r, a * fa + fp, g))
 
     def inverse_kinematics(
         self,
