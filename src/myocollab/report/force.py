@@ -122,7 +122,8 @@ def adjacency_heatmaps(
         ax.set_yticks(range(len(names)))
         ax.set_xticklabels(names, rotation=60, ha="right", fontsize=7)
         ax.set_yticklabels(names if i == 0 else [], fontsize=7)
-        ang = ", ".join(f"{n[:5]} {v:.0f}°" for n, v in zip(est.spec_.angle_names, postures[i], strict=True))
+        parts = [f"{n} {v:.0f}°" for n, v in zip(est.spec_.angle_names, postures[i], strict=True)]
+        ang = "\n".join(", ".join(parts[k : k + 2]) for k in range(0, len(parts), 2))
         ax.set_title(ang, fontsize=7)
     if im is not None:
         fig.colorbar(im, ax=list(axes[0]), shrink=0.8, label="A_ij")
