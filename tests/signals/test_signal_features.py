@@ -175,7 +175,10 @@ def test_streaming_equals_batch(sizes: list[int], denoise: bool, window: int, se
     rng = np.random.default_rng(seed)
     x = rng.standard_normal((600, 3)) + 0.2
     cfg = FeatureConfig(rms_window=window, denoise=denoise, notch_hz=(50.0, 60.0))
-    batch = extract_features(x, 1000.0, cfg)
+    # the reference: the whole-array stage functions, composed (independent of the streaming code)
+    stages = Denoiser.from_config(cfg, 1000.0).apply(x) if denoise else x
+    batch = lowpass(moving_rms(stages, window), cfg.lpf_zeta)
+    np.testing.assert_allclose(extract_features(x, 1000.0, cfg), batch, rtol=1e-9, atol=1e-12)
     sf = StreamingFeatures(cfg, 3, 1000.0)
     np.testing.assert_allclose(_stream(sf, x, sizes), batch, rtol=1e-9, atol=1e-12)
     sf.reset()  # reset reproduces the same stream
@@ -283,7 +286,8 @@ def test_streaming_long_chunks_and_quiet_after_loud(sizes: list[int]) -> None:
     x[2000:] *= 1e-3
     cfg = FeatureConfig(denoise=False)
     sf = StreamingFeatures(cfg, 2, 1000.0)
-    np.testing.assert_allclose(_stream(sf, x, sizes), extract_features(x, 1000.0, cfg), rtol=1e-9, atol=0.0)
+    ref = lowpass(moving_rms(x, cfg.rms_window), cfg.lpf_zeta)
+    np.testing.assert_allclose(_stream(sf, x, sizes), ref, rtol=1e-9, atol=0.0)
 
 
 @pytest.mark.parametrize("denoise", [False, True])

@@ -1,12 +1,16 @@
 """EMG amplitude features (paper Sec. 2.1.2, Eq. 1-2), in batch and streaming form.
 
 The chain is ``denoise (optional) -> moving RMS (Eq. 1) -> first-order low-pass (Eq. 2)``,
-all causal, followed by :func:`decimate` to the model rate. Every stage exists twice:
+all causal, followed by :func:`decimate` to the model rate. The math exists in two forms:
 
-* a batch form over a whole recording (:func:`extract_features`, vectorised, used for
-  training and offline evaluation), and
+* whole-array stage functions (:func:`moving_rms`, :func:`lowpass`, :meth:`Denoiser.apply`),
+  each checked against hand-computed cases, and
 * a streaming form with carried state (:class:`StreamingFeatures`, used online), which equals
-  the batch form to 1e-9 for any chunking (tested with hypothesis).
+  the composed stage functions to 1e-9 for any chunking (tested with hypothesis).
+
+:func:`extract_features` (training, offline evaluation) feeds a whole recording through the
+streaming form in cache-sized blocks, which is faster than whole-array passes; it equals the
+composed stage functions to 1e-11 (tested).
 
 Initial conditions, shared by both forms (so a stream started at sample 0 reproduces the
 batch result exactly):
