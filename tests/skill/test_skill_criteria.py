@@ -193,3 +193,10 @@ def test_score_trial_of_the_demo_itself_is_one_and_one() -> None:
     s2 = score_trial(demo.force * 0.5, demo.velocity, crit)
     assert s2.comfort == pytest.approx(4 / 3)
     json.dumps(s2.to_dict())
+
+
+def test_score_trial_single_cycle_is_neutral() -> None:
+    crit = extract_skill([_demo(100, 20.0, 5)], 0.05)
+    s = score_trial(np.array([[1.0, -1.0, 1.0]]), np.array([[0.01, -0.01, 0.0]]), crit)
+    assert s.smoothness == 1.0 and s.smoothness_axes.tolist() == [1.0, 1.0, 1.0]
+    assert s.f_cnt.status[2] == NO_MOTION and s.comfort_axes[2] == 1.0

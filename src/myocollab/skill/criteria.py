@@ -559,7 +559,7 @@ class TrialScores:
     comfort : float
         Eq. 13 on the overall equivalent forces (as printed in the paper).
     smoothness_axes : ndarray, shape (3,)
-        Eq. 16 per axis.
+        Eq. 16 per axis (1 for a trial of fewer than 2 cycles: no evidence).
     smoothness : float
         Eq. 16 on the overall V and P.
     aligned_fraction : float
@@ -619,5 +619,7 @@ def score_trial(force: np.ndarray, velocity: np.ndarray, criteria: SkillCriteria
     rf = comfort(f_cnt.overall, criteria.f_imt_overall_n).value
     rv_axes = smoothness_reward(v_cnt.per_axis, criteria.v_imt_m_s, p_cnt.per_axis, criteria.p_imt_n).value
     rv = smoothness_reward(v_cnt.overall, criteria.v_imt_overall_m_s, p_cnt.overall, criteria.p_imt_overall_n).value
+    if v_cnt.status[0] == TOO_FEW_SAMPLES:  # no cycle-to-cycle change observed: no evidence, neutral
+        rv_axes, rv = np.ones(3), 1.0
     aligned = float(np.mean(f * v > 0)) if f.size else 0.0
     return TrialScores(f_cnt, v_cnt, p_cnt, np.asarray(rf_axes), float(rf), np.asarray(rv_axes), float(rv), aligned)
