@@ -22,6 +22,7 @@ import argparse
 import json
 import os
 import platform
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -134,12 +135,14 @@ def main() -> None:
     lines = [
         "# Force-model benchmarks",
         "",
-        f"Command: `.venv/bin/python benchmarks/bench_force.py --train-seconds {args.train_seconds:g}"
-        + (" --skip-train" if args.skip_train else "") + "`",
+        "Command: `.venv/bin/python benchmarks/bench_force.py " + " ".join(sys.argv[1:]) + "`",
         "",
         f"One torch/NumPy thread; {os.cpu_count()} CPUs shared with other jobs: load average "
         f"{load_before[0]:.1f} before, {results['machine']['loadavg_after'][0]:.1f} after (timings are upper bounds).",
-        f"Training recording: simulated participant 0, session 1, {train.duration_s:.0f} s at {train.fs_hz:g} Hz.",
+        f"Training recording: {args.train_file or 'simulated participant 0, session 1'}, "
+        f"{train.duration_s:.0f} s at {train.fs_hz:g} Hz (participant 0, session 1 of the simulator).",
+        "p99 on a machine this loaded is dominated by the scheduler taking the CPU away (~10-20 ms slices);",
+        "p50 is the cost of the computation itself.",
         "",
         "| model | fit time, s | epochs (best) | step p50, µs | step p99, µs | update (10 EMG samples) p50 / p99, µs |",
         "|---|---|---|---|---|---|",
