@@ -17,11 +17,11 @@ from typing import Any
 import numpy as np
 
 
-def _savefig(fig: Any, path: Path) -> Path:
+def _savefig(fig: Any, path: Path, dpi: int = 120) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
     os.close(fd)
-    fig.savefig(tmp, dpi=120, bbox_inches="tight")
+    fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
     os.replace(tmp, path)
     return path
 
@@ -81,7 +81,7 @@ def plot_reward_curves(curves: Mapping[str, Any] | str | Path, out_png: str | Pa
     return out
 
 
-def plot_figure13(result: Mapping[str, Any] | str | Path, out_png: str | Path) -> Path:
+def plot_figure13(result: Mapping[str, Any] | str | Path, out_png: str | Path, dpi: int = 120) -> Path:
     """Figure 13 from an ``assembly_compare.json`` (or its dict): force and speed of trial 0 per controller."""
     import matplotlib
 
@@ -112,6 +112,6 @@ def plot_figure13(result: Mapping[str, Any] | str | Path, out_png: str | Path) -
         axes[-1, j].set_xlabel("time (s)")
     fig.suptitle("Operator force seen by the controller and commanded robot speed (evaluation trial 0)")
     fig.tight_layout()
-    out = _savefig(fig, Path(out_png))
+    out = _savefig(fig, Path(out_png), dpi=dpi)
     plt.close(fig)
     return out
