@@ -105,6 +105,13 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         Estimator from EMG/angles to hand force; required for ``force_path="estimated"``.
     participant_seed : int
         Identity of the simulated participant (operator habits and arm model).
+    participant_session : int
+        On the estimated path, the participant's recording session whose electrode placement,
+        gains and sensor biases hold during the trials: the session the force model was
+        calibrated in (electrodes stay on between calibration and the task). Each
+        ``reset(seed=...)`` is a new trial of that session with its own noise.
+    participant_arm : str
+        Arm backend of the simulated participant (``"light"`` or ``"myoarm"``).
     force_path : {"estimated", "true"}, optional
         Default: ``"estimated"`` when a ``force_source`` is given, else ``"true"``.
     config : AssemblyConfig, optional
@@ -139,6 +146,8 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         force_source: ForceSource | None = None,
         participant_seed: int = 0,
         force_path: str | None = None,
+        participant_session: int = 1,
+        participant_arm: str = "light",
         config: AssemblyConfig | None = None,
         criteria: Any = None,
         mode: str = "assembly",
@@ -195,7 +204,8 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
                     f"EMG samples at {fs_hz} Hz"
                 )
             self._n_emg = int(round(n))
-            self._participant = Participant(self.participant_seed, arm="light")
+            self._participant = Participant(self.participant_seed, arm=participant_arm)
+            self._stream = self._participant.stream(int(participant_session), fs_hz=fs_hz)
             mid = 0.5 * self.physics.start_position_m  # midpoint between start and hole (origin)
             self._hand_offset = np.asarray(self._participant.workspace_center_m, dtype=np.float64) - mid
         n_obs = 12 if self.extra_obs else 6
@@ -256,8 +266,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.force_path == "estimated":
             assert self.force_source is not None
             self.force_source.reset()
-            self._stream = self._participant.stream(int(seeds[2]) % (2**31), fs_hz=1000)
-            self._stream.reset(self.physics.position_m() + self._hand_offset)
+            self._stream.reset(self.physics.position_m() + self._hand_offset, trial=int(seeds[2]) % (2**31))
         self._init_episode_state()
         out = self.operator.step(self.physics.position_m(), np.zeros(3), np.zeros(3))
         self._f_true = out.force_n

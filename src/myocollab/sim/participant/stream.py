@@ -147,12 +147,18 @@ class ParticipantStream:
         self.reset()
 
     # ------------------------------------------------------------------ state
-    def reset(self, hand_pos_m: np.ndarray | None = None) -> None:
+    def reset(self, hand_pos_m: np.ndarray | None = None, trial: int | None = None) -> None:
         """Start a new trial with the hand at rest at ``hand_pos_m`` (default: workspace centre).
 
         The k-th reset of a stream starts trial k; its noise is fixed by (participant seed,
-        session seed, k), so a rerun with the same inputs repeats it exactly.
+        session seed, k), so a rerun with the same inputs repeats it exactly. ``trial`` sets k
+        explicitly (>= 0), so a caller with its own seeding (the Gymnasium environment's
+        ``reset(seed=...)``) gets reproducible trials within one session.
         """
+        if trial is not None:
+            if int(trial) < 0:
+                raise ValueError(f"ParticipantStream.reset: trial must be >= 0, got {trial}")
+            self._trial = int(trial)
         r_emg, r_sensor, r_motor = (np.random.default_rng(self._child(1, self._trial, k)) for k in range(3))
         self._trial += 1
         t = self.traits
