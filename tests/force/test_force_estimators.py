@@ -124,6 +124,8 @@ def test_refuses_other_channels_angles_rate_and_nan(train_rec: Recording, test_r
         est.predict(bad)
     ang = test_rec.angles.copy()
     ang[7, 1] = np.inf
+    with pytest.raises(ValueError, match="fewer than one model step"):
+        est.predict(test_rec.slice(0, 3))
     with pytest.raises(ValueError, match=r"angles is not finite at sample 7"):
         est.predict(Recording(t=test_rec.t, emg=test_rec.emg, fs_hz=test_rec.fs_hz, angles=ang))
 

@@ -187,6 +187,11 @@ class ForceEstimator:
         self._require_fitted()
         self.spec_.check_recording(rec, need_force=need_force)
         mi = model_rate_inputs(rec, self.spec_)
+        if mi.t.shape[0] == 0:
+            raise ValueError(
+                f"recording has {rec.n_samples} samples, fewer than one model step "
+                f"({self.spec_.decimation} samples at {self.spec_.fs_hz:g} Hz)"
+            )
         return mi, self.scalers_["features"].transform(mi.features), self.scalers_["angles"].transform(mi.angles)
 
     def predict(self, rec: Recording) -> ForcePrediction:
