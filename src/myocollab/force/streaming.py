@@ -93,9 +93,10 @@ class StreamingForceEstimator:
                 self._e_hist = np.repeat(en[i : i + 1], self._hist_len, axis=0)
                 self._a_hist = np.repeat(an[i : i + 1], self._hist_len, axis=0)
             else:
-                self._e_hist = np.roll(self._e_hist, -1, axis=0)
+                # shift in place (np.roll allocates and costs ~70 us per call at this size)
+                self._e_hist[:-1] = self._e_hist[1:]
                 self._e_hist[-1] = en[i]
-                self._a_hist = np.roll(self._a_hist, -1, axis=0)
+                self._a_hist[:-1] = self._a_hist[1:]
                 self._a_hist[-1] = an[i]
             y, self._state = self.model.step_normalised(self._e_hist, self._a_hist, self._state)
             out[i] = y
