@@ -57,13 +57,83 @@ def fit_model(out_dir: Path, seconds: float = 60.0) -> Path:
     return save_model(est, out_dir)
 
 
+def offline_memory(n_cycles: int, out: Path) -> None:
+    """Recorder memory over many cycles on a fake clock (as fast as possible, no LSL, no model)."""
+    from myocollab.runtime.clock import FakeClock
+    from myocollab.runtime.config import ControllerConfig, config_to_json
+    from myocollab.runtime.factory import NullForceSource, build_controller
+    from myocollab.runtime.loop import OnlineLoop
+    from myocollab.runtime.recorder import SessionRecorder
+    from myocollab.runtime.robot import KinematicRobot
+    from myocollab.runtime.sources import ArraySource
+    from myocollab.sim.participant import Participant
+
+    rec = Participant(0).simulate_session(30.0, 0)
+    work = Path(tempfile.mkdtemp(prefix="myocollab_soakmem_"))
+    rows = []
+    for with_recorder in (False, True):
+        clock = FakeClock()
+        ctrl, _ = build_controller(ControllerConfig(), 0.05, 0.02)
+        recorder = (
+            SessionRecorder(work / "s.h5", {"emg": 6, "angles": 4, "force": 3}, config_to_json(RuntimeConfig()), 0.05, 20)
+            if with_recorder
+            else None
+        )
+        loop = OnlineLoop(
+            emg=ArraySource(rec.emg, 1000.0, clock, loop=True),
+            angles=ArraySource(rec.angles, 1000.0, clock, loop=True),
+            force_stream=ArraySource(rec.force, 1000.0, clock, loop=True),
+            force_source=NullForceSource(),
+            controller=ctrl,
+            classifier=None,  # its cost is irrelevant to memory and would triple the run time
+            robot=KinematicRobot(clock),
+            clock=clock,
+            cycle_s=0.05,
+            recorder=recorder,
+        )
+        curve = []
+
+        def on_cycle(result, curve=curve) -> None:  # type: ignore[no-untyped-def]
+            if result.record.cycle % 5000 == 4999:
+                curve.append([result.record.cycle + 1, round(rss_mb(), 2), sys.getallocatedblocks()])
+
+        loop.run(n_cycles=n_cycles, on_cycle=on_cycle)
+        rows.append({"recorder": with_recorder, "curve": curve})
+    import shutil
+
+    shutil.rmtree(work, ignore_errors=True)
+    cmd = f".venv/bin/python benchmarks/soak_runtime.py --offline-cycles {n_cycles}"
+    out.with_suffix(".json").write_text(json.dumps({"command": cmd, "rows": rows}, indent=2))
+    lines = [
+        "# Runtime memory over many cycles (fake clock, in-process)",
+        "",
+        f"Command: `{cmd}` ({time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}). The 50 ms loop "
+        "(force-sensor stream, ADC, safety, kinematic robot; no fuzzy classifier) on a fake clock, with and without the "
+        "HDF5 recorder; RSS (MB) and Python allocated blocks every 5000 cycles (5000 cycles = 250 s of "
+        "session time).",
+        "",
+        "| recorder | " + " | ".join(str(c[0]) for c in rows[0]["curve"]) + " |",
+        "| --- |" + " --- |" * len(rows[0]["curve"]),
+    ]
+    for r in rows:
+        lines.append(f"| {'on' if r['recorder'] else 'off'} RSS | " + " | ".join(f"{c[1]:.1f}" for c in r["curve"]) + " |")
+        lines.append(f"| {'on' if r['recorder'] else 'off'} blocks | " + " | ".join(str(c[2]) for c in r["curve"]) + " |")
+    lines.append("")
+    out.with_suffix(".md").write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--model", type=Path, default=None, help="saved force model (default: fit a small AGA-TGNN)")
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results" / "runtime_soak")
     ap.add_argument("--no-replay", action="store_true")
+    ap.add_argument("--offline-cycles", type=int, default=0, help="only the fake-clock memory run of this many cycles")
     args = ap.parse_args()
+    if args.offline_cycles:
+        offline_memory(args.offline_cycles, REPO / "docs" / "results" / "runtime_soak_memory")
+        return
     import signal
 
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # run the finally below: end the publisher

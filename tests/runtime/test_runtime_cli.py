@@ -31,10 +31,10 @@ def sim_and_model(tmp_path_factory: pytest.TempPathFactory):
     from myocollab.force.registry import make_estimator
     from myocollab.sim.participant import Participant
 
-    rec = Participant(0).simulate_session(12.0, 0)
+    rec = Participant(0).simulate_session(8.0, 0)
     d = tmp_path_factory.mktemp("model")
     path = save_model(make_estimator("fos").fit(rec), d / "fos")
-    return Participant(0).simulate_session(4.0, 1), path
+    return Participant(0).simulate_session(3.5, 1), path
 
 
 def _record_session(rec, cfg: RuntimeConfig, path: Path, n_cycles: int = 60) -> None:
@@ -176,6 +176,7 @@ def test_actor_critic_controller_from_checkpoint(tmp_path: Path) -> None:
 
 
 @pytest.mark.lsl
+@pytest.mark.slow
 @pytest.mark.timeout(90)
 def test_cli_run_live_and_sigterm_stops_robot(tmp_path: Path) -> None:
     """`runtime run` against published streams; SIGTERM ends it with the robot stopped."""

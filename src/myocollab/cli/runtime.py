@@ -104,6 +104,7 @@ def run(
         finally:
             if live is not None:
                 live.stop()
+                console.print()
             keys.stop()
             session.close()
     finally:
