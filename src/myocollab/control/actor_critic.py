@@ -135,12 +135,12 @@ class ACConfig:
     buffer_capacity: int = 50_000
     learning_starts: int = 256
     updates_per_step: int = 1
-    init_sigma: float = 0.3
-    sigma_min: float = 0.05
+    init_sigma: float = 0.6
+    sigma_min: float = 0.3
     sigma_max: float = 1.0
     grad_clip: float = 1.0
     normalize_advantage: bool = True
-    entropy_coef: float = 1e-3
+    entropy_coef: float = 1e-2
     ratio_max: float = 1.0
     mirror_augment: bool = True
     fuzzy_replay: bool = True
