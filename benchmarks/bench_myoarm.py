@@ -14,10 +14,8 @@ Measured:
    against M = 14 (light);
 4. a free-guiding session at 1 kHz through ``Participant(seed, arm=...).simulate_session``;
 5. the assembly loop: ``CollabAssembly-v0`` on the estimated-force path (participant ->
-   EMG -> a trivial RMS ForceSource -> HumanFollower controller). The environment builds a
-   light participant; the benchmark swaps in ``Participant(seed, arm="myoarm")`` before
-   ``reset`` (the environment has no arm option yet). Also the participant stream alone
-   (one 50-sample ``step`` per control cycle).
+   EMG -> a trivial RMS ForceSource -> HumanFollower controller), ``participant_arm`` set to the
+   backend; also the participant stream alone (one 50-sample ``step`` per control cycle).
 """
 
 from __future__ import annotations
@@ -153,9 +151,7 @@ def bench_assembly(trials: int) -> dict[str, dict[str, float]]:
 
     out: dict[str, dict[str, float]] = {}
     for backend in ("light", "myoarm"):
-        env = CollabAssemblyEnv(force_source=RmsForceSource(), participant_seed=0)
-        if backend != "light":
-            env._participant = Participant(env.participant_seed, arm=backend)
+        env = CollabAssemblyEnv(force_source=RmsForceSource(), participant_seed=0, participant_arm=backend)
         ctrl = HumanFollower()
         steps, wall, cpu = 0, 0.0, 0.0
         for i in range(trials):
@@ -469,8 +465,7 @@ def _markdown(r: dict[str, Any]) -> str:
         "- One MuJoCo evaluation per 10 ms sharing sub-step (the participant core calls `posture_terms` once "
         "per sub-step; `share_rate_hz` = 100); the 1 kHz samples in between interpolate activations, not "
         "biomechanics.",
-        "- The assembly environment builds a light participant; for the myoarm row the benchmark replaces "
-        "`env._participant` before `reset` (no arm option in the environment yet).",
+        "- Assembly rows: `CollabAssemblyEnv(force_source=..., participant_arm=backend)`, HumanFollower controller.",
         "- ForceSource in the assembly rows is a trivial RMS-linear map, not a trained estimator.",
         "",
     ]
