@@ -123,3 +123,11 @@ def test_classifier_can_be_switched_off() -> None:
     assert build_pipeline(RuntimeConfig()).classifier is not None
     off = config_from_dict({"controller": {"classify_submotion": False}})
     assert build_pipeline(off).classifier is None
+
+
+def test_sample_hold_memory_is_bounded_without_align() -> None:
+    h = SampleHold(2, max_keep=100)
+    for k in range(50):
+        h.push(GuardResult(np.zeros((10, 2)), k * 10 + np.arange(10.0), 10, 0, 0))
+    assert h._t.shape[0] == 100 and h._x.shape == (100, 2)
+    np.testing.assert_array_equal(h.align(np.array([499.0]))[:, 0], [0.0])

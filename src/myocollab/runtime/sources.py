@@ -307,11 +307,13 @@ class SampleHold:
     """Aligns a slower or jittered stream (angles) to EMG timestamps by sample-and-hold.
 
     Each EMG sample at time ``t`` gets the newest held sample with timestamp ``<= t``; when none
-    is that old yet, the oldest known is used.
+    is that old yet, the oldest known is used. At most ``max_keep`` samples are kept (bounded
+    memory also when nothing is aligned, e.g. with a force stream instead of a model).
     """
 
-    def __init__(self, n_channels: int) -> None:
+    def __init__(self, n_channels: int, max_keep: int = 4096) -> None:
         self.n_channels = int(n_channels)
+        self.max_keep = int(max_keep)
         self.reset()
 
     def reset(self) -> None:
@@ -326,8 +328,8 @@ class SampleHold:
         """Add accepted samples (timestamps increasing across calls, as the guard ensures)."""
         if not result.fresh:
             return
-        self._t = np.concatenate((self._t, result.timestamps))
-        self._x = np.concatenate((self._x, result.samples))
+        self._t = np.concatenate((self._t, result.timestamps))[-self.max_keep :]
+        self._x = np.concatenate((self._x, result.samples))[-self.max_keep :]
 
     def align(self, t_s: np.ndarray) -> np.ndarray:
         """Held values at times ``t_s`` (m,), shape (m, n_channels); drop history no longer needed."""
