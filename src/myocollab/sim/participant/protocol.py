@@ -3,9 +3,12 @@
 The operator "manually guides the robot by applying forces with varying intensities and
 directions, enabling free movement". Here the intended hand force is a sequence of segments:
 a minimum-jerk transition (Flash & Hogan 1985) from the current intended force to a new one,
-then a hold. Each new force has a random direction (biased back towards the workspace centre
-when the hand is off-centre, as a person keeps the robot within comfortable reach) and a
-magnitude uniform in [force_min, force_max] (or below 2 N for a rest segment). Held forces
+then a hold. Each new force has a random direction biased towards a roaming target (a point
+drawn uniformly in the workspace box, re-drawn when the hand gets within 3 cm of it or after
+``TARGET_TIMEOUT_S``), so that over a session the hand visits the whole box, as a person
+calibrating for a task sweeps its workspace; near the walls it is also biased back towards
+the centre. The magnitude is uniform in [force_min, force_max] (or below 2 N for a rest
+segment). Held forces
 wander slowly (an Ornstein-Uhlenbeck process) and carry a small physiological tremor
 (8-12 Hz). The robot follows through an admittance, ``v = F_measured / D`` clamped by
 ``safety.sanitize_velocity`` and stopped at the virtual walls of the workspace box.
@@ -20,6 +23,10 @@ from myocollab.sim.participant.config import ParticipantConfig
 
 #: Correlation time of the slow wander of a held force, s.
 WOBBLE_TAU_S: float = 0.4
+#: A roaming target not reached within this time is replaced, s.
+TARGET_TIMEOUT_S: float = 20.0
+#: Weight of the pull towards the roaming target relative to the random direction (unit vectors).
+TARGET_PULL: float = 1.2
 
 
 def min_jerk(s: float) -> float:
@@ -54,6 +61,11 @@ class FreeGuidingProtocol:
         self._tremor_dir = rng.standard_normal(3)
         self._tremor_dir /= np.linalg.norm(self._tremor_dir)
         self._last_t = 0.0
+        self._target = self._draw_target()
+        self._target_t0 = 0.0
+
+    def _draw_target(self) -> np.ndarray:
+        return self.center + self.half * self.rng.uniform(-0.9, 0.9, 3)
 
     def _base(self, t: float) -> np.ndarray:
         if self._ramp <= 0:
@@ -65,10 +77,16 @@ class FreeGuidingProtocol:
         cfg, rng = self.config, self.rng
         self._from = self._base(t).copy()
         offset = (hand_pos_m - self.center) / self.half  # -1..1 inside the box
+        to_target = self._target - hand_pos_m
+        if float(np.linalg.norm(to_target)) < 0.03 or t - self._target_t0 > TARGET_TIMEOUT_S:
+            self._target = self._draw_target()
+            self._target_t0 = t
+            to_target = self._target - hand_pos_m
         direction = rng.standard_normal(3)
         direction /= np.linalg.norm(direction)
-        # Pull back towards the centre, more strongly the further out the hand is.
-        direction = direction - 1.5 * offset * float(np.max(np.abs(offset)))
+        direction = direction + TARGET_PULL * to_target / max(float(np.linalg.norm(to_target)), 1e-9)
+        # Near the walls, pull back towards the centre (the further out, the stronger).
+        direction = direction - 1.5 * offset * float(np.max(np.abs(offset))) ** 3
         norm = float(np.linalg.norm(direction))
         direction = direction / norm if norm > 1e-9 else -offset / max(float(np.linalg.norm(offset)), 1e-9)
         if rng.random() < cfg.rest_probability:
