@@ -409,7 +409,8 @@ def run_assembly_compare(
     return result
 
 
-def _fmt(stat: dict[str, Any], metric: str) -> str:
+def format_stat(stat: dict[str, Any], metric: str) -> str:
+    """``mean ± std [95 % CI]`` of one metric's statistics (a percentage for the success rate)."""
     m = stat.get("mean")
     if m is None:
         return "n/a"
@@ -424,45 +425,50 @@ def _fmt(stat: dict[str, Any], metric: str) -> str:
     return s
 
 
-def table_markdown(result: dict[str, Any]) -> str:
-    """Table 4 (and Table 5) as Markdown: ours (mean ± std [95 % CI]) beside the paper's."""
-    lines: list[str] = []
-    proto = result["protocol"]
+def _cell(stat: dict[str, Any], metric: str, paper: float | None) -> str:
+    txt = format_stat(stat, metric)
+    if paper is not None:
+        txt += f" ({100 * paper:.1f}%)" if metric == "success_rate" else f" ({paper:g})"
+    return txt
+
+
+def table4_rows(result: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
+    """Table 4 as (columns, rows): one row per metric, ours with the paper's value in parentheses."""
     p1 = result["participants"]["1"]
     names = [n for n in CONTROLLER_ORDER if n in p1["controllers"]]
-    lines.append(f"### Table 4 — {proto['trials']} trials per controller, participant 1, force path: {p1['force_path']}")
-    lines.append("")
-    lines.append("Ours: mean ± std [95 % CI of the mean]; paper value in parentheses. "
-                 "Time and error over successful trials.")
-    lines.append("")
-    lines.append("| Metric | " + " | ".join(names) + " |")
-    lines.append("|---|" + "---|" * len(names))
-    for metric in METRICS:
-        cells = []
-        for n in names:
-            ours = _fmt(p1["controllers"][n]["summary"][metric], metric)
-            paper = PAPER_TABLE4.get(n, {}).get(metric)
-            if paper is not None:
-                ptxt = f"{100 * paper:.1f}%" if metric == "success_rate" else f"{paper:g}"
-                ours += f" ({ptxt})"
-            cells.append(ours)
-        lines.append(f"| {METRIC_LABELS[metric]} | " + " | ".join(cells) + " |")
-    lines.append("")
+    rows = [[METRIC_LABELS[m], *[_cell(p1["controllers"][n]["summary"][m], m, PAPER_TABLE4.get(n, {}).get(m))
+                                 for n in names]] for m in METRICS]
+    return ["Metric", *names], rows
+
+
+def table5_rows(result: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
+    """Table 5 as (columns, rows): the proposed model per participant (empty rows for one participant)."""
+    rows = []
     if len(result["participants"]) > 1:
-        lines.append("### Table 5 — the proposed model per simulated participant")
-        lines.append("")
-        lines.append("| Participant | force path | " + " | ".join(METRIC_LABELS[m] for m in METRICS) + " |")
-        lines.append("|---|---|" + "---|" * len(METRICS))
         for key, part in result["participants"].items():
             s = part["controllers"]["proposed"]["summary"]
             paper5 = PAPER_TABLE5.get(f"participant {key}", {})
-            cells = []
-            for m in METRICS:
-                c = _fmt(s[m], m)
-                if m in paper5:
-                    c += f" ({100 * paper5[m]:.1f}%)" if m == "success_rate" else f" ({paper5[m]:g})"
-                cells.append(c)
-            lines.append(f"| {key} (seed {part['participant_seed']}) | {part['force_path']} | " + " | ".join(cells) + " |")
+            rows.append([f"{key} (seed {part['participant_seed']})", part["force_path"],
+                         *[_cell(s[m], m, paper5.get(m)) for m in METRICS]])
+    return ["Participant", "force path", *[METRIC_LABELS[m] for m in METRICS]], rows
+
+
+def table_markdown(result: dict[str, Any]) -> str:
+    """Table 4 (and Table 5) as Markdown: ours (mean ± std [95 % CI]) beside the paper's."""
+    proto = result["protocol"]
+    p1 = result["participants"]["1"]
+    cols, rows = table4_rows(result)
+    lines = [f"### Table 4 — {proto['trials']} trials per controller, participant 1, force path: {p1['force_path']}",
+             "", "Ours: mean ± std [95 % CI of the mean]; paper value in parentheses. "
+             "Time and error over successful trials.", "",
+             "| " + " | ".join(cols) + " |", "|---|" + "---|" * (len(cols) - 1)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    lines.append("")
+    cols5, rows5 = table5_rows(result)
+    if rows5:
+        lines += ["### Table 5 — the proposed model per simulated participant", "",
+                  "| " + " | ".join(cols5) + " |", "|---|" + "---|" * (len(cols5) - 1)]
+        lines += ["| " + " | ".join(r) + " |" for r in rows5]
         lines.append("")
     return "\n".join(lines) + "\n"
 

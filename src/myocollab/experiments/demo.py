@@ -316,42 +316,24 @@ def _estimated_path_check(stage_dir: Path, force_source_factory: Callable[[], An
 
 
 def _control_manifest(stage_dir: Path, result: dict[str, Any]) -> dict[str, Any]:
-    from myocollab.experiments.assembly_compare import (
-        CONTROLLER_ORDER,
-        METRIC_LABELS,
-        METRICS,
-        PAPER_TABLE4,
-        PAPER_TABLE5,
-    )
-    from myocollab.experiments.assembly_compare import _fmt as format_stat
+    from myocollab.experiments.assembly_compare import table4_rows, table5_rows
     from myocollab.report.control import plot_reward_curves
 
     run_dir = stage_dir.parent
     p1 = result["participants"]["1"]
-    names = [n for n in CONTROLLER_ORDER if n in p1["controllers"]]
-
-    def cell(stat: dict[str, Any], metric: str, paper: float | None) -> str:
-        txt = format_stat(stat, metric)
-        if paper is not None:
-            txt += f" ({100 * paper:.1f}%)" if metric == "success_rate" else f" ({paper:g})"
-        return txt
-
-    rows4 = [[METRIC_LABELS[m], *[cell(p1["controllers"][n]["summary"][m], m, PAPER_TABLE4.get(n, {}).get(m))
-                                  for n in names]] for m in METRICS]
+    cols4, rows4 = table4_rows(result)
     tables = [{"id": "Table 4", "title": f"Performance of the control models ({result['protocol']['trials']} "
-               f"trials each, participant 1, force path: {p1['force_path']})",
-               "columns": ["Metric", *names], "rows": rows4,
+               f"trials each, participant 1, force path: {p1['force_path']}, training budget "
+               f"'{result['protocol']['budget']}')",
+               "columns": cols4, "rows": rows4,
                "note": "Ours: mean ± std [95 % CI of the mean]; the paper's value in parentheses. Time and "
                        "error are over successful trials. 'proposed' is the imitation actor-critic with fuzzy "
-                       "replay, 'ablation' the same learner with one replay buffer."}]
-    if len(result["participants"]) > 1:
-        rows5 = []
-        for key, part in result["participants"].items():
-            s = part["controllers"]["proposed"]["summary"]
-            paper5 = PAPER_TABLE5.get(f"participant {key}", {})
-            rows5.append([f"Participant {key}", *[cell(s[m], m, paper5.get(m)) for m in METRICS]])
+                       "replay, 'ablation' the same learner with one replay buffer. docs/control.md explains "
+                       "why the learners fail here (the reward-probe analysis)."}]
+    cols5, rows5 = table5_rows(result)
+    if rows5:
         tables.append({"id": "Table 5", "title": "The proposed model per simulated participant",
-                       "columns": ["Participant", *[METRIC_LABELS[m] for m in METRICS]], "rows": rows5})
+                       "columns": cols5, "rows": rows5})
     figures: list[dict[str, Any]] = []
     curves = p1["controllers"].get("proposed", {}).get("training", {}).get("curves")
     if curves:
