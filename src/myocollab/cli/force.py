@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +10,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
+from myocollab.atomic import atomic_path, write_json_atomic
 from myocollab.cli._common import console, fail, seed_everything
 
 app = typer.Typer(no_args_is_help=True)
@@ -153,12 +153,10 @@ def evaluate(
     csv_path = stem.with_name(stem.name + "_predictions.csv")
     npz_path = stem.with_name(stem.name + "_predictions.npz")
     header = ",".join(["t"] + [f"{n}_true" for n in est.spec_.force_names] + [f"{n}_pred" for n in est.spec_.force_names])
-    tmp_csv = csv_path.with_name(csv_path.name + ".tmp")
-    np.savetxt(tmp_csv, np.column_stack([pred.t, mi.force, pred.force]), delimiter=",", header=header, comments="")
-    os.replace(tmp_csv, csv_path)
-    tmp_npz = npz_path.with_name(npz_path.stem + ".tmp.npz")
-    np.savez(tmp_npz, t=pred.t, force_true=mi.force, force_pred=pred.force)
-    os.replace(tmp_npz, npz_path)
+    with atomic_path(csv_path) as tmp_csv:
+        np.savetxt(tmp_csv, np.column_stack([pred.t, mi.force, pred.force]), delimiter=",", header=header, comments="")
+    with atomic_path(npz_path) as tmp_npz:
+        np.savez(tmp_npz, t=pred.t, force_true=mi.force, force_pred=pred.force)
     doc = {
         "model": est.name,
         "model_dir": str(model),
@@ -168,9 +166,7 @@ def evaluate(
         "axes": metrics,
         "predictions": {"csv": csv_path.name, "npz": npz_path.name},
     }
-    tmp = json_out.with_name(json_out.name + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=2, allow_nan=True))
-    os.replace(tmp, json_out)
+    write_json_atomic(json_out, doc, sort_keys=False, default=None)
     table = Table(title=f"{est.name} on {data.name}")
     for col in ("axis", "median", "mean", "max", "RMSE", "R²", "NRMSE"):
         table.add_column(col)

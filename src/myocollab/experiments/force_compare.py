@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import os
 import time
 from collections.abc import Sequence
@@ -24,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from myocollab.atomic import atomic_path, write_json_atomic, write_text_atomic
 from myocollab.config import FeatureConfig
 from myocollab.data.recording import Recording
 from myocollab.force import MODEL_NAMES, make_estimator
@@ -54,12 +54,6 @@ DISPLAY_NAMES: dict[str, str] = {
     "deep-lstm": "Deep-LSTM",
 }
 _TABLE_METRICS: tuple[str, ...] = ("median_error", "mean_error", "max_error", "rmse", "r2")
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _summarise(per_seed: list[dict[str, dict[str, float]]]) -> dict[str, dict[str, dict[str, float]]]:
@@ -162,7 +156,8 @@ def run_force_compare(
                 preds[name] = {"t": pred.t, "pred": pred.force, "true": truth, "labels": labels}
                 fitted[name] = est
                 est.save(out / "models" / name)
-                np.savez(out / f"predictions_{name}.npz", t=pred.t, force_pred=pred.force, force_true=truth)
+                with atomic_path(out / f"predictions_{name}.npz") as tmp_npz:
+                    np.savez(tmp_npz, t=pred.t, force_pred=pred.force, force_true=truth)
         results[name] = {
             "display_name": DISPLAY_NAMES[name],
             "seeds": run_seeds,
@@ -184,9 +179,9 @@ def run_force_compare(
         rows = _table_rows(present, results, paper)
         tables[tname] = rows
         md = _markdown(rows, tname, results)
-        _write_text_atomic(out / f"{tname}.md", md)
-        _write_text_atomic(out / f"{tname}.csv", _csv(rows))
-        _write_text_atomic(out / f"{tname}.json", json.dumps(rows, indent=2))
+        write_text_atomic(out / f"{tname}.md", md)
+        write_text_atomic(out / f"{tname}.csv", _csv(rows))
+        write_json_atomic(out / f"{tname}.json", rows, sort_keys=False, default=None)
         files += [f"{tname}.md", f"{tname}.csv", f"{tname}.json"]
     winner = _winner(results)
     fig_files: list[str] = []
@@ -221,7 +216,7 @@ def run_force_compare(
         "files": files,
         "figures": fig_files,
     }
-    _write_text_atomic(out / "force_compare.json", json.dumps(_clean(summary), indent=2))
+    write_json_atomic(out / "force_compare.json", _clean(summary), sort_keys=False, default=None)
     return summary
 
 
@@ -398,7 +393,7 @@ def run_force_compare_per_file(
     wins = {m: sum(1 for f in files if per_file[f]["_winner"] == m) for m in models}
     doc = {"files": files, "test_fraction": test_fraction, "seeds": list(seeds), "epochs": epochs,
            "per_file": per_file, "summary": summary, "wins": wins}
-    _write_text_atomic(out / "force_compare_per_file.json", json.dumps(_clean(doc), indent=2))
+    write_json_atomic(out / "force_compare_per_file.json", _clean(doc), sort_keys=False, default=None)
     lines = [
         f"### Per-recording protocol ({len(files)} recordings, first {1 - test_fraction:.0%} train / last "
         f"{test_fraction:.0%} test, seeds {list(seeds)}): metrics averaged over seeds, then mean ± std over recordings",
@@ -413,6 +408,6 @@ def run_force_compare_per_file(
                 f"{_fmt(s['mean_error']['mean'], s['mean_error']['std'])} | {_fmt(s['max_error']['mean'], s['max_error']['std'])} | "
                 f"{_fmt(s['rmse']['mean'], s['rmse']['std'])} | {s['r2']['mean']:.3f} | {s['r2']['median']:.3f} | {wins[m]} |"
             )
-    _write_text_atomic(out / "force_compare_per_file.md", "\n".join(lines) + "\n")
+    write_text_atomic(out / "force_compare_per_file.md", "\n".join(lines) + "\n")
     doc["markdown"] = "\n".join(lines)
     return doc

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from myocollab.atomic import atomic_path
 from myocollab.force.base import ForceEstimator
 from myocollab.force.nets import ForceNet
 from myocollab.force.pipeline import InputSpec
@@ -66,17 +67,16 @@ def export_onnx(est: ForceEstimator, model_dir: str | os.PathLike[str], *, filen
     h = torch.zeros(ncfg.num_layers, ncfg.hidden_size, dtype=torch.float64)
     c = torch.zeros_like(h)
     out = root / filename
-    tmp = out.with_name(out.name + ".tmp")
-    torch.onnx.export(
-        _StepModule(net),
-        (lag, ang, h, c),
-        str(tmp),
-        input_names=["lag", "ang", "h", "c"],
-        output_names=["force", "h_out", "c_out"],
-        dynamo=False,
-        opset_version=17,
-    )
-    os.replace(tmp, out)
+    with atomic_path(out) as tmp:
+        torch.onnx.export(
+            _StepModule(net),
+            (lag, ang, h, c),
+            str(tmp),
+            input_names=["lag", "ang", "h", "c"],
+            output_names=["force", "h_out", "c_out"],
+            dynamo=False,
+            opset_version=17,
+        )
     return out
 
 

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from myocollab.atomic import atomic_path
 from myocollab.force.config import TrainingConfig
 from myocollab.force.nets import ForceNet
 
@@ -156,9 +157,8 @@ def fingerprint(obj: Any) -> str:
 
 
 def _save_checkpoint(path: Path, payload: dict[str, Any]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(payload, tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        torch.save(payload, tmp)
 
 
 def train_net(

@@ -17,14 +17,16 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from myocollab.atomic import atomic_path  # noqa: E402
+
 
 def _save(fig: Any, path: str | os.PathLike[str]) -> Path:
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(p.stem + ".tmp" + p.suffix)
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    os.replace(tmp, p)
+    try:
+        with atomic_path(p) as tmp:
+            fig.savefig(tmp, dpi=110, bbox_inches="tight", format=p.suffix.lstrip(".").lower() or "png")
+    finally:
+        plt.close(fig)
     return p
 
 

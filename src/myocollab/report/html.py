@@ -14,10 +14,8 @@ from __future__ import annotations
 
 import base64
 import html
-import os
 import platform
 import re
-import tempfile
 from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
 from importlib import metadata
@@ -25,6 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from jinja2 import Environment, select_autoescape
+
+from myocollab.atomic import write_text_atomic
 
 _PACKAGES = ("myocollab", "numpy", "scipy", "torch", "mujoco", "gymnasium", "stable_baselines3",
              "scikit-learn", "pylsl", "myo-sim", "h5py", "matplotlib")
@@ -148,10 +148,4 @@ def build_report(
         timings=[(name, f"{sec:.1f}", "yes" if cached else "no") for name, sec, cached in timings],
         versions=list(software_versions().items()),
     )
-    run_dir.mkdir(parents=True, exist_ok=True)
-    out = run_dir / out_name
-    fd, tmp = tempfile.mkstemp(dir=run_dir, prefix=".report.", suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(page)
-    os.replace(tmp, out)
-    return out
+    return write_text_atomic(run_dir / out_name, page)

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from myocollab.atomic import atomic_path
 from myocollab.data.recording import Recording
 
 
@@ -63,14 +62,9 @@ def plot_session(rec: Recording, path: str | Path, start_s: float = 0.0, seconds
     title = ", ".join(f"{k} {rec.meta[k]}" for k in ("participant", "session", "arm") if k in rec.meta)
     fig.suptitle(f"Session overview: {title}" if title else "Session overview", fontsize=10)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=path.suffix, dir=path.parent)
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110)
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return path
