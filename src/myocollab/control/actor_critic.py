@@ -49,8 +49,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
-import tempfile
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -59,6 +57,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from myocollab.atomic import atomic_path, write_text_atomic
 from myocollab.config import V_MAX_M_S
 from myocollab.control.fuzzy import FuzzySubMotionClassifier, SubMotion
 from myocollab.control.replay import Batch, PartitionedReplay, ReplayBuffer
@@ -438,7 +437,7 @@ class ImitationActorCritic:
             "n_updates": self.n_updates_,
             "versions": {"torch": torch.__version__, "numpy": np.__version__},
         }
-        _atomic_write_text(d / CONFIG_FILE, json.dumps(meta, indent=2))
+        write_text_atomic(d / CONFIG_FILE, json.dumps(meta, indent=2))
         return d
 
     @classmethod
@@ -541,15 +540,6 @@ class ImitationACController:
         return cls(ImitationActorCritic.load(directory), name=name)
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-
-
 def _atomic_torch_save(obj: Any, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        torch.save(obj, tmp)

@@ -24,9 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 import random
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field, replace
@@ -36,6 +34,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from myocollab.atomic import atomic_path
+from myocollab.atomic import write_json_atomic as _write_json_atomic
 from myocollab.control.actor_critic import ACConfig, ImitationACController, ImitationActorCritic
 from myocollab.control.baselines import SB3Controller, sac_obs_scale
 from myocollab.control.demo_data import DemoSamples, preset_maxima
@@ -258,12 +258,8 @@ def curves_to_json(curves: Curves, train_config: TrainConfig | None = None) -> d
 
 
 def write_json_atomic(path: Path, obj: Any) -> None:
-    """Write JSON via a temp file and ``os.replace``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        json.dump(obj, fh, indent=2, default=_json_default)
-    os.replace(tmp, path)
+    """JSON of training artefacts (NumPy scalars/arrays and paths allowed), written atomically."""
+    _write_json_atomic(path, obj, sort_keys=False, default=_json_default)
 
 
 def _json_default(o: Any) -> Any:
@@ -279,12 +275,10 @@ def _json_default(o: Any) -> Any:
 def _save_checkpoint(d: Path, agent: ImitationActorCritic, curves: Curves, iters_done: int, episodes_done: int) -> None:
     d.mkdir(parents=True, exist_ok=True)
     agent.save(d)
-    tmp = d / ".training_state.pt.tmp"
-    torch.save(agent.training_state(), tmp)
-    os.replace(tmp, d / "training_state.pt")
-    replay_tmp = d / ".replay.tmp.npz"
-    np.savez(replay_tmp, **agent.replay.state_dict())
-    os.replace(replay_tmp, d / "replay.npz")
+    with atomic_path(d / "training_state.pt") as tmp:
+        torch.save(agent.training_state(), tmp)
+    with atomic_path(d / "replay.npz") as tmp:
+        np.savez(tmp, **agent.replay.state_dict())
     write_json_atomic(
         d / "progress.json",
         {

@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from myocollab.atomic import write_text_atomic
 from myocollab.control.baselines import AdaptiveAdmittanceController, GPRILController
 from myocollab.control.demo_data import DemoSamples, resample_demos
 from myocollab.control.fuzzy import FuzzySubMotionClassifier
@@ -397,8 +398,8 @@ def run_assembly_compare(
     result["figure13_traces"] = {k: asdict(v) for k, v in traces.items()}
 
     write_json_atomic(out / "assembly_compare.json", result)
-    _write_text(out / "assembly_compare.csv", table_csv(result))
-    _write_text(out / "assembly_compare.md", table_markdown(result))
+    write_text_atomic(out / "assembly_compare.csv", table_csv(result))
+    write_text_atomic(out / "assembly_compare.md", table_markdown(result))
     try:
         from myocollab.report.control import plot_figure13
 
@@ -485,16 +486,6 @@ def table_csv(result: dict[str, Any]) -> str:
                 paper = PAPER_TABLE4.get(name, {}).get(m) if key == "1" else PAPER_TABLE5.get(f"participant {key}", {}).get(m)
                 w.writerow([key, name, m, s["mean"], s["std"], s["ci_low"], s["ci_high"], s["n"], paper])
     return buf.getvalue()
-
-
-def _write_text(path: Path, text: str) -> None:
-    import os
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
 
 
 def load_result(path: str | Path) -> dict[str, Any]:
