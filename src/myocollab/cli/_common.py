@@ -19,7 +19,7 @@ EXIT_INVALID = 2
 def seed_everything(seed: int) -> None:
     """Seed Python, NumPy's legacy global RNG and torch. Only the CLI calls this."""
     random.seed(seed)
-    np.random.seed(seed % (2**32))
+    np.random.seed(seed % (2**32))  # noqa: NPY002 - the one place that seeds the legacy global RNG
     try:
         import torch
 
