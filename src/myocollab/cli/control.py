@@ -122,8 +122,19 @@ def compare(
     train_budget: str = typer.Option("quick", "--train-budget", help="smoke | quick | full."),
     controllers: str = typer.Option("GPRIL,ADC,proposed,ablation,SAC", "--controllers", help="Comma-separated subset."),
     seed: int = typer.Option(0, "--seed", help="Training seed."),
+    force_models: list[Path] = typer.Option(
+        [], "--force-model",
+        help="A calibrated force model folder per participant (repeat, in participant order): controllers are "
+             "then trained and evaluated on the estimated-force path (EMG -> model -> force). Default: true "
+             "force + sensor noise.",
+    ),
 ) -> None:
-    """Train every controller and evaluate all on the same seeded trials (Table 4, Figure 13)."""
+    """Train every controller and evaluate all on the same seeded trials (Table 4, Figure 13).
+
+    With ``--force-model`` once per participant, each participant's calibrated force model is in the
+    loop (``myocollab simulate participant`` + ``myocollab force train`` calibrate one; ``myocollab
+    demo --force-path estimated`` does it all).
+    """
     import torch
 
     from myocollab.experiments.assembly_compare import BUDGETS, CONTROLLER_ORDER, run_assembly_compare
@@ -138,11 +149,29 @@ def compare(
         fail(f"--participants must be 1 or 2, got {participants}")
     if trials < 1:
         fail(f"--trials must be >= 1, got {trials}")
+    factories = None
+    if force_models:
+        if len(force_models) != participants:
+            fail(f"--force-model: give one model per participant ({participants}), got {len(force_models)}")
+        from myocollab.force.io import ModelFileError, load_model
+        from myocollab.force.streaming import StreamingForceEstimator
+
+        for path in force_models:
+            try:
+                load_model(path)
+            except (ModelFileError, OSError, ValueError) as exc:
+                fail(f"--force-model {path}: {exc}")
+
+        def _factory(path: Path) -> Any:
+            return lambda: StreamingForceEstimator(load_model(path))
+
+        factories = [_factory(p) for p in force_models]
     seed_everything(seed)
     torch.set_num_threads(1)
     with _progress() as progress:
         result = run_assembly_compare(out, trials=trials, participants=participants, budget=train_budget,
-                                      seed=seed, include=names, progress=progress)
+                                      seed=seed, include=names, progress=progress,
+                                      force_source_factories=factories)
     from rich.markdown import Markdown
 
     console.print(Markdown((out / "assembly_compare.md").read_text()))

@@ -24,6 +24,11 @@ def demo(
     seed: int = typer.Option(0, "--seed", help="Master seed."),
     arm: str = typer.Option("light", "--arm", help="Participant arm backend: light or myoarm."),
     trials: int | None = typer.Option(None, "--trials", help="Assembly trials per controller (default 30; quick 4)."),
+    force_path: str = typer.Option(
+        "true", "--force-path",
+        help="What the controllers are trained and compared on: 'true' (operator force + sensor noise) or "
+             "'estimated' (each participant's calibrated AGA-TGNN in the loop; much slower).",
+    ),
 ) -> None:
     """Run the whole method on simulated participants and write DIR/report.html.
 
@@ -41,6 +46,8 @@ def demo(
         cfg = DemoConfig.quick_config(seed=seed, arm=arm) if quick else DemoConfig(seed=seed, arm=arm)
         if trials is not None:
             cfg = replace(cfg, trials=trials)
+        if force_path != cfg.force_path:
+            cfg = replace(cfg, force_path=force_path)
     except ValueError as exc:
         fail(str(exc))
     estimates: dict[str, float] = {k: float(v) for k, v in _DEFAULT_ESTIMATES[cfg.quick].items()}
