@@ -1,0 +1,73 @@
+"""Assembly-environment speed with a trained force model in the loop (the real EMG path).
+
+``bench_env.py`` measures the estimated-force path with a trivial stand-in estimator; this
+script measures it with a saved model (``myocollab force train`` or the demo's
+``runs/demo/force/participant1/models/aga-tgnn``), the expert reward on, and the reference
+human-like follower as the controller. Writes ``docs/results/bench_env_model.{json,md}``.
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_env_model.py --model runs/demo/force/participant1/models/aga-tgnn
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import torch  # noqa: E402
+
+from myocollab.atomic import write_json_atomic, write_text_atomic  # noqa: E402
+from myocollab.force.io import load_model  # noqa: E402
+from myocollab.force.streaming import StreamingForceEstimator  # noqa: E402
+from myocollab.sim.assembly.env import CollabAssemblyEnv  # noqa: E402
+from myocollab.sim.assembly.follower import HumanFollower  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", type=Path, required=True, help="saved force-model folder")
+    parser.add_argument("--participant", type=int, default=1, help="simulated participant seed")
+    parser.add_argument("--trials", type=int, default=3)
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "bench_env_model")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    est = load_model(args.model)
+    env = CollabAssemblyEnv(force_source=StreamingForceEstimator(est), participant_seed=args.participant)
+    follower = HumanFollower()
+    steps = 0
+    load0 = os.getloadavg()[0]
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    for trial in range(args.trials):
+        obs, _ = env.reset(seed=trial)
+        follower.reset()
+        done = False
+        while not done:
+            obs, _, term, trunc, _ = env.step(follower.act(obs[:3], obs[3:6]))
+            steps += 1
+            done = bool(term or trunc)
+    cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+    result = {"model": str(args.model), "model_name": est.__class__.__name__, "participant": args.participant,
+              "trials": args.trials, "steps": steps, "steps_per_s_cpu": steps / cpu, "steps_per_s_wall": steps / wall,
+              "load_average_start": load0, "load_average_end": os.getloadavg()[0]}
+    write_json_atomic(args.out.with_suffix(".json"), result)
+    cmd = f"`.venv/bin/python benchmarks/bench_env_model.py --model {args.model}`"
+    md = (f"# Assembly environment with a trained force model in the loop\n\nCommand: {cmd}\n\n"
+          f"Model `{args.model}`; participant {args.participant}; {args.trials} trials with the human-like follower; "
+          "expert reward on; each reset includes the 2 s estimator warm-up.\n\n"
+          "| steps | control steps/s (CPU) | control steps/s (wall) | load average start / end |\n|---:|---:|---:|---|\n"
+          f"| {steps} | {steps / cpu:.0f} | {steps / wall:.0f} | {load0:.1f} / {os.getloadavg()[0]:.1f} |\n\n"
+          "Target (issue #4): the EMG -> estimated-force path at >= 500 control steps/s.\n")
+    write_text_atomic(args.out.with_suffix(".md"), md)
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()
