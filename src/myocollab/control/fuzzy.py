@@ -87,19 +87,22 @@ def memberships(x: np.ndarray, max_value: float) -> np.ndarray:
     x = np.asarray(x, dtype=np.float64).reshape(-1)
     b = float(max_value)
     a = 0.5 * b
+    n = x.shape[0]
     finite = np.isfinite(x)
-    xs = np.where(finite, x, 0.0)
-
-    def side(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        small = np.clip(1.0 - v / a, 0.0, 1.0)
-        medium = np.maximum(np.minimum(v / a, (b - v) / (b - a)), 0.0)
-        high = np.clip((v - a) / (b - a), 0.0, 1.0)
-        on = v >= 0.0
-        return high * on, medium * on, small * on
-
-    ph, pm, ps = side(xs)
-    nh, nm, ns = side(-xs)
-    out = np.stack([ph, pm, ps, ns, nm, nh], axis=1)
+    # Both sides at once: v[0] = x (positive levels), v[1] = -x (negative levels); a side is "on"
+    # where its v >= 0 (both at x = 0, where PS = NS = 1).
+    v = np.empty((2, n))
+    v[0] = np.where(finite, x, 0.0)
+    np.negative(v[0], out=v[1])
+    on = v >= 0.0
+    out6 = np.empty((6, n))
+    # rows of out6: PH, PM, PS, NS, NM, NH (order of LEVELS)
+    high = np.minimum(np.maximum((v - a) / (b - a), 0.0), 1.0) * on
+    medium = np.maximum(np.minimum(v / a, (b - v) / (b - a)), 0.0) * on
+    small = np.minimum(np.maximum(1.0 - v / a, 0.0), 1.0) * on
+    out6[0], out6[1], out6[2] = high[0], medium[0], small[0]
+    out6[3], out6[4], out6[5] = small[1], medium[1], high[1]
+    out = out6.T.copy()
     out[~finite] = 0.0
     return out
 
