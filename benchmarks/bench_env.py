@@ -39,23 +39,10 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "src"))
 
+from _common import RmsForceSource  # noqa: E402  (benchmarks/ is on sys.path when a script runs)
+
 from myocollab.sim.assembly import AssemblyConfig, HumanFollower  # noqa: E402
 from myocollab.sim.assembly.env import CollabAssemblyEnv, NullReward  # noqa: E402
-
-
-class RmsForceSource:
-    """Trivial ForceSource: force = W @ RMS(emg chunk). For timing only."""
-
-    def __init__(self, n_channels: int = 6) -> None:
-        self.w = np.random.default_rng(0).normal(0.0, 5.0, size=(3, n_channels))
-
-    def reset(self) -> None:
-        pass
-
-    def update(self, emg: np.ndarray, angles: np.ndarray | None) -> np.ndarray:
-        if emg.shape[0] == 0:
-            return np.zeros(3)
-        return self.w @ np.sqrt(np.mean(emg * emg, axis=0))
 
 
 def run_case(env: CollabAssemblyEnv, trials: int) -> dict[str, Any]:

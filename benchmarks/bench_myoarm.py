@@ -34,6 +34,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "src"))
 
+from _common import RmsForceSource  # noqa: E402  (benchmarks/ is on sys.path when a script runs)
+
 from myocollab.sim.participant import Participant  # noqa: E402
 from myocollab.sim.participant.base import WORKSPACE_CENTER_M  # noqa: E402
 from myocollab.sim.participant.sharing import MuscleSharing  # noqa: E402
@@ -128,21 +130,6 @@ def bench_session(seconds: float) -> dict[str, dict[str, float]]:
             "warnings": len(rec.meta.get("warnings", [])),
         }
     return out
-
-
-class RmsForceSource:
-    """Trivial ForceSource: force = W @ RMS(emg chunk). For timing only."""
-
-    def __init__(self, n_channels: int = 6) -> None:
-        self.w = np.random.default_rng(0).normal(0.0, 5.0, size=(3, n_channels))
-
-    def reset(self) -> None:
-        pass
-
-    def update(self, emg: np.ndarray, angles: np.ndarray | None) -> np.ndarray:
-        if emg.shape[0] == 0:
-            return np.zeros(3)
-        return np.asarray(self.w @ np.sqrt(np.mean(emg * emg, axis=0)))
 
 
 def bench_assembly(trials: int) -> dict[str, dict[str, float]]:

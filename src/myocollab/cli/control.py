@@ -37,16 +37,12 @@ def _force_source_factory(force_model: Path | None) -> Any:
     """Factory of StreamingForceEstimator for a saved force model, or None (true-force path)."""
     if force_model is None:
         return None
+    from myocollab.force.streaming import streaming_factory
+
     try:
-        from myocollab.force.io import load_model
-        from myocollab.force.streaming import StreamingForceEstimator
-    except ImportError as exc:  # pragma: no cover - force is part of the package
-        fail(f"the force stage is not available: {exc}")
-    try:
-        model = load_model(force_model)
+        return streaming_factory(force_model)
     except (OSError, ValueError) as exc:
-        fail(f"cannot load force model {force_model}: {exc}")
-    return lambda: StreamingForceEstimator(model)
+        fail(f"--force-model {force_model}: cannot load the force model: {exc}")
 
 
 @app.command("train")
@@ -153,19 +149,7 @@ def compare(
     if force_models:
         if len(force_models) != participants:
             fail(f"--force-model: give one model per participant ({participants}), got {len(force_models)}")
-        from myocollab.force.io import ModelFileError, load_model
-        from myocollab.force.streaming import StreamingForceEstimator
-
-        for path in force_models:
-            try:
-                load_model(path)
-            except (ModelFileError, OSError, ValueError) as exc:
-                fail(f"--force-model {path}: {exc}")
-
-        def _factory(path: Path) -> Any:
-            return lambda: StreamingForceEstimator(load_model(path))
-
-        factories = [_factory(p) for p in force_models]
+        factories = [_force_source_factory(p) for p in force_models]
     seed_everything(seed)
     torch.set_num_threads(1)
     with _progress() as progress:

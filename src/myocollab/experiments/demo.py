@@ -263,26 +263,18 @@ def stage_control(stage_dir: Path, cfg: dict[str, Any], upstream: dict[str, dict
     and ADC on the estimated-force path, with participant 1's calibrated AGA-TGNN in the loop.
     """
     from myocollab.experiments.assembly_compare import run_assembly_compare
+    from myocollab.force.streaming import streaming_factory
 
     run_dir = stage_dir.parent
     model_dirs = [run_dir / m for m in upstream["force"]["models"].values()]
 
-    def factory(path: Path) -> Callable[[], Any]:
-        def make() -> Any:
-            from myocollab.force.io import load_model
-            from myocollab.force.streaming import StreamingForceEstimator
-
-            return StreamingForceEstimator(load_model(path))
-
-        return make
-
-    factories = [factory(p) for p in model_dirs] if cfg["force_path"] == "estimated" else None
+    factories = [streaming_factory(p) for p in model_dirs] if cfg["force_path"] == "estimated" else None
     result = run_assembly_compare(stage_dir, trials=int(cfg["trials"]), participants=int(cfg["participants"]),
                                   budget=str(cfg["control_budget"]), seed=int(cfg["seed"]),
                                   force_source_factories=factories)
     manifest = _control_manifest(stage_dir, result)
     if int(cfg["estimated_trials"]) > 0 and cfg["force_path"] == "true":
-        manifest["tables"].append(_estimated_path_check(stage_dir, factory(model_dirs[0]),
+        manifest["tables"].append(_estimated_path_check(stage_dir, streaming_factory(model_dirs[0]),
                                                         int(cfg["estimated_trials"])))
     return manifest
 

@@ -10,6 +10,8 @@ Fed a whole recording in any chunking, the sequence of model-step outputs equals
 
 from __future__ import annotations
 
+import os
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -109,3 +111,20 @@ class StreamingForceEstimator:
         """ForceSource protocol: consume a chunk and return the newest estimate, shape (K,), N."""
         self.update_all(emg, angles)
         return self._last.copy()
+
+
+def streaming_factory(path: str | os.PathLike[str]) -> Callable[[], StreamingForceEstimator]:
+    """Load the model at ``path`` once and return a factory of fresh streaming estimators.
+
+    Each call of the factory gives an estimator with its own filter and recurrent state over the
+    one loaded model (its weights are read-only in the step), e.g. one per environment.
+
+    Raises
+    ------
+    myocollab.force.io.ModelFileError
+        When ``path`` is not a readable model folder (raised here, before any factory call).
+    """
+    from myocollab.force.io import load_model
+
+    model = load_model(path)
+    return lambda: StreamingForceEstimator(model)
