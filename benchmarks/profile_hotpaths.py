@@ -1,0 +1,166 @@
+"""Call-stack profiles (pyinstrument) of the three hot paths of issue 14.
+
+* ``cycle``   - the online loop at a 1 ms cycle with an AGA-TGNN force model (3 training
+  epochs; speed does not depend on accuracy), fuzzy classifier, ADC, safety, kinematic robot.
+  Run on a :class:`~myocollab.runtime.clock.FakeClock` so that only computation is profiled.
+* ``env``     - the assembly environment's ``step`` with the expert reward (true-force path),
+  driven by the demonstration-fitted ADC.
+* ``compare`` - the controller comparison's evaluation: ``run_trial`` for GPRIL (the quick
+  budget's 200 samples per sub-motion model), ADC and the imitation actor (untrained; its
+  per-cycle cost does not depend on its weights), a few trials each.
+
+Each profile is written as text to ``docs/results/profile_<name>.txt`` with the command and
+the machine load on top.
+
+Run: ``nice -n 5 .venv/bin/python benchmarks/profile_hotpaths.py [cycle env compare] [--label before]``
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+OUT = REPO / "docs" / "results"
+
+
+def _profile(name: str, label: str, setup_note: str, fn: Callable[[], str]) -> None:
+    from pyinstrument import Profiler
+
+    load0 = os.getloadavg()
+    prof = Profiler(interval=0.0002)
+    t0 = time.perf_counter()
+    prof.start()
+    what = fn()
+    prof.stop()
+    wall = time.perf_counter() - t0
+    load1 = os.getloadavg()
+    text = prof.output_text(unicode=False, color=False, show_all=False)
+    suffix = f"_{label}" if label else ""
+    cmd = "nice -n 5 .venv/bin/python benchmarks/profile_hotpaths.py " + " ".join(sys.argv[1:])
+    head = (
+        f"# profile: {name}{suffix}\n# command: {cmd}\n# date: {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}\n"
+        f"# load average before {load0[0]:.2f}, after {load1[0]:.2f} (2 cores shared with other agents)\n"
+        f"# {setup_note}\n# profiled work: {what}; wall {wall:.2f} s under the profiler\n\n"
+    )
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / f"profile_{name}{suffix}.txt").write_text(head + text)
+    print(head + text[:6000])
+
+
+def profile_cycle(label: str, cycles: int) -> None:
+    import torch
+
+    from myocollab.force.registry import make_estimator
+    from myocollab.force.streaming import StreamingForceEstimator
+    from myocollab.runtime.clock import FakeClock
+    from myocollab.runtime.config import ControllerConfig
+    from myocollab.runtime.factory import build_controller
+    from myocollab.runtime.loop import OnlineLoop
+    from myocollab.runtime.robot import KinematicRobot
+    from myocollab.runtime.sources import ArraySource
+    from myocollab.sim.participant import Participant
+
+    torch.set_num_threads(1)
+    train = Participant(0).simulate_session(60.0, 0)
+    test = Participant(0).simulate_session(20.0, 1)
+    model = make_estimator("aga-tgnn", epochs=3).fit(train)
+    clock = FakeClock()
+    ctrl, classifier = build_controller(ControllerConfig(), 0.001, 0.02)
+    loop = OnlineLoop(
+        emg=ArraySource(test.emg, test.fs_hz, clock, 0.0, "emg", loop=True),
+        angles=ArraySource(test.angles, test.fs_hz, clock, 0.0, "angles", loop=True),
+        force_source=StreamingForceEstimator(model),
+        controller=ctrl,
+        classifier=classifier,
+        robot=KinematicRobot(clock),
+        clock=clock,
+        cycle_s=0.001,
+    )
+    loop.run(n_cycles=200)  # warm-up (first model steps, caches)
+
+    def work() -> str:
+        loop.run(n_cycles=cycles)
+        return f"{cycles} cycles of 1 ms (FakeClock)"
+
+    _profile("cycle", label, "OnlineLoop, AGA-TGNN (3 epochs), fuzzy classifier, ADC, safety, KinematicRobot", work)
+
+
+def profile_env(label: str, steps: int) -> None:
+    from myocollab.control.baselines import AdaptiveAdmittanceController
+    from myocollab.experiments.assembly_compare import prepare_participant
+
+    setup = prepare_participant(1)
+    env = setup.env_factory("assembly")
+    adc = AdaptiveAdmittanceController.from_demonstrations(setup.samples)
+    obs, _ = env.reset(seed=0)
+
+    def work() -> str:
+        nonlocal obs
+        n = 0
+        seed = 0
+        while n < steps:
+            obs, _, te, tr, _ = env.step(adc.act(obs[:3], obs[3:6]))
+            n += 1
+            if te or tr:
+                seed += 1
+                obs, _ = env.reset(seed=seed)
+        return f"{steps} env steps (true-force path, expert reward on) driven by ADC"
+
+    _profile("env", label, "CollabAssemblyEnv participant 1, ADC from the demonstrations", work)
+
+
+def profile_compare(label: str, trials: int) -> None:
+    from myocollab.control.actor_critic import ImitationACController, ImitationActorCritic
+    from myocollab.control.baselines import AdaptiveAdmittanceController, GPRILController
+    from myocollab.control.fuzzy import FuzzySubMotionClassifier
+    from myocollab.control.train import ac_config_from_demos
+    from myocollab.experiments.assembly_compare import BUDGETS, evaluate_controller, prepare_participant
+
+    setup = prepare_participant(1)
+    clf = FuzzySubMotionClassifier.from_forces(*setup.samples.pooled()[:2])
+    ctrls = {
+        "GPRIL": GPRILController(max_samples_per_model=BUDGETS["quick"].gpril_samples_per_model, random_state=0).fit(
+            setup.samples, clf
+        ),
+        "ADC": AdaptiveAdmittanceController.from_demonstrations(setup.samples),
+        "proposed": ImitationACController(ImitationActorCritic(ac_config_from_demos(setup.samples), 0)),
+    }
+
+    def work() -> str:
+        for name, c in ctrls.items():
+            evaluate_controller(name, c, setup.env_factory, setup.criteria, trials)
+        return f"evaluate_controller x {trials} trials for {', '.join(ctrls)}"
+
+    _profile(
+        "compare", label, "participant 1; GPRIL quick budget (200 samples/model), ADC, untrained imitation actor", work
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("which", nargs="*", default=["cycle", "env", "compare"], help="cycle, env and/or compare")
+    ap.add_argument("--label", default="", help="Suffix of the output file (e.g. before / after).")
+    ap.add_argument("--cycles", type=int, default=5000)
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--trials", type=int, default=3)
+    args = ap.parse_args()
+    bad = sorted(set(args.which) - {"cycle", "env", "compare"})
+    if bad:
+        ap.error(f"unknown profile(s) {bad}; choose from cycle, env, compare")
+    for w in args.which:
+        {"cycle": lambda: profile_cycle(args.label, args.cycles),
+         "env": lambda: profile_env(args.label, args.steps),
+         "compare": lambda: profile_compare(args.label, args.trials)}[w]()
+
+
+if __name__ == "__main__":
+    main()
