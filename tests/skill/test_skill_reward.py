@@ -10,8 +10,11 @@ from hypothesis import strategies as st
 from myocollab.data.demos import Demonstration
 from myocollab.skill.criteria import SkillCriteria, extract_skill
 from myocollab.skill.reward import (
+    PAPER_READING,
     REWARD_WEIGHTS,
+    SLIDING20_READING,
     ExpertReward,
+    RewardReading,
     RewardTerms,
     expert_reward_terms_trace,
     expert_reward_trace,
@@ -38,14 +41,15 @@ def _crit(f_imt: float = 5.0, v_imt: float = 0.001, p_imt: float = 0.5) -> Skill
 def test_demonstration_scores_two_against_its_own_criteria() -> None:
     demo = _demo(200, 0)
     crit = extract_skill([demo], 0.05)
-    rew = ExpertReward(crit, window_cycles=200)
-    for f, v in zip(demo.force, demo.velocity, strict=True):
-        terms = rew.step(f, v)
-    # the window now covers the whole demonstration: F_cnt = F_imt, V_cnt = V_imt, P_cnt = P_imt
-    np.testing.assert_allclose(terms.total_axes, 2.0, rtol=1e-12)
-    assert terms.total == pytest.approx(2.0)
-    # with the default 1 s window the per-cycle reward scatters around 2
-    trace = expert_reward_trace(demo.force, demo.velocity, crit)
+    for reading in (RewardReading(window_cycles=200, pooled_axes=False), PAPER_READING):
+        rew = ExpertReward(crit, reading)
+        for f, v in zip(demo.force, demo.velocity, strict=True):
+            terms = rew.step(f, v)
+        # the sums now cover the whole demonstration: F_cnt = F_imt, V_cnt = V_imt, P_cnt = P_imt
+        np.testing.assert_allclose(terms.total_axes, 2.0, rtol=1e-12)
+        assert terms.total == pytest.approx(2.0)
+    # with the 1 s window the per-cycle reward scatters around 2
+    trace = expert_reward_trace(demo.force, demo.velocity, crit, SLIDING20_READING)
     assert abs(trace[19:].mean() - 2.0) < 0.1
 
 
@@ -61,7 +65,7 @@ def test_penalty_exactly_when_v_times_f_not_positive() -> None:
 
 def test_first_step_hand_computed() -> None:
     # one cycle: F_cnt = |F dx| / |dx| = |F| = 5 = F_imt -> R_F = 1; R_V neutral 1 (no change yet)
-    rew = ExpertReward(_crit(f_imt=5.0))
+    rew = ExpertReward(_crit(f_imt=5.0), SLIDING20_READING)
     terms = rew.step(np.array([5.0, 5.0, -10.0]), np.array([0.01, 0.01, -0.01]))
     np.testing.assert_allclose(terms.comfort, [1.0, 1.0, 2 * 5 / 15])
     np.testing.assert_allclose(terms.smoothness, 1.0)
@@ -74,7 +78,7 @@ def test_first_step_hand_computed() -> None:
 
 
 def test_no_motion_and_reverse_motion_in_window() -> None:
-    rew = ExpertReward(_crit())
+    rew = ExpertReward(_crit(), SLIDING20_READING)
     terms = rew.step(np.array([3.0, 3.0, 3.0]), np.zeros(3))
     np.testing.assert_array_equal(terms.comfort, 1.0)  # no motion: neutral comfort
     np.testing.assert_array_equal(terms.penalty, 2.0)  # ... but C2 is violated
@@ -103,14 +107,16 @@ def test_reset_restarts_the_window() -> None:
     assert first == again
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(
     seed=st.integers(0, 2**16),
     window=st.integers(2, 25),
     t_len=st.integers(1, 60),
     zero_frac=st.floats(0.0, 0.8),
+    pooled=st.booleans(),
 )
-def test_trace_equals_stepping(seed: int, window: int, t_len: int, zero_frac: float) -> None:
+def test_trace_equals_stepping(seed: int, window: int, t_len: int, zero_frac: float, pooled: bool) -> None:
+    """Stepping equals the batch trace for windows 2..24, the cumulative reading (25), pooled or not."""
     rng = np.random.default_rng(seed)
     f = rng.normal(0, 5, size=(t_len, 3))
     v = rng.normal(0, 0.01, size=(t_len, 3))
@@ -119,19 +125,26 @@ def test_trace_equals_stepping(seed: int, window: int, t_len: int, zero_frac: fl
     f[rng.random((t_len, 3)) < zero_frac / 2] = 0.0
     crit = _crit(f_imt=float(rng.uniform(0, 5)), v_imt=float(rng.choice([0.0, 0.002])),
                  p_imt=float(rng.choice([0.0, 1.0])))
-    rew = ExpertReward(crit, window_cycles=window)
+    reading = RewardReading(window_cycles=None if window == 25 else window, pooled_axes=pooled)
+    rew = ExpertReward(crit, reading)
     steps = [rew.step(f[i], v[i]) for i in range(t_len)]
-    batch = expert_reward_terms_trace(f, v, crit, window_cycles=window)
+    batch = expert_reward_terms_trace(f, v, crit, reading)
     for name in ("comfort", "smoothness", "penalty", "total_axes"):
         np.testing.assert_allclose(batch[name], np.array([getattr(s, name) for s in steps]), rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(batch["degenerate"], np.array([s.degenerate for s in steps]))
-    np.testing.assert_allclose(expert_reward_trace(f, v, crit, window_cycles=window), batch["total_axes"])
+    np.testing.assert_allclose(expert_reward_trace(f, v, crit, reading), batch["total_axes"])
 
 
 def test_errors() -> None:
     crit = _crit()
     with pytest.raises(ValueError, match="window_cycles"):
         ExpertReward(crit, window_cycles=1)
+    with pytest.raises(ValueError, match="window_cycles"):
+        RewardReading(window_cycles=2.5)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="unknown RewardReading"):
+        RewardReading.from_json({"window": 3})
+    with pytest.raises(TypeError, match="RewardReading"):
+        ExpertReward(crit, {"window_cycles": 3})  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="r_a"):
         ExpertReward(crit, r_a=-1.0)
     with pytest.raises(ValueError, match="extracted at"):
@@ -146,3 +159,48 @@ def test_errors() -> None:
     with pytest.raises(ValueError, match="shape"):
         expert_reward_trace(np.zeros((4, 3)), np.zeros((5, 3)), crit)
     assert expert_reward_trace(np.zeros((0, 3)), np.zeros((0, 3)), crit).shape == (0, 3)
+
+
+def test_cumulative_pooled_hand_computed() -> None:
+    """PAPER_READING: Eq. 12 per axis, averaged over the axes that moved; R_V from the axis means."""
+    crit = _crit(f_imt=4.0, v_imt=0.001, p_imt=0.5)
+    rew = ExpertReward(crit)  # the default is the paper reading: trial so far, axes pooled
+    assert rew.reading == PAPER_READING and rew.window_cycles is None
+    # cycle 1: only x moves (F = 2: ratio 2); y and z hold still and are left out of the mean
+    t1 = rew.step(np.array([2.0, 3.0, 1.0]), np.array([0.01, 0.0, 0.0]))
+    # F_cnt = 2, R_F = 2*4/(2+4)
+    np.testing.assert_allclose(t1.comfort, 8.0 / 6.0)
+    np.testing.assert_allclose(t1.smoothness, 1.0)  # one cycle: no change yet, neutral
+    np.testing.assert_array_equal(t1.penalty, [0.0, 2.0, 2.0])
+    # cycle 2: x at F=6 (x sums: energy 2*.0005+6*.0005, dist .001 -> ratio 4); y moves with F=3
+    t2 = rew.step(np.array([6.0, 3.0, 1.0]), np.array([0.01, 0.01, 0.0]))
+    f_cnt = (4.0 + 3.0) / 2  # mean over the two axes that moved
+    np.testing.assert_allclose(t2.comfort, 2 * 4.0 / (f_cnt + 4.0))
+    v_cnt = (0.0 + 0.01 + 0.0) / 3  # |dV| summed over axes / (3 * one change)
+    p_cnt = (4.0 + 0.0 + 0.0) / 3
+    rv = 1 - 0.5 * (v_cnt - 0.001) / (v_cnt + 0.001) - 0.5 * (p_cnt - 0.5) / (p_cnt + 0.5)
+    np.testing.assert_allclose(t2.smoothness, rv)
+    np.testing.assert_array_equal(t2.penalty, [0.0, 0.0, 2.0])
+    np.testing.assert_allclose(t2.total_axes, t2.comfort + t2.smoothness - t2.penalty)
+
+
+def test_window_drops_old_cycles() -> None:
+    """A 2-cycle window forgets the first cycle: after three steps only cycles 2-3 count."""
+    crit = _crit(f_imt=4.0)
+    reading = RewardReading(window_cycles=2, pooled_axes=False)
+    rew = ExpertReward(crit, reading)
+    rew.step(np.array([100.0, 1.0, 1.0]), np.array([0.01, 0.01, 0.01]))
+    rew.step(np.array([4.0, 1.0, 1.0]), np.array([0.01, 0.01, 0.01]))
+    t3 = rew.step(np.array([4.0, 1.0, 1.0]), np.array([0.01, 0.01, 0.01]))
+    assert t3.comfort[0] == pytest.approx(1.0)  # F_cnt = 4 = F_imt once the 100 N cycle left
+    fresh = ExpertReward(crit, reading)
+    fresh.step(np.array([4.0, 1.0, 1.0]), np.array([0.01, 0.01, 0.01]))
+    t_ref = fresh.step(np.array([4.0, 1.0, 1.0]), np.array([0.01, 0.01, 0.01]))
+    np.testing.assert_allclose(t3.total_axes, t_ref.total_axes, rtol=1e-12)
+
+
+def test_reading_json_round_trip() -> None:
+    for r in (PAPER_READING, SLIDING20_READING, RewardReading(window_cycles=7, pooled_axes=True, r_a=3.0)):
+        assert RewardReading.from_json(r.to_json()) == r
+    assert PAPER_READING.name == "cumulative-pooled"
+    assert SLIDING20_READING.name == "window20-per-axis"

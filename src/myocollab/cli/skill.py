@@ -92,7 +92,10 @@ def _load_criteria(path: Path) -> SkillCriteria:
 def score(
     demos: Path = typer.Option(..., "--demos", help="Trials to score (the demonstrations file format)."),
     criteria: Path = typer.Option(..., "--criteria", help="Criteria JSON written by `skill extract`."),
-    window: int = typer.Option(20, "--window", help="Sliding window of the expert reward, control cycles."),
+    window: str = typer.Option(
+        "cumulative", "--window", help="Span of Eq. 12/15 in the expert reward: 'cumulative' (the trial so far) or a number of cycles."
+    ),
+    per_axis: bool = typer.Option(False, "--per-axis", help="Score each axis against its own criteria instead of averaging the axes."),
     r_a: float = typer.Option(2.0, "--r-a", help="Auxiliary penalty R_a of Eq. 18."),
     json_out: Path | None = typer.Option(None, "--json", help="Also write the scores as JSON."),
 ) -> None:
@@ -100,11 +103,17 @@ def score(
     import numpy as np
 
     from myocollab.skill.criteria import resample_to_cycle, score_trial
-    from myocollab.skill.reward import expert_reward_trace
+    from myocollab.skill.reward import RewardReading, expert_reward_trace
 
+    try:
+        reading = RewardReading(
+            window_cycles=None if window == "cumulative" else int(window), pooled_axes=not per_axis, r_a=r_a
+        )
+    except ValueError as e:
+        fail(escape(f"--window/--r-a: {e} (got --window {window!r})"))
     crit = _load_criteria(criteria)
     items = _read_demos(demos)
-    table = Table(title=f"scores against {criteria.name} (window {window} cycles, R_a={r_a:g})")
+    table = Table(title=f"scores against {criteria.name} (reward reading {reading.name}, R_a={r_a:g})")
     for col in ("trial", "cycles", "comfort R_F", "smoothness R_V", "V*F>0", "mean reward", "final reward"):
         table.add_column(col, justify="right")
     rows: list[dict[str, Any]] = []
@@ -114,7 +123,7 @@ def score(
             f = resample_to_cycle(d.t, d.force, crit.dt_s)
             v = resample_to_cycle(d.t, d.velocity, crit.dt_s)
             s = score_trial(f, v, crit)
-            trace = expert_reward_trace(f, v, crit, window_cycles=window, r_a=r_a, dt_s=crit.dt_s).mean(axis=1)
+            trace = expert_reward_trace(f, v, crit, reading, dt_s=crit.dt_s).mean(axis=1)
         except ValueError as e:
             fail(escape(f"{demos}, trial {label}: {e}"))
         row = {"trial": label, "cycles": int(f.shape[0]), **s.to_dict(),
@@ -124,5 +133,5 @@ def score(
                       f"{100 * s.aligned_fraction:.1f} %", f"{row['reward_mean']:.3f}", f"{row['reward_final']:.3f}")
     console.print(table)
     if json_out is not None:
-        _write_json({"criteria": str(criteria), "window_cycles": window, "r_a": r_a, "trials": rows}, json_out)
+        _write_json({"criteria": str(criteria), "reward_reading": reading.to_json(), "trials": rows}, json_out)
         console.print(f"[green]wrote[/] {escape(str(json_out))}", highlight=False)

@@ -1,49 +1,124 @@
 """The expert reward (paper Sec. 3.2, Eq. 17-18), online and in batch.
 
-Per axis d and control cycle t, over a sliding window of the last ``window_cycles`` cycles:
+Per control cycle t and axis d the reward is Eq. 18,
+``total_axes[d] = R_F + R_V - penalty[d]``, with
 
-* comfort ``R_F[d]`` = Eq. 13 with ``F_cnt[d]`` from Eq. 12 over the window and the
-  demonstrations' per-axis ``F_imt[d]``;
-* smoothness ``R_V[d]`` = Eq. 16 with ``V_cnt[d]``, ``P_cnt[d]`` from Eq. 15 over the window
-  and the per-axis ``V_imt[d]``, ``P_imt[d]``;
-* penalty ``R_a`` when ``V_d[t] * F_d[t] <= 0`` (constraint C2 of Eq. 17 violated);
-* ``total_axes[d] = R_F[d] + R_V[d] - penalty[d]`` (Eq. 18 per axis), ``total`` = their mean.
+* comfort ``R_F`` = Eq. 13 with ``F_cnt`` from Eq. 12 against the demonstrations' ``F_imt``;
+* smoothness ``R_V`` = Eq. 16 with ``V_cnt``, ``P_cnt`` from Eq. 15 against ``V_imt``, ``P_imt``;
+* penalty ``R_a`` when ``V_d[t] * F_d[t] <= 0`` (constraint C2 of Eq. 17 violated).
 
-Neutral values when the window holds no evidence: an axis with no motion in the window gets
-``R_F = 1`` (Eq. 12 is 0/0 and the penalty already covers a robot that does not follow), and
-``R_V = 1`` until the window holds two cycles. An axis with motion but no effective motion
-(net motion against the force) gets ``R_F = 0`` (``F_cnt = inf``). See
-:mod:`myocollab.skill.criteria` for every zero-denominator rule.
+``total`` is the mean of ``total_axes`` over the three axes.
 
-How a demonstration scores against its own criteria: with a window covering the whole
-demonstration, ``F_cnt = F_imt`` (when the force never opposes the motion), ``V_cnt = V_imt``
-and ``P_cnt = P_imt``, so ``R_F = R_V = 1`` and the reward is exactly 2 at the last cycle
-(the paper's "reward value of the expert demonstration is 2"). With a shorter window the
-per-cycle values scatter around 2 (local windows differ from the pooled criteria); cycles in
-which the demonstrator's force and velocity disagree in sign also take the penalty. The
-measured mean for the default window is in ``docs/skill.md``.
+**Which samples Eq. 12 and 15 run over** is the paper's silence that matters; a
+:class:`RewardReading` names the choice, and every artefact that depends on it records it:
 
-Why 20 cycles (1 s at the paper's 50 ms cycle) by default: Eq. 15 needs cycle-to-cycle
-changes, and with fewer than ~10 of them one jerk dominates ``V_cnt``; with many more the
-reward mostly reflects the past rather than the action just taken (the actor-critic learns
-from per-cycle rewards). One second is also well inside one sub-motion of the ~18 s assembly.
+* ``RewardReading()`` (the default, :data:`PAPER_READING`): "T is the number of samples" read as
+  the trial so far (``window_cycles=None``: cumulative sums from the reset), and the three axes
+  averaged as Eq. 12 and 15 print them (``pooled_axes=True``: ``F_cnt`` is the mean of the
+  per-axis ratios over the axes that moved, ``V_cnt``/``P_cnt`` the means over axes, compared
+  with the overall ``F_imt``, ``V_imt``, ``P_imt``), so ``R_F`` and ``R_V`` are shared by the axes
+  and only the penalty is per axis. Table 4 scores whole trials the same way
+  (:func:`~myocollab.skill.criteria.score_trial`).
+* ``RewardReading(window_cycles=20, pooled_axes=False)`` (:data:`SLIDING20_READING`): our first
+  implementation, each axis on its own over the last 20 cycles (1 s). It pays bang-bang motion
+  more than a proportional response (``docs/control.md``, the reward probe); kept as an option.
+
+Neutral values when the samples hold no evidence: an axis with no motion gets ``R_F = 1``
+(per-axis reading) or is left out of the mean (pooled; ``R_F = 1`` when no axis moved), and
+``R_V = 1`` until two cycles are in. An axis with motion but no effective motion (net motion
+against the force) has ``F_cnt = inf`` and so ``R_F = 0``. See :mod:`myocollab.skill.criteria`
+for every zero-denominator rule.
+
+**Cost.** :class:`ExpertReward` keeps running sums (and, for a window, a ring of per-cycle
+contributions to subtract), so a step is O(1) in the trial length. The batch form
+:func:`expert_reward_terms_trace` gives the same numbers from cumulative sums (tested to 1e-9).
+
+How a demonstration scores against its own criteria: over the whole demonstration
+``F_cnt = F_imt`` (when the force never opposes the motion), ``V_cnt = V_imt`` and
+``P_cnt = P_imt``, so ``R_F = R_V = 1`` and the reward is exactly 2 at the last cycle (the
+paper's "reward value of the expert demonstration is 2").
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from myocollab.config import CONTROL_CYCLE_S
-from myocollab.skill.criteria import SkillCriteria, _cnt_from_sums, _comfort_value, _force_sums, _rel_diff
+from myocollab.skill.criteria import SkillCriteria, _cnt_from_sums, _comfort_value, _rel_diff
 
-__all__ = ["REWARD_WEIGHTS", "ExpertReward", "RewardTerms", "expert_reward_trace", "expert_reward_terms_trace"]
+__all__ = [
+    "PAPER_READING",
+    "REWARD_WEIGHTS",
+    "SLIDING20_READING",
+    "ExpertReward",
+    "RewardReading",
+    "RewardTerms",
+    "expert_reward_terms_trace",
+    "expert_reward_trace",
+]
 
 #: Weight of each named term in the scalar reward (habit 6): r = R_F + R_V - penalty.
 REWARD_WEIGHTS: dict[str, float] = {"comfort": 1.0, "smoothness": 1.0, "penalty": -1.0}
+
+
+@dataclass(frozen=True)
+class RewardReading:
+    """How Eq. 12-18 are read during a trial (the paper leaves the span of the sums open).
+
+    Attributes
+    ----------
+    window_cycles : int or None
+        ``None``: Eq. 12 and 15 over the trial so far (cumulative). An integer ``>= 2``: over the
+        last ``window_cycles`` control cycles.
+    pooled_axes : bool
+        True: ``F_cnt``, ``V_cnt``, ``P_cnt`` averaged over the axes as Eq. 12 and 15 print
+        them (one ``R_F``, one ``R_V`` shared by the axes). False: each axis against its own
+        per-axis criteria.
+    r_a : float
+        Auxiliary penalty R_a of Eq. 18 (paper: 2).
+    """
+
+    window_cycles: int | None = None
+    pooled_axes: bool = True
+    r_a: float = 2.0
+
+    def __post_init__(self) -> None:
+        w = self.window_cycles
+        if w is not None and (isinstance(w, bool) or int(w) != w or w < 2):
+            raise ValueError(f"window_cycles must be None (the trial so far) or an integer >= 2, got {w}")
+        if w is not None:
+            object.__setattr__(self, "window_cycles", int(w))
+        if not (math.isfinite(self.r_a) and self.r_a >= 0):
+            raise ValueError(f"r_a must be finite and >= 0, got {self.r_a}")
+
+    @property
+    def name(self) -> str:
+        """Short label, e.g. ``cumulative-pooled`` or ``window20-per-axis``."""
+        span = "cumulative" if self.window_cycles is None else f"window{self.window_cycles}"
+        return f"{span}-{'pooled' if self.pooled_axes else 'per-axis'}"
+
+    def to_json(self) -> dict[str, Any]:
+        """Plain dict (for checkpoints and results)."""
+        return {"window_cycles": self.window_cycles, "pooled_axes": self.pooled_axes, "r_a": self.r_a}
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> RewardReading:
+        """Inverse of :meth:`to_json`; unknown keys are an error naming them."""
+        unknown = sorted(set(d) - {"window_cycles", "pooled_axes", "r_a"})
+        if unknown:
+            raise ValueError(f"unknown RewardReading field(s) {unknown}")
+        return cls(**d)
+
+
+#: The paper as we most plausibly read it: the trial so far, axes averaged (the default).
+PAPER_READING = RewardReading()
+#: Our first implementation: each axis over a 1 s (20-cycle) sliding window.
+SLIDING20_READING = RewardReading(window_cycles=20, pooled_axes=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,7 +128,7 @@ class RewardTerms:
     Attributes
     ----------
     comfort : ndarray, shape (3,)
-        ``R_F`` per axis (Eq. 13), in [0, 2].
+        ``R_F`` per axis (Eq. 13), in [0, 2] (the same value on every axis when pooled).
     smoothness : ndarray, shape (3,)
         ``R_V`` per axis (Eq. 16), in [0, 2].
     penalty : ndarray, shape (3,)
@@ -83,13 +158,23 @@ class RewardTerms:
         return {**terms, "total": self.total}
 
 
-def _check_args(criteria: SkillCriteria, window_cycles: int, r_a: float, dt_s: float) -> None:
+def _resolve(
+    reading: RewardReading | None, window_cycles: int | None | str, r_a: float | None, pooled_axes: bool | None
+) -> RewardReading:
+    """One :class:`RewardReading` from a reading and/or the individual keyword overrides."""
+    base = reading if reading is not None else PAPER_READING
+    if not isinstance(base, RewardReading):
+        raise TypeError(f"reading must be a RewardReading, got {type(base).__name__}")
+    return RewardReading(
+        window_cycles=base.window_cycles if window_cycles == "reading" else window_cycles,  # type: ignore[arg-type]
+        pooled_axes=base.pooled_axes if pooled_axes is None else bool(pooled_axes),
+        r_a=base.r_a if r_a is None else float(r_a),
+    )
+
+
+def _check_args(criteria: SkillCriteria, dt_s: float) -> None:
     if not isinstance(criteria, SkillCriteria):
         raise TypeError(f"criteria must be a SkillCriteria, got {type(criteria).__name__}")
-    if int(window_cycles) != window_cycles or window_cycles < 2:
-        raise ValueError(f"window_cycles must be an integer >= 2, got {window_cycles}")
-    if not (np.isfinite(r_a) and r_a >= 0):
-        raise ValueError(f"r_a must be finite and >= 0, got {r_a}")
     if not dt_s > 0:
         raise ValueError(f"dt_s must be > 0, got {dt_s}")
     if abs(dt_s - criteria.dt_s) > 1e-6 * criteria.dt_s:
@@ -99,47 +184,69 @@ def _check_args(criteria: SkillCriteria, window_cycles: int, r_a: float, dt_s: f
         )
 
 
+def _contributions(f: np.ndarray, v: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-cycle terms of the Eq. 12 sums: ``|F dx|``, ``sign(F dx) |dx|``, ``dx != 0`` (same shape as f)."""
+    dx = v * dt_s
+    work = f * dx
+    return np.abs(work), np.sign(work) * np.abs(dx), (dx != 0).astype(np.float64)
+
+
 def _terms(
     energy: np.ndarray,
     effective: np.ndarray,
     n_move: np.ndarray,
-    dv_mean: np.ndarray,
-    dp_mean: np.ndarray,
-    n_diff: np.ndarray | np.integer,
+    dv_sum: np.ndarray,
+    dp_sum: np.ndarray,
+    n_diff: np.ndarray,
     aligned: np.ndarray,
     criteria: SkillCriteria,
-    r_a: float,
+    reading: RewardReading,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Comfort, smoothness, penalty, degenerate from window sums (any leading shape, last axis 3).
+    """Comfort, smoothness, penalty, degenerate from the sums (leading shape ``(...,)``, last axis 3).
 
+    ``n_diff`` has the leading shape (no axis dimension): the cycle-to-cycle changes summed.
     Uses the helpers behind :func:`~myocollab.skill.criteria.equivalent_force_cnt`, ``comfort``
     and ``smoothness_reward`` (Eq. 12, 13, 16), so the rules are written once.
     """
     moved = n_move > 0
-    good = moved & (effective > 0)
-    rf, rf_zero = _comfort_value(_cnt_from_sums(energy, effective, n_move), criteria.f_imt_n)
-    rf = np.where(moved, rf, 1.0)  # no motion in the window: no evidence, neutral comfort
-    hv, zv = _rel_diff(dv_mean, criteria.v_imt_m_s)
-    hp, zp = _rel_diff(dp_mean, criteria.p_imt_n)
-    have = n_diff > 0
-    rv = np.where(have, 1.0 - 0.5 * hv - 0.5 * hp, 1.0)  # < 2 cycles: neutral smoothness
-    penalty = np.where(aligned, 0.0, float(r_a))
-    degenerate = ~good | rf_zero | ~have | zv | zp
+    have = (n_diff > 0)[..., None]
+    denom = np.maximum(n_diff, 1)[..., None]
+    f_cnt = _cnt_from_sums(energy, effective, n_move)
+    if reading.pooled_axes:
+        n_axes = moved.sum(axis=-1, keepdims=True)
+        with np.errstate(invalid="ignore"):
+            overall = np.where(n_axes > 0, np.where(moved, f_cnt, 0.0).sum(axis=-1, keepdims=True) / np.maximum(n_axes, 1), 0.0)
+        rf, rf_zero = _comfort_value(overall, np.asarray(criteria.f_imt_overall_n))
+        rf = np.where(n_axes > 0, rf, 1.0)  # no axis moved: no evidence, neutral comfort
+        no_good = ~np.any(moved & (effective > 0), axis=-1, keepdims=True)
+        hv, zv = _rel_diff(dv_sum.sum(axis=-1, keepdims=True) / (3.0 * denom), np.asarray(criteria.v_imt_overall_m_s))
+        hp, zp = _rel_diff(dp_sum.sum(axis=-1, keepdims=True) / (3.0 * denom), np.asarray(criteria.p_imt_overall_n))
+        shape = energy.shape
+        rf = np.broadcast_to(rf, shape)
+        rv = np.broadcast_to(np.where(have, 1.0 - 0.5 * hv - 0.5 * hp, 1.0), shape)
+        degenerate = np.broadcast_to(no_good | rf_zero | ~have | zv | zp, shape)
+    else:
+        rf, rf_zero = _comfort_value(f_cnt, criteria.f_imt_n)
+        rf = np.where(moved, rf, 1.0)  # no motion: no evidence, neutral comfort
+        hv, zv = _rel_diff(dv_sum / denom, criteria.v_imt_m_s)
+        hp, zp = _rel_diff(dp_sum / denom, criteria.p_imt_n)
+        rv = np.where(have, 1.0 - 0.5 * hv - 0.5 * hp, 1.0)  # < 2 cycles: neutral smoothness
+        degenerate = ~(moved & (effective > 0)) | rf_zero | ~have | zv | zp
+    penalty = np.where(aligned, 0.0, float(reading.r_a))
     return rf, rv, penalty, degenerate
 
 
 class ExpertReward:
-    """Online expert reward, one :meth:`step` per control cycle.
+    """Online expert reward, one :meth:`step` per control cycle, O(1) per step.
 
     Parameters
     ----------
     criteria : SkillCriteria
         From :func:`~myocollab.skill.criteria.extract_skill`, at the same ``dt_s``.
-    window_cycles : int
-        Length of the sliding window of Eq. 12 and 15, in control cycles (>= 2; default 20,
-        i.e. 1 s at 50 ms, see the module docstring).
-    r_a : float
-        Auxiliary penalty R_a of Eq. 18 (paper: 2).
+    reading : RewardReading, optional
+        Span and axis pooling of Eq. 12-16 and R_a (default :data:`PAPER_READING`).
+    window_cycles, r_a, pooled_axes : optional
+        Override the corresponding field of ``reading`` (``window_cycles=None`` = cumulative).
     dt_s : float
         Control cycle, s (paper: 0.05); must equal ``criteria.dt_s``.
     """
@@ -147,27 +254,43 @@ class ExpertReward:
     def __init__(
         self,
         criteria: SkillCriteria,
-        window_cycles: int = 20,
-        r_a: float = 2.0,
+        reading: RewardReading | None = None,
+        *,
+        window_cycles: int | None | str = "reading",
+        r_a: float | None = None,
+        pooled_axes: bool | None = None,
         dt_s: float = CONTROL_CYCLE_S,
     ) -> None:
-        _check_args(criteria, window_cycles, r_a, dt_s)
+        self.reading = _resolve(reading, window_cycles, r_a, pooled_axes)
+        _check_args(criteria, dt_s)
         self.criteria = criteria
-        self.window_cycles = int(window_cycles)
-        self.r_a = float(r_a)
         self.dt_s = float(dt_s)
         self.reset()
 
+    @property
+    def window_cycles(self) -> int | None:
+        """The window of Eq. 12 and 15 in cycles (None: the trial so far)."""
+        return self.reading.window_cycles
+
+    @property
+    def r_a(self) -> float:
+        """R_a of Eq. 18."""
+        return self.reading.r_a
+
     def reset(self) -> None:
-        """Empty the window (start of a trial)."""
-        self._f = np.zeros((self.window_cycles, 3))
-        self._v = np.zeros((self.window_cycles, 3))
+        """Forget the trial (start of a new one)."""
+        w = self.reading.window_cycles
+        self._ring = np.zeros((w, 5, 3)) if w is not None else None  # energy, effective, move, |dV|, |dF|
+        self._sums = np.zeros((5, 3))
+        self._prev_f = np.zeros(3)
+        self._prev_v = np.zeros(3)
         self._n = 0
 
     @property
     def n_in_window(self) -> int:
-        """Cycles currently in the window (<= ``window_cycles``)."""
-        return min(self._n, self.window_cycles)
+        """Cycles the sums currently span."""
+        w = self.reading.window_cycles
+        return self._n if w is None else min(self._n, w)
 
     def step(self, force_n: np.ndarray, velocity_m_s: np.ndarray) -> RewardTerms:
         """Add one cycle and return its reward.
@@ -189,34 +312,55 @@ class ExpertReward:
             raise ValueError(f"force_n and velocity_m_s must have shape (3,), got {f.shape} and {v.shape}")
         if not (math.isfinite(f.sum()) and math.isfinite(v.sum())):
             raise ValueError("force_n and velocity_m_s must be finite")
-        w = self.window_cycles
-        self._f[:-1] = self._f[1:]
-        self._v[:-1] = self._v[1:]
-        self._f[-1] = f
-        self._v[-1] = v
-        self._n += 1
-        k = min(self._n, w)
-        fw = self._f[w - k :]
-        vw = self._v[w - k :]
-        energy, _, effective, n_move = _force_sums(fw, vw * self.dt_s)
-        if k >= 2:
-            dv = np.add.reduce(np.abs(vw[1:] - vw[:-1]), axis=0) / (k - 1)
-            dp = np.add.reduce(np.abs(fw[1:] - fw[:-1]), axis=0) / (k - 1)
+        row = np.empty((5, 3))
+        row[0], row[1], row[2] = _contributions(f, v, self.dt_s)
+        if self._n > 0:
+            np.abs(v - self._prev_v, out=row[3])
+            np.abs(f - self._prev_f, out=row[4])
         else:
-            dv = dp = np.zeros(3)
+            row[3:] = 0.0
+        w = self.reading.window_cycles
+        if self._ring is None or w is None:
+            self._sums += row  # cumulative: the same additions, in the same order, as the batch cumsum
+        else:
+            # a window: sum the ring (exact zeros stay zero; a running difference would leave
+            # rounding residue where the window holds no motion)
+            self._ring[self._n % w] = row  # slots not yet written hold zeros
+            oldest = (self._n + 1) % w if self._n + 1 >= w else 0
+            self._sums = self._ring.sum(axis=0)
+            self._sums[3:] -= self._ring[oldest, 3:]  # no change before the oldest cycle inside the window
+        self._n += 1
+        self._prev_f, self._prev_v = f, v
+        k = self._n if w is None else min(self._n, w)
+        s = self._sums
         rf, rv, pen, deg = _terms(
-            energy, effective, n_move, dv, dp, np.int64(k - 1), v * f > 0, self.criteria, self.r_a
+            s[0], s[1], np.rint(s[2]), s[3], s[4], np.asarray(k - 1), v * f > 0, self.criteria, self.reading
         )
         total_axes = rf + rv - pen
-        return RewardTerms(rf, rv, pen, total_axes, float(total_axes.sum()) / 3.0, deg)
+        return RewardTerms(np.array(rf), np.array(rv), pen, total_axes, float(total_axes.sum()) / 3.0, np.array(deg))
+
+
+def _span_sums(x: np.ndarray, w: int | None) -> np.ndarray:
+    """Sums of ``x`` (T, 3) over the last ``w`` rows up to each row (all rows so far when ``w`` is None).
+
+    Cumulative sums for the trial so far; sliding-window views for a window, so that a window
+    holding only exact zeros sums to exactly zero.
+    """
+    if w is None:
+        return np.cumsum(x, axis=0)
+    padded = np.concatenate([np.zeros((w - 1, x.shape[1])), x])
+    return sliding_window_view(padded, w, axis=0).sum(axis=-1)
 
 
 def expert_reward_terms_trace(
     force: np.ndarray,
     velocity: np.ndarray,
     criteria: SkillCriteria,
-    window_cycles: int = 20,
-    r_a: float = 2.0,
+    reading: RewardReading | None = None,
+    *,
+    window_cycles: int | None | str = "reading",
+    r_a: float | None = None,
+    pooled_axes: bool | None = None,
     dt_s: float = CONTROL_CYCLE_S,
 ) -> dict[str, np.ndarray]:
     """Every term of :class:`ExpertReward` for a whole trial, vectorised.
@@ -225,7 +369,7 @@ def expert_reward_terms_trace(
     ----------
     force : ndarray, shape (T, 3), N
     velocity : ndarray, shape (T, 3), m/s
-    criteria, window_cycles, r_a, dt_s
+    criteria, reading, window_cycles, r_a, pooled_axes, dt_s
         As for :class:`ExpertReward`.
 
     Returns
@@ -234,7 +378,8 @@ def expert_reward_terms_trace(
         ``comfort``, ``smoothness``, ``penalty``, ``total_axes`` and ``degenerate``; row t equals
         ``ExpertReward.step`` at cycle t after a reset (tested to 1e-9).
     """
-    _check_args(criteria, window_cycles, r_a, dt_s)
+    rd = _resolve(reading, window_cycles, r_a, pooled_axes)
+    _check_args(criteria, dt_s)
     f = np.asarray(force, dtype=np.float64)
     v = np.asarray(velocity, dtype=np.float64)
     if f.ndim != 2 or f.shape[1] != 3 or f.shape != v.shape:
@@ -242,28 +387,26 @@ def expert_reward_terms_trace(
     if not (np.all(np.isfinite(f)) and np.all(np.isfinite(v))):
         raise ValueError("force and velocity must be finite")
     t_len = f.shape[0]
-    w = int(window_cycles)
     if t_len == 0:
         empty = np.zeros((0, 3))
         return {"comfort": empty, "smoothness": empty, "penalty": empty, "total_axes": empty,
                 "degenerate": np.zeros((0, 3), dtype=bool)}
-    pad = np.zeros((w - 1, 3))
-    fp = np.concatenate([pad, f])
-    vp = np.concatenate([pad, v])
-    # windows: (T, 3, w) views; ``_force_sums`` sums over the last axis
-    energy, _, effective, n_move = _force_sums(
-        sliding_window_view(fp, w, axis=0), sliding_window_view(vp, w, axis=0) * dt_s, axis=-1
-    )
+    w = rd.window_cycles
+    energy_t, effective_t, move_t = _contributions(f, v, dt_s)
+    energy = _span_sums(energy_t, w)
+    effective = _span_sums(effective_t, w)
+    n_move = np.rint(_span_sums(move_t, w))
     dv = np.zeros((t_len, 3))
     dp = np.zeros((t_len, 3))
     dv[1:] = np.abs(np.diff(v, axis=0))
     dp[1:] = np.abs(np.diff(f, axis=0))
-    pad2 = np.zeros((w - 2, 3))
-    n_diff = np.minimum(np.arange(t_len), w - 1)[:, None] * np.ones((1, 3), dtype=np.int64)
-    denom = np.maximum(n_diff, 1)
-    dv_mean = sliding_window_view(np.concatenate([pad2, dv]), w - 1, axis=0).sum(axis=-1) / denom
-    dp_mean = sliding_window_view(np.concatenate([pad2, dp]), w - 1, axis=0).sum(axis=-1) / denom
-    rf, rv, pen, deg = _terms(energy, effective, n_move, dv_mean, dp_mean, n_diff, v * f > 0, criteria, r_a)
+    if w is None:
+        dv_sum, dp_sum = _span_sums(dv, None), _span_sums(dp, None)
+    else:  # a window of w cycles holds w - 1 changes (w = 2: just the latest one)
+        dv_sum, dp_sum = (dv, dp) if w == 2 else (_span_sums(dv, w - 1), _span_sums(dp, w - 1))
+    n_diff = np.arange(t_len) if w is None else np.minimum(np.arange(t_len), w - 1)
+    rf, rv, pen, deg = _terms(energy, effective, n_move, dv_sum, dp_sum, n_diff, v * f > 0, criteria, rd)
+    rf, rv, deg = np.array(rf), np.array(rv), np.array(deg)
     return {"comfort": rf, "smoothness": rv, "penalty": pen, "total_axes": rf + rv - pen, "degenerate": deg}
 
 
@@ -271,12 +414,12 @@ def expert_reward_trace(
     force: np.ndarray,
     velocity: np.ndarray,
     criteria: SkillCriteria,
-    window_cycles: int = 20,
-    r_a: float = 2.0,
-    dt_s: float = CONTROL_CYCLE_S,
+    reading: RewardReading | None = None,
+    **kwargs: Any,
 ) -> np.ndarray:
     """Per-axis expert reward (Eq. 18) of a whole trial, shape (T, 3); equals stepping.
 
-    The scalar reward of cycle t is ``expert_reward_trace(...)[t].mean()``.
+    The scalar reward of cycle t is ``expert_reward_trace(...)[t].mean()``. Keyword arguments
+    as for :func:`expert_reward_terms_trace`.
     """
-    return expert_reward_terms_trace(force, velocity, criteria, window_cycles, r_a, dt_s)["total_axes"]
+    return expert_reward_terms_trace(force, velocity, criteria, reading, **kwargs)["total_axes"]
