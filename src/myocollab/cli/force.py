@@ -125,7 +125,9 @@ def train(
 def evaluate(
     model: Path = typer.Option(..., "--model", help="MODEL directory."),
     data: Path = typer.Option(..., "--data", help="Recording with measured force."),
-    json_out: Path = typer.Option(..., "--json", help="Metrics JSON to write; predictions go beside it."),
+    json_out: Path | None = typer.Option(
+        None, "--json", help="Also write the metrics JSON here, with the predictions (CSV, NPZ) beside it."
+    ),
     columns: str | None = typer.Option(None, "--columns", help=_COLUMNS_HELP),
     format: str = typer.Option("auto", "--format", "-f", help=_FORMAT_HELP),
 ) -> None:
@@ -148,6 +150,14 @@ def evaluate(
     assert mi.force is not None
     labels = axis_labels(est.spec_.force_names)
     metrics = axis_metrics(mi.force, pred.force, labels)
+    table = Table(title=f"{est.name} on {data.name}")
+    for col in ("axis", "median", "mean", "max", "RMSE", "R²", "NRMSE"):
+        table.add_column(col)
+    for axis, m in metrics.items():
+        table.add_row(axis, *(f"{m[k]:.3f}" for k in ("median_error", "mean_error", "max_error", "rmse", "r2", "nrmse")))
+    console.print(table)
+    if json_out is None:
+        return
     json_out.parent.mkdir(parents=True, exist_ok=True)
     stem = json_out.with_suffix("")
     csv_path = stem.with_name(stem.name + "_predictions.csv")
@@ -167,12 +177,6 @@ def evaluate(
         "predictions": {"csv": csv_path.name, "npz": npz_path.name},
     }
     write_json_atomic(json_out, doc, sort_keys=False, default=None)
-    table = Table(title=f"{est.name} on {data.name}")
-    for col in ("axis", "median", "mean", "max", "RMSE", "R²", "NRMSE"):
-        table.add_column(col)
-    for axis, m in metrics.items():
-        table.add_row(axis, *(f"{m[k]:.3f}" for k in ("median_error", "mean_error", "max_error", "rmse", "r2", "nrmse")))
-    console.print(table)
     console.print(f"wrote {escape(str(json_out))}, {escape(csv_path.name)}, {escape(npz_path.name)}")
 
 
