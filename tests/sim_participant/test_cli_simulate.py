@@ -54,3 +54,14 @@ def test_simulate_participant_rejects_bad_options(tmp_path: Path, args: list[str
     assert res.exit_code == 2
     assert message in " ".join(res.output.split())
     assert not any(tmp_path.iterdir())  # nothing half-written
+
+
+def test_simulate_participant_protocol_option(tmp_path: Path) -> None:
+    out = tmp_path / "free.npz"
+    res = runner.invoke(app, ["simulate", "participant", "--seed", "4", "--seconds", "1", "--out", str(out),
+                              "--protocol", "free_guiding"])
+    assert res.exit_code == 0, res.output
+    assert read_recording(out).meta["protocol"] == "free_guiding"
+    bad = runner.invoke(app, ["simulate", "participant", "--seed", "4", "--seconds", "1", "--out",
+                              str(tmp_path / "x.npz"), "--protocol", "dance"])
+    assert bad.exit_code != 0 and "--protocol" in bad.output and not (tmp_path / "x.npz").exists()

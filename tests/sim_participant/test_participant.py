@@ -44,7 +44,8 @@ def test_recording_values_are_physiological(rec) -> None:
 
 def test_same_seeds_repeat_and_other_seeds_differ(rec) -> None:
     again = Participant(3).simulate_session(2.0, session_seed=1)
-    assert again.slice(0, 2000).equals(rec.slice(0, 2000).with_meta(warnings=again.meta["warnings"]))
+    per_length = {k: again.meta[k] for k in ("warnings", "hand_position_m", "protocol_time_s")}
+    assert again.slice(0, 2000).equals(rec.slice(0, 2000).with_meta(**per_length))
     other_session = Participant(3).simulate_session(2.0, session_seed=2)
     other_person = Participant(4).simulate_session(2.0, session_seed=1)
     assert not np.allclose(other_session.emg, rec.emg[:2000])

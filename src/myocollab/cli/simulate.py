@@ -26,12 +26,18 @@ def participant(
         None, "--plot", help="Also draw force, angles and EMG of the first --plot-seconds to this .png/.pdf/.svg."
     ),
     plot_seconds: float = typer.Option(20.0, "--plot-seconds", help="Window of the --plot figure, s."),
+    protocol: str = typer.Option(
+        "workstation", "--protocol",
+        help="workstation: guiding over the assembly task's workspace (sweeps start<->hole, holds, pushes, "
+             "roaming); free_guiding: the earlier free guiding around the workspace centre.",
+    ),
 ) -> None:
-    """Record one free-guiding session of a simulated participant (paper section 2.1.1).
+    """Record one calibration session of a simulated participant (paper section 2.1.1).
 
-    The person guides the robot with forces of varying size (up to ~40 N) and direction; the
-    file holds raw EMG of the six muscles (mV), the four joint angles (deg) and the
-    force-sensor reading (N, robot base frame).
+    The person guides the robot with forces of varying size (up to ~40 N) and direction (by
+    default at the assembly workstation, ``--protocol workstation``); the file holds raw EMG of
+    the six muscles (mV), the four joint angles (deg) and the force-sensor reading (N, robot
+    base frame).
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
@@ -48,6 +54,10 @@ def participant(
         fail(f"--seconds must be > 0, got {seconds}")
     if plot is not None and plot.suffix.lower() not in (".png", ".pdf", ".svg"):
         fail(f"--plot {escape(str(plot))}: use a .png, .pdf or .svg file")
+    from myocollab.sim.participant.protocol import PROTOCOLS
+
+    if protocol not in PROTOCOLS:
+        fail(f"--protocol {escape(protocol)}: choose one of {', '.join(PROTOCOLS)}")
     if arm not in available_arms():
         fail(f"--arm {escape(arm)}: unknown backend; available: {', '.join(available_arms())}")
     seed_everything(seed)
@@ -67,7 +77,7 @@ def participant(
     ) as prog:
         task = prog.add_task("simulate", total=seconds)
         rec = person.simulate_session(
-            seconds, session, fs_hz=fs, progress=lambda k, n: prog.update(task, completed=k / fs)
+            seconds, session, fs_hz=fs, progress=lambda k, n: prog.update(task, completed=k / fs), protocol=protocol
         )
     try:
         path = write_recording(rec, out)
@@ -83,6 +93,6 @@ def participant(
         console.print(f"figure {escape(str(plot))}", soft_wrap=True)
     console.print(
         f"wrote {escape(str(path))}: {rec.n_samples} samples at {rec.fs_hz:g} Hz "
-        f"({rec.duration_s:g} s), participant {seed}, session {session}, arm {escape(arm)}",
+        f"({rec.duration_s:g} s), participant {seed}, session {session}, arm {escape(arm)}, protocol {protocol}",
         soft_wrap=True,
     )

@@ -137,6 +137,12 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         real estimator runs before the robot is released). Default 2 s.
     render_mode : {"rgb_array"}, optional
         Offscreen MuJoCo rendering (set ``MUJOCO_GL=egl`` on headless machines).
+    record_signals : bool
+        Keep the participant's raw EMG, joint angles and force-sensor reading of every cycle
+        (warm-up included) so that :meth:`trial_recording` returns the trial as a
+        :class:`~myocollab.data.recording.Recording` (force-model evaluation on task trials).
+        On the true-force path the participant's arm is then simulated alongside (the
+        controller still sees the true force plus sensor noise).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -156,6 +162,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         reward_velocity: str = "commanded",
         render_mode: str | None = None,
         force_warmup_s: float = 2.0,
+        record_signals: bool = False,
     ) -> None:
         super().__init__()
         if force_path is None:
@@ -193,7 +200,10 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self._stream: Any = None
         self._hand_in_reach = True
         self._hand_offset = np.zeros(3)
-        if force_path == "estimated":
+        self.record_signals = bool(record_signals)
+        self._episode_seed: int | None = None
+        self._sig: dict[str, list[np.ndarray]] = {"emg": [], "angles": [], "force": []}
+        if force_path == "estimated" or self.record_signals:
             from myocollab.sim.participant import Participant
 
             fs_hz = 1000.0
@@ -236,13 +246,19 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _sense(self, f_true: np.ndarray) -> np.ndarray:
         """The force the controller sees for the operator's true hand force."""
+        chunk = None
+        if self._stream is not None:
+            hand = self.physics.position_m() + self._hand_offset
+            chunk = self._stream.step(hand, f_true, self._n_emg)
+            self._hand_in_reach = bool(getattr(chunk, "in_reach", True))
+            if self.record_signals:
+                self._sig["emg"].append(chunk.emg)
+                self._sig["angles"].append(chunk.angles_deg)
+                self._sig["force"].append(chunk.force_measured_n)
         if self.force_path == "true":
             noise = self.config.force_sensor_noise_n
             return f_true + noise * self._sensor_rng.standard_normal(3)
-        assert self._stream is not None and self.force_source is not None
-        hand = self.physics.position_m() + self._hand_offset
-        chunk = self._stream.step(hand, f_true, self._n_emg)
-        self._hand_in_reach = bool(getattr(chunk, "in_reach", True))
+        assert chunk is not None and self.force_source is not None
         est = np.asarray(self.force_source.update(chunk.emg, chunk.angles_deg), dtype=np.float64).reshape(-1)[:3]
         if not np.all(np.isfinite(est)):
             est = np.zeros(3)
@@ -257,21 +273,24 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
+        self._episode_seed = seed
         seeds = self.np_random.integers(0, 2**63 - 1, size=3)
         self._op_rng = np.random.default_rng(int(seeds[0]))
         self._sensor_rng = np.random.default_rng(int(seeds[1]))
         self.physics.reset()
         self.operator.reset(self.physics.position_m(), self._op_rng)
         self.reward_model.reset()
+        self._sig = {"emg": [], "angles": [], "force": []}
         if self.force_path == "estimated":
             assert self.force_source is not None
             self.force_source.reset()
+        if self._stream is not None:
             self._stream.reset(self.physics.position_m() + self._hand_offset, trial=int(seeds[2]) % (2**31))
         self._init_episode_state()
         out = self.operator.step(self.physics.position_m(), np.zeros(3), np.zeros(3))
         self._f_true = out.force_n
         self._phase = out.phase
-        if self.force_path == "estimated":
+        if self._stream is not None:
             for _ in range(int(round(self.force_warmup_s / self.config.control_cycle_s))):
                 self._sense(self._f_true)
         self._f_obs = self._sense(self._f_true)
@@ -376,6 +395,42 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             "peak_contact_force_n": self._peak,
             "duration_s": self._t,
         }
+
+    def trial_recording(self) -> Any:
+        """The participant's signals of the current (or just finished) trial as a Recording.
+
+        Raw EMG (n, 6) mV, joint angles (n, 4) deg and the force-sensor reading (n, 3) N at
+        1 kHz, from the start of the warm-up (``meta["warmup_s"]``) to the last cycle. Needs
+        ``record_signals=True``.
+        """
+        if not self.record_signals:
+            raise RuntimeError("trial_recording() needs CollabAssemblyEnv(record_signals=True)")
+        from myocollab.config import ANGLE_NAMES, FORCE_NAMES, MUSCLE_NAMES
+        from myocollab.data.recording import Recording
+
+        if not self._sig["emg"]:
+            raise RuntimeError("no trial recorded yet; call reset() first")
+        emg = np.concatenate(self._sig["emg"])
+        fs = 1000.0
+        return Recording(
+            t=np.arange(emg.shape[0]) / fs,
+            emg=emg,
+            fs_hz=fs,
+            angles=np.concatenate(self._sig["angles"]),
+            force=np.concatenate(self._sig["force"]),
+            emg_names=MUSCLE_NAMES,
+            angle_names=ANGLE_NAMES,
+            force_names=FORCE_NAMES,
+            meta={
+                "participant": f"sim{self.participant_seed}",
+                "session": f"task-trial seed {self._episode_seed}",
+                "source": "simulated assembly trial",
+                "protocol": "assembly_trial",
+                "warmup_s": self.force_warmup_s,
+                "force_path": self.force_path,
+                "trial": self.trial_summary(),
+            },
+        )
 
     def trial_record(self) -> TrialRecord:
         """Full per-cycle traces of the current (or just finished) episode."""

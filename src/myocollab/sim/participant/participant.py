@@ -10,7 +10,13 @@ from myocollab.config import ANGLE_NAMES, FORCE_NAMES, MUSCLE_NAMES
 from myocollab.data.recording import Recording
 from myocollab.sim.participant.backends import make_arm
 from myocollab.sim.participant.config import NeuromuscularParams, ParticipantConfig
-from myocollab.sim.participant.protocol import AdmittanceRobot, FreeGuidingProtocol
+from myocollab.sim.participant.protocol import (
+    PROTOCOLS,
+    AdmittanceRobot,
+    FreeGuidingProtocol,
+    Workstation,
+    WorkstationProtocol,
+)
 from myocollab.sim.participant.stream import ParticipantStream
 
 #: Version of the simulator's model, stored in recording metadata.
@@ -80,6 +86,15 @@ class Participant:
         """Half side lengths of the box around the centre that the person reaches, m."""
         return np.asarray(self.config.workspace_half_extent_m, dtype=np.float64).copy()
 
+    def workstation(self, start_offset_m: tuple[float, float, float] = (0.300, 0.200, 0.040)) -> Workstation:
+        """The peg-in-hole workstation of section 4.1 in this person's workspace frame.
+
+        The handle positions match the assembly environment's mapping of its handle into the
+        participant's workspace (``workspace_center + (p - midpoint(start, hole))``).
+        """
+        c = self.workspace_center_m
+        return Workstation.peg_in_hole((float(c[0]), float(c[1]), float(c[2])), start_offset_m)
+
     # ------------------------------------------------------------------ streaming
     def stream(self, session_seed: int, fs_hz: float = 1000.0) -> ParticipantStream:
         """A closed-loop stream of session ``session_seed`` at ``fs_hz`` (already reset).
@@ -95,13 +110,22 @@ class Participant:
         session_seed: int,
         fs_hz: float = 1000.0,
         progress: Callable[[int, int], None] | None = None,
+        protocol: str = "workstation",
+        workstation: Workstation | None = None,
     ) -> Recording:
-        """Record one free-guiding session (section 2.1.1) of ``seconds`` s.
+        """Record one calibration session (section 2.1.1) of ``seconds`` s.
 
         The person guides the robot with forces of varying size (up to
         ``config.force_max_n``) and direction; the robot follows through an admittance
-        inside the workspace box; the arm posture follows the hand by inverse kinematics.
+        inside virtual walls; the arm posture follows the hand by inverse kinematics.
         Built on :class:`ParticipantStream` (one ``step`` per sharing sub-step).
+
+        ``protocol="workstation"`` (default): at the assembly workstation
+        (:class:`~myocollab.sim.participant.protocol.WorkstationProtocol`; sweeps between the
+        task's start and hole, holds at both ends and at insertion height, pushes in every
+        direction, free roaming, at the workstation's calibration admittance), starting at the
+        task's start pose. ``protocol="free_guiding"``: the earlier free-guiding protocol
+        around the workspace centre (``FreeGuidingProtocol``).
 
         Parameters
         ----------
@@ -113,6 +137,10 @@ class Participant:
             Sample rate, Hz; a whole multiple of ``config.share_rate_hz``.
         progress : callable, optional
             Called as ``progress(samples_done, samples_total)`` about every 1 % of the session.
+        protocol : {"workstation", "free_guiding"}
+        workstation : Workstation, optional
+            The workstation of ``protocol="workstation"`` (default: the peg-in-hole task of
+            section 4.1 centred on this person's workspace, :meth:`workstation`).
 
         Returns
         -------
@@ -124,30 +152,48 @@ class Participant:
             raise ValueError(f"seconds must be a positive finite duration, got {seconds!r}")
         chunk = self.config.samples_per_solve(fs_hz)
         session_seed = _check_seed(session_seed, "session_seed")
+        if protocol not in PROTOCOLS:
+            raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
         stream = self.stream(session_seed, fs_hz)
-        protocol = FreeGuidingProtocol(self.config, np.random.default_rng(self._seq(_KEY_PROTOCOL, session_seed)))
-        robot = AdmittanceRobot(self.config)
+        rng = np.random.default_rng(self._seq(_KEY_PROTOCOL, session_seed))
+        ws: Workstation | None = None
+        proto: FreeGuidingProtocol | WorkstationProtocol
+        if protocol == "workstation":
+            ws = workstation if workstation is not None else self.workstation()
+            proto = WorkstationProtocol(self.config, rng, ws)
+            low, high = ws.walls_m()
+            robot = AdmittanceRobot(self.config, ws.admittance_damping_n_s_m, low, high)
+            pos = np.asarray(ws.start_m, dtype=np.float64)
+            stream.reset(pos, trial=0)
+        else:
+            proto = FreeGuidingProtocol(self.config, rng)
+            robot = AdmittanceRobot(self.config)
+            pos = self.workspace_center_m
         n_total = int(round(seconds * fs_hz))
         if n_total < 1:
             raise ValueError(f"seconds={seconds} at fs_hz={fs_hz} gives no samples")
         emg = np.empty((n_total, len(MUSCLE_NAMES)))
         angles = np.empty((n_total, len(ANGLE_NAMES)))
         force = np.empty((n_total, len(FORCE_NAMES)))
-        pos = self.workspace_center_m
+        hand = np.empty((n_total // chunk + 1, 3))
         dt = 1.0 / fs_hz
         report_every = max(n_total // 100, 1)
         next_report = report_every
         k = 0
+        n_steps = 0
         out_of_reach = 0
         while k < n_total:
             n = min(chunk, n_total - k)
-            demand = protocol.demand(k * dt, pos)
+            demand = proto.demand(k * dt, pos)
             out = stream.step(pos, demand, n)
             emg[k : k + n] = out.emg
             angles[k : k + n] = out.angles_deg
             force[k : k + n] = out.force_measured_n
+            hand[n_steps] = out.hand_pos_m
+            n_steps += 1
             out_of_reach += not out.in_reach
-            pos = robot.move(out.hand_pos_m, out.force_measured_n.mean(axis=0), n * dt)
+            if not getattr(proto, "holding", False):
+                pos = robot.move(out.hand_pos_m, out.force_measured_n.mean(axis=0), n * dt)
             k += n
             if progress is not None and (k >= next_report or k == n_total):
                 progress(k, n_total)
@@ -170,10 +216,21 @@ class Participant:
                 "source": "simulated",
                 "arm": self.arm_name,
                 "seeds": {"participant": self.seed, "session": session_seed},
-                "protocol": "free_guiding",
+                "protocol": protocol,
+                "workstation": ws.to_dict() if ws is not None else None,
+                "protocol_time_s": {k: round(v, 2) for k, v in getattr(proto, "time_in", {}).items()},
+                "hand_position_m": _hand_summary(hand[:n_steps]),
                 "simulator_version": SIMULATOR_VERSION,
                 "body": self.body_summary(),
                 "neuromuscular": self.traits.summary(),
                 "warnings": warnings,
             },
         )
+
+
+def _hand_summary(hand: np.ndarray) -> dict[str, list[float]]:
+    """5th / 50th / 95th percentile and extremes of the hand position per axis, m (metadata)."""
+    if hand.shape[0] == 0:
+        return {}
+    q = np.percentile(hand, [0, 5, 50, 95, 100], axis=0)
+    return {k: [round(float(v), 4) for v in row] for k, row in zip(("min", "p5", "p50", "p95", "max"), q, strict=True)}
