@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from myocollab.control.baselines import (
     AdaptiveAdmittanceController,
@@ -16,6 +18,7 @@ from myocollab.control.baselines import (
 from myocollab.control.demo_data import preset_maxima, resample_demos
 from myocollab.control.fuzzy import FuzzySubMotionClassifier
 from myocollab.interfaces import Controller
+from myocollab.safety import sanitize_velocity
 
 
 @dataclass
@@ -119,3 +122,50 @@ def test_sb3_wrapper_scales_observations_and_clamps() -> None:
     np.testing.assert_array_equal(ctl.act(np.array([np.nan, 0, 0]), np.zeros(3)), np.zeros(3))
     with pytest.raises(ValueError):
         sac_obs_scale(0.0, 1.0)
+
+
+# ----------------------------------------------------------------------------- compiled kernels
+def _adc_by_definition(adc: AdaptiveAdmittanceController, f: np.ndarray, df: np.ndarray) -> np.ndarray:
+    """Eq. 28 in numpy, as the controller computed it before the compiled kernel."""
+    kp, kd = adc.gains(f)
+    return (kp * f + kd * df / adc.cycle_s) / 1000.0
+
+
+_EDGE = [0.0, -0.0, np.nan, np.inf, -np.inf, 5e-324, 1e-300, 1.7e308, -1.7e308, 1.0, 15.0, -15.0]
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from(_EDGE)), min_size=3, max_size=3),
+    st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from(_EDGE)), min_size=3, max_size=3),
+)
+def test_adc_kernel_is_bit_identical_to_the_numpy_form(f: list[float], df: list[float]) -> None:
+    adc = AdaptiveAdmittanceController(0.5, 2.0, 1.0, 15.0, 0.05)
+    fa, dfa = np.array(f), np.array(df)
+    with np.errstate(all="ignore"):
+        expected = _adc_by_definition(adc, fa, dfa)
+        got = adc.speed_m_s(fa, dfa)
+        v = adc.act(fa, dfa)
+    np.testing.assert_array_equal(got, expected)  # NaN in the same places, every other bit equal
+    np.testing.assert_array_equal(v, sanitize_velocity(expected, adc.v_max_m_s).velocity_m_s)
+
+
+def test_gpril_kernel_weight_product_equals_sklearn_predict() -> None:
+    samples = resample_demos(toy_demos(2), cycle_s=0.05)
+    clf = FuzzySubMotionClassifier(*preset_maxima(samples))
+    gp = GPRILController(max_samples_per_model=80, min_samples_per_model=20, random_state=1).fit(samples, clf)
+    rng = np.random.default_rng(5)
+    fm, dfm = clf.force_max_n, clf.dforce_max_n
+    q = rng.integers(-8, 9, size=400) / 4.0  # level points and boundaries of the fuzzy partition
+    f = np.concatenate([rng.normal(size=3000) * fm, [0.0, -0.0, 1e-300, 1e6, -1e6], q * fm])
+    df = np.concatenate([rng.normal(size=3000) * dfm, [-0.0, 0.0, -1e-300, 0.0, 1e6], rng.permutation(q) * dfm])
+    ref = gp.predict_sklearn(f, df)
+    np.testing.assert_allclose(gp.predict(f, df), ref, rtol=0, atol=1e-9)
+    # the per-cycle path (3 axes) equals the clamped reference
+    gp.warm_up()
+    for i in range(0, 300, 3):
+        v = gp.act(f[i : i + 3], df[i : i + 3])
+        np.testing.assert_allclose(v, np.clip(ref[i : i + 3], -0.02, 0.02), rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(gp.act(np.array([0.0, np.nan, 0.0]), np.zeros(3)), np.zeros(3))
+    with pytest.raises(RuntimeError, match="not fitted"):
+        GPRILController().act(np.zeros(3), np.zeros(3))

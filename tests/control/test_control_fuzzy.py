@@ -115,3 +115,45 @@ def test_classifier_validation_and_from_forces() -> None:
         FuzzySubMotionClassifier.from_forces(np.zeros(5), np.zeros(5))
     with pytest.raises(ValueError, match="level"):
         level_point("XX", 1.0)
+
+
+# ----------------------------------------------------------------------------- compiled classifier
+def _classify_by_definition(f: np.ndarray, df: np.ndarray, fmax: float, dfmax: float) -> np.ndarray:
+    """Eq. 23 as written: argmax of the numpy scores, FA where every score is zero."""
+    z = sub_motion_scores(f, df, fmax, dfmax)
+    out = np.argmax(z, axis=1)
+    out[z.sum(axis=1) <= 0.0] = SubMotion.FA
+    return out
+
+
+_EDGE = [0.0, -0.0, np.nan, np.inf, -np.inf, 5e-324, -5e-324, 1e-300, 1.7e308, -1.7e308]
+
+
+@pytest.mark.filterwarnings("ignore:overflow")
+def test_compiled_classifier_equals_the_definition_on_random_and_edge_inputs() -> None:
+    rng = np.random.default_rng(3)
+    for fmax, dfmax in ((12.0, 1.5), (1e-3, 1e3), (0.7, 0.01)):
+        edge = np.array(_EDGE + [fmax, -fmax, fmax / 2, -fmax / 2, dfmax, -dfmax, dfmax / 2, -dfmax / 2])
+        g1, g2 = np.meshgrid(edge, edge)
+        q = rng.integers(-8, 9, size=20000) / 4.0  # exact level points, corners and boundaries
+        f = np.concatenate([rng.normal(size=20000) * fmax, g1.ravel(), q * fmax, rng.normal(size=2000) * 1e-200])
+        df = np.concatenate([rng.normal(size=20000) * dfmax, g2.ravel(), rng.permutation(q) * dfmax, rng.normal(size=2000)])
+        np.testing.assert_array_equal(classify_sub_motion(f, df, fmax, dfmax), _classify_by_definition(f, df, fmax, dfmax))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from(_EDGE)), min_size=3, max_size=3),
+    st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from(_EDGE)), min_size=3, max_size=3),
+    st.floats(1e-3, 1e3),
+    st.floats(1e-3, 1e3),
+)
+def test_compiled_classify_into_equals_the_definition(f: list[float], df: list[float], fmax: float, dfmax: float) -> None:
+    fa, dfa = np.array(f), np.array(df)
+    c = FuzzySubMotionClassifier(fmax, dfmax)
+    out = np.full(3, -7, dtype=np.int64)
+    with np.errstate(all="ignore"):
+        expected = _classify_by_definition(fa, dfa, fmax, dfmax)
+    assert c.classify_into(fa, dfa, out) is out
+    np.testing.assert_array_equal(out, expected)
+    np.testing.assert_array_equal(c.classify(fa, dfa), expected)

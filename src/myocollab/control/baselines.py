@@ -20,6 +20,7 @@ import numpy as np
 from myocollab.config import CONTROL_CYCLE_S, V_MAX_M_S
 from myocollab.control.demo_data import DemoSamples
 from myocollab.control.fuzzy import FuzzySubMotionClassifier, SubMotion
+from myocollab.jit import kernel
 from myocollab.safety import sanitize_velocity
 
 log = logging.getLogger(__name__)
@@ -74,6 +75,7 @@ class AdaptiveAdmittanceController:
         self.f_max_n = float(f_max_n)
         self.cycle_s = float(cycle_s)
         self.v_max_m_s = float(v_max_m_s)
+        self._speed: Any = _adc_kernel  # compiles on first use; warm_up() binds the compiled one
 
     @classmethod
     def from_demonstrations(cls, samples: DemoSamples, v_max_m_s: float = V_MAX_M_S) -> AdaptiveAdmittanceController:
@@ -109,12 +111,31 @@ class AdaptiveAdmittanceController:
         """Stateless; nothing to reset."""
 
     def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
-        """Eq. 28 speed, shape (3,), m/s, clamped by ``sanitize_velocity``."""
-        f = np.asarray(force_n, dtype=np.float64).reshape(3)
-        df = np.asarray(dforce_n, dtype=np.float64).reshape(3)
-        kp, kd = self.gains(f)
-        v_mm_s = kp * f + kd * df / self.cycle_s
-        return sanitize_velocity(v_mm_s / 1000.0, self.v_max_m_s).velocity_m_s
+        """Eq. 28 speed, shape (3,), m/s, clamped by ``sanitize_velocity``.
+
+        The unclamped speed is :meth:`speed_m_s` (a compiled kernel, equal to the numpy form
+        ``(k_p F + k_d dF / dt) / 1000`` with :meth:`gains` bit for bit; tested).
+        """
+        f = np.ascontiguousarray(force_n, dtype=np.float64).reshape(3)
+        df = np.ascontiguousarray(dforce_n, dtype=np.float64).reshape(3)
+        v = np.empty(3)
+        self._speed(f, df, self.kp_min_mm_s_n, self.kp_max_mm_s_n, self.f_min_n, self.f_max_n, self.cycle_s, v)
+        return sanitize_velocity(v, self.v_max_m_s).velocity_m_s
+
+    def speed_m_s(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        """Unclamped Eq. 28 speed for forces of any length (N,), m/s."""
+        f = np.ascontiguousarray(force_n, dtype=np.float64).reshape(-1)
+        df = np.ascontiguousarray(dforce_n, dtype=np.float64).reshape(-1)
+        if f.shape != df.shape:
+            raise ValueError(f"force_n and dforce_n must have the same length, got {f.shape} and {df.shape}")
+        v = np.empty(f.shape[0])
+        self._speed(f, df, self.kp_min_mm_s_n, self.kp_max_mm_s_n, self.f_min_n, self.f_max_n, self.cycle_s, v)
+        return v
+
+    def warm_up(self) -> None:
+        """Compile (or load from the on-disk cache) the kernel now, not in the first cycle."""
+        self._speed = _adc_kernel.compiled()
+        self.act(np.zeros(3), np.zeros(3))
 
     def to_json(self) -> dict[str, float]:
         """Constants, for the results file."""
@@ -125,6 +146,23 @@ class AdaptiveAdmittanceController:
             "f_max_n": self.f_max_n,
             "cycle_s": self.cycle_s,
         }
+
+
+@kernel
+def _adc_kernel(
+    f: np.ndarray, df: np.ndarray, kp_min: float, kp_max: float, f_min: float, f_max: float, cycle_s: float, out: np.ndarray
+) -> None:  # pragma: no cover - compiled by numba (tested against AdaptiveAdmittanceController.gains)
+    """Eq. 28 per element, the operations of :meth:`AdaptiveAdmittanceController.gains` and
+    ``(kp * f + kd * df / dt) / 1000`` in the same order (np.clip's NaN propagation kept)."""
+    for i in range(f.shape[0]):
+        frac = (abs(f[i]) - f_min) / (f_max - f_min)
+        kp = (kp_max - kp_min) * frac + kp_min
+        if kp < kp_min:
+            kp = kp_min
+        if kp > kp_max:
+            kp = kp_max
+        kd = 0.2 * np.sqrt(kp)
+        out[i] = (kp * f[i] + kd * df[i] / cycle_s) / 1000.0
 
 
 class GPRILController:
@@ -196,7 +234,52 @@ class GPRILController:
             m = part == p
             self.n_samples_[p] = int(m.sum())
             self.models_.append(one_gp(m) if m.sum() >= self.min_samples_per_model else self.pooled_model_)
+        self._precompute()
         return self
+
+    def _precompute(self) -> None:
+        """The posterior means as kernel-weight products (what ``predict`` evaluates per cycle).
+
+        For the kernel ``c * RBF(l) + White`` with ``normalize_y``, scikit-learn's posterior mean
+        at a new x (never equal to a training input, so the white term is 0) is
+        ``std * sum_i c * exp(-0.5 * |x/l - X_i/l|^2) * alpha_i + mean``. The scaled training
+        inputs ``X_i / l``, ``c``, ``alpha``, ``mean`` and ``std`` of each sub-motion model are
+        packed here into arrays (shape (4, n_max, 2) etc.) for :func:`_gpril_kernel`.
+        """
+        from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Product, Sum, WhiteKernel
+
+        n_max = max(int(m.X_train_.shape[0]) for m in self.models_)
+        k = len(self.models_)
+        self._gp_xs = np.zeros((k, n_max, 2))
+        self._gp_alpha = np.zeros((k, n_max))
+        self._gp_n = np.zeros(k, dtype=np.int64)
+        self._gp_par = np.zeros((k, 5))  # 1/l is not used: x / l is divided as scikit-learn does
+        for p, m in enumerate(self.models_):
+            kern = m.kernel_
+            ok = (
+                isinstance(kern, Sum) and isinstance(kern.k1, Product) and isinstance(kern.k2, WhiteKernel)
+                and isinstance(kern.k1.k1, ConstantKernel) and isinstance(kern.k1.k2, RBF)
+            )
+            if not ok:  # pragma: no cover - fit() always builds this kernel
+                raise RuntimeError(f"GPRIL model {p}: unexpected kernel {kern}")
+            ls = np.broadcast_to(np.asarray(kern.k1.k2.length_scale, dtype=np.float64), (2,))
+            alpha = np.asarray(m.alpha_, dtype=np.float64).reshape(-1)
+            n = alpha.shape[0]
+            self._gp_xs[p, :n] = np.asarray(m.X_train_, dtype=np.float64) / ls
+            self._gp_alpha[p, :n] = alpha
+            self._gp_n[p] = n
+            self._gp_par[p] = (
+                ls[0], ls[1], float(kern.k1.k1.constant_value),
+                float(np.asarray(m._y_train_mean).reshape(())), float(np.asarray(m._y_train_std).reshape(())),
+            )
+        self._gp_kernel: Any = _gpril_kernel
+        self._part = np.empty(3, dtype=np.int64)
+
+    def warm_up(self) -> None:
+        """Compile (or load from the on-disk cache) the kernels now, not in the first cycle."""
+        self._gp_kernel = _gpril_kernel.compiled()
+        self.classifier_.warm_up()
+        self.act(np.ones(3), np.zeros(3))
 
     @staticmethod
     def _x(f: np.ndarray, df: np.ndarray, c: FuzzySubMotionClassifier) -> np.ndarray:
@@ -206,6 +289,16 @@ class GPRILController:
         """Posterior-mean speed per sample (n,), m/s, unclamped."""
         if not hasattr(self, "models_"):
             raise RuntimeError("GPRILController is not fitted; call fit() first")
+        f = np.ascontiguousarray(force_n, dtype=np.float64).reshape(-1)
+        df = np.ascontiguousarray(dforce_n, dtype=np.float64).reshape(-1)
+        part = self.classifier_.classify(f, df)
+        out = np.empty(f.shape[0])
+        c = self.classifier_
+        self._gp_kernel(f, df, c.force_max_n, c.dforce_max_n, part, self._gp_xs, self._gp_alpha, self._gp_n, self._gp_par, out)
+        return out
+
+    def predict_sklearn(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        """:meth:`predict` through scikit-learn's ``GaussianProcessRegressor.predict`` (the reference)."""
         f = np.asarray(force_n, dtype=np.float64).reshape(-1)
         df = np.asarray(dforce_n, dtype=np.float64).reshape(-1)
         x = self._x(f, df, self.classifier_)
@@ -221,11 +314,46 @@ class GPRILController:
 
     def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
         """GP speed per axis, shape (3,), m/s, clamped by ``sanitize_velocity``."""
-        f = np.asarray(force_n, dtype=np.float64).reshape(3)
-        df = np.asarray(dforce_n, dtype=np.float64).reshape(3)
-        if not (np.all(np.isfinite(f)) and np.all(np.isfinite(df))):
+        if not hasattr(self, "models_"):
+            raise RuntimeError("GPRILController is not fitted; call fit() first")
+        f = np.ascontiguousarray(force_n, dtype=np.float64).reshape(3)
+        df = np.ascontiguousarray(dforce_n, dtype=np.float64).reshape(3)
+        if not (math.isfinite(f[0] + f[1] + f[2]) and math.isfinite(df[0] + df[1] + df[2])):
             return np.zeros(3)
-        return sanitize_velocity(self.predict(f, df), self.v_max_m_s).velocity_m_s
+        c = self.classifier_
+        part = c.classify_into(f, df, self._part)
+        out = np.empty(3)
+        self._gp_kernel(f, df, c.force_max_n, c.dforce_max_n, part, self._gp_xs, self._gp_alpha, self._gp_n, self._gp_par, out)
+        return sanitize_velocity(out, self.v_max_m_s).velocity_m_s
+
+
+@kernel
+def _gpril_kernel(
+    f: np.ndarray,
+    df: np.ndarray,
+    force_max: float,
+    dforce_max: float,
+    part: np.ndarray,
+    xs: np.ndarray,
+    alpha: np.ndarray,
+    n: np.ndarray,
+    par: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled by numba (tested against GaussianProcessRegressor.predict)
+    """GPRIL posterior mean per element with the packed models of :meth:`GPRILController._precompute`:
+    ``u = [f / force_max, df / dforce_max] / l``; ``out = std * sum_i c exp(-0.5 |u - xs_i|^2) alpha_i + mean``
+    (scikit-learn's operations; only the order of the sum over i differs from its BLAS product)."""
+    for j in range(f.shape[0]):
+        p = part[j]
+        u0 = (f[j] / force_max) / par[p, 0]
+        u1 = (df[j] / dforce_max) / par[p, 1]
+        c = par[p, 2]
+        s = 0.0
+        for i in range(n[p]):
+            d0 = u0 - xs[p, i, 0]
+            d1 = u1 - xs[p, i, 1]
+            s += (c * np.exp(-0.5 * (d0 * d0 + d1 * d1))) * alpha[p, i]
+        out[j] = par[p, 4] * s + par[p, 3]
 
 
 class SB3Controller:

@@ -25,10 +25,13 @@ Accel, RT, Decel, FA.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
+
+from myocollab.jit import kernel
 
 
 class SubMotion(IntEnum):
@@ -148,11 +151,77 @@ def classify_sub_motion(
     ndarray of int, shape (N,)
         :class:`SubMotion` values. Samples with a non-finite force or change (all-zero
         scores) go to FA.
+
+    Notes
+    -----
+    Computed by a compiled kernel (:mod:`myocollab.jit`) that evaluates the same memberships
+    and cell products as :func:`sub_motion_scores` and takes the first maximum; it gives the
+    same classes as ``argmax(sub_motion_scores(...))`` (tested on random and edge inputs incl.
+    0, -0, nan, inf, level points and boundaries) at ~1/100 of the cost for a 3-vector.
     """
-    z = sub_motion_scores(force_n, dforce_n, force_max_n, dforce_max_n)
-    out = np.argmax(z, axis=1)
-    out[z.sum(axis=1) <= 0.0] = SubMotion.FA
-    return out.astype(np.int64)
+    for name, value in (("force_max_n", force_max_n), ("dforce_max_n", dforce_max_n)):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {value}")
+    f = np.ascontiguousarray(force_n, dtype=np.float64).reshape(-1)
+    df = np.ascontiguousarray(dforce_n, dtype=np.float64).reshape(-1)
+    if f.shape != df.shape:
+        raise ValueError(f"force_n and dforce_n must have the same length, got {f.shape} and {df.shape}")
+    out = np.empty(f.shape[0], dtype=np.int64)
+    _classify_kernel(f, df, float(force_max_n), float(dforce_max_n), _RULES_FLAT, out)
+    return out
+
+
+#: Table 1 flattened row-major (force-change level, force level), for the compiled classifier.
+_RULES_FLAT: np.ndarray = np.ascontiguousarray(RULE_TABLE.reshape(-1))
+
+
+@kernel
+def _classify_kernel(
+    f: np.ndarray, df: np.ndarray, fmax: float, dfmax: float, rules: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover - compiled by numba (tested against sub_motion_scores + argmax)
+    """Compiled :func:`classify_sub_motion`: per sample, the memberships of Eq. 22 computed as in
+    :func:`memberships` (same operations, same order), the 36 cell products of Eq. 23 summed in
+    row-major order into ``z``, then the first maximum (FA when every ``z`` is 0)."""
+    lam = np.empty((2, 6))
+    z = np.empty(4)
+    for i in range(f.shape[0]):
+        for j in range(2):
+            x = f[i] if j == 0 else df[i]
+            b = fmax if j == 0 else dfmax
+            a = 0.5 * b
+            if not np.isfinite(x):
+                for k in range(6):
+                    lam[j, k] = 0.0
+                continue
+            for side in range(2):
+                v = x if side == 0 else -x
+                on = 1.0 if v >= 0.0 else 0.0
+                t = (v - a) / (b - a)
+                t = t if t >= 0.0 else 0.0
+                high = (t if t <= 1.0 else 1.0) * on
+                m1 = v / a
+                m2 = (b - v) / (b - a)
+                t = m1 if m1 <= m2 else m2
+                medium = (t if t >= 0.0 else 0.0) * on
+                t = 1.0 - v / a
+                t = t if t >= 0.0 else 0.0
+                small = (t if t <= 1.0 else 1.0) * on
+                if side == 0:  # PH, PM, PS
+                    lam[j, 0], lam[j, 1], lam[j, 2] = high, medium, small
+                else:  # NS, NM, NH
+                    lam[j, 3], lam[j, 4], lam[j, 5] = small, medium, high
+        for p in range(4):
+            z[p] = 0.0
+        for r in range(6):  # force-change level (row of Table 1)
+            for c in range(6):  # force level (column)
+                z[rules[r * 6 + c]] += lam[1, r] * lam[0, c]
+        best = 0
+        total = 0.0
+        for p in range(4):
+            total += z[p]
+            if z[p] > z[best]:
+                best = p
+        out[i] = best if total > 0.0 else 3  # SubMotion.FA
 
 
 def level_point(level: str, max_value: float) -> float:
@@ -222,3 +291,24 @@ class FuzzySubMotionClassifier:
     def classify(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
         """Sub-motion per sample, shape (N,) int (see :func:`classify_sub_motion`)."""
         return classify_sub_motion(force_n, dforce_n, self.force_max_n, self.dforce_max_n)
+
+    def classify_into(self, force_n: np.ndarray, dforce_n: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """:meth:`classify` for the real-time loop: no validation, no allocation.
+
+        Parameters
+        ----------
+        force_n, dforce_n : ndarray, shape (N,), float64, C-contiguous, N
+        out : ndarray, shape (N,), int64
+            Receives the sub-motions; returned.
+        """
+        _CLASSIFY(force_n, dforce_n, self.force_max_n, self.dforce_max_n, _RULES_FLAT, out)
+        return out
+
+    def warm_up(self) -> None:
+        """Compile (or load from the on-disk cache) the classifier kernel now, not in the first cycle."""
+        global _CLASSIFY
+        _CLASSIFY = _classify_kernel.compiled()
+        self.classify_into(np.zeros(3), np.zeros(3), np.empty(3, dtype=np.int64))
+
+
+_CLASSIFY = _classify_kernel

@@ -1,0 +1,152 @@
+"""Per-call cost of the compiled hot-path kernels against their reference, in the same run.
+
+* GPRIL ``act`` (kernel-weight product) vs the same controller through scikit-learn's
+  ``GaussianProcessRegressor.predict`` (``predict_sklearn``), 3 axes;
+* fuzzy sub-motion classification of a 3-vector: compiled ``classify_into`` / ``classify`` vs
+  the numpy definition ``argmax(sub_motion_scores)``;
+* ADC ``act`` vs the numpy form of Eq. 28 (gains, speed) + ``sanitize_velocity``;
+* the batch-1 AGA-TGNN streaming step (``StreamingForceEstimator`` one model step) — see
+  ``bench_force.py`` for the model step against torch eager.
+
+Times are best-of-repeats and medians of per-call means (CPU time of this process beside wall
+time); the machine load is recorded. Writes ``docs/results/bench_kernels.{json,md}``.
+
+Run: ``nice -n 5 .venv/bin/python benchmarks/bench_kernels.py [--quick]``
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+OUT = REPO / "docs" / "results"
+
+
+def per_call_us(fn: Callable[[], object], calls: int, repeats: int) -> dict[str, float]:
+    """Best and median wall, best CPU microseconds per call over ``repeats`` runs of ``calls`` calls."""
+    for _ in range(min(calls, 200)):
+        fn()
+    wall, cpu = [], []
+    for _ in range(repeats):
+        c0, t0 = time.process_time(), time.perf_counter()
+        for _ in range(calls):
+            fn()
+        wall.append((time.perf_counter() - t0) / calls * 1e6)
+        cpu.append((time.process_time() - c0) / calls * 1e6)
+    return {"best_wall_us": min(wall), "median_wall_us": statistics.median(wall), "best_cpu_us": min(cpu)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    reps = 3 if args.quick else 7
+    calls = 300 if args.quick else 3000
+
+    from myocollab.control.baselines import AdaptiveAdmittanceController, GPRILController
+    from myocollab.control.fuzzy import FuzzySubMotionClassifier, SubMotion, sub_motion_scores
+    from myocollab.experiments.assembly_compare import BUDGETS, prepare_participant
+    from myocollab.safety import sanitize_velocity
+
+    load0 = os.getloadavg()
+    setup = prepare_participant(1)
+    clf = FuzzySubMotionClassifier.from_forces(*setup.samples.pooled()[:2])
+    gp = GPRILController(max_samples_per_model=BUDGETS["quick"].gpril_samples_per_model, random_state=0).fit(setup.samples, clf)
+    gp.warm_up()
+    clf.warm_up()
+    adc = AdaptiveAdmittanceController.from_demonstrations(setup.samples)
+    adc.warm_up()
+    rng = np.random.default_rng(0)
+    f = rng.normal(size=3) * clf.force_max_n
+    df = rng.normal(size=3) * clf.dforce_max_n
+    part = np.empty(3, dtype=np.int64)
+
+    def gp_sklearn() -> np.ndarray:
+        return sanitize_velocity(gp.predict_sklearn(f, df), gp.v_max_m_s).velocity_m_s
+
+    def fuzzy_numpy() -> np.ndarray:
+        z = sub_motion_scores(f, df, clf.force_max_n, clf.dforce_max_n)
+        out = np.argmax(z, axis=1)
+        out[z.sum(axis=1) <= 0.0] = SubMotion.FA
+        return out
+
+    def adc_numpy() -> np.ndarray:
+        kp, kd = adc.gains(f)
+        return sanitize_velocity((kp * f + kd * df / adc.cycle_s) / 1000.0, adc.v_max_m_s).velocity_m_s
+
+    assert np.allclose(gp.act(f, df), gp_sklearn(), rtol=0, atol=1e-9)
+    assert np.array_equal(clf.classify(f, df), fuzzy_numpy())
+    assert np.array_equal(adc.act(f, df), adc_numpy())
+    pairs: dict[str, tuple[Callable[[], object], Callable[[], object]]] = {
+        "GPRIL act (3 axes)": (lambda: gp.act(f, df), gp_sklearn),
+        "fuzzy classify_into (3 axes)": (lambda: clf.classify_into(f, df, part), fuzzy_numpy),
+        "fuzzy classify (3 axes, validated)": (lambda: clf.classify(f, df), fuzzy_numpy),
+        "ADC act (3 axes)": (lambda: adc.act(f, df), adc_numpy),
+    }
+    rows = {}
+    for name, (new, ref) in pairs.items():
+        a = per_call_us(new, calls if "GPRIL" not in name else max(calls // 10, 100), reps)
+        b = per_call_us(ref, calls if "GPRIL" not in name else max(calls // 10, 100), reps)
+        rows[name] = {"kernel": a, "reference": b, "speedup_best_cpu": b["best_cpu_us"] / a["best_cpu_us"]}
+        print(f"{name}: {a['best_cpu_us']:.2f} us vs reference {b['best_cpu_us']:.2f} us ({rows[name]['speedup_best_cpu']:.1f}x)")
+    sv = per_call_us(lambda: sanitize_velocity(f, 0.02), calls, reps)
+    load1 = os.getloadavg()
+    cmd = "nice -n 5 .venv/bin/python benchmarks/bench_kernels.py" + (" --quick" if args.quick else "")
+    res = {
+        "command": cmd,
+        "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "loadavg_before": list(load0),
+        "loadavg_after": list(load1),
+        "python": sys.version.split()[0],
+        "gpril_samples_per_model": BUDGETS["quick"].gpril_samples_per_model,
+        "rows": rows,
+        "sanitize_velocity_us": sv,
+    }
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "bench_kernels.json").write_text(json.dumps(res, indent=2) + "\n")
+    md = [
+        "# Hot-path kernels against their references (same run)",
+        "",
+        f"Command: `{cmd}` ({res['date_utc']}; 2 cores shared with other agents, load average before "
+        f"{load0[0]:.2f}, after {load1[0]:.2f}). Microseconds per call, best of {reps} (CPU time of this process; "
+        "median wall beside it).",
+        "",
+        "| what | kernel us (CPU best) | kernel us (wall median) | reference us (CPU best) | reference us (wall median) | ratio |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for name, r in rows.items():
+        k, b = r["kernel"], r["reference"]
+        md.append(
+            f"| {name} | {k['best_cpu_us']:.2f} | {k['median_wall_us']:.2f} | {b['best_cpu_us']:.2f} | "
+            f"{b['median_wall_us']:.2f} | {r['speedup_best_cpu']:.1f}x |"
+        )
+    md += [
+        "",
+        "References: GPRIL through scikit-learn's `GaussianProcessRegressor.predict` (the quick budget's "
+        f"{res['gpril_samples_per_model']} samples per sub-motion model); fuzzy `argmax(sub_motion_scores)` in numpy; "
+        "ADC `gains` + Eq. 28 in numpy. All three give the same output as the kernel (asserted before timing; "
+        "GPRIL to 1e-9, the others exactly).",
+        "",
+        f"`myocollab.safety.sanitize_velocity` on a 3-vector (called by every controller and by the safety layer): "
+        f"{sv['best_cpu_us']:.2f} us CPU best, {sv['median_wall_us']:.2f} us wall median.",
+        "",
+    ]
+    (OUT / "bench_kernels.md").write_text("\n".join(md))
+    print("\n".join(md))
+
+
+if __name__ == "__main__":
+    main()

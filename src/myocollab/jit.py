@@ -1,0 +1,56 @@
+"""Compiled scalar kernels (numba), compiled lazily and cached on disk.
+
+The hot paths (streaming features, the fuzzy classifier, ADC, GPRIL's prediction) call small
+loops over a handful of numbers, where numpy's per-call overhead, not arithmetic, is the cost.
+They are written as plain Python loops and compiled with :func:`numba.njit` on first use:
+
+* ``cache=True``: the machine code is stored beside the module (``__pycache__``), so only the
+  first process after an install pays the compilation (~0.1-1 s per kernel);
+* ``fastmath=False`` and ``error_model="numpy"``: IEEE arithmetic in the written order, with
+  division by zero giving inf/nan as in numpy (no exception), so the kernels equal the numpy
+  definitions they replace bit for bit or to rounding (each is tested against its definition);
+* numba is imported only when a kernel is first called (``import numba`` costs ~0.6 s).
+
+Callers in a real-time loop call :meth:`Kernel.compiled` once at construction (this also
+compiles or loads the kernel, so the first cycle carries no JIT cost) and keep the returned
+dispatcher.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+__all__ = ["Kernel", "kernel"]
+
+
+class Kernel:
+    """A Python function compiled by numba on first use (see the module docstring).
+
+    Parameters
+    ----------
+    fn : callable
+        A numba-compatible function (loops over float64 arrays and scalars).
+    """
+
+    def __init__(self, fn: Callable[..., Any]) -> None:
+        self.py_func = fn
+        self.__name__ = fn.__name__
+        self.__doc__ = fn.__doc__
+        self._compiled: Any = None
+
+    def compiled(self) -> Any:
+        """The numba dispatcher (compiled, or loaded from the on-disk cache, on first call)."""
+        if self._compiled is None:
+            import numba
+
+            self._compiled = numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)(self.py_func)
+        return self._compiled
+
+    def __call__(self, *args: Any) -> Any:
+        return self.compiled()(*args)
+
+
+def kernel(fn: Callable[..., Any]) -> Kernel:
+    """Decorator: ``@kernel`` makes ``fn`` a lazily compiled :class:`Kernel`."""
+    return Kernel(fn)
