@@ -196,3 +196,79 @@ def convert(
         cm = csv_columns_of(rec)
         if not cm.is_contract():
             console.print(f"without the sidecar, read it with --columns \"{cm.to_spec()}\"", highlight=False)
+
+
+@app.command("coverage")
+def coverage(
+    calib: Path = typer.Argument(..., help="Calibration recording (the session a force model is fitted on)."),
+    against: list[Path] = typer.Option(
+        [], "--against", help="Task recording(s) to compare with (repeatable; e.g. assembly trials)."),
+    task_participant: int | None = typer.Option(
+        None, "--task-participant",
+        help="Compare with the postures of the simulated peg-in-hole task's workspace for this participant seed "
+             "(inverse kinematics over the task box) instead of / besides --against."),
+    arm: str = typer.Option("light", "--arm", help="Arm backend of --task-participant."),
+    columns: str | None = typer.Option(None, "--columns", help=_COLUMNS_HELP),
+    format: str = typer.Option("auto", "--format", "-f", help=_FORMAT_HELP),
+    figure: Path | None = typer.Option(None, "--figure", help="Write the coverage figure (.png/.pdf/.svg)."),
+    json_out: Path | None = typer.Option(None, "--json", help="Write the report as JSON."),
+    max_outside: float = typer.Option(0.2, "--max-outside", help="Warn when more than this fraction of task "
+                                      "samples lies outside the calibrated posture range."),
+) -> None:
+    """Does CALIB cover the task? Per-angle ranges, fraction of task samples outside, nearest posture.
+
+    Works on any recordings (any channel count; without angles only EMG amplitude and force ranges
+    are compared). Exit 0 also when the coverage is poor (the warning names the numbers); exit 2
+    on unreadable input.
+    """
+    from myocollab.atomic import write_json_atomic
+    from myocollab.data.coverage import plot_coverage, posture_coverage, recording_coverage
+    from myocollab.data.io import read_any
+    from myocollab.data.validate import RecordingError
+
+    if not against and task_participant is None:
+        fail("give --against TRIALS (repeatable) and/or --task-participant SEED")
+    if figure is not None and figure.suffix.lower() not in (".png", ".pdf", ".svg"):
+        fail(f"--figure {escape(str(figure))}: use a .png, .pdf or .svg file")
+    cmap = _columns(columns)
+    try:
+        cal = read_any(calib, format, cmap)
+        targets = [read_any(p, format, cmap) for p in against]
+    except (RecordingError, ValueError, OSError) as e:
+        fail(f"invalid: {escape(str(e))}")
+    reports = []
+    target_angles = None
+    try:
+        if targets:
+            rep = recording_coverage(cal, targets)
+            reports.append(("recordings " + ", ".join(p.name for p in against), rep))
+            if rep.angles is not None:
+                target_angles = np.concatenate([t.angles for t in targets if t.angles is not None])
+        if task_participant is not None:
+            from myocollab.sim.participant import Participant
+
+            if cal.angles is None:
+                fail(f"{escape(str(calib))} has no joint angles: --task-participant compares postures")
+            person = Participant(task_participant, arm=arm)
+            task = person.task_postures()
+            if tuple(cal.angle_names) != tuple(person_names := task[1]):
+                fail(f"{escape(str(calib))} has angles {list(cal.angle_names)}, the simulated task {list(person_names)}")
+            rep = posture_coverage(cal.angles, task[0], cal.angle_names)
+            reports.append((f"task workspace of simulated participant {task_participant} ({arm})", rep))
+            if target_angles is None:
+                target_angles = task[0]
+    except ValueError as e:
+        fail(escape(str(e)))
+    doc = {}
+    for title, rep in reports:
+        console.print(f"[bold]{escape(str(calib))}[/] against {escape(title)}", soft_wrap=True)
+        console.print(rep.markdown(), highlight=False, soft_wrap=True)
+        w = rep.warning(max_outside)
+        if w:
+            console.print(f"[bold yellow]warning:[/] {escape(w)}", highlight=False, soft_wrap=True)
+        doc[title] = rep.to_dict()
+    if json_out is not None:
+        write_json_atomic(json_out, doc)
+    if figure is not None:
+        plot_coverage(reports[0][1], figure, cal.angles, target_angles, title=f"{calib.name}: {reports[0][0]}")
+        console.print(f"figure {escape(str(figure))}", soft_wrap=True)

@@ -95,6 +95,29 @@ class Participant:
         c = self.workspace_center_m
         return Workstation.peg_in_hole((float(c[0]), float(c[1]), float(c[2])), start_offset_m)
 
+    def task_postures(
+        self, workstation: Workstation | None = None, grid: tuple[int, int, int] = (9, 7, 5)
+    ) -> tuple[np.ndarray, tuple[str, ...]]:
+        """Joint angles (P, 4) deg over a grid of the task box (inverse kinematics), and their names.
+
+        The postures the assembly task asks of this person (noise-free, no sensor bias); the
+        target of ``myocollab data coverage --task-participant``. Unreachable grid points are
+        left out.
+        """
+        ws = workstation if workstation is not None else self.workstation()
+        low, high = ws.task_box_m()
+        axes = [np.linspace(low[i], high[i], grid[i]) for i in range(3)]
+        q = self.arm.inverse_kinematics(np.asarray(ws.start_m, dtype=np.float64))
+        out = []
+        for x in axes[0]:
+            for y in axes[1]:
+                for z in axes[2]:
+                    target = np.array([x, y, z])
+                    q = self.arm.inverse_kinematics(target, q)
+                    if float(np.max(np.abs(self.arm.hand_position(q) - target))) < 1e-3:
+                        out.append(np.degrees(q))
+        return np.asarray(out, dtype=np.float64).reshape(-1, len(ANGLE_NAMES)), ANGLE_NAMES
+
     # ------------------------------------------------------------------ streaming
     def stream(self, session_seed: int, fs_hz: float = 1000.0) -> ParticipantStream:
         """A closed-loop stream of session ``session_seed`` at ``fs_hz`` (already reset).
