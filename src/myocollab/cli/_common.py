@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import random
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import numpy as np
 import typer
@@ -32,3 +32,42 @@ def fail(message: str, code: int = EXIT_INVALID) -> NoReturn:
     """Print ``message`` in red on stderr and exit with ``code``."""
     err_console.print(f"[bold red]error:[/] {message}")
     raise typer.Exit(code)
+
+
+def show_recording_warnings(rec: Any, label: str = "") -> None:
+    """Print a recording's validation and plausibility warnings (``rec.meta["warnings"]``) on stderr."""
+    from rich.markup import escape
+
+    warnings = rec.meta.get("warnings", [])
+    if warnings:
+        err_console.print(f"[bold yellow]{len(warnings)} warning(s)[/] {escape(label)}".rstrip(), highlight=False)
+        for w in warnings:
+            err_console.print(f"  [yellow]-[/] {escape(w)}", highlight=False, soft_wrap=True)
+
+
+def drop_or_refuse_flat(rec: Any, drop: list[str], source: str) -> Any:
+    """``rec`` without the EMG channels ``drop``; refuse (exit 2) a channel flat for the whole recording.
+
+    A channel whose signal is constant from the first to the last sample (electrode off, cable
+    out) carries nothing a force model could learn from and would be silently fitted as a zero
+    input; training on it is refused unless it is dropped with ``--drop-channel NAME``.
+    """
+    from rich.markup import escape
+
+    from myocollab.data.validate import flat_channels
+
+    if drop:
+        try:
+            rec = rec.drop_emg(drop)
+        except ValueError as exc:
+            fail(f"--drop-channel: {escape(source)}: {escape(str(exc))}")
+        err_console.print(f"dropped EMG channel(s) {', '.join(drop)} of {escape(source)}", highlight=False)
+    flat = [rec.emg_names[j] for j in flat_channels(rec.emg)]
+    if flat:
+        options = " ".join(f"--drop-channel {n}" for n in flat)
+        fail(
+            f"{escape(source)}: EMG channel(s) {', '.join(repr(n) for n in flat)} flat for the whole recording "
+            f"(constant {', '.join(f'{rec.emg[0, rec.emg_names.index(n)]:.6g}' for n in flat)}); a model cannot "
+            f"use it. Fix the electrode, or train without it: {options}"
+        )
+    return rec

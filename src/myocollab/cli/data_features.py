@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import typer
 from rich.markup import escape
 
-from myocollab.cli._common import console, fail
+from myocollab.cli._common import console, fail, show_recording_warnings
 from myocollab.cli.data import _COLUMNS_HELP, _FORMAT_HELP, _columns, app
 from myocollab.config import FeatureConfig
 
@@ -42,9 +42,11 @@ def _read(file: Path, format: str, columns: str | None) -> Recording:
 
     try:
         with console.status(f"reading {file}"):
-            return read_any(file, format, _columns(columns))
+            rec = read_any(file, format, _columns(columns))
     except RecordingError as e:
         fail(f"invalid: {escape(str(e))}")
+    show_recording_warnings(rec, f"in {file}")
+    return rec
 
 
 @app.command("features")

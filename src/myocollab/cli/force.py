@@ -11,7 +11,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from myocollab.atomic import atomic_path, write_json_atomic
-from myocollab.cli._common import console, fail, seed_everything
+from myocollab.cli._common import console, drop_or_refuse_flat, fail, seed_everything, show_recording_warnings
 
 app = typer.Typer(no_args_is_help=True)
 
@@ -19,6 +19,8 @@ _FORMAT_HELP = "Input format: auto, csv, npz, h5, xdf, dutra, atusa, jiruifu (se
 _COLUMNS_HELP = "Column map for a generic CSV, e.g. 't=time,emg=ch1..ch8,angles=,force=Fz' (see docs/data.md)."
 
 
+_DROP_HELP = ("EMG channel to leave out (repeatable). A channel flat for the whole recording is refused "
+              "unless dropped this way.")
 _THREADS_HELP = "torch CPU threads (1 is fastest for these small recurrent nets on a shared CPU)."
 
 
@@ -36,9 +38,11 @@ def _read(path: Path, fmt: str, columns: str | None) -> Any:
 
     try:
         cmap = ColumnMap.from_option(columns) if columns else None
-        return read_any(path, fmt, cmap)
+        rec = read_any(path, fmt, cmap)
     except (ValueError, OSError) as exc:
         fail(escape(str(exc)))
+    show_recording_warnings(rec, f"in {path}")
+    return rec
 
 
 def _feature_config(fs_hz: float, rms_window: int | None, lpf_zeta: float | None, model_rate_hz: float | None,
@@ -95,13 +99,14 @@ def train(
     checkpoint_dir: Path | None = typer.Option(None, "--checkpoint-dir", help="Write a checkpoint each epoch."),
     resume: bool = typer.Option(False, "--resume", help="Continue from --checkpoint-dir after an interruption."),
     threads: int = typer.Option(1, "--threads", help=_THREADS_HELP),
+    drop_channel: list[str] = typer.Option([], "--drop-channel", help=_DROP_HELP),
 ) -> None:
     """Calibrate a force model on one participant's recording and save it."""
     from myocollab.force import make_estimator
 
     seed_everything(seed)
     _threads(threads)
-    rec = _read(data, format, columns)
+    rec = drop_or_refuse_flat(_read(data, format, columns), drop_channel, str(data))
     params = _parse_hp(hp)
     params["feature_config"] = _feature_config(rec.fs_hz, rms_window, lpf_zeta, model_rate_hz, no_denoise)
     if epochs is not None and model != "fos":
@@ -130,6 +135,8 @@ def evaluate(
     ),
     columns: str | None = typer.Option(None, "--columns", help=_COLUMNS_HELP),
     format: str = typer.Option("auto", "--format", "-f", help=_FORMAT_HELP),
+    drop_channel: list[str] = typer.Option([], "--drop-channel", help="EMG channel to leave out (repeatable), "
+                                           "as the model was trained with --drop-channel."),
 ) -> None:
     """Per-axis median/mean/max error, RMSE, R2 and NRMSE of a model on a recording."""
     import numpy as np
@@ -142,6 +149,11 @@ def evaluate(
     except ModelFileError as exc:
         fail(escape(str(exc)))
     rec = _read(data, format, columns)
+    if drop_channel:
+        try:
+            rec = rec.drop_emg(drop_channel)
+        except ValueError as exc:
+            fail(f"--drop-channel: {escape(str(exc))}")
     try:
         mi, _, _ = est.normalised_inputs(rec, need_force=True)
         pred = est.predict(rec)

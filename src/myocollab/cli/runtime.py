@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from myocollab.cli._common import console, err_console, fail, seed_everything
+from myocollab.cli._common import console, err_console, fail, seed_everything, show_recording_warnings
 
 app = typer.Typer(no_args_is_help=True)
 stream_app = typer.Typer(no_args_is_help=True)
@@ -258,6 +258,7 @@ def simulate(
                         rec = read_recording(file)
                 except (FileNotFoundError, ValueError) as exc:
                     fail(str(exc))
+                show_recording_warnings(rec, f"in {file}")
                 prog.update(task, total=seconds or rec.duration_s)
                 n = publish_recording(rec, seconds=seconds, loop=loop, stop=_Ev(), prefix=prefix, progress=progress)  # type: ignore[arg-type]
             else:

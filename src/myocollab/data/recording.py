@@ -7,6 +7,7 @@ field uses: EMG in mV, angles in degrees, force in N, time in s.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -130,6 +131,26 @@ class Recording:
             angles=None if self.angles is None else self.angles[start:stop],
             force=None if self.force is None else self.force[start:stop],
             meta={**self.meta, "warnings": list(self.meta.get("warnings", []))},
+        )
+
+    def drop_emg(self, names: Sequence[str]) -> Recording:
+        """A copy without the EMG channels ``names``; they are listed in ``meta["dropped_emg"]``.
+
+        Raises ``ValueError`` naming the available channels when a name is unknown, or when no
+        channel would remain.
+        """
+        unknown = [n for n in names if n not in self.emg_names]
+        if unknown:
+            raise ValueError(f"no EMG channel(s) {unknown}; the channels are {list(self.emg_names)}")
+        keep = [j for j, n in enumerate(self.emg_names) if n not in set(names)]
+        if not keep:
+            raise ValueError(f"dropping {list(names)} would leave no EMG channel")
+        dropped = [*self.meta.get("dropped_emg", []), *(n for n in self.emg_names if n in set(names))]
+        return replace(
+            self,
+            emg=self.emg[:, keep],
+            emg_names=tuple(self.emg_names[j] for j in keep),
+            meta={**self.meta, "warnings": list(self.meta.get("warnings", [])), "dropped_emg": dropped},
         )
 
     def with_meta(self, **updates: Any) -> Recording:

@@ -13,6 +13,13 @@ Warnings (returned, and kept by readers in ``rec.meta["warnings"]``)
     a flat EMG channel (constant for at least ``flat_min_s``); an EMG channel far weaker than the
     others (``weak_ratio``, electrode off); a clipped / saturated channel (more than
     ``clip_fraction`` of samples sitting on its extreme value).
+Plausibility warnings (:func:`plausibility_warnings`: the common unit mistakes, each naming the
+column and the evidence)
+    angles that look like radians (every angle column within +-``radian_max``, in a recording
+    whose angles are declared in degrees); an EMG rate below ``emg_min_rate_hz`` (with the rate the
+    time column would give if it were in milliseconds); EMG that looks rectified or an envelope
+    (every sample of a channel >= 0); EMG amplitudes implausible for mV (every channel's RMS below
+    ``emg_rms_min_mv``: volts?; some channel's RMS above ``emg_rms_max_mv``: uV or ADC counts?).
 
 Table-level problems of a CSV file (missing, extra or duplicate columns, non-numeric cells,
 truncated last line) are found by :mod:`myocollab.data.csvtable` and raised with the same
@@ -21,6 +28,7 @@ exception type.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -114,6 +122,15 @@ class ValidationConfig:
         Absolute velocity above this is an error (demonstrations), m/s.
     min_samples : int
         Fewer samples than this is an error (empty or truncated file).
+    radian_max : float
+        Angles declared in degrees that all stay within +-this look like radians (2 pi: a joint
+        that moved less than 6.3 degrees in a whole recording is the less likely reading).
+    emg_min_rate_hz : float
+        An EMG rate below this is reported (too slow for surface EMG, or a time column in ms), Hz.
+    emg_rms_min_mv, emg_rms_max_mv : float
+        EMG declared in mV whose largest channel RMS is below ``emg_rms_min_mv`` (volts?) or above
+        ``emg_rms_max_mv`` (uV, ADC counts?) is reported, mV. Raw surface EMG has an RMS of about
+        0.005 mV at rest to a few mV in strong contractions.
     """
 
     max_gap_factor: float = 1.5
@@ -128,6 +145,10 @@ class ValidationConfig:
     angle_abs_max_deg: float = 360.0
     velocity_abs_max_m_s: float = 5.0
     min_samples: int = 2
+    radian_max: float = 2.0 * math.pi
+    emg_min_rate_hz: float = 200.0
+    emg_rms_min_mv: float = 0.005
+    emg_rms_max_mv: float = 50.0
 
     def __post_init__(self) -> None:
         if not self.max_gap_factor > 1.0:
@@ -142,6 +163,11 @@ class ValidationConfig:
                 raise ValueError(f"ValidationConfig.{name} must be > 0, got {getattr(self, name)}")
         if self.min_samples < 1:
             raise ValueError(f"ValidationConfig.min_samples must be >= 1, got {self.min_samples}")
+        for name in ("radian_max", "emg_min_rate_hz", "emg_rms_min_mv", "emg_rms_max_mv"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"ValidationConfig.{name} must be > 0, got {getattr(self, name)}")
+        if not self.emg_rms_min_mv < self.emg_rms_max_mv:
+            raise ValueError("ValidationConfig needs emg_rms_min_mv < emg_rms_max_mv")
 
 
 DEFAULT_VALIDATION = ValidationConfig()
@@ -303,6 +329,85 @@ def _longest_flat_run(x: np.ndarray, ptp: float) -> tuple[int, int]:
     return int(starts[k]), int(stops[k] - starts[k]) + 1
 
 
+def flat_channels(emg: np.ndarray, cfg: ValidationConfig = DEFAULT_VALIDATION) -> list[int]:
+    """Indices of the EMG channels of ``emg`` (n, C) that are flat for the whole recording.
+
+    Flat means peak-to-peak <= ``cfg.flat_ptp``, or consecutive samples never differing by more
+    than that. ``force train`` refuses such a channel unless told to drop it.
+    """
+    emg = np.asarray(emg, dtype=np.float64)
+    n = emg.shape[0]
+    out = []
+    for j in range(emg.shape[1]):
+        x = emg[:, j]
+        if float(np.ptp(x)) <= cfg.flat_ptp or (n >= 2 and _longest_flat_run(x, cfg.flat_ptp)[1] >= n):
+            out.append(j)
+    return out
+
+
+def _ranges(x: np.ndarray, names: Sequence[str], cols: Sequence[int]) -> str:
+    return ", ".join(f"'{names[j]}' {x[:, j].min():.4g}..{x[:, j].max():.4g}" for j in cols)
+
+
+def plausibility_warnings(rec: Recording, *, source: str, cfg: ValidationConfig = DEFAULT_VALIDATION) -> list[str]:
+    """The common unit mistakes of a recording, as warnings naming the column and the evidence.
+
+    See the module docstring for the rules. Flat channels are left to :func:`emg_quality_warnings`.
+    """
+    warnings: list[str] = []
+    if rec.angles is not None and rec.units.get("angles", "deg") == "deg":
+        a = rec.angles
+        if float(np.max(np.abs(a))) <= cfg.radian_max and float(np.max(np.ptp(a, axis=0))) > 0:
+            warnings.append(
+                f"{source}: angle column(s) {_ranges(a, rec.angle_names, range(a.shape[1]))} all stay within "
+                f"+-{cfg.radian_max:.3g}, declared in degrees: a joint that moved under {cfg.radian_max:.3g} deg "
+                f"in the whole recording is unlikely; radians? (degrees = radians * 180 / pi)"
+            )
+    fs = rec.fs_hz
+    if fs < cfg.emg_min_rate_hz * (1.0 - 1e-9):
+        dt = float(np.median(np.diff(rec.t))) if rec.n_samples > 1 else float("nan")
+        hint = (
+            f"; if time column 't' is in milliseconds the rate is {1000.0 * fs:.6g} Hz (divide t by 1000)"
+            if 1000.0 * fs >= cfg.emg_min_rate_hz
+            else ""
+        )
+        warnings.append(
+            f"{source}: EMG rate {fs:.6g} Hz (median step {dt:.6g} of time column 't', in s) is below "
+            f"{cfg.emg_min_rate_hz:g} Hz, too slow for surface EMG{hint}"
+        )
+    emg = rec.emg
+    flat = set(flat_channels(emg, cfg))
+    live = [j for j in range(emg.shape[1]) if j not in flat]
+    lo = emg.min(axis=0)
+    rect = [j for j in live if lo[j] >= 0.0]
+    if rect:
+        evidence = ", ".join(
+            f"'{rec.emg_names[j]}' min {lo[j]:.4g}, mean {emg[:, j].mean():.4g}" for j in rect
+        )
+        warnings.append(
+            f"{source}: EMG channel(s) {evidence}: every sample >= 0, as in rectified EMG or an envelope "
+            f"(or an uncorrected DC offset); the features (Eq. 1-2) expect raw, zero-mean EMG"
+        )
+    if live and rec.units.get("emg", "mV") == "mV":
+        with np.errstate(over="ignore", invalid="ignore"):
+            rms = emg[:, live].std(axis=0)
+        top = float(np.max(rms))
+        if top < cfg.emg_rms_min_mv:
+            warnings.append(
+                f"{source}: EMG declared in mV but the strongest channel ('{rec.emg_names[live[int(np.argmax(rms))]]}') "
+                f"has an RMS of {top:.3g} mV ({top * 1e3:.3g} uV), below {cfg.emg_rms_min_mv:g} mV: "
+                f"volts? (mV = V * 1000)"
+            )
+        elif top > cfg.emg_rms_max_mv:
+            big = [live[k] for k in range(len(live)) if rms[k] > cfg.emg_rms_max_mv]
+            evidence = ", ".join(f"'{rec.emg_names[j]}' RMS {float(rms[live.index(j)]):.4g}" for j in big)
+            warnings.append(
+                f"{source}: EMG declared in mV but {evidence} mV is above {cfg.emg_rms_max_mv:g} mV, "
+                f"implausible for surface EMG: uV or ADC counts? (mV = uV / 1000)"
+            )
+    return warnings
+
+
 def emg_quality_warnings(
     t: np.ndarray,
     emg: np.ndarray,
@@ -419,6 +524,7 @@ def validate_recording(
             source=source, t=rec.t, header_lines=header_lines,
         )
     warnings += emg_quality_warnings(rec.t, rec.emg, rec.emg_names, rec.fs_hz, source=source, cfg=cfg)
+    warnings += plausibility_warnings(rec, source=source, cfg=cfg)
     return warnings
 
 
