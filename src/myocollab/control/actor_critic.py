@@ -8,33 +8,37 @@ Read top to bottom:
    Every environment step yields three per-axis transitions, each with its own per-axis
    reward ``info["reward_axes"][d]`` (Eq. 18).
 2. **Actor (Eq. 19-20).** Two ReLU hidden layers, a linear mean ``mu`` and a softplus
-   ``sigma``; ``z ~ N(mu, sigma)`` and the robot speed is ``v = v_max * tanh(z)``, so C1 of
-   Eq. 17 (|v| <= 0.02 m/s) holds by construction. We squash with ``tanh`` rather than clip:
-   with a hard clip, a mean that drifts past the limit executes the same speed for every
-   sample, the policy gradient loses its restoring signal and the mean sticks at the limit
-   (observed in our first runs). The log-probability is taken at the stored ``z``.
+   ``sigma`` (a floor of 0.01 for numerical safety only); ``z ~ N(mu, sigma)`` and the robot
+   speed is ``v = v_max * squash(z)``, so C1 of Eq. 17 (|v| <= 0.02 m/s) holds by
+   construction. ``squash="clip"`` is Eq. 20 as written; the default ``"tanh"`` keeps a
+   restoring gradient for a mean past the limit (with a hard clip such a mean executes the
+   same speed for every sample; observed in our first runs). The log-probability is taken
+   at the stored ``z``.
 3. **Critic (Eq. 21).** The critic takes ``[F_d, dF_d, v]``. Our reading: ``V(S)`` is the
    critic evaluated at the speed the current policy commands in ``S``,
-   ``V(S) = C([S, mu(S)])`` (``mu`` detached), i.e. the value of the policy's own speed in
-   that force state. Feeding the executed sample instead would make it a Q function, whose
-   TD error vanishes in expectation for every action and so gives the actor no signal.
+   ``V(S) = C([S, squash(mu(S))])`` (``mu`` detached), i.e. the value of the policy's own
+   speed in that force state. Feeding the executed sample instead would make it a Q function,
+   whose TD error vanishes in expectation for every action and so gives the actor no signal.
 4. **Advantage (Eq. 24-26).** ``A = r + gamma * V(S') - V(S)`` with ``gamma = 0.97``;
-   ``V(S') = 0`` after a termination (success or safety stop), bootstrapped after a time-limit
-   truncation.
+   bootstrapped after a time-limit truncation; ``V(S') = 0`` after a safety stop; after a
+   successful assembly either 0 (literal) or the value of an absorbing state that keeps
+   paying the demonstrations' level of 2 (``terminal_success="absorbing"``, the default:
+   otherwise finishing ends a stream of positive rewards and timing out pays more).
 5. **Update (Eq. 27).** A batch of ``T`` transitions from each sub-motion partition (``4T``;
    uniform ``4T`` for the no-fuzzy ablation). Critic: semi-gradient of ``0.5 * A^2``
    (the gradient ``A * grad V`` of Eq. 27, up to the constant); actor: ``-log pi(u|S) * A``
-   with ``A`` held fixed; both averaged over the batch, one Adam step each.
-   Three additions to the bare Eq. 27, each a config switch (``ACConfig``): the actor term of
-   a replayed sample is weighted by the truncated importance ratio ``min(1, pi/beta)`` of the
-   current to the behaviour policy (replayed samples from a much older policy otherwise
-   dominate the gradient through ``(z - mu)^2 / sigma^3`` and collapse sigma within a few
-   hundred steps — observed), advantages are standardised per batch, and a small entropy
-   bonus keeps exploration alive. A fourth, ``mirror_augment``, stores each per-axis
-   transition also reflected in sign (the reward is invariant under it): without it the
-   pre-training operator pushes one way for the whole first stroke, the policy learns "move
-   +" for every force and, with its exploration spent, never finds the other direction
-   (observed: +0.02 m/s for every force after 2000 iterations).
+   with the raw TD advantage held fixed; both averaged over the batch, one Adam step each.
+   Additions to the bare Eq. 27, each an :class:`ACConfig` switch that
+   :meth:`ACConfig.paper_literal` turns off: a truncated importance weight ``min(1, pi/beta)``
+   on replayed samples (samples from a much older policy otherwise dominate the gradient
+   through ``(z - mu)^2 / sigma^3`` and collapse sigma), a small entropy bonus of the
+   *squashed* policy (the Gaussian's entropy does not see a saturated mean), and mirrored
+   transitions ``(F, dF, z) -> (-F, -dF, -z)`` (the per-axis reward is invariant under it; the
+   pre-training operator otherwise pushes one way for a whole stroke and the policy learns
+   "move +" for every force).
+6. **Imitation warm start.** Before pre-training, the actor's mean is fitted by least squares
+   to the follower's speed in the leader-follower demonstrations (:meth:`behaviour_clone`),
+   our reading of "imitation" (``bc_epochs = 0`` is the no-warm-start ablation).
 
 Shapes: every per-sample tensor is 1-D ``(B,)``; network heads are squeezed from ``(B, 1)``
 before they meet the rewards (an ``(B, 1) - (B,)`` difference would silently broadcast to
@@ -58,10 +62,11 @@ import torch
 from torch import nn
 
 from myocollab.atomic import atomic_path, write_text_atomic
-from myocollab.config import V_MAX_M_S
+from myocollab.config import CONTROL_CYCLE_S, V_MAX_M_S
 from myocollab.control.fuzzy import FuzzySubMotionClassifier, SubMotion
 from myocollab.control.replay import Batch, PartitionedReplay, ReplayBuffer
 from myocollab.safety import sanitize_velocity
+from myocollab.skill.reward import PAPER_READING, RewardReading
 
 log = logging.getLogger(__name__)
 
@@ -70,6 +75,10 @@ MODEL_FILE = "model.pt"
 CONFIG_FILE = "config.json"
 #: ``kind`` written into ``config.json``.
 CHECKPOINT_KIND = "myocollab.ImitationAC"
+#: The per-axis state of Eq. 19, in order.
+STATE_LAYOUT = "F,dF"
+#: The fields a checkpoint must share with the world it runs in (refused otherwise).
+WORLD_FIELDS: tuple[str, ...] = ("cycle_s", "v_max_m_s", "state_layout", "reward")
 
 
 @dataclass(frozen=True)
@@ -99,15 +108,30 @@ class ACConfig:
         Gradient updates per environment step.
     init_sigma : float
         Initial policy standard deviation in normalised action units (1 = v_max).
+        Paper: Eq. 19's softplus sigma, initial value unstated.
     sigma_min, sigma_max : float
-        Bounds of sigma, normalised units.
+        Bounds of sigma, normalised units. Paper: no floor. We keep a small floor (0.01 =
+        0.2 mm/s) for numerical safety only; our first implementation's floor of 0.3 flipped
+        the sign of small commands ~15 % of the time and made any proportional response score
+        worse than sign(F) under the C2 penalty (``docs/control.md``).
     grad_clip : float
         Global gradient-norm clip per network (<= 0 disables).
     normalize_advantage : bool
         Standardise the advantages of a batch before the actor step (the critic still
-        regresses the raw TD error).
+        regresses the raw TD error). Paper: raw TD error (Eq. 26-27), our default; standardised
+        advantages with actor_lr 1e-3 collapsed several runs into a constant +-20 mm/s.
     entropy_coef : float
         Weight of the policy-entropy bonus in the actor loss (0 = the paper's bare Eq. 27).
+    squash : {"tanh", "clip"}
+        How the sampled ``z`` becomes a speed within C1 (|v| <= v_max). ``"clip"``: Eq. 20 as
+        written, ``v = clip(z)``; ``"tanh"``: ``v = v_max tanh(z)`` (a mean past the limit
+        still gets a restoring gradient).
+    entropy_of_squashed : bool
+        Take the entropy bonus of the distribution of the executed (squashed) speed,
+        ``H(z) + E[log(1 - tanh(z)^2)]`` estimated with one reparameterised sample, rather than
+        of the Gaussian before the squash. The Gaussian entropy does not see saturation, so
+        nothing discouraged a mean parked at +-v_max; the squashed one falls as the mean
+        saturates. Only used with ``squash="tanh"``.
     ratio_max : float
         Truncation of the importance weight ``min(ratio_max, pi(z|S) / beta(z|S))`` applied to
         each replayed sample's policy-gradient term (0 disables = the bare Eq. 27).
@@ -118,8 +142,31 @@ class ACConfig:
         the paper makes the same kind of assumption when it pre-trains one axis for all three.
     fuzzy_replay : bool
         Partition replay by sub-motion (False = the paper's ablation model).
+    bc_epochs : int
+        Behaviour-cloning warm start of the actor's mean from the leader-follower
+        demonstrations before pre-training (0 = none, the paper-literal learner). Our reading
+        of "imitation": the same demonstrations that give F_imt, V_imt, P_imt also give the
+        follower's force-to-speed response, fitted by least squares in speed.
+    bc_lr : float
+        Adam learning rate of the warm start.
+    terminal_success : {"absorbing", "zero"}
+        Value of the state after a successful assembly. ``"zero"`` (Eq. 26 with V = 0 after a
+        termination, the literal reading) makes a success end a stream of positive rewards, so
+        a timed-out episode collects more return than a finished one. ``"absorbing"``: the
+        assembled state is absorbing and keeps paying ``absorbing_reward`` per cycle, i.e. the
+        successful transition bootstraps ``absorbing_reward / (1 - gamma)``. A safety stop
+        stays at zero.
+    absorbing_reward : float
+        Per-cycle reward of the absorbing assembled state: 2, the demonstrations' level
+        (R_F = R_V = 1, "the reward value of the expert demonstration is 2").
     v_max_m_s : float
         Per-axis speed limit, m/s.
+    cycle_s : float
+        Control cycle the controller was trained at, s (``dforce_max_n`` is per cycle).
+    reward : RewardReading
+        The expert-reward reading the learner was trained with.
+    state_layout : str
+        Names of the per-axis state features, in order (``"F,dF"``: Eq. 19's ``[F_d, dF_d]``).
     state_clip : float
         Normalised states are clipped to +-state_clip.
     """
@@ -128,26 +175,36 @@ class ACConfig:
     dforce_max_n: float = 1.0
     hidden_units: int = 64
     gamma: float = 0.97
-    actor_lr: float = 1e-3
-    critic_lr: float = 2e-3
+    actor_lr: float = 1e-4
+    critic_lr: float = 1e-3
     batch_per_partition: int = 32
     buffer_capacity: int = 50_000
     learning_starts: int = 256
     updates_per_step: int = 1
-    init_sigma: float = 0.6
-    sigma_min: float = 0.3
+    init_sigma: float = 0.05
+    sigma_min: float = 0.01
     sigma_max: float = 1.0
     grad_clip: float = 1.0
-    normalize_advantage: bool = True
-    entropy_coef: float = 1e-2
+    normalize_advantage: bool = False
+    entropy_coef: float = 1e-3
+    squash: str = "tanh"
+    entropy_of_squashed: bool = True
     ratio_max: float = 1.0
     mirror_augment: bool = True
     fuzzy_replay: bool = True
+    bc_epochs: int = 30
+    bc_lr: float = 1e-3
+    terminal_success: str = "absorbing"
+    absorbing_reward: float = 2.0
     v_max_m_s: float = V_MAX_M_S
+    cycle_s: float = CONTROL_CYCLE_S
+    reward: RewardReading = PAPER_READING
+    state_layout: str = STATE_LAYOUT
     state_clip: float = 5.0
 
     def __post_init__(self) -> None:
-        positive = ("force_max_n", "dforce_max_n", "actor_lr", "critic_lr", "init_sigma", "sigma_min", "v_max_m_s", "state_clip")
+        positive = ("force_max_n", "dforce_max_n", "actor_lr", "critic_lr", "init_sigma", "sigma_min", "v_max_m_s",
+                    "state_clip", "bc_lr", "cycle_s")
         for name in positive:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -159,6 +216,18 @@ class ACConfig:
             raise ValueError(f"ACConfig.ratio_max must be >= 0, got {self.ratio_max}")
         if self.entropy_coef < 0:
             raise ValueError(f"ACConfig.entropy_coef must be >= 0, got {self.entropy_coef}")
+        if self.bc_epochs < 0:
+            raise ValueError(f"ACConfig.bc_epochs must be >= 0, got {self.bc_epochs}")
+        if self.squash not in ("tanh", "clip"):
+            raise ValueError(f"ACConfig.squash must be 'tanh' or 'clip', got {self.squash!r}")
+        if self.terminal_success not in ("absorbing", "zero"):
+            raise ValueError(f"ACConfig.terminal_success must be 'absorbing' or 'zero', got {self.terminal_success!r}")
+        if not math.isfinite(self.absorbing_reward):
+            raise ValueError(f"ACConfig.absorbing_reward must be finite, got {self.absorbing_reward}")
+        if not isinstance(self.reward, RewardReading):
+            raise TypeError(f"ACConfig.reward must be a RewardReading, got {type(self.reward).__name__}")
+        if self.state_layout != STATE_LAYOUT:
+            raise ValueError(f"ACConfig.state_layout must be {STATE_LAYOUT!r}, got {self.state_layout!r}")
         if self.learning_starts < 0:
             raise ValueError(f"ACConfig.learning_starts must be >= 0, got {self.learning_starts}")
         if not 0.0 <= self.gamma < 1.0:
@@ -176,7 +245,9 @@ class ACConfig:
 
     def to_json(self) -> dict[str, Any]:
         """Plain dict for ``config.json``."""
-        return asdict(self)
+        d = asdict(self)
+        d["reward"] = self.reward.to_json()
+        return d
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> ACConfig:
@@ -185,7 +256,46 @@ class ACConfig:
         unknown = sorted(set(d) - known)
         if unknown:
             raise ValueError(f"unknown ACConfig field(s) {unknown}")
+        d = dict(d)
+        if isinstance(d.get("reward"), dict):
+            d["reward"] = RewardReading.from_json(d["reward"])
         return cls(**d)
+
+    @classmethod
+    def paper_literal(cls, **overrides: Any) -> ACConfig:
+        """The learner exactly as Eq. 19-27 write it, in our best literal reading.
+
+        Gaussian speed clipped to C1 (Eq. 20), learned softplus sigma with no floor to speak
+        of, raw TD advantages, no entropy bonus, no importance weights, no mirrored samples,
+        no behaviour-cloning warm start, V = 0 after any termination. Learning rates, widths
+        and the initial sigma, which the paper does not give, are ours.
+        """
+        base = {
+            "squash": "clip", "sigma_min": 1e-3, "entropy_coef": 0.0, "entropy_of_squashed": False,
+            "ratio_max": 0.0, "mirror_augment": False, "normalize_advantage": False, "bc_epochs": 0,
+            "terminal_success": "zero",
+        }
+        return cls(**{**base, **overrides})
+
+    def mismatch(self, other: ACConfig, names: tuple[str, ...] | None = None) -> dict[str, tuple[Any, Any]]:
+        """Fields (all, or ``names``) whose values differ: ``{name: (self's, other's)}``."""
+        keys = names if names is not None else tuple(f.name for f in fields(ACConfig))
+        return {k: (getattr(self, k), getattr(other, k)) for k in keys if getattr(self, k) != getattr(other, k)}
+
+
+def squash_np(z: np.ndarray, mode: str) -> np.ndarray:
+    """Normalised speed ``u`` in [-1, 1] of the pre-squash action ``z``: ``tanh(z)`` or ``clip(z, -1, 1)``."""
+    return np.tanh(z) if mode == "tanh" else np.clip(z, -1.0, 1.0)
+
+
+def squash_torch(z: torch.Tensor, mode: str) -> torch.Tensor:
+    """:func:`squash_np` for tensors."""
+    return torch.tanh(z) if mode == "tanh" else z.clamp(-1.0, 1.0)
+
+
+def log1m_tanh_sq(z: torch.Tensor) -> torch.Tensor:
+    """``log(1 - tanh(z)^2)`` without cancellation: ``2 (log 2 - z - softplus(-2 z))``."""
+    return 2.0 * (math.log(2.0) - z - nn.functional.softplus(-2.0 * z))
 
 
 class Actor(nn.Module):
@@ -290,7 +400,7 @@ class ImitationActorCritic:
         return mu.numpy().copy(), sigma.numpy().copy()
 
     def sample_action(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Exploratory actions (Eq. 20): ``z ~ N(mu, sigma)`` and the normalised speed ``u = tanh(z)``.
+        """Exploratory actions (Eq. 20): ``z ~ N(mu, sigma)`` and the normalised speed ``u = squash(z)``.
 
         Returns ``(z, u)``, each shape (n,); store ``z`` (the log-probability is taken there),
         command ``u * v_max``. A non-finite policy output gives ``z = u = 0`` (no motion) and
@@ -301,12 +411,12 @@ class ImitationActorCritic:
             noise = torch.randn(mu.shape, generator=self.torch_gen, dtype=torch.float64)
             z = (mu + sigma * noise).numpy().copy()
         z = self._finite(z)
-        return z, np.tanh(z)
+        return z, squash_np(z, self.config.squash)
 
     def mean_action(self, states: np.ndarray) -> np.ndarray:
-        """Deterministic normalised speed ``tanh(mu)``, shape (n,), in (-1, 1)."""
+        """Deterministic normalised speed ``squash(mu)``, shape (n,), in [-1, 1]."""
         mu, _ = self.policy(states)
-        return np.tanh(self._finite(mu))
+        return squash_np(self._finite(mu), self.config.squash)
 
     def _finite(self, z: np.ndarray) -> np.ndarray:
         bad = ~np.isfinite(z)
@@ -326,6 +436,7 @@ class ImitationActorCritic:
         next_force_n: np.ndarray,
         next_dforce_n: np.ndarray,
         terminal: bool,
+        success: bool = False,
     ) -> np.ndarray:
         """Store the per-axis transitions of one step; returns their sub-motions, shape (n,).
 
@@ -340,7 +451,11 @@ class ImitationActorCritic:
         next_force_n, next_dforce_n : ndarray, shape (n,), N
             The state at t + 1.
         terminal : bool
-            The episode terminated at t + 1 (no bootstrap).
+            The episode terminated at t + 1 (no bootstrap from the critic).
+        success : bool
+            The termination is a successful assembly. With ``terminal_success="absorbing"``
+            the stored reward gains the absorbing state's value,
+            ``gamma * absorbing_reward / (1 - gamma)`` (:meth:`terminal_value`).
         """
         f = np.asarray(force_n, dtype=np.float64).reshape(-1)
         df = np.asarray(dforce_n, dtype=np.float64).reshape(-1)
@@ -351,6 +466,8 @@ class ImitationActorCritic:
         r = np.asarray(reward, dtype=np.float64).reshape(-1)
         if a.shape[0] != n or r.shape[0] != n:
             raise ValueError(f"store: {n} axes of state but {a.shape[0]} actions and {r.shape[0]} rewards")
+        if terminal and success:
+            r = r + self.config.gamma * self.terminal_value()
         part_own = self.classifier.classify(f, df)
         if self.config.mirror_augment:  # (F, dF, v) -> (-F, -dF, -v) leaves Eq. 18 unchanged
             f, df, f2, df2 = np.concatenate([f, -f]), np.concatenate([df, -df]), np.concatenate([f2, -f2]), np.concatenate([df2, -df2])
@@ -368,6 +485,11 @@ class ImitationActorCritic:
             self.replay.add(s, a, r, s2, term, logp_b)
         return part_own
 
+    def terminal_value(self) -> float:
+        """Value of the state after a successful assembly: ``absorbing_reward / (1 - gamma)`` or 0."""
+        cfg = self.config
+        return cfg.absorbing_reward / (1.0 - cfg.gamma) if cfg.terminal_success == "absorbing" else 0.0
+
     def ready(self) -> bool:
         """Enough transitions stored to start updating."""
         return len(self.replay) >= max(1, self.config.learning_starts)
@@ -384,11 +506,12 @@ class ImitationActorCritic:
         s2 = torch.as_tensor(batch.next_state, dtype=torch.float64)
         term = torch.as_tensor(batch.terminal, dtype=torch.float64)
 
+        sq = cfg.squash
         with torch.no_grad():
             mu_s, _ = self.actor(s)
             mu_s2, _ = self.actor(s2)
-            next_value = self.critic(s2, torch.tanh(mu_s2))
-        value = self.critic(s, torch.tanh(mu_s))  # V(S): the critic at the policy's own speed
+            next_value = self.critic(s2, squash_torch(mu_s2, sq))
+        value = self.critic(s, squash_torch(mu_s, sq))  # V(S): the critic at the policy's own speed
         advantage = td_advantage(r, value, next_value, term, cfg.gamma)  # (B,)
         critic_loss = 0.5 * (advantage**2).mean()
         self.critic_opt.zero_grad()
@@ -408,7 +531,9 @@ class ImitationActorCritic:
             weight = torch.exp(logp.detach() - logp_b).clamp(max=cfg.ratio_max)
         else:
             weight = torch.ones_like(logp)
-        actor_loss = -(weight * logp * adv).mean() - cfg.entropy_coef * dist.entropy().mean()
+        actor_loss = -(weight * logp * adv).mean()
+        if cfg.entropy_coef > 0:
+            actor_loss = actor_loss - cfg.entropy_coef * self._entropy(mu, sigma, dist).mean()
         self.actor_opt.zero_grad()
         actor_loss.backward()
         if cfg.grad_clip > 0:
@@ -421,6 +546,66 @@ class ImitationActorCritic:
             "advantage_mean": float(advantage.detach().mean()),
             "sigma_mean": float(sigma.detach().mean()),
         }
+
+    def _entropy(self, mu: torch.Tensor, sigma: torch.Tensor, dist: torch.distributions.Normal) -> torch.Tensor:
+        """Per-sample entropy of the policy: of the executed speed (squashed) or of the Gaussian."""
+        h = dist.entropy()
+        if self.config.squash == "tanh" and self.config.entropy_of_squashed:
+            eps = torch.randn(mu.shape, generator=self.torch_gen, dtype=mu.dtype)
+            h = h + log1m_tanh_sq(mu + sigma * eps)  # one reparameterised sample of E[log |du/dz|]
+        return h
+
+    # ------------------------------------------------------------------ warm start
+    def behaviour_clone(
+        self, force_n: np.ndarray, dforce_n: np.ndarray, velocity_m_s: np.ndarray, epochs: int | None = None,
+        batch_size: int = 256,
+    ) -> list[float]:
+        """Fit the actor's mean to demonstrated per-axis speeds (the imitation warm start).
+
+        Minimises ``mean((squash(mu(S)) - v / v_max)^2)`` over the samples (mirrored too when
+        ``mirror_augment``) with Adam at ``bc_lr`` for ``epochs`` passes (default
+        ``config.bc_epochs``) in shuffled mini-batches from the learner's generator. sigma is
+        left where it is; the critic is untouched.
+
+        Parameters
+        ----------
+        force_n, dforce_n, velocity_m_s : ndarray, shape (n,)
+            Per-axis leader force (N), its change per control cycle (N) and follower speed (m/s).
+
+        Returns
+        -------
+        list of float
+            Mean loss per epoch (normalised speed units squared).
+        """
+        cfg = self.config
+        n_ep = cfg.bc_epochs if epochs is None else int(epochs)
+        f = np.asarray(force_n, dtype=np.float64).reshape(-1)
+        df = np.asarray(dforce_n, dtype=np.float64).reshape(-1)
+        u = np.clip(np.asarray(velocity_m_s, dtype=np.float64).reshape(-1) / cfg.v_max_m_s, -1.0, 1.0)
+        if not (f.shape == df.shape == u.shape) or f.size == 0:
+            raise ValueError(f"behaviour_clone needs equal-length non-empty samples, got {f.shape}, {df.shape}, {u.shape}")
+        if not (np.all(np.isfinite(f)) and np.all(np.isfinite(df)) and np.all(np.isfinite(u))):
+            raise ValueError("behaviour_clone: demonstrations hold NaN/inf")
+        if cfg.mirror_augment:
+            f, df, u = np.concatenate([f, -f]), np.concatenate([df, -df]), np.concatenate([u, -u])
+        s = torch.as_tensor(self.normalise(f, df))
+        target = torch.as_tensor(u)
+        opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.bc_lr)
+        losses: list[float] = []
+        n = s.shape[0]
+        for _ in range(n_ep):
+            order = torch.as_tensor(self.rng.permutation(n))
+            total = 0.0
+            for i in range(0, n, batch_size):
+                idx = order[i : i + batch_size]
+                mu, _ = self.actor(s[idx])
+                loss = ((squash_torch(mu, cfg.squash) - target[idx]) ** 2).mean()
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                total += float(loss.detach()) * idx.shape[0]
+            losses.append(total / n)
+        return losses
 
     # ---------------------------------------------------------------------- save/load
     def save(self, directory: str | Path) -> Path:
@@ -468,7 +653,10 @@ class ImitationActorCritic:
             raise ValueError(f"{cfg_path}: not valid JSON ({exc})") from exc
         if meta.get("kind") != CHECKPOINT_KIND:
             raise ValueError(f"{cfg_path}: kind is {meta.get('kind')!r}, expected {CHECKPOINT_KIND!r}")
-        config = ACConfig.from_json(meta["config"])
+        try:
+            config = ACConfig.from_json(meta["config"])
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{cfg_path}: controller config is not valid for this version ({exc})") from exc
         if expected_config is not None and config != expected_config:
             diff = {
                 f.name: (getattr(config, f.name), getattr(expected_config, f.name))
@@ -506,6 +694,33 @@ class ImitationActorCritic:
             self.rng.bit_generator.state = numpy_rng_state
 
 
+def _show(x: Any) -> str:
+    return x.name if isinstance(x, RewardReading) else repr(x)
+
+
+def check_world(
+    config: ACConfig, *, cycle_s: float, v_max_m_s: float, reward: RewardReading | None, source: str = "controller"
+) -> None:
+    """Refuse a controller trained for another world (cycle, speed limit, state layout, reward reading).
+
+    Raises
+    ------
+    ValueError
+        Naming every differing field with both values.
+    """
+    here = {"cycle_s": float(cycle_s), "v_max_m_s": float(v_max_m_s), "state_layout": STATE_LAYOUT}
+    if reward is not None:
+        here["reward"] = reward  # type: ignore[assignment]
+    bad = []
+    for k, v in here.items():
+        mine = getattr(config, k)
+        same = math.isclose(mine, v, rel_tol=1e-9) if isinstance(v, float) else mine == v
+        if not same:
+            bad.append(f"{k}: {source} {_show(mine)} vs this run {_show(v)}")
+    if bad:
+        raise ValueError(f"{source} was trained for another world ({'; '.join(bad)}); refusing to use it")
+
+
 class ImitationACController:
     """The trained actor as a :class:`myocollab.interfaces.Controller` (deterministic ``mu``).
 
@@ -526,18 +741,29 @@ class ImitationACController:
         """Stateless between cycles; nothing to reset."""
 
     def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
-        """``v = tanh(mu(S_d)) * v_max`` per axis, through ``sanitize_velocity``; shape (3,), m/s."""
+        """``v = squash(mu(S_d)) * v_max`` per axis, through ``sanitize_velocity``; shape (3,), m/s."""
+        cfg = self.agent.config
         mu, _ = self.agent.policy(self.agent.normalise(force_n, dforce_n))
-        out = sanitize_velocity(np.tanh(mu) * self.agent.config.v_max_m_s, self.agent.config.v_max_m_s)
+        out = sanitize_velocity(squash_np(mu, cfg.squash) * cfg.v_max_m_s, cfg.v_max_m_s)
         if out.nonfinite:
             self.nonfinite_commands_ += 1
             log.warning("ImitationACController: non-finite policy output %s; commanding zero velocity", mu)
         return out.velocity_m_s
 
     @classmethod
-    def load(cls, directory: str | Path, name: str = "proposed") -> ImitationACController:
-        """Controller from a checkpoint folder (see :meth:`ImitationActorCritic.load`)."""
-        return cls(ImitationActorCritic.load(directory), name=name)
+    def load(
+        cls, directory: str | Path, name: str = "proposed", *, cycle_s: float | None = None,
+        v_max_m_s: float | None = None, reward: RewardReading | None = None,
+    ) -> ImitationACController:
+        """Controller from a checkpoint folder (see :meth:`ImitationActorCritic.load`).
+
+        When ``cycle_s`` and ``v_max_m_s`` are given (and optionally ``reward``), a checkpoint
+        trained for another world is refused (:func:`check_world`).
+        """
+        agent = ImitationActorCritic.load(directory)
+        if cycle_s is not None and v_max_m_s is not None:
+            check_world(agent.config, cycle_s=cycle_s, v_max_m_s=v_max_m_s, reward=reward, source=f"checkpoint {directory}")
+        return cls(agent, name=name)
 
 
 def _atomic_torch_save(obj: Any, path: Path) -> None:

@@ -36,7 +36,7 @@ import torch
 
 from myocollab.atomic import atomic_path
 from myocollab.atomic import write_json_atomic as _write_json_atomic
-from myocollab.control.actor_critic import ACConfig, ImitationACController, ImitationActorCritic
+from myocollab.control.actor_critic import ACConfig, ImitationACController, ImitationActorCritic, check_world
 from myocollab.control.baselines import SB3Controller, sac_obs_scale
 from myocollab.control.demo_data import DemoSamples, preset_maxima
 
@@ -87,13 +87,14 @@ class TrainConfig:
 class Curves:
     """Reward curves of a run (Figure 12)."""
 
+    bc_loss: list[float] = field(default_factory=list)
     pretrain_reward: list[float] = field(default_factory=list)
     task_mean_reward: list[float] = field(default_factory=list)
     task_total_reward: list[float] = field(default_factory=list)
     task_success: list[bool] = field(default_factory=list)
     task_safety_stop: list[bool] = field(default_factory=list)
     task_steps: list[int] = field(default_factory=list)
-    wall_s: dict[str, float] = field(default_factory=lambda: {"pretrain": 0.0, "task": 0.0})
+    wall_s: dict[str, float] = field(default_factory=lambda: {"warm_start": 0.0, "pretrain": 0.0, "task": 0.0})
 
 
 @dataclass
@@ -141,8 +142,9 @@ def train_imitation_ac(
     out_dir: str | Path | None = None,
     resume: bool = False,
     progress: Any | None = None,
+    demos: DemoSamples | None = None,
 ) -> TrainResult:
-    """Pre-train (X only) and task-train the imitation actor-critic.
+    """Warm-start (behaviour cloning), pre-train (X only) and task-train the imitation actor-critic.
 
     Parameters
     ----------
@@ -157,17 +159,37 @@ def train_imitation_ac(
         Continue from ``out_dir/checkpoint`` when it exists (its config must equal ``ac_config``).
     progress : rich.progress.Progress, optional
         When given, two tasks (pre-training, task training) are added and advanced.
+    demos : DemoSamples, optional
+        The leader-follower demonstrations of the behaviour-cloning warm start; required when
+        ``ac_config.bc_epochs > 0``.
 
     Returns
     -------
     TrainResult
+
+    Raises
+    ------
+    ValueError
+        A warm start without demonstrations, or an environment whose control cycle, speed
+        limit or reward reading differs from ``ac_config``'s (both values named).
     """
+    if ac_config.bc_epochs > 0 and demos is None:
+        raise ValueError("ac_config.bc_epochs > 0 needs the demonstrations (demos=DemoSamples) for the warm start")
     out = Path(out_dir) if out_dir is not None else None
     agent = ImitationActorCritic(ac_config, seed=train_config.seed)
     curves = Curves()
     start_iter, start_ep = 0, 0
+    resumed = False
     if resume and out is not None and (out / CHECKPOINT_DIR / "progress.json").is_file():
         agent, curves, start_iter, start_ep = _load_checkpoint(out / CHECKPOINT_DIR, ac_config)
+        resumed = True
+
+    # --------------------------------------------------------------- 0. warm start
+    if ac_config.bc_epochs > 0 and not resumed and demos is not None:
+        t0 = time.perf_counter()
+        f, df, v = demos.pooled()
+        curves.bc_loss = agent.behaviour_clone(f, df, v)
+        curves.wall_s["warm_start"] = time.perf_counter() - t0
 
     vmax = ac_config.v_max_m_s
     # --------------------------------------------------------------- 1. pre-training
@@ -175,6 +197,7 @@ def train_imitation_ac(
         axes = np.asarray(train_config.pretrain_axes)
         bar = progress.add_task("pre-training (X)", total=train_config.pretrain_iters, completed=start_iter) if progress else None
         env = env_factory("pretrain")
+        _check_env_world(env, ac_config)
         t0 = time.perf_counter()
         episode = 0
         obs, _ = env.reset(seed=train_config.seed + 100_000 + start_iter)
@@ -208,6 +231,7 @@ def train_imitation_ac(
     if train_config.task_episodes > start_ep:
         bar = progress.add_task("task training", total=train_config.task_episodes, completed=start_ep) if progress else None
         env = env_factory("assembly")
+        _check_env_world(env, ac_config)
         t0 = time.perf_counter()
         for ep in range(start_ep, train_config.task_episodes):
             obs, _ = env.reset(seed=train_config.seed + ep)
@@ -219,7 +243,7 @@ def train_imitation_ac(
                 z, u = agent.sample_action(agent.normalise(f, df))
                 obs2, _, term, trunc, info = _env_step(env, u * vmax)
                 ra = _reward_axes(info)
-                agent.store(f, df, z, ra, obs2[:3], obs2[3:], term)
+                agent.store(f, df, z, ra, obs2[:3], obs2[3:], term, success=bool(info.get("success", False)))
                 if agent.ready():
                     for _ in range(ac_config.updates_per_step):
                         agent.update()
@@ -246,6 +270,19 @@ def train_imitation_ac(
         agent.save(out / MODEL_DIR)
         write_json_atomic(out / CURVES_FILE, curves_to_json(curves, train_config))
     return TrainResult(agent, curves, out)
+
+
+def _check_env_world(env: Any, ac_config: ACConfig) -> None:
+    """Refuse to train in an environment whose cycle, speed limit or reward reading differ from the config's."""
+    base = getattr(env, "unwrapped", env)
+    cfg = getattr(base, "config", None)
+    if cfg is None or not hasattr(cfg, "control_cycle_s"):
+        return  # a stand-in environment without a world description (tests)
+    reward_model = getattr(base, "reward_model", None)
+    check_world(
+        ac_config, cycle_s=cfg.control_cycle_s, v_max_m_s=cfg.v_max_m_s,
+        reward=getattr(reward_model, "reading", None), source="ACConfig",
+    )
 
 
 def curves_to_json(curves: Curves, train_config: TrainConfig | None = None) -> dict[str, Any]:
@@ -374,6 +411,7 @@ def assembly_env_factory(
     criteria: Any = None,
     config: Any = None,
     force_source_factory: Callable[[], Any] | None = None,
+    reward_reading: Any = None,
 ) -> EnvFactory:
     """An :data:`EnvFactory` for ``myocollab.sim.assembly.env.CollabAssemblyEnv``.
 
@@ -388,6 +426,8 @@ def assembly_env_factory(
     force_source_factory : callable, optional
         Returns a fresh :class:`myocollab.interfaces.ForceSource` per environment (the
         estimated-force path); ``None`` uses the true force plus sensor noise.
+    reward_reading : RewardReading, optional
+        The expert reward's reading (default: the paper reading).
     """
 
     def make(mode: str) -> Any:
@@ -401,6 +441,7 @@ def assembly_env_factory(
             config=config,
             criteria=criteria,
             mode=mode,
+            reward_reading=reward_reading,
         )
 
     return make
