@@ -37,8 +37,10 @@ def test_every_model_fits_and_predicts(name: str, train_rec: Recording, test_rec
     np.testing.assert_allclose(pred.t, test_rec.t[3::4])
     assert np.all(np.isfinite(pred.force))
     assert est.fit_info_["train_steps"] > est.fit_info_["val_steps"] > 0
-    if name in ("lstm-only", "lstm"):
-        assert est.spec_.angle_names == ()  # angles are excluded by design
+    if name == "lstm-only":
+        assert est.spec_.angle_names == ()  # angles are excluded by design (section 4.2)
+    elif name != "ridge":
+        assert len(est.spec_.angle_names) == 4  # every other model reads EMG and angles
     else:
         assert est.spec_.angle_names == train_rec.angle_names
 

@@ -30,7 +30,7 @@ from myocollab.force import MODEL_NAMES, make_estimator
 from myocollab.force.metrics import axis_labels, axis_metrics
 
 #: Models of the ablation table (Table 2) and the baseline table (Table 3), paper order.
-TABLE2_MODELS: tuple[str, ...] = ("aga-tgnn", "fixed-tgnn", "lstm-only")
+TABLE2_MODELS: tuple[str, ...] = ("aga-tgnn", "aga-tgnn-literal", "fixed-tgnn", "lstm-only")
 TABLE3_MODELS: tuple[str, ...] = ("aga-tgnn", "fos", "lstm", "deep-lstm")
 
 #: Published values (N): model -> axis -> (median, mean, max error). Copied once from the paper.
@@ -47,6 +47,7 @@ PAPER_TABLE3: dict[str, dict[str, tuple[float, float, float]]] = {
 }
 DISPLAY_NAMES: dict[str, str] = {
     "aga-tgnn": "AGA-TGNN",
+    "aga-tgnn-literal": "AGA-TGNN (literal Eq. 8)",
     "fixed-tgnn": "Fixed-Adjacency TGNN",
     "lstm-only": "LSTM-only",
     "fos": "FOS",
@@ -196,7 +197,7 @@ def run_force_compare(
                 fig_files.append(fname)
         error_boxplots(preds, out / "fig11_error_boxplots.png", display=DISPLAY_NAMES)
         fig_files.append("fig11_error_boxplots.png")
-        for name in ("aga-tgnn", "fixed-tgnn"):
+        for name in ("aga-tgnn", "aga-tgnn-literal", "fixed-tgnn"):
             if name in fitted and fitted[name].spec_.n_angles:
                 fname = f"adjacency_{name}.png"
                 adjacency_heatmaps(fitted[name], test, out / fname, title=DISPLAY_NAMES[name])

@@ -28,7 +28,7 @@ from myocollab.force.base import ForceEstimator
 from myocollab.force.pipeline import AffineScaler, InputSpec
 
 FORMAT_TAG = "myocollab-force-model"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 CONFIG_NAME = "config.json"
 NORMALISER_NAME = "normaliser.json"
 WEIGHTS_NAME = "weights.pt"
@@ -135,6 +135,9 @@ def load_model(path: str | os.PathLike[str]) -> ForceEstimator:
             f"reads ({FORMAT_VERSION}); upgrade myocollab"
         )
     name = cfg.get("model")
+    if int(cfg.get("format_version", -1)) < 2 and name == "aga-tgnn":
+        # format 1 (before issue 12): "aga-tgnn" was Eq. 8 as printed, angles only through A(theta)
+        name = "aga-tgnn-literal"
     if name not in ESTIMATORS:
         raise ModelFileError(f"{root / CONFIG_NAME}: unknown model {name!r}; known: {sorted(ESTIMATORS)}")
     try:

@@ -11,15 +11,23 @@ Each network turns them into one LSTM input vector per step (:meth:`ForceNet.enc
 *the same parameter tensors* for streaming (:meth:`ForceNet.step`): one set of weights, two
 evaluation orders, checked equal by the tests.
 
-========== ============================================= ============ =========
-network    LSTM input per step                           angles       adjacency
-========== ============================================= ============ =========
-aga-tgnn   flatten(sigma(A(theta) H W_g))                 through AGA  A(theta)
-fixed-tgnn [flatten(sigma(A H W_g)), theta]               concatenated learned A
-lstm-only  flatten(H) (the d1 lag stack of all channels)  none         none
-lstm       H[..., -1] (the current amplitude vector)      none         none
-deep-lstm  [H[..., -1], theta], 3 stacked LSTM layers     concatenated none
-========== ============================================= ============ =========
+================ ============================================= ================ =========
+network          LSTM input per step                           angles           adjacency
+================ ============================================= ================ =========
+aga-tgnn         [flatten(sigma(A(theta) H W_g)), theta]       AGA + LSTM input A(theta)
+aga-tgnn-literal flatten(sigma(A(theta) H W_g))                 through AGA only A(theta)
+fixed-tgnn       [flatten(sigma(A H W_g)), theta]               concatenated     learned A
+lstm-only        flatten(H) (the d1 lag stack of all channels)  none             none
+lstm             [H[..., -1], theta] (current amplitudes)       concatenated     none
+deep-lstm        [H[..., -1], theta], 3 stacked LSTM layers     concatenated     none
+================ ============================================= ================ =========
+
+``aga-tgnn`` reads section 4.2 ("the Fixed-Adjacency TGNN uses the same EMG and joint angle
+inputs as the full AGA-TGNN"): theta guides the adjacency *and* enters the temporal model.
+``aga-tgnn-literal`` is Eq. 8 as printed, where theta acts only through the row-stochastic A(theta);
+such an A maps a common-mode input to itself, so a posture-dependent force that does not scale
+with EMG (gravity holding, passive tissue) cannot be represented. The LSTM baseline takes EMG and
+angles as section 4.3 says ("both models directly couple EMG and angle signals").
 """
 
 from __future__ import annotations
@@ -190,22 +198,32 @@ class ForceNet(nn.Module):
 
 
 class AGATGNN(ForceNet):
-    """AGA-TGNN (Eq. 5-8): the adjacency of the graph convolution follows the joint angles."""
+    """AGA-TGNN (Eq. 5-8): the adjacency follows the joint angles, which also enter the LSTM."""
 
     arch = "aga-tgnn"
+    #: Whether theta is concatenated to the LSTM input (section 4.2's reading) besides guiding A.
+    angles_in_lstm: bool = True
 
     def __init__(self, n_channels: int, n_angles: int, n_forces: int, cfg: NetConfig):
-        super().__init__(n_channels * cfg.graph_dim, n_forces, cfg)
+        extra = n_angles if self.angles_in_lstm else 0
+        super().__init__(n_channels * cfg.graph_dim + extra, n_forces, cfg)
         self.aga = AngleGuidedAttention(n_angles, n_channels, cfg.aga_hidden, cfg.logit_relu, cfg.self_loop_init)
         self.gconv = GraphConv(cfg.lag_d1, cfg.graph_dim, cfg.graph_activation)
 
     def encode(self, lag: torch.Tensor, ang: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         adj = self.aga(ang)
-        g = self.gconv(adj, lag)
-        return g.flatten(-2), adj
+        g = self.gconv(adj, lag).flatten(-2)
+        return (torch.cat([g, ang], dim=-1) if self.angles_in_lstm else g), adj
 
     def adjacency(self, ang: torch.Tensor) -> torch.Tensor | None:
         return self.aga(ang)
+
+
+class AGATGNNLiteral(AGATGNN):
+    """AGA-TGNN with Eq. 8 as printed: theta acts only through the adjacency A(theta)."""
+
+    arch = "aga-tgnn-literal"
+    angles_in_lstm = False
 
 
 class FixedTGNN(ForceNet):
@@ -240,15 +258,15 @@ class LSTMOnly(ForceNet):
 
 
 class PlainLSTM(ForceNet):
-    """LSTM baseline: the current C-channel amplitude vector per step, no lag stack, no angles."""
+    """LSTM baseline: one layer on [current C-channel amplitudes, angles] per step, no lag stack."""
 
     arch = "lstm"
 
     def __init__(self, n_channels: int, n_angles: int, n_forces: int, cfg: NetConfig):
-        super().__init__(n_channels, n_forces, cfg)
+        super().__init__(n_channels + n_angles, n_forces, cfg)
 
     def encode(self, lag: torch.Tensor, ang: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
-        return lag[..., -1], None
+        return torch.cat([lag[..., -1], ang], dim=-1), None
 
 
 class DeepLSTM(ForceNet):
@@ -265,7 +283,7 @@ class DeepLSTM(ForceNet):
 
 #: Architecture name -> network class.
 NETS: dict[str, type[ForceNet]] = {
-    cls.arch: cls for cls in (AGATGNN, FixedTGNN, LSTMOnly, PlainLSTM, DeepLSTM)
+    cls.arch: cls for cls in (AGATGNN, AGATGNNLiteral, FixedTGNN, LSTMOnly, PlainLSTM, DeepLSTM)
 }
 
 
@@ -308,7 +326,7 @@ class NumpyStep:
         self.w_g = p.get("gconv.weight")
         self.static = None
         self.mlp = None
-        if self.arch == "aga-tgnn":
+        if self.arch in ("aga-tgnn", "aga-tgnn-literal"):
             if "aga.static_logits" in p:
                 self.static = _row_softmax(p["aga.static_logits"])
             else:
@@ -332,14 +350,14 @@ class NumpyStep:
     def encode(self, lag: np.ndarray, ang: np.ndarray) -> np.ndarray:
         """LSTM input of one step from lag (C, d1) and ang (A,)."""
         if self.arch == "aga-tgnn":
+            return np.concatenate([self.act(self.adjacency(ang) @ lag @ self.w_g).reshape(-1), ang])
+        if self.arch == "aga-tgnn-literal":
             return self.act(self.adjacency(ang) @ lag @ self.w_g).reshape(-1)
         if self.arch == "fixed-tgnn":
             return np.concatenate([self.act(self.static @ lag @ self.w_g).reshape(-1), ang])
         if self.arch == "lstm-only":
             return lag.reshape(-1)
-        if self.arch == "lstm":
-            return lag[:, -1].copy()
-        if self.arch == "deep-lstm":
+        if self.arch in ("lstm", "deep-lstm"):
             return np.concatenate([lag[:, -1], ang])
         raise ValueError(f"unknown architecture {self.arch!r}")
 

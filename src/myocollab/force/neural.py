@@ -230,7 +230,7 @@ class NeuralForceEstimator(ForceEstimator):
     def adjacency(self, angles_deg: np.ndarray) -> np.ndarray | None:
         """Learned A(theta) (Eq. 6-7) at postures ``angles_deg`` (P, A) degrees -> (P, C, C)."""
         self._require_fitted()
-        if self.arch not in ("aga-tgnn", "fixed-tgnn"):
+        if self.arch not in ("aga-tgnn", "aga-tgnn-literal", "fixed-tgnn"):
             return None
         a = np.asarray(angles_deg, dtype=np.float64)
         a = a.reshape(1, -1) if a.ndim == 1 else a
@@ -265,10 +265,18 @@ class NeuralForceEstimator(ForceEstimator):
 
 
 class AGATGNNEstimator(NeuralForceEstimator):
-    """AGA-TGNN (Eq. 5-10): angle-guided adjacency -> graph convolution -> LSTM -> force."""
+    """AGA-TGNN (Eq. 5-10): angle-guided adjacency -> graph convolution -> LSTM (+ angles) -> force."""
 
     name = "aga-tgnn"
     arch = "aga-tgnn"
+    uses_angles = True
+
+
+class AGATGNNLiteralEstimator(NeuralForceEstimator):
+    """AGA-TGNN with Eq. 8 as printed: the angles act only through the adjacency A(theta)."""
+
+    name = "aga-tgnn-literal"
+    arch = "aga-tgnn-literal"
     uses_angles = True
 
 
@@ -289,11 +297,11 @@ class LSTMOnlyEstimator(NeuralForceEstimator):
 
 
 class LSTMEstimator(NeuralForceEstimator):
-    """Baseline LSTM: one layer on the current EMG feature vector per step, no angles."""
+    """Baseline LSTM: one layer on the current EMG feature vector and the angles per step (section 4.3)."""
 
     name = "lstm"
     arch = "lstm"
-    uses_angles = False
+    uses_angles = True
 
 
 class DeepLSTMEstimator(NeuralForceEstimator):

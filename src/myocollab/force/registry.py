@@ -8,6 +8,7 @@ from myocollab.force.base import ForceEstimator
 from myocollab.force.fos import FOSEstimator
 from myocollab.force.neural import (
     AGATGNNEstimator,
+    AGATGNNLiteralEstimator,
     DeepLSTMEstimator,
     FixedTGNNEstimator,
     LSTMEstimator,
@@ -19,6 +20,7 @@ ESTIMATORS: dict[str, type[ForceEstimator]] = {
     cls.name: cls
     for cls in (
         AGATGNNEstimator,
+        AGATGNNLiteralEstimator,
         FixedTGNNEstimator,
         LSTMOnlyEstimator,
         FOSEstimator,
@@ -37,7 +39,8 @@ def make_estimator(name: str, **hyperparameters: Any) -> ForceEstimator:
     Parameters
     ----------
     name : str
-        One of :data:`MODEL_NAMES`: ``aga-tgnn, fixed-tgnn, lstm-only, fos, lstm, deep-lstm``.
+        One of :data:`MODEL_NAMES`: ``aga-tgnn, aga-tgnn-literal, fixed-tgnn, lstm-only, fos, lstm,
+        deep-lstm`` (and ``ridge``).
     """
     key = name.strip().lower()
     if key not in ESTIMATORS:

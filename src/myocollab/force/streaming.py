@@ -26,6 +26,9 @@ class StreamingForceEstimator:
     ----------
     model : ForceEstimator
         A fitted (or loaded) estimator.
+    fs_hz : float, optional
+        Sample rate of the EMG that will be streamed, Hz. When given it must equal the rate the
+        model was trained at (a ``ValueError`` names both); when omitted the caller vouches for it.
 
     Notes
     -----
@@ -33,12 +36,17 @@ class StreamingForceEstimator:
     returns zeros: no force, so a controller reading it does not move.
     """
 
-    def __init__(self, model: ForceEstimator):
+    def __init__(self, model: ForceEstimator, fs_hz: float | None = None):
         from myocollab.signals.features import StreamingDecimator, StreamingFeatures
 
         model._require_fitted()
         self.model = model
         self.spec = model.spec_
+        if fs_hz is not None and float(fs_hz) != self.spec.fs_hz:
+            raise ValueError(
+                f"the stream is sampled at {float(fs_hz):g} Hz but the force model was trained at "
+                f"{self.spec.fs_hz:g} Hz; resample the stream or recalibrate"
+            )
         self._features = StreamingFeatures(self.spec.feature_config, self.spec.n_channels, self.spec.fs_hz)
         self._dec_e = StreamingDecimator(self.spec.decimation)
         self._dec_a = StreamingDecimator(self.spec.decimation)
@@ -113,8 +121,13 @@ class StreamingForceEstimator:
         return self._last.copy()
 
 
-def streaming_factory(path: str | os.PathLike[str]) -> Callable[[], StreamingForceEstimator]:
+def streaming_factory(
+    path: str | os.PathLike[str], fs_hz: float | None = None
+) -> Callable[[], StreamingForceEstimator]:
     """Load the model at ``path`` once and return a factory of fresh streaming estimators.
+
+    ``fs_hz``: the stream's EMG rate, checked against the model's (see
+    :class:`StreamingForceEstimator`) here, once.
 
     Each call of the factory gives an estimator with its own filter and recurrent state over the
     one loaded model (its weights are read-only in the step), e.g. one per environment.
@@ -127,4 +140,5 @@ def streaming_factory(path: str | os.PathLike[str]) -> Callable[[], StreamingFor
     from myocollab.force.io import load_model
 
     model = load_model(path)
-    return lambda: StreamingForceEstimator(model)
+    StreamingForceEstimator(model, fs_hz)  # refuse a rate mismatch now, not at the first call
+    return lambda: StreamingForceEstimator(model, fs_hz)
