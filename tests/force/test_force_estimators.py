@@ -23,7 +23,7 @@ def test_rec() -> Recording:
 
 
 def _make(name: str, **kw: object):  # type: ignore[no-untyped-def]
-    hp = dict(max_terms=8) if name == "fos" else dict(TINY)
+    hp = dict(max_terms=8) if name == "fos" else {} if name == "ridge" else dict(TINY)
     hp.update(kw)
     return make_estimator(name, feature_config=small_feature_config(), **hp)
 

@@ -83,3 +83,40 @@ def test_fos_config_validation_names_field() -> None:
         FOSConfig(lags=(0, 0))
     with pytest.raises(ValueError, match="max_terms"):
         FOSConfig(max_terms=0)
+
+
+def test_ridge_is_least_squares_on_the_candidates_and_streams_like_batch(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from force_testdata import small_feature_config, synthetic_recording
+
+    from myocollab.force import load_model, make_estimator
+    from myocollab.force.streaming import StreamingForceEstimator
+
+    rec = synthetic_recording(8, 0, n_angles=4)
+    est = make_estimator("ridge", feature_config=small_feature_config(), alphas=(0.0,))
+    data = est._prepare([rec])
+    est._fit_prepared(data, checkpoint_dir=None, resume=False, progress=False)
+    assert est.fit_info_["n_candidates"] == 1 + 30 + 30 * 31 // 2  # (6 EMG + 4 angles) x 3 lags
+    p = np.concatenate([est.candidates_.matrix(np.concatenate([e, a], axis=1)) for e, a, _ in data.train])
+    y = np.concatenate([f for _, _, f in data.train])
+    ls = np.linalg.lstsq(p, y, rcond=None)[0]
+    fit = np.stack(est.coef_, axis=1)
+    # the normal equations' solution fits as well as least squares (collinear candidates: up to rounding)
+    mse_fit, mse_ls = np.mean((p @ fit - y) ** 2, axis=0), np.mean((p @ ls - y) ** 2, axis=0)
+    np.testing.assert_allclose(mse_fit, mse_ls, atol=1e-3)
+    assert np.all(mse_fit < 0.5 * np.var(y, axis=0))
+    # alpha is chosen per axis on validation data; large alphas shrink towards the mean
+    est2 = make_estimator("ridge", feature_config=small_feature_config(), alphas=(1e-4, 1e6)).fit([rec])
+    scores = est2.fit_info_["val_mse_by_alpha"]
+    for k, alpha in enumerate(est2.fit_info_["alpha"]):  # per axis the alpha with the lower validation MSE
+        assert scores[f"{alpha:g}"][k] == min(v[k] for v in scores.values())
+    test = synthetic_recording(2.0, 5, n_angles=4)
+    s = StreamingForceEstimator(est2)
+    np.testing.assert_allclose(s.update_all(test.emg, test.angles), est2.predict(test).force, atol=1e-9)
+    back = load_model(est2.save(tmp_path / "r"))
+    np.testing.assert_array_equal(back.predict(test).force, est2.predict(test).force)
+    with pytest.raises(ValueError, match="alphas"):
+        make_estimator("ridge", alphas=(-1.0,))

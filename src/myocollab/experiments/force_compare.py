@@ -31,7 +31,7 @@ from myocollab.force.metrics import axis_labels, axis_metrics
 
 #: Models of the ablation table (Table 2) and the baseline table (Table 3), paper order.
 TABLE2_MODELS: tuple[str, ...] = ("aga-tgnn", "aga-tgnn-literal", "fixed-tgnn", "lstm-only")
-TABLE3_MODELS: tuple[str, ...] = ("aga-tgnn", "fos", "lstm", "deep-lstm")
+TABLE3_MODELS: tuple[str, ...] = ("aga-tgnn", "fos", "lstm", "deep-lstm", "ridge")
 
 #: Published values (N): model -> axis -> (median, mean, max error). Copied once from the paper.
 PAPER_TABLE2: dict[str, dict[str, tuple[float, float, float]]] = {
@@ -53,7 +53,10 @@ DISPLAY_NAMES: dict[str, str] = {
     "fos": "FOS",
     "lstm": "LSTM",
     "deep-lstm": "Deep-LSTM",
+    "ridge": "Ridge (posture terms)",
 }
+#: Models without a seed (fitted once).
+DETERMINISTIC: tuple[str, ...] = ("fos", "ridge")
 _TABLE_METRICS: tuple[str, ...] = ("median_error", "mean_error", "max_error", "rmse", "r2")
 
 
@@ -135,12 +138,12 @@ def run_force_compare(
         hp: dict[str, Any] = dict(hyper.get(name, {}))
         if feature_config is not None:
             hp["feature_config"] = feature_config
-        if name != "fos":
+        if name not in DETERMINISTIC:
             if epochs is not None:
                 hp["epochs"] = int(epochs)
             if max_train_s is not None:
                 hp["max_train_s"] = float(max_train_s)
-        run_seeds = list(seeds)[:1] if name == "fos" else list(seeds)
+        run_seeds = list(seeds)[:1] if name in DETERMINISTIC else list(seeds)
         per_seed, seconds, infos = [], [], []
         for seed in run_seeds:
             est = make_estimator(name, seed=int(seed), **hp)

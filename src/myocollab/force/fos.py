@@ -388,3 +388,102 @@ class FOSEstimator(ForceEstimator):
         self.candidates_ = cands
         self.selected_ = selected
         self.coef_ = coefs
+
+
+class RidgeEstimator(FOSEstimator):
+    """Ridge regression on FOS's whole candidate set: the same features with posture terms.
+
+    The regressors are every candidate of :class:`CandidateSet` (constant, each normalised EMG
+    feature and angle at the lags ``lags``, and with ``products=True`` all pairwise products and
+    squares, EMG x angle and angle x angle terms included: 496 for 6 EMG + 4 angles at 3 lags).
+    Per force axis, ``a = (G + alpha P)^-1 c`` with ``G``, ``c`` the training means of ``p p^T``
+    and ``p y`` and ``P`` the identity without the constant; ``alpha`` is chosen from ``alphas``
+    by the validation MSE (the chronological tail of the training recording), as every model's
+    settings are.
+
+    Parameters
+    ----------
+    lags, products
+        See :class:`~myocollab.force.config.FOSConfig`.
+    alphas : tuple of float
+        Candidate ridge penalties (normalised units).
+    val_fraction, seed, feature_config
+        As for every estimator (``seed`` is unused: the fit is deterministic).
+    """
+
+    name = "ridge"
+    uses_angles = True
+
+    def __init__(
+        self,
+        *,
+        lags: tuple[int, ...] = (0, 3, 6),
+        products: bool = True,
+        alphas: tuple[float, ...] = (1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0),
+        val_fraction: float = 0.15,
+        seed: int = 0,
+        feature_config: FeatureConfig | None = None,
+    ):
+        super().__init__(lags=lags, products=products, val_fraction=val_fraction, seed=seed,
+                         feature_config=feature_config)
+        if not alphas or any(not (float(a) >= 0) for a in alphas):
+            raise ValueError(f"ridge: alphas must be non-negative numbers, got {alphas!r}")
+        self.alphas = tuple(float(a) for a in alphas)
+
+    def _fit_prepared(
+        self,
+        data: PreparedData,
+        *,
+        checkpoint_dir: str | os.PathLike[str] | None,
+        resume: bool,
+        progress: bool,
+    ) -> None:
+        t0 = time.perf_counter()
+        cands = CandidateSet.build(self._signal_names(), self.fos_config())
+        n = len(cands.terms)
+        k_out = self.spec_.n_forces
+        gram = np.zeros((n, n))
+        cross = np.zeros((n, k_out))
+        count = 0
+        for e, a, f in data.train:
+            p = cands.matrix(np.concatenate([e, a], axis=1))
+            gram += p.T @ p
+            cross += p.T @ f
+            count += f.shape[0]
+        gram /= count
+        cross /= count
+        pen = np.eye(n)
+        pen[0, 0] = 0.0  # the constant is not shrunk
+        val_p = [cands.matrix(np.concatenate([e, a], axis=1)) for e, a, _ in data.val]
+        val_y = [f for _, _, f in data.val]
+        n_val = sum(y.shape[0] for y in val_y)
+        best: list[tuple[float, float, np.ndarray]] = [(np.inf, 0.0, np.zeros(n))] * k_out
+        scores: dict[str, list[float]] = {}
+        for alpha in self.alphas:
+            coef = np.linalg.lstsq(gram + alpha * pen, cross, rcond=None)[0]  # (n, K)
+            if val_p:
+                err = sum(np.sum((p @ coef - y) ** 2, axis=0) for p, y in zip(val_p, val_y, strict=True)) / n_val
+            else:
+                err = np.zeros(k_out)
+            scores[f"{alpha:g}"] = [float(v) for v in err]
+            for k in range(k_out):
+                if float(err[k]) < best[k][0]:
+                    best[k] = (float(err[k]), alpha, coef[:, k].copy())
+        self.candidates_ = cands
+        self.selected_ = [list(range(n)) for _ in range(k_out)]
+        self.coef_ = [b[2] for b in best]
+        self.fit_info_.update(
+            {
+                "n_candidates": n,
+                "alpha": [b[1] for b in best],
+                "val_mse_by_alpha": scores,
+                "train_seconds": time.perf_counter() - t0,
+            }
+        )
+
+    def _predict_normalised(self, e: np.ndarray, a: np.ndarray) -> np.ndarray:
+        p = self.candidates_.matrix(np.concatenate([e, a], axis=1))
+        return np.stack([p @ c for c in self.coef_], axis=1)
+
+    def _extra_config(self) -> dict[str, Any]:
+        return {"selected": self.selected_}

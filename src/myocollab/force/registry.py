@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from myocollab.force.base import ForceEstimator
-from myocollab.force.fos import FOSEstimator
+from myocollab.force.fos import FOSEstimator, RidgeEstimator
 from myocollab.force.neural import (
     AGATGNNEstimator,
     AGATGNNLiteralEstimator,
@@ -26,6 +26,7 @@ ESTIMATORS: dict[str, type[ForceEstimator]] = {
         FOSEstimator,
         LSTMEstimator,
         DeepLSTMEstimator,
+        RidgeEstimator,
     )
 }
 
