@@ -7,10 +7,15 @@ satisfies these structurally (no inheritance needed).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+
+#: ``env_factory(mode)`` with mode ``"pretrain"`` or ``"assembly"`` returns a Gymnasium env with the
+#: ``myocollab/CollabAssembly-v0`` contract (the controllers' training and evaluation worlds).
+EnvFactory = Callable[[str], Any]
 
 
 @runtime_checkable

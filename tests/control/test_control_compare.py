@@ -66,7 +66,9 @@ def test_validation_errors() -> None:
     with pytest.raises(ValueError, match="trials"):
         run_assembly_compare("/tmp/unused", trials=0)
     with pytest.raises(ValueError, match="participants"):
-        run_assembly_compare("/tmp/unused", participants=3)
+        run_assembly_compare("/tmp/unused", participants=0)
+    with pytest.raises(ValueError, match="force-source factories"):
+        run_assembly_compare("/tmp/unused", participants=2, force_source_factories=[None])
     with pytest.raises(ValueError, match="budget"):
         run_assembly_compare("/tmp/unused", budget="huge")
     with pytest.raises(ValueError, match="unknown controller"):
@@ -114,21 +116,37 @@ def test_figure12_from_curves(tmp_path: Path) -> None:
 
 
 def test_probe_controllers_are_sanitised_controllers() -> None:
-    from myocollab.experiments.assembly_compare import probe_controllers
+    from myocollab.experiments.reward_probe import probe_controllers
     from myocollab.interfaces import Controller
 
-    ctls = probe_controllers()
-    assert set(ctls) == {"zero speed", "bang-bang 0.02*sign(F)", "proportional 1 mm/s per N"}
+    makers = probe_controllers(gains_mm_s_n=(1.0, 5.0))
+    assert set(makers) == {"zero speed", "bang-bang 0.02 sign(F)", "proportional 1 mm/s per N", "proportional 5 mm/s per N"}
     f = np.array([5.0, -40.0, np.nan])
-    for c in ctls.values():
+    for make in makers.values():
+        c = make(0.0)
         assert isinstance(c, Controller)
         np.testing.assert_array_equal(c.act(f, np.zeros(3)), np.zeros(3))  # NaN -> no motion
-    np.testing.assert_allclose(ctls["proportional 1 mm/s per N"].act(np.array([5.0, -40.0, 0.0]), np.zeros(3)), [0.005, -0.02, 0.0])
+    np.testing.assert_allclose(makers["proportional 1 mm/s per N"](0.0).act(np.array([5.0, -40.0, 0.0]), np.zeros(3)),
+                               [0.005, -0.02, 0.0])
+    noisy = makers["zero speed"](0.1)
+    a = [noisy.act(np.zeros(3), np.zeros(3)) for _ in range(200)]
+    assert 0.0015 < np.std(a) < 0.0025  # 0.1 v_max = 2 mm/s on every axis
+    noisy.reset()
+    np.testing.assert_array_equal(noisy.act(np.zeros(3), np.zeros(3)), a[0])  # reset restarts the noise
 
 
-@pytest.mark.slow
-def test_reward_probe_runs_both_modes() -> None:
-    from myocollab.experiments.assembly_compare import probe_controllers, reward_probe
+def test_reward_probe_scores_each_reading_on_the_same_motion() -> None:
+    from myocollab.experiments.reward_probe import probe_controllers, probe_markdown, reward_probe
+    from myocollab.skill.reward import PAPER_READING, SLIDING20_READING
 
-    rows = reward_probe({"zero speed": probe_controllers()["zero speed"]}, modes=("pretrain",))
-    assert rows[0]["cycles"] == 600 and len(rows[0]["reward_axes"]) == 3
+    makers = probe_controllers(gains_mm_s_n=(5.0,))
+    rows = reward_probe({"zero speed": makers["zero speed"]}, modes=("pretrain",), noise_levels=(0.0,),
+                        readings=(PAPER_READING, SLIDING20_READING))
+    assert [r["reading"] for r in rows] == ["cumulative-pooled", "window20-per-axis"]
+    assert rows[0]["cycles"] == rows[1]["cycles"] == 600
+    # zero speed: neutral comfort (no motion), V_cnt = 0 < V_imt so R_V = 1.5 - 0.5 h_P in [1, 2], and the
+    # C2 penalty (2) on every axis: the reward lies in [0, 1] whatever the reading
+    for r in rows:
+        assert 0.0 <= r["reward_mean"] <= 1.0
+    md = probe_markdown(rows, "myocollab assembly reward-probe")
+    assert "Command: `myocollab assembly reward-probe`" in md and "| zero speed | " in md

@@ -54,18 +54,27 @@ def train(
     force_model: Path | None = typer.Option(None, "--force-model", help="Saved force model folder: train on the EMG-estimated force."),
     true_force: bool = typer.Option(False, "--true-force", help="Use the true force plus sensor noise (the default without --force-model)."),
     no_fuzzy: bool = typer.Option(False, "--no-fuzzy", help="Single replay buffer (the paper's ablation model)."),
+    variant: str = typer.Option(
+        "proposed", "--variant",
+        help="proposed | proposed-literal (Eq. 19-27 as written) | ablation | no-warm-start. --no-fuzzy = ablation.",
+    ),
     seed: int = typer.Option(0, "--seed", help="Training seed."),
     resume: bool = typer.Option(False, "--resume", help="Continue from OUT/checkpoint when present."),
 ) -> None:
     """Pre-train and task-train the imitation actor-critic (paper section 4.4)."""
     import torch
 
-    from myocollab.control.train import TrainConfig, ac_config_from_demos, curves_to_json, train_imitation_ac
+    from myocollab.control.registry import BUDGETS, BuildContext, actor_critic_config
+    from myocollab.control.train import TrainConfig, curves_to_json, train_imitation_ac
     from myocollab.experiments.assembly_compare import prepare_participant
     from myocollab.report.control import plot_reward_curves
 
     if force_model is not None and true_force:
         fail("--force-model and --true-force are mutually exclusive")
+    if no_fuzzy:
+        variant = "ablation"
+    if variant not in ("proposed", "proposed-literal", "ablation", "no-warm-start"):
+        fail(f"--variant must be proposed, proposed-literal, ablation or no-warm-start, got {variant!r}")
     if force_model is not None and not force_model.exists():
         fail(f"force model {force_model} does not exist")
     try:
@@ -77,15 +86,17 @@ def train(
     fsf = _force_source_factory(force_model)
     with console.status("simulating demonstrations and skill criteria"):
         setup = prepare_participant(participant, force_source_factory=fsf)
-    cfg = ac_config_from_demos(setup.samples, fuzzy_replay=not no_fuzzy)
+    cfg = actor_critic_config(variant, BuildContext(setup.samples, setup.env_factory, BUDGETS["quick"], seed))
     console.print(
         f"participant {participant}, force path: {setup.force_path_label}; "
         f"fuzzy maxima F={cfg.force_max_n:.2f} N, dF={cfg.dforce_max_n:.3f} N/cycle; replay: "
-        f"{'partitioned (fuzzy)' if cfg.fuzzy_replay else 'single buffer (ablation)'}"
+        f"{'partitioned (fuzzy)' if cfg.fuzzy_replay else 'single buffer (ablation)'}; variant {variant}, "
+        f"warm start {cfg.bc_epochs} epochs, reward {cfg.reward.name}"
     )
     with _progress() as progress:
         try:
-            res = train_imitation_ac(setup.env_factory, cfg, tc, out_dir=out, resume=resume, progress=progress)
+            res = train_imitation_ac(setup.env_factory, cfg, tc, out_dir=out, resume=resume, progress=progress,
+                                     demos=setup.samples)
         except ValueError as exc:
             fail(str(exc))
     png = plot_reward_curves(curves_to_json(res.curves, tc), out / "figure12.png",
@@ -114,9 +125,17 @@ def plot(run: Path = typer.Option(..., "--run", help="A folder written by `myoco
 def compare(
     out: Path = typer.Option(..., "--out", help="Output folder."),
     trials: int = typer.Option(30, "--trials", help="Evaluation trials per controller."),
-    participants: int = typer.Option(1, "--participants", help="1: Table 4; 2: also Table 5."),
+    participants: int = typer.Option(1, "--participants", help="1: Table 4; N > 1: also Table 5 for participants 1..N."),
     train_budget: str = typer.Option("quick", "--train-budget", help="smoke | quick | full."),
-    controllers: str = typer.Option("GPRIL,ADC,proposed,ablation,SAC", "--controllers", help="Comma-separated subset."),
+    controllers: str = typer.Option(
+        "GPRIL,ADC,proposed,proposed-literal,ablation,no-warm-start,SAC", "--controllers",
+        help="Comma-separated subset of GPRIL, ADC, proposed, proposed-literal, ablation, no-warm-start, SAC.",
+    ),
+    reward_window: str = typer.Option(
+        "cumulative", "--reward-window",
+        help="Span of Eq. 12/15 in the training reward: 'cumulative' (the trial so far, the paper reading) or cycles.",
+    ),
+    reward_per_axis: bool = typer.Option(False, "--reward-per-axis", help="Each axis against its own criteria (default: axes averaged)."),
     seed: int = typer.Option(0, "--seed", help="Training seed."),
     force_models: list[Path] = typer.Option(
         [], "--force-model",
@@ -141,8 +160,16 @@ def compare(
         fail(f"--controllers: unknown {bad}; choose from {list(CONTROLLER_ORDER)}")
     if train_budget not in BUDGETS:
         fail(f"--train-budget must be one of {sorted(BUDGETS)}, got {train_budget!r}")
-    if participants not in (1, 2):
-        fail(f"--participants must be 1 or 2, got {participants}")
+    if participants < 1:
+        fail(f"--participants must be >= 1, got {participants}")
+    from myocollab.skill.reward import RewardReading
+
+    try:
+        reading = RewardReading(
+            window_cycles=None if reward_window == "cumulative" else int(reward_window), pooled_axes=not reward_per_axis
+        )
+    except ValueError as e:
+        fail(f"--reward-window: {e} (got {reward_window!r})")
     if trials < 1:
         fail(f"--trials must be >= 1, got {trials}")
     factories = None
@@ -155,7 +182,7 @@ def compare(
     with _progress() as progress:
         result = run_assembly_compare(out, trials=trials, participants=participants, budget=train_budget,
                                       seed=seed, include=names, progress=progress,
-                                      force_source_factories=factories)
+                                      force_source_factories=factories, reward=reading)
     from rich.markdown import Markdown
 
     console.print(Markdown((out / "assembly_compare.md").read_text()))
@@ -167,15 +194,36 @@ def reward_probe_cmd(
     checkpoint: Path | None = typer.Option(None, "--checkpoint", help="Also probe a trained controller (model folder)."),
     participant: int = typer.Option(1, "--participant", help="Simulated participant seed."),
     seed: int = typer.Option(123, "--seed", help="Episode seed."),
+    gains: str = typer.Option("0.5,1,2,5,10", "--gains", help="Proportional gains to scan, mm/s per N."),
+    noise: str = typer.Option("0,0.05,0.1,0.3", "--noise", help="Command noise levels (units of v_max, every axis)."),
+    out: Path | None = typer.Option(None, "--out", help="Write the tables (Markdown, with the command) and OUT.json."),
 ) -> None:
-    """Mean per-axis expert reward earned by fixed policies (which behaviour does Eq. 18 prefer?)."""
-    from myocollab.experiments.assembly_compare import probe_controllers, reward_probe
+    """Mean expert reward that fixed policies earn, per noise level and reward reading (what does Eq. 18 pay for?)."""
+    import shlex
+    import sys
+
+    from myocollab.experiments.reward_probe import probe_controllers, probe_markdown, reward_probe
 
     if checkpoint is not None and not (checkpoint / "model.pt").is_file():
         fail(f"{checkpoint} holds no model.pt")
-    rows = reward_probe(probe_controllers(checkpoint), participant_seed=participant, seed=seed)
-    console.print("| mode | controller | mean reward per axis (x, y, z) | success | cycles |")
-    console.print("|---|---|---|---|---|")
-    for r in rows:
-        ra = ", ".join(f"{v:.2f}" for v in r["reward_axes"])
-        console.print(f"| {r['mode']} | {r['controller']} | {ra} | {r['success']} | {r['cycles']} |")
+    try:
+        gain_list = [float(g) for g in gains.split(",") if g.strip()]
+        noise_list = [float(n) for n in noise.split(",") if n.strip()]
+    except ValueError as e:
+        fail(f"--gains/--noise must be comma-separated numbers: {e}")
+    if not gain_list or not noise_list or any(n < 0 for n in noise_list):
+        fail("--gains and --noise need at least one value each; noise levels must be >= 0")
+    with console.status("probing the reward with fixed policies ..."):
+        rows = reward_probe(probe_controllers(checkpoint, gain_list), participant_seed=participant, seed=seed,
+                            noise_levels=noise_list)
+    command = "myocollab " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    md = probe_markdown(rows, command)
+    from rich.markdown import Markdown
+
+    console.print(Markdown(md))
+    if out is not None:
+        from myocollab.atomic import write_json_atomic, write_text_atomic
+
+        write_text_atomic(out, md)
+        write_json_atomic(out.with_suffix(".json"), {"command": command, "rows": rows})
+        console.print(f"written: {out}, {out.with_suffix('.json')}")

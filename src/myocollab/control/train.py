@@ -39,9 +39,7 @@ from myocollab.atomic import write_json_atomic as _write_json_atomic
 from myocollab.control.actor_critic import ACConfig, ImitationACController, ImitationActorCritic, check_world
 from myocollab.control.baselines import SB3Controller, sac_obs_scale
 from myocollab.control.demo_data import DemoSamples, preset_maxima
-
-#: ``env_factory(mode)`` with mode "pretrain" or "assembly" returns a Gymnasium env.
-EnvFactory = Callable[[str], Any]
+from myocollab.interfaces import EnvFactory
 
 CHECKPOINT_DIR = "checkpoint"
 MODEL_DIR = "model"
@@ -360,12 +358,16 @@ def train_sac(
     total_steps: int = 3000,
     seed: int = 0,
     out_dir: str | Path | None = None,
+    demos: DemoSamples | None = None,
+    bc_epochs: int = 0,
 ) -> SB3Controller:
     """Train stable-baselines3 SAC on the assembly env (same reward, scalar) and wrap it.
 
     Observations are divided by the fuzzy preset maxima (:func:`sac_obs_scale`); actions are
-    the env's ±0.02 m/s box (SB3 rescales them to [-1, 1] internally). Small network (64, 64)
-    and budget. The model is saved as SB3's own zip (``sac.zip``) when ``out_dir`` is given.
+    the env's ±0.02 m/s box (SB3 rescales them to [-1, 1] internally). Small network (64, 64).
+    With ``demos`` and ``bc_epochs > 0`` the actor's deterministic action is first fitted to
+    the demonstrated speeds (the same warm start as the actor-critic's, mirrored samples
+    included). The model is saved as SB3's own zip (``sac.zip``) when ``out_dir`` is given.
     """
     import gymnasium as gym
     from stable_baselines3 import SAC
@@ -397,12 +399,39 @@ def train_sac(
             device="cpu",
             verbose=0,
         )
+        if demos is not None and bc_epochs > 0:
+            _warm_start_sac(model, demos, scale, bc_epochs, seed)
         model.learn(total_timesteps=total_steps)
     env.close()
     if out_dir is not None:
         Path(out_dir).mkdir(parents=True, exist_ok=True)
         model.save(str(Path(out_dir) / "sac.zip"))
     return SB3Controller(model, scale, name="SAC")
+
+
+def _warm_start_sac(model: Any, demos: DemoSamples, scale: np.ndarray, epochs: int, seed: int, batch_size: int = 256) -> list[float]:
+    """Fit SAC's deterministic action ``tanh(mean)`` to the demonstrated speeds by least squares."""
+    vmax = float(np.max(np.abs(model.action_space.high)))
+    obs = np.concatenate([demos.force_n, demos.dforce_n], axis=1)
+    act = np.clip(demos.velocity_m_s / vmax, -1.0, 1.0)
+    obs, act = np.concatenate([obs, -obs]), np.concatenate([act, -act])  # mirrored, as for the actor-critic
+    x = torch.as_tensor(obs / scale, dtype=torch.float32)
+    y = torch.as_tensor(act, dtype=torch.float32)
+    actor, opt = model.actor, model.actor.optimizer
+    rng = np.random.default_rng(seed)
+    losses = []
+    for _ in range(int(epochs)):
+        order = torch.as_tensor(rng.permutation(x.shape[0]))
+        total = 0.0
+        for i in range(0, x.shape[0], batch_size):
+            idx = order[i : i + batch_size]
+            loss = ((actor(x[idx], deterministic=True) - y[idx]) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * idx.shape[0]
+        losses.append(total / x.shape[0])
+    return losses
 
 
 # ----------------------------------------------------------------------------- the assembly world

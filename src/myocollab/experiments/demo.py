@@ -320,8 +320,9 @@ def _control_manifest(stage_dir: Path, result: dict[str, Any]) -> dict[str, Any]
                "columns": cols4, "rows": rows4,
                "note": "Ours: mean ± std [95 % CI of the mean]; the paper's value in parentheses. Time and "
                        "error are over successful trials. 'proposed' is the imitation actor-critic with fuzzy "
-                       "replay, 'ablation' the same learner with one replay buffer. docs/control.md explains "
-                       "why the learners fail here (the reward-probe analysis)."}]
+                       "replay and our documented deviations, 'proposed (paper-literal)' the same learner as "
+                       "Eq. 19-27 write it, 'ablation' one replay buffer, 'no warm start' without the "
+                       "behaviour-cloning start. docs/control.md lists every deviation with its measured effect."}]
     cols5, rows5 = table5_rows(result)
     if rows5:
         tables.append({"id": "Table 5", "title": "The proposed model per simulated participant",
