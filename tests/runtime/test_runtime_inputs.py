@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from myocollab.runtime.clock import FakeClock
 from myocollab.runtime.config import RuntimeConfig, config_from_dict, load_config
@@ -131,3 +133,32 @@ def test_sample_hold_memory_is_bounded_without_align() -> None:
         h.push(GuardResult(np.zeros((10, 2)), k * 10 + np.arange(10.0), 10, 0, 0))
     assert h._t.shape[0] == 100 and h._x.shape == (100, 2)
     np.testing.assert_array_equal(h.align(np.array([499.0]))[:, 0], [0.0])
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.integers(1, 5), min_size=1, max_size=12), st.integers(0, 2**31 - 1))
+def test_sample_hold_fast_path_equals_the_general_rule(sizes: list[int], seed: int) -> None:
+    """Interleaved angle and EMG chunks (EMG times increasing, as the guard ensures, sometimes before
+    and sometimes after the newest angle): align == newest sample not after t, else the oldest."""
+    rng = np.random.default_rng(seed)
+    h = SampleHold(2)
+    all_t: list[float] = []
+    all_x: list[np.ndarray] = []
+    t, t_emg = 0.0, -np.inf
+    for m in sizes:
+        ta = t + np.cumsum(rng.integers(1, 3, m)).astype(float)
+        xa = rng.normal(size=(m, 2))
+        h.push(GuardResult(xa, ta, m, 0, 0))
+        all_t += ta.tolist()
+        all_x += list(xa)
+        t = float(ta[-1])
+        te = np.unique(t + rng.integers(-4, 3, int(rng.integers(1, 4))).astype(float))
+        te = te[te > t_emg]
+        if te.size == 0:
+            continue
+        t_emg = float(te[-1])
+        got = h.align(te)
+        tt = np.array(all_t)
+        for i, ti in enumerate(te):
+            j = max(int(np.searchsorted(tt, ti, side="right")) - 1, 0)
+            np.testing.assert_array_equal(got[i], all_x[j])

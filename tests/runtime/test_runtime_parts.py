@@ -155,3 +155,13 @@ def test_participant_publisher_streams_into_lsl() -> None:
         stop.set()
         th.join(timeout=5.0)
     assert not th.is_alive()
+
+
+def test_histogram_bin_equals_searchsorted() -> None:
+    h = LatencyHistogram()
+    rng = np.random.default_rng(0)
+    e = h.edges_s
+    vals = np.concatenate([10 ** rng.uniform(-9, 2, 20000), e, np.nextafter(e, 0), np.nextafter(e, 1),
+                           [0.0, -0.0, 11.0, np.inf, np.nan]])
+    for v in vals.tolist():
+        assert h._bin(v) == int(np.searchsorted(e, v, side="left")), v

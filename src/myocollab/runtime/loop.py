@@ -179,10 +179,12 @@ class LoopStats:
 
     def add(self, rec: CycleRecord) -> None:
         self.cycles += 1
-        self.compute.add(rec.compute_s)
-        self.wake_jitter.add(rec.t_stage_s[0] - rec.t_sched_s)
+        t = rec.t_stage_s.tolist()  # Python floats: cheaper arithmetic than numpy scalars
+        self.compute.add(t[-1] - t[0])
+        self.wake_jitter.add(t[0] - rec.t_sched_s)
+        stages = self.stages
         for i, name in enumerate(STAGES[1:], start=1):
-            self.stages[name].add(rec.t_stage_s[i] - rec.t_stage_s[i - 1])
+            stages[name].add(t[i] - t[i - 1])
         if rec.flags:
             if rec.flags & ~_CLAMPED:
                 self.stopped_cycles += 1
@@ -289,6 +291,20 @@ class OnlineLoop:
         self.guards = {k: InputGuard(f"{k}:{s.name}", s.n_channels) for k, s in self.streams.items()}
         self.hold = SampleHold(angles.n_channels) if angles is not None else None
         self.stats = LoopStats()
+        # A classifier that is a bound ``classify`` of an object with ``classify_into`` (the fuzzy
+        # classifier) is called allocation-free; compiled kernels are compiled (or loaded from
+        # their cache) now, so the first cycle carries no JIT cost.
+        owner = getattr(classifier, "__self__", None)
+        self._classify_into: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = getattr(
+            owner, "classify_into", None
+        )
+        for obj in (owner, controller):
+            warm = getattr(obj, "warm_up", None)
+            if callable(warm):
+                warm()
+        self._submotion_buf = np.empty(3, dtype=np.int64)
+        self._unknown = np.full(3, -1, dtype=np.int64)
+        self._unknown.setflags(write=False)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -382,20 +398,24 @@ class OnlineLoop:
             self.safety.latch(Stop.FAULT, f"force estimation failed: {type(exc).__name__}: {exc}")
             force = np.full(3, np.nan)
         self.force_n = force
-        finite = bool(np.all(np.isfinite(force)))
-        if self._prev_force is None or not finite:
+        finite = math.isfinite(force[0]) and math.isfinite(force[1]) and math.isfinite(force[2])
+        prev = self._prev_force
+        if prev is None or not finite:
             dforce = np.zeros(3) if finite else np.full(3, np.nan)
         else:
-            dforce = force - self._prev_force
+            dforce = force - prev
         if finite:
             self._prev_force = force.copy()
         ts[2] = clock.now()
 
         # --- sub-motion and controller
-        submotion = np.full(3, -1, dtype=np.int64)
+        submotion = self._unknown
         if self.classifier is not None and finite:
             try:
-                submotion = np.asarray(self.classifier(force, dforce), dtype=np.int64).reshape(3)
+                if self._classify_into is not None and force.flags.c_contiguous:
+                    submotion = self._classify_into(force, dforce, self._submotion_buf)
+                else:
+                    submotion = np.asarray(self.classifier(force, dforce), dtype=np.int64).reshape(3)
             except Exception as exc:
                 log.warning("sub-motion classifier failed: %s: %s", type(exc).__name__, exc)
         ts[3] = clock.now()
@@ -450,7 +470,7 @@ class OnlineLoop:
             bad_width=bad,
             force_n=force.copy(),
             dforce_n=np.asarray(dforce, dtype=np.float64).copy(),
-            submotion=submotion,
+            submotion=submotion.copy(),
             v_request_m_s=v_req.copy(),
             v_command_m_s=np.asarray(decision.velocity_m_s, dtype=np.float64).copy(),
             flags=int(decision.flags),

@@ -11,9 +11,10 @@ refuses a chunk whose channel count differs from the configured one.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -188,9 +189,9 @@ class CallbackSource:
         pass
 
 
-@dataclass(frozen=True)
-class GuardResult:
-    """What :meth:`InputGuard.check` kept of a chunk.
+class GuardResult(NamedTuple):
+    """What :meth:`InputGuard.check` kept of a chunk (a named tuple: built for every stream in
+    every cycle, it costs a fraction of a frozen dataclass).
 
     Attributes
     ----------
@@ -266,11 +267,17 @@ class InputGuard:
         m = x.shape[0]
         if m == 0:
             return GuardResult(x, ts, 0, 0, 0)
-        # fast path: all finite, strictly increasing and after the newest accepted sample
-        if ts[0] > self.last_t_s and np.isfinite(x).all() and (m == 1 or bool((ts[1:] > ts[:-1]).all())):
-            if np.isfinite(ts[-1]):
-                self.last_t_s = float(ts[-1])
-                return GuardResult(x, ts, m, 0, 0)
+        # fast path: all finite (a finite sum; an overflowing sum of finite values just takes the
+        # exact path below), strictly increasing and after the newest accepted sample
+        t_last = float(ts[-1])
+        if (
+            ts[0] > self.last_t_s
+            and math.isfinite(t_last)
+            and math.isfinite(float(x.sum()))
+            and (m == 1 or bool((ts[1:] > ts[:-1]).all()))
+        ):
+            self.last_t_s = t_last
+            return GuardResult(x, ts, m, 0, 0)
         finite = np.all(np.isfinite(x), axis=1) & np.isfinite(ts)
         # Timestamps must exceed the running maximum (of earlier chunks and earlier rows).
         prev_max = np.maximum.accumulate(np.concatenate(([self.last_t_s], ts[:-1])))
@@ -335,6 +342,13 @@ class SampleHold:
         """Held values at times ``t_s`` (m,), shape (m, n_channels); drop history no longer needed."""
         if not self.started:
             raise RuntimeError("SampleHold.align called before any sample arrived")
+        n = self._t.shape[0]
+        m = t_s.shape[0]
+        if m and t_s[0] >= self._t[-1]:  # the usual case: every EMG sample is at or after the newest angle
+            if n > 1:
+                self._t = self._t[-1:]
+                self._x = self._x[-1:]
+            return np.repeat(self._x, m, axis=0)
         idx = np.searchsorted(self._t, t_s, side="right") - 1
         idx = np.clip(idx, 0, self._t.shape[0] - 1)
         out = self._x[idx]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -21,6 +23,7 @@ class LatencyHistogram:
         n_dec = np.log10(self.HI_S / self.LO_S)
         self.edges_s = self.LO_S * 10.0 ** (np.arange(int(n_dec * self.PER_DECADE) + 1) / self.PER_DECADE)
         self.counts = np.zeros(self.edges_s.shape[0] + 1, dtype=np.int64)
+        self._edges = self.edges_s.tolist()  # Python floats: indexing them costs ~20 ns, numpy's ~100 ns
         self.n = 0
         self.total_s = 0.0
         self.max_s = 0.0
@@ -29,11 +32,28 @@ class LatencyHistogram:
     def add(self, dt_s: float) -> None:
         """Count one duration (s); negative values count as 0."""
         dt = max(0.0, float(dt_s))
-        self.counts[int(np.searchsorted(self.edges_s, dt, side="left"))] += 1
+        self.counts[self._bin(dt)] += 1
         self.n += 1
         self.total_s += dt
         self.max_s = max(self.max_s, dt)
         self.min_s = min(self.min_s, dt)
+
+    def _bin(self, dt: float) -> int:
+        """``np.searchsorted(edges_s, dt, side="left")`` (the number of edges below ``dt``), from a
+        logarithm and an exact correction against the stored edges (tested equal)."""
+        edges = self._edges
+        n = len(edges)
+        if not dt > edges[0]:  # also NaN, which searchsorted sorts last: handled below
+            return 0 if dt == dt else n
+        if dt > edges[-1]:
+            return n
+        k = int(math.log10(dt / self.LO_S) * self.PER_DECADE)
+        k = min(max(k, 1), n - 1)
+        while k < n and edges[k] < dt:
+            k += 1
+        while k > 0 and edges[k - 1] >= dt:
+            k -= 1
+        return k
 
     def percentile(self, q: float) -> float:
         """Approximate ``q``-th percentile (0..100), s; NaN when empty."""
