@@ -32,6 +32,8 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
+from scipy import signal as _sig  # noqa: E402
+from scipy.ndimage import uniform_filter1d  # noqa: E402
 
 from myocollab.config import FeatureConfig  # noqa: E402
 from myocollab.signals import features as F  # noqa: E402
@@ -99,14 +101,38 @@ def main() -> None:
 
     batch: dict[str, dict[str, float]] = {}
     rms = F.moving_rms(x, 64)
+    sos = F.Denoiser.from_config(den, fs).sos_
+    zi_unit = _sig.sosfilt_zi(sos)
+
+    def scipy_rms_lpf(xx: np.ndarray) -> np.ndarray:
+        """The plain scipy reference: causal moving mean of squares, sqrt, Eq. 2 by lfilter."""
+        n = plain.rms_window
+        ms = uniform_filter1d(xx * xx, size=n, axis=0, origin=(n - 1) // 2, mode="constant")
+        return np.asarray(_sig.lfilter([plain.lpf_zeta], [1.0, plain.lpf_zeta - 1.0], np.sqrt(ms), axis=0))
+
+    def scipy_denoise_rms_lpf() -> np.ndarray:
+        y, _ = _sig.sosfilt(sos, x, axis=0, zi=zi_unit[:, :, None] * x[0][None, None, :])
+        return scipy_rms_lpf(np.asarray(y))
+
+    # same results (so the ratio compares equal work)
+    assert np.allclose(scipy_rms_lpf(x[:20000]), F.extract_features(x[:20000], fs, plain), rtol=1e-9, atol=1e-12)
     cases: dict[str, Callable[[], object]] = {
         "rms_lpf": lambda: F.extract_features(x, fs, plain),
-        "rms_only": lambda: F.moving_rms(x, 64),
-        "lpf_only": lambda: F.lowpass(rms, 0.00628),
+        "scipy_rms_lpf (reference)": lambda: scipy_rms_lpf(x),
         "denoise_rms_lpf": lambda: F.extract_features(x, fs, den),
+        "scipy_denoise_rms_lpf (reference)": scipy_denoise_rms_lpf,
+        "rms_only (moving_rms, the stage function)": lambda: F.moving_rms(x, 64),
+        "lpf_only (lowpass, the stage function)": lambda: F.lowpass(rms, 0.00628),
     }
+    F.extract_features(x[:100], fs, plain)  # compile / load the kernel before timing
     for name, fn in cases.items():
         batch[name] = _summary_rate(n_scalar, *_times(fn, reps))
+    ratios = {
+        "rms_lpf_vs_scipy": batch["rms_lpf"]["best_cpu_msamples_per_s"]
+        / batch["scipy_rms_lpf (reference)"]["best_cpu_msamples_per_s"],
+        "denoise_rms_lpf_vs_scipy": batch["denoise_rms_lpf"]["best_cpu_msamples_per_s"]
+        / batch["scipy_denoise_rms_lpf (reference)"]["best_cpu_msamples_per_s"],
+    }
 
     chunk = rng.standard_normal((50, 6))
     stream: dict[str, dict[str, float]] = {}
@@ -139,13 +165,14 @@ def main() -> None:
             "python": platform.python_version(),
             "numpy": np.__version__,
             "scipy": scipy.__version__,
-            "fast_scipy_kernels": F.FAST_KERNELS,
+            "fast_scipy_kernels (Denoiser.process)": F.FAST_KERNELS,
         },
         "batch": {"rows": rows, "channels": 6, "fs_hz": fs, "repeats": reps, **batch},
+        "batch_ratio_vs_scipy_best_cpu": ratios,
         "streaming_50x6": {"calls": calls, "repeats": reps, **stream},
         "expert_reward_step": {"window_cycles": 20, "calls": calls, "repeats": reps, **reward},
         "calibration": calibration,
-        "targets": {"batch_rms_lpf_msamples_per_s": 50.0, "stream_us_per_chunk": 20.0},
+        "targets": {"batch_ratio_vs_scipy": 3.0, "stream_us_per_chunk": 10.0},
     }
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "bench_features.json").write_text(json.dumps(result, indent=2) + "\n")
@@ -155,9 +182,12 @@ def main() -> None:
         f"Command: `{result['command']}` ({result['date_utc']}, {os.cpu_count()} cores shared, 1 thread; "
         f"load average before {load_before[0]:.2f}/{load_before[1]:.2f}/{load_before[2]:.2f}, "
         f"after {load_after[0]:.2f}/{load_after[1]:.2f}/{load_after[2]:.2f}; numpy {np.__version__}, "
-        f"scipy {scipy.__version__}, fast kernels {F.FAST_KERNELS}).",
+        f"scipy {scipy.__version__}).",
         "",
-        f"Batch, {rows} rows x 6 channels at 1 kHz (M scalar samples/s; target >= 50 for RMS+LPF):",
+        f"Batch, {rows} rows x 6 channels at 1 kHz (M scalar samples/s). Target: >= 3x the plain scipy reference "
+        f"measured in this run (`uniform_filter1d` of the squares + `sqrt` + `lfilter`; with the denoiser `sosfilt` "
+        f"first). Measured: **{ratios['rms_lpf_vs_scipy']:.2f}x** (RMS+LPF), "
+        f"**{ratios['denoise_rms_lpf_vs_scipy']:.2f}x** (denoise+RMS+LPF), CPU-time best.",
         "",
         "| stage | best (wall) | median (wall) | best (CPU time) |",
         "| --- | ---: | ---: | ---: |",
@@ -167,7 +197,7 @@ def main() -> None:
         f"{v['best_cpu_msamples_per_s']:.1f} |"
         for k, v in batch.items()
     ]
-    md += ["", "Streaming, one 50-sample x 6-channel chunk (us per call; target <= 20):", "",
+    md += ["", "Streaming, one 50-sample x 6-channel chunk (us per call; target <= 10):", "",
            "| case | best (wall) | median (wall) | best (CPU time) |", "| --- | ---: | ---: | ---: |"]
     md += [f"| {k} | {v['best_wall_us']:.1f} | {v['median_wall_us']:.1f} | {v['best_cpu_us']:.1f} |"
            for k, v in stream.items()]

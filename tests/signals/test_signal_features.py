@@ -299,3 +299,35 @@ def test_extract_features_is_the_composition_of_the_stages(denoise: bool) -> Non
     stages = Denoiser.from_config(cfg, 1000.0).apply(x) if denoise else x
     ref = lowpass(moving_rms(stages, cfg.rms_window), cfg.lpf_zeta)
     np.testing.assert_allclose(extract_features(x, 1000.0, cfg), ref, rtol=1e-11, atol=0.0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    sizes=st.lists(st.integers(0, 300), min_size=1, max_size=10).filter(lambda s: sum(s) > 0),
+    denoise=st.booleans(),
+    window=st.sampled_from([1, 3, 64, 200]),
+    channels=st.integers(1, 7),
+    seed=st.integers(0, 2**16),
+)
+def test_streaming_is_bit_identical_to_batch_for_any_chunking(
+    sizes: list[int], denoise: bool, window: int, channels: int, seed: int
+) -> None:
+    """The fused kernel's window-sum recomputation sits at fixed stream positions: chunking changes nothing."""
+    rng = np.random.default_rng(seed)
+    x = rng.standard_normal((900, channels)) * 10.0 ** rng.uniform(-3, 3, channels)
+    cfg = FeatureConfig(rms_window=window, denoise=denoise)
+    batch = extract_features(x, 1000.0, cfg)
+    np.testing.assert_array_equal(_stream(StreamingFeatures(cfg, channels, 1000.0), x, sizes), batch)
+
+
+def test_features_stay_precise_over_a_long_session() -> None:
+    """10 min at 1 kHz, loud and quiet stretches: the compensated, periodically recomputed window
+    sums keep the relative error at round-off level (vs the blocked reference sums)."""
+    rng = np.random.default_rng(2)
+    n = 600_000
+    gain = np.where((np.arange(n) // 50_000) % 2 == 0, 300.0, 1e-3)[:, None]
+    x = rng.standard_normal((n, 2)) * gain
+    cfg = FeatureConfig(denoise=False, lpf_zeta=1.0)  # zeta = 1: the output is the RMS itself
+    ref = moving_rms(x, cfg.rms_window)
+    got = extract_features(x, 1000.0, cfg)
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=0.0)

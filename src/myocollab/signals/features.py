@@ -38,6 +38,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from scipy import signal as _sig
 
 from myocollab.config import FeatureConfig
+from myocollab.jit import kernel
 
 __all__ = [
     "Denoiser",
@@ -54,8 +55,10 @@ __all__ = [
 
 #: Rows per block of the blocked cumulative sum in :func:`moving_rms` (bounds round-off).
 _RMS_BLOCK = 1024
-#: Elements (rows x channels) per block when a whole recording runs through the chain.
-_BATCH_BLOCK_ELEMENTS = 196608
+#: The fused streaming kernel recomputes its window sums every this many samples (rounded up to
+#: a multiple of the window); between recomputations the compensated running sum is exact to
+#: ~1e-16 relative, so this only bounds the second-order residue.
+_RECOMPUTE_EVERY = 1024
 #: Window sums below this fraction of the local block energy are recomputed directly.
 _RECOMPUTE_REL = 1e-3
 #: Fraction of the Nyquist frequency at or above which a filter corner is dropped.
@@ -495,22 +498,18 @@ def extract_features(emg: np.ndarray, fs_hz: float, cfg: FeatureConfig | None = 
     cfg = cfg or FeatureConfig()
     raw = _as_2d(emg, "emg")
     n, c = raw.shape
-    out = np.empty((n, c))
     if n == 0:
-        return out
-    # The whole recording goes through the streaming chain in cache-sized blocks of rows:
-    # the same arithmetic as lowpass(moving_rms(Denoiser.apply(emg))) (tested to 1e-12), but
-    # each block stays in cache across the stages, which is ~15 % faster than whole-array passes.
+        return np.empty((0, c))
+    # The whole recording goes through the streaming chain in one compiled pass (denoise, RMS
+    # and low-pass per sample: each value is read once); the result equals the streaming form for
+    # any chunking exactly and lowpass(moving_rms(Denoiser.apply(emg))) to ~1e-15 (tested to 1e-11).
     sf = StreamingFeatures(cfg, c, fs_hz)
-    step = max(4096, _BATCH_BLOCK_ELEMENTS // c)
-    for start in range(0, n, step):
-        try:
-            out[start : start + step] = sf.process(raw[start : start + step])
-        except ValueError:
-            bad = np.argwhere(~np.isfinite(raw))
-            where = f" (first at row {bad[0][0]}, channel {bad[0][1]})" if bad.size else ""
-            raise ValueError(f"emg holds a non-finite value{where}") from None
-    return out
+    try:
+        return sf.process(raw)
+    except ValueError:
+        bad = np.argwhere(~np.isfinite(raw))
+        where = f" (first at row {bad[0][0]}, channel {bad[0][1]})" if bad.size else ""
+        raise ValueError(f"emg holds a non-finite value{where}") from None
 
 
 def extract_decimated(emg: np.ndarray, fs_hz: float, cfg: FeatureConfig | None = None) -> np.ndarray:
@@ -576,6 +575,147 @@ class StreamingDecimator:
         return arr[start :: self.factor]
 
 
+# ----------------------------------------------------------------------------- fused kernel
+@kernel
+def _fused_chain(
+    x: np.ndarray,
+    sos: np.ndarray,
+    st_in: np.ndarray,
+    st_out: np.ndarray,
+    pos: int,
+    period: int,
+    b0: float,
+    keep: float,
+    out: np.ndarray,
+) -> int:  # pragma: no cover - compiled by numba (tested against the stage functions)
+    """denoise -> moving RMS -> low-pass in one pass over ``x`` (m, C); returns the new ``pos``,
+    or -1 when an output is not finite (NaN/inf in the chunk; ``st_out`` is then garbage).
+
+    The state (read from ``st_in``, written to ``st_out``, so a rejected chunk leaves it untouched)
+    is one row per channel, ``[z (2 n_sections) | ring (N) | S, err, y]``:
+
+    * ``z``: the cascade's state, updated with scipy's ``_sosfilt`` recurrence in its order of
+      operations (``n_sections`` may be 0: no denoiser);
+    * ``ring``: the last N squared (denoised) samples, slot ``pos % N`` the oldest; ``pos`` is the
+      stream's sample index modulo ``period`` (a multiple of N);
+    * the window sum of squares S, its accumulated rounding error and the low-pass output y[-1].
+
+    S is updated per sample by adding the new square and subtracting the one leaving the window,
+    each with an error-free TwoSum whose error is accumulated (so S + error is the window sum to
+    ~1e-16 relative even in a quiet window right after a loud one); every ``period`` samples (at
+    positions fixed by the stream index, not by the chunking) S is recomputed from the ring, also
+    compensated, so the O(n eps^2) residue cannot build up over a session. The RMS is
+    ``sqrt(max(S, 0))`` and the low-pass ``y = b0 * sqrt(S) + keep * y[-1]`` with
+    ``b0 = zeta / sqrt(N)`` and ``keep = 1 - zeta`` (Eq. 1's 1/N folded into Eq. 2's weight).
+    """
+    m, c = x.shape
+    n_sec = sos.shape[0]
+    zl = 2 * n_sec
+    n_win = st_in.shape[1] - zl - 3
+    ok = True
+    z = np.empty((n_sec, 4))  # lane a: [:, 0:2], lane b: [:, 2:4]
+    # Channels in pairs (lanes a and b): two independent dependency chains per loop iteration
+    # hide the latency of the recurrences (~1.7x over one channel at a time); an odd last channel
+    # runs with an idle lane b that reads zeros and writes nothing.
+    for ca in range(0, c, 2):
+        cb = ca + 1
+        has_b = cb < c
+        if not has_b:
+            cb = ca  # read-only below; every write to lane b is guarded
+        for k in range(n_sec):
+            z[k, 0] = st_in[ca, 2 * k]
+            z[k, 1] = st_in[ca, 2 * k + 1]
+            z[k, 2] = st_in[cb, 2 * k] if has_b else 0.0
+            z[k, 3] = st_in[cb, 2 * k + 1] if has_b else 0.0
+        ra = st_out[ca, zl : zl + n_win]
+        rb = st_out[cb, zl : zl + n_win] if has_b else np.zeros(n_win)
+        for j in range(n_win):
+            ra[j] = st_in[ca, zl + j]
+            if has_b:
+                rb[j] = st_in[cb, zl + j]
+        sa, ea, ya = st_in[ca, zl + n_win], st_in[ca, zl + n_win + 1], st_in[ca, zl + n_win + 2]
+        if has_b:
+            sb, eb, yb = st_in[cb, zl + n_win], st_in[cb, zl + n_win + 1], st_in[cb, zl + n_win + 2]
+        else:
+            sb, eb, yb = 0.0, 0.0, 0.0
+        p = pos % n_win
+        cnt = pos - p  # whole windows since the last recomputation, in samples
+        for i in range(m):
+            xa = x[i, ca]
+            xb = x[i, cb] if has_b else 0.0
+            for k in range(n_sec):
+                na = sos[k, 0] * xa + z[k, 0]
+                nb = sos[k, 0] * xb + z[k, 2]
+                z[k, 0] = sos[k, 1] * xa - sos[k, 4] * na + z[k, 1]
+                z[k, 2] = sos[k, 1] * xb - sos[k, 4] * nb + z[k, 3]
+                z[k, 1] = sos[k, 2] * xa - sos[k, 5] * na
+                z[k, 3] = sos[k, 2] * xb - sos[k, 5] * nb
+                xa = na
+                xb = nb
+            qa = xa * xa
+            qb = xb * xb
+            oa = ra[p]
+            ob = rb[p]
+            ra[p] = qa
+            rb[p] = qb
+            t = sa + qa  # TwoSum(s, q)
+            u = sb + qb
+            bt = t - sa
+            bu = u - sb
+            ea += (sa - (t - bt)) + (qa - bt)
+            eb += (sb - (u - bu)) + (qb - bu)
+            sa = t
+            sb = u
+            t = sa - oa  # TwoSum(s, -old)
+            u = sb - ob
+            bt = t - sa
+            bu = u - sb
+            ea += (sa - (t - bt)) + (-oa - bt)
+            eb += (sb - (u - bu)) + (-ob - bu)
+            sa = t
+            sb = u
+            wa = sa + ea
+            wb = sb + eb
+            r1 = 0.0 if wa <= 0.0 else np.sqrt(wa)  # NaN propagates to y
+            r2 = 0.0 if wb <= 0.0 else np.sqrt(wb)
+            ya = b0 * r1 + keep * ya
+            yb = b0 * r2 + keep * yb
+            out[i, ca] = ya
+            if has_b:
+                out[i, cb] = yb
+            p += 1
+            if p == n_win:  # the ring wrapped
+                p = 0
+                cnt += n_win
+                if cnt == period:  # recompute the window sums from the rings (compensated)
+                    cnt = 0
+                    sa, ea, sb, eb = 0.0, 0.0, 0.0, 0.0
+                    for j in range(n_win):
+                        qa = ra[j]
+                        qb = rb[j]
+                        t = sa + qa
+                        u = sb + qb
+                        bt = t - sa
+                        bu = u - sb
+                        ea += (sa - (t - bt)) + (qa - bt)
+                        eb += (sb - (u - bu)) + (qb - bu)
+                        sa = t
+                        sb = u
+        # a non-finite sample poisons every later output (the IIR stages carry it), in
+        # particular the last one of its channel
+        ok = ok and np.isfinite(ya) and np.isfinite(yb)
+        for k in range(n_sec):
+            st_out[ca, 2 * k] = z[k, 0]
+            st_out[ca, 2 * k + 1] = z[k, 1]
+            if has_b:
+                st_out[cb, 2 * k] = z[k, 2]
+                st_out[cb, 2 * k + 1] = z[k, 3]
+        st_out[ca, zl + n_win], st_out[ca, zl + n_win + 1], st_out[ca, zl + n_win + 2] = sa, ea, ya
+        if has_b:
+            st_out[cb, zl + n_win], st_out[cb, zl + n_win + 1], st_out[cb, zl + n_win + 2] = sb, eb, yb
+    return (pos + m) % period if ok else -1
+
+
 # ----------------------------------------------------------------------------- streaming
 class StreamingFeatures:
     """Online form of :func:`extract_features` with carried state.
@@ -591,11 +731,14 @@ class StreamingFeatures:
 
     Notes
     -----
-    Holds the denoiser's filter state, the last ``N - 1`` (denoised) samples (the RMS history)
-    and the last low-pass output. ``process`` on consecutive chunks returns the same values
-    as :func:`extract_features` on their concatenation, to 1e-9, for any chunk sizes
-    (including 0 and 1); a chunk of 50 samples x 6 channels takes about 10 us without the
-    denoiser (see ``docs/signals.md``).
+    Holds the denoiser's filter state, the last ``N`` squared (denoised) samples with their
+    compensated running sum (the RMS window) and the last low-pass output, and runs all three
+    stages in one compiled pass (``_fused_chain``). The result does not depend on the chunking
+    at all (bit for bit: the periodic exact recomputation of the window sum happens at fixed
+    stream positions), so ``process`` on consecutive chunks returns exactly what
+    :func:`extract_features` returns for their concatenation; both equal the composed stage
+    functions (``lowpass(moving_rms(Denoiser.apply(x)))``) to ~1e-15 relative (tested to
+    1e-11). A 50-sample x 6-channel chunk takes a few microseconds (``bench_features.py``).
     """
 
     def __init__(self, cfg: FeatureConfig, n_channels: int, fs_hz: float) -> None:
@@ -603,20 +746,33 @@ class StreamingFeatures:
             raise ValueError(f"n_channels must be >= 1, got {n_channels}")
         if not fs_hz > 0:
             raise ValueError(f"fs_hz must be > 0, got {fs_hz}")
+        _lpf_coeffs(cfg.lpf_zeta)  # validates zeta
         self.cfg = cfg
         self.n_channels = int(n_channels)
         self.fs_hz = float(fs_hz)
         self.denoiser: Denoiser | None = Denoiser.from_config(cfg, fs_hz) if cfg.denoise else None
-        self._b, self._a = _lpf_coeffs(cfg.lpf_zeta)
-        self._b_scaled = self._b / math.sqrt(cfg.rms_window)  # folds Eq. 1's 1/N into Eq. 2
-        self._zero_row = np.zeros((1, self.n_channels))
+        active = self.denoiser is not None and self.denoiser.active
+        self._sos = np.ascontiguousarray(self.denoiser.sos_ if active and self.denoiser is not None else np.zeros((0, 6)))
+        self._b0 = cfg.lpf_zeta / math.sqrt(cfg.rms_window)  # folds Eq. 1's 1/N into Eq. 2
+        self._keep = 1.0 - cfg.lpf_zeta
+        n = cfg.rms_window
+        self._period = n * max(1, -(-_RECOMPUTE_EVERY // n))  # a multiple of N near _RECOMPUTE_EVERY
+        self._chain: Any = _fused_chain  # compiled on first use; warm_up() binds the compiled one
+        self.reset()
+
+    def warm_up(self) -> None:
+        """Compile (or load from the on-disk cache) the kernel now, then :meth:`reset`."""
+        self._chain = _fused_chain.compiled()
+        self.process(np.zeros((2, self.n_channels)))
         self.reset()
 
     def reset(self) -> None:
         """Start a new stream: zero RMS history, ``E_LPF[-1] = 0``, fresh denoiser state."""
-        n = self.cfg.rms_window
-        self._hist = np.zeros((n - 1, self.n_channels))  # last N-1 (denoised) samples
-        self._zi = np.zeros((1, self.n_channels))  # lfilter state (1 - zeta) * y[-1]
+        n, c = self.cfg.rms_window, self.n_channels
+        width = 2 * self._sos.shape[0] + n + 3  # [denoiser state | ring of squares | S, err, y]
+        self._st, self._st_next = np.zeros((c, width)), np.zeros((c, width))
+        self._started = False  # the denoiser state is set from the first sample (steady state)
+        self._pos = 0
         if self.denoiser is not None:
             self.denoiser.reset()
 
@@ -632,41 +788,28 @@ class StreamingFeatures:
         -------
         ndarray, shape (m, C), mV RMS
             ``E_LPF`` for each sample of the chunk.
+
+        Raises
+        ------
+        ValueError
+            On a wrong shape, or when the chunk holds NaN/inf; such a chunk is discarded and
+            the state kept (the stream continues as if it never came).
         """
-        x = np.asarray(chunk, dtype=np.float64)
+        x = np.ascontiguousarray(chunk, dtype=np.float64)
         if x.ndim != 2 or x.shape[1] != self.n_channels:
             raise ValueError(f"chunk must have shape (m, {self.n_channels}), got {x.shape}")
         m = x.shape[0]
         if m == 0:
             return np.zeros((0, self.n_channels))
-        # Every state update below rebinds (never mutates) the state arrays, so a chunk with
-        # NaN/inf can be rolled back: a non-finite sample poisons every later IIR output, in
-        # particular the chunk's last row, which is the only thing that needs checking.
-        saved = (self._hist, self._zi, None if self.denoiser is None else self.denoiser._state)
-        if self.denoiser is not None:
-            x = self.denoiser.process(x)
-        n = self.cfg.rms_window
-        if m <= _RMS_BLOCK:
-            # Short chunk: one prefix sum over a zero row, the N-1 history rows and the chunk
-            # (round-off ~1e-15 of this short stretch's own energy), clipped at 0.
-            ext = np.concatenate([self._zero_row, self._hist, x], axis=0)  # (N+m, C)
-            cs = np.square(ext)
-            np.add.accumulate(cs, axis=0, out=cs)
-            s = np.subtract(cs[n:], cs[:m])  # full windows ending at each chunk sample
-            np.maximum(s, 0.0, out=s)
-            hist = ext[m + 1 :]
-        else:  # long chunk: the blocked, recomputing sums of the batch path
-            ext = np.concatenate([self._hist, x], axis=0)  # (N-1+m, C)
-            s = _window_sums(ext, n)[n - 1 :]
-            hist = ext[m:]
-        if n > 1:
-            self._hist = hist
-        # sqrt(S / N) filtered with weight zeta == sqrt(S) filtered with weight zeta / sqrt(N)
-        np.sqrt(s, out=s)
-        y, self._zi = _lfilter_kernel(self._b_scaled, self._a, s, self._zi)
-        if not math.isfinite(y[-1].sum()):
-            self._hist, self._zi = saved[0], saved[1]
-            if self.denoiser is not None:
-                self.denoiser._state = saved[2]
+        st = self._st
+        if not self._started and self.denoiser is not None and self._sos.shape[0]:
+            st = st.copy()
+            st[:, : 2 * self._sos.shape[0]] = self.denoiser._initial_state(x[0]).reshape(self.n_channels, -1)
+        out = np.empty((m, self.n_channels))
+        pos = self._chain(x, self._sos, st, self._st_next, self._pos, self._period, self._b0, self._keep, out)
+        if pos < 0:  # the new state went to the spare buffer only: the old one is kept
             raise ValueError("chunk holds a non-finite EMG value; it was discarded and the state kept")
-        return y
+        self._st, self._st_next = self._st_next, self._st
+        self._pos = pos
+        self._started = True
+        return out
