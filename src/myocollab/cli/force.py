@@ -198,7 +198,8 @@ def compare(
     test_path: Path | None = typer.Option(None, "--test", help="Test recording (default: tail of --train)."),
     out: Path = typer.Option(..., "--out", help="Output directory for tables, figures and models."),
     seeds: int = typer.Option(3, "--seeds", help="Training runs per model (seeds 0..N-1)."),
-    models: str = typer.Option("aga-tgnn,fixed-tgnn,lstm-only,fos,lstm,deep-lstm", "--models", help="Comma list."),
+    models: str = typer.Option("aga-tgnn,aga-tgnn-literal,fixed-tgnn,lstm-only,fos,lstm,deep-lstm,ridge", "--models",
+                               help="Comma list."),
     epochs: int | None = typer.Option(None, "--epochs", help="Epoch budget of neural models."),
     test_fraction: float = typer.Option(0.3, "--test-fraction", help="Without --test: chronological tail used as test."),
     format: str = typer.Option("auto", "--format", "-f", help=_FORMAT_HELP),
@@ -206,6 +207,16 @@ def compare(
     lpf_zeta: float | None = typer.Option(None, "--lpf-zeta", help="zeta of Eq. 2 (default 0.00628)."),
     no_denoise: bool = typer.Option(False, "--no-denoise", help="Skip the band-pass/notch before the RMS."),
     threads: int = typer.Option(1, "--threads", help=_THREADS_HELP),
+    task_trials: list[Path] = typer.Option(
+        [], "--task-trials",
+        help="Recordings taken during assembly trials (repeatable; e.g. written by `force record-trials`): every "
+             "model is also evaluated on them (tables *_task.*)."),
+    skip_s: float = typer.Option(2.0, "--skip-s", help="Seconds at the start of each --task-trials recording left "
+                                 "out of the metrics (the estimator warm-up)."),
+    hp_grid: str | None = typer.Option(
+        None, "--hp-grid",
+        help="JSON list of hyperparameter settings tried for every neural model the same way, chosen by the "
+             "validation MSE of --train's tail, e.g. '[{\"learning_rate\": 3e-3}, {\"learning_rate\": 1e-3}]'."),
 ) -> None:
     """Train all models over seeds; write Tables 2-3 (with the paper's values) and Figures 9-11."""
     from myocollab.data.splits import chronological_split
@@ -226,14 +237,24 @@ def compare(
         test_rec = _read(test_path, format, None)
     fcfg = _feature_config(train_rec.fs_hz, rms_window, lpf_zeta, None, no_denoise)
     names = [m.strip() for m in models.split(",") if m.strip()]
+    grid = None
+    if hp_grid is not None:
+        try:
+            grid = json.loads(hp_grid)
+        except json.JSONDecodeError as exc:
+            fail(f"--hp-grid is not valid JSON: {escape(str(exc))}")
+        if not isinstance(grid, list) or not grid or not all(isinstance(g, dict) for g in grid):
+            fail("--hp-grid must be a non-empty JSON list of objects")
+    extra: dict[str, Any] | None = {"task": [_read(p, format, None) for p in task_trials]} if task_trials else None
     try:
         res = run_force_compare(
             train_rec, test_rec, out, seeds=tuple(range(seeds)), models=names, epochs=epochs,
             feature_config=fcfg, progress=True, label=f"train={train_path} test={test_path or 'tail'}",
+            extra_tests=extra, skip_s=skip_s, hp_grid=grid,
         )
-    except ValueError as exc:
+    except (ValueError, TypeError) as exc:
         fail(escape(str(exc)))
-    for t in ("table2", "table3"):
+    for t in ("table2", "table3", "table2_task", "table3_task"):
         p = out / f"{t}.md"
         if p.exists():
             console.print(p.read_text())
@@ -310,3 +331,32 @@ def export(
     console.print(f"wrote {escape(str(path))}; max |torch - onnx| on a random step = {diff:.2e}")
     if diff > 1e-6:
         fail(f"exported step differs from the torch model by {diff:.2e}")
+
+
+@app.command("record-trials")
+def record_trials(
+    out: Path = typer.Option(..., "--out", help="Folder for trial_00.npz, trial_01.npz, ..."),
+    participant: int = typer.Option(1, "--participant", help="Simulated participant seed."),
+    n: int = typer.Option(10, "--n", help="Number of assembly trials."),
+    arm: str = typer.Option("light", "--arm", help="Arm backend: light or myoarm."),
+    seed_base: int = typer.Option(2_000_000, "--seed-base", help="Trial i uses env.reset(seed=seed_base + i)."),
+) -> None:
+    """Record a simulated participant's EMG, angles and force during assembly trials (test data of a force model).
+
+    The reference follower controls the robot on the true-force path, so the trials do not depend on
+    any force model; use the files with `force compare --task-trials` or `force evaluate`.
+    """
+    from myocollab.data.io import write_recording
+    from myocollab.experiments.calibration import record_task_trials
+    from myocollab.sim.participant import available_arms
+
+    if n < 1:
+        fail(f"--n must be >= 1, got {n}")
+    if arm not in available_arms():
+        fail(f"--arm {escape(arm)}: unknown backend; available: {', '.join(available_arms())}")
+    with console.status(f"recording {n} assembly trials of participant {participant}"):
+        recs = record_task_trials(participant, n, arm=arm, seed_base=seed_base)
+    for i, rec in enumerate(recs):
+        write_recording(rec, out / f"trial_{i:02d}.npz")
+    ok = sum(bool(r.meta["trial"]["success"]) for r in recs)
+    console.print(f"wrote {n} trials to {escape(str(out))} ({ok} assembled; {sum(r.duration_s for r in recs):.0f} s)")

@@ -85,6 +85,9 @@ def run_force_compare(
     figures: bool = True,
     progress: bool = False,
     label: str = "",
+    extra_tests: dict[str, Sequence[Recording]] | None = None,
+    skip_s: float = 0.0,
+    hp_grid: Sequence[dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Train and evaluate ``models`` over ``seeds``; write tables, predictions and figures.
 
@@ -113,6 +116,18 @@ def run_force_compare(
         Rich progress bars while training.
     label : str
         Free text stored in the JSON (e.g. which data).
+    extra_tests : dict, optional
+        More test sets, ``{"task": [trial recordings]}``: every trained model is also evaluated
+        on each (each recording predicted from a zero state on its own, errors pooled over the
+        set); tables ``table2_<set>.*``, ``table3_<set>.*`` and ``summary["sets"][<set>]``.
+    skip_s : float
+        Seconds at the start of each extra-test recording left out of its metrics (e.g. the
+        2 s warm-up of an assembly trial).
+    hp_grid : sequence of dict, optional
+        Hyperparameter settings tried for **every** neural model, the same way: each setting is
+        trained with the first seed, the one with the lowest validation MSE (the chronological
+        tail of ``train``; test data never seen) is kept for all seeds. FOS and ridge choose
+        their own term count / penalty on the same validation tail.
 
     Returns
     -------
@@ -134,8 +149,16 @@ def run_force_compare(
     results: dict[str, Any] = {}
     preds: dict[str, Any] = {}
     fitted: dict[str, Any] = {}
+    extra = {k: list(v) for k, v in (extra_tests or {}).items()}
+    set_metrics: dict[str, dict[str, list[dict[str, dict[str, float]]]]] = {k: {} for k in extra}
+    selection: dict[str, Any] = {}
     for name in models:
         hp: dict[str, Any] = dict(hyper.get(name, {}))
+        if hp_grid and name not in DETERMINISTIC:
+            chosen, tried = _select_on_validation(name, train, hp, hp_grid, int(list(seeds)[0]), epochs,
+                                                  max_train_s, feature_config)
+            hp.update(chosen)
+            selection[name] = {"chosen": chosen, "tried": tried}
         if feature_config is not None:
             hp["feature_config"] = feature_config
         if name not in DETERMINISTIC:
@@ -155,6 +178,8 @@ def run_force_compare(
             assert truth is not None
             labels = axis_labels(est.spec_.force_names)
             per_seed.append(axis_metrics(truth, pred.force, labels))
+            for set_name, recs in extra.items():
+                set_metrics[set_name].setdefault(name, []).append(_pooled_metrics(est, recs, skip_s))
             infos.append({k: v for k, v in est.fit_info_.items() if k not in ("history", "val_mse_path")})
             if seed == run_seeds[0]:
                 preds[name] = {"t": pred.t, "pred": pred.force, "true": truth, "labels": labels}
@@ -170,6 +195,7 @@ def run_force_compare(
             "train_seconds": seconds,
             "fit_info": infos,
             "hyperparameters": {k: v for k, v in fitted[name].get_params().items()},
+            "sets": {k: {"per_seed": v[name], "summary": _summarise(v[name])} for k, v in set_metrics.items()},
         }
     files: list[str] = []
     tables: dict[str, Any] = {}
@@ -187,7 +213,17 @@ def run_force_compare(
         write_text_atomic(out / f"{tname}.csv", _csv(rows))
         write_json_atomic(out / f"{tname}.json", rows, sort_keys=False, default=None)
         files += [f"{tname}.md", f"{tname}.csv", f"{tname}.json"]
+        for set_name in extra:
+            view = {m: {**results[m], "summary": results[m]["sets"][set_name]["summary"]} for m in present}
+            srows = _table_rows(present, view, paper)
+            tables[f"{tname}_{set_name}"] = srows
+            stem = f"{tname}_{set_name}"
+            write_text_atomic(out / f"{stem}.md", _markdown(srows, tname, results, on=set_name))
+            write_text_atomic(out / f"{stem}.csv", _csv(srows))
+            write_json_atomic(out / f"{stem}.json", srows, sort_keys=False, default=None)
+            files += [f"{stem}.md", f"{stem}.csv", f"{stem}.json"]
     winner = _winner(results)
+    set_winners = {k: _winner({m: {"summary": r["sets"][k]["summary"]} for m, r in results.items()}) for k in extra}
     fig_files: list[str] = []
     if figures:
         from myocollab.report.force import adjacency_heatmaps, error_boxplots, prediction_curves
@@ -216,6 +252,9 @@ def run_force_compare(
         "max_train_s": max_train_s,
         "models": results,
         "winner": winner,
+        "sets": {k: {"n_recordings": len(v), "seconds": float(sum(r.duration_s for r in v)), "skip_s": skip_s,
+                     "winner": set_winners[k]} for k, v in extra.items()},
+        "hp_selection": selection,
         "tables": tables,
         "files": files,
         "figures": fig_files,
@@ -257,10 +296,11 @@ def _fmt(mean: float, std: float) -> str:
     return f"{mean:.3f} ± {std:.3f}"
 
 
-def _markdown(rows: list[dict[str, Any]], tname: str, results: dict[str, Any]) -> str:
+def _markdown(rows: list[dict[str, Any]], tname: str, results: dict[str, Any], on: str = "") -> str:
     title = "Ablations (Table 2)" if tname == "table2" else "Baselines (Table 3)"
+    where = f" on '{on}'" if on else ""
     buf = io.StringIO()
-    buf.write(f"### {title}: absolute error per axis, N (mean ± std over seeds); paper values in brackets\n\n")
+    buf.write(f"### {title}{where}: absolute error per axis, N (mean ± std over seeds); paper values in brackets\n\n")
     buf.write("| Model | Axis | Median | Mean | Max | RMSE | R² | Paper median / mean / max |\n")
     buf.write("|---|---|---|---|---|---|---|---|\n")
     for r in rows:
@@ -289,6 +329,48 @@ def _csv(rows: list[dict[str, Any]]) -> str:
     for r in rows:
         w.writerow({k: ("" if v is None else v) for k, v in r.items()})
     return buf.getvalue()
+
+
+def _pooled_metrics(est: Any, recs: Sequence[Recording], skip_s: float) -> dict[str, dict[str, float]]:
+    """Metrics of ``est`` over several recordings, each predicted on its own, errors pooled."""
+    truths, predictions = [], []
+    for rec in recs:
+        mi = est.normalised_inputs(rec, need_force=True)[0]
+        pred = est.predict(rec).force
+        keep = mi.t >= mi.t[0] + skip_s
+        truths.append(mi.force[keep])
+        predictions.append(pred[keep])
+    return axis_metrics(np.concatenate(truths), np.concatenate(predictions), axis_labels(est.spec_.force_names))
+
+
+def _select_on_validation(
+    name: str,
+    train: Recording,
+    base: dict[str, Any],
+    grid: Sequence[dict[str, Any]],
+    seed: int,
+    epochs: int | None,
+    max_train_s: float | None,
+    feature_config: FeatureConfig | None,
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The grid setting with the lowest best validation MSE for ``name`` (seed ``seed``)."""
+    tried: list[dict[str, Any]] = []
+    for params in grid:
+        hp = {**base, **params}
+        if feature_config is not None:
+            hp["feature_config"] = feature_config
+        if epochs is not None:
+            hp["epochs"] = int(epochs)
+        if max_train_s is not None:
+            hp["max_train_s"] = float(max_train_s)
+        est = make_estimator(name, seed=seed, **hp)
+        t0 = time.perf_counter()
+        est.fit([train])
+        hist = est.fit_info_.get("history", [])
+        tried.append({"params": dict(params), "best_val_mse": float(min(h["val_mse"] for h in hist)),
+                      "best_epoch": est.fit_info_.get("best_epoch"), "seconds": time.perf_counter() - t0})
+    best = min(tried, key=lambda r: float(r["best_val_mse"]))
+    return dict(best["params"]), tried
 
 
 def _winner(results: dict[str, Any]) -> dict[str, Any]:

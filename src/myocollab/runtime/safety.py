@@ -12,8 +12,11 @@ Every cycle the loop hands the controller's request and what it knows about the 
 * **deadline policy** (clears itself): under ``"stop-after"``, ``max_consecutive_overruns``
   late cycles in a row command zero until a cycle finishes on time;
 * a non-finite force estimate commands zero for that cycle;
-* otherwise the request goes through :func:`myocollab.safety.sanitize_velocity` (per-axis clamp
-  to +-v_max, NaN/inf -> zero), the one shared rule.
+* otherwise the request is clamped per axis to +-v_max (NaN/inf -> zero).
+
+The force, contact, watchdog, non-finite and clamp rules are :class:`myocollab.safety.SafetyRule`,
+the same object the Gymnasium environment (and so training and the evaluation loop) applies; this
+layer adds the operator stop, input faults, the deadline policy and the log lines.
 
 Every transition into a stop is logged once with its reason.
 """
@@ -21,45 +24,23 @@ Every transition into a stop is logged once with its reason.
 from __future__ import annotations
 
 import logging
-import math
 import threading
-from dataclasses import dataclass
-from enum import IntFlag
 
 import numpy as np
 
 from myocollab.runtime.config import SafetyConfig
-from myocollab.safety import sanitize_velocity
+from myocollab.safety import LATCHING, STOPPING, SafetyRule, Stop, vector_norm
+
+__all__ = ["LATCHING", "STOPPING", "OperatorStop", "SafetyDecision", "SafetyLayer", "Stop"]
 
 log = logging.getLogger("myocollab.runtime")
 
-
-class Stop(IntFlag):
-    """Why a cycle's command was changed (bit flags, stored per cycle in recordings)."""
-
-    NONE = 0
-    OPERATOR = 1
-    FORCE = 2
-    CONTACT = 4
-    FAULT = 8
-    WATCHDOG = 16
-    OVERRUN = 32
-    NONFINITE_FORCE = 64
-    NONFINITE_VELOCITY = 128
-    CLAMPED = 256
-
-
-#: Reasons that stay until :meth:`SafetyLayer.reset`.
-LATCHING = Stop.OPERATOR | Stop.FORCE | Stop.CONTACT | Stop.FAULT
-#: Reasons that zero the command (CLAMPED only limits it).
-STOPPING = LATCHING | Stop.WATCHDOG | Stop.OVERRUN | Stop.NONFINITE_FORCE | Stop.NONFINITE_VELOCITY
 _TRANSIENT = int(Stop.WATCHDOG | Stop.OVERRUN | Stop.NONFINITE_FORCE | Stop.NONFINITE_VELOCITY)
 _STOPPING = int(STOPPING)
-_WATCHDOG, _OVERRUN, _CLAMPED = int(Stop.WATCHDOG), int(Stop.OVERRUN), int(Stop.CLAMPED)
-_NONFINITE_FORCE, _NONFINITE_VELOCITY = int(Stop.NONFINITE_FORCE), int(Stop.NONFINITE_VELOCITY)
+_OVERRUN, _OPERATOR = int(Stop.OVERRUN), int(Stop.OPERATOR)
+_FORCE, _CONTACT = int(Stop.FORCE), int(Stop.CONTACT)
 
 
-@dataclass(frozen=True)
 class SafetyDecision:
     """The command for one cycle and why it is what it is.
 
@@ -75,10 +56,19 @@ class SafetyDecision:
         This cycle entered the stopped state (the loop then calls ``Robot.stop``).
     """
 
-    velocity_m_s: np.ndarray
-    flags: Stop
-    stopped: bool
-    newly_stopped: bool
+    __slots__ = ("velocity_m_s", "flags", "stopped", "newly_stopped")
+
+    def __init__(self, velocity_m_s: np.ndarray, flags: Stop, stopped: bool, newly_stopped: bool) -> None:
+        self.velocity_m_s = velocity_m_s
+        self.flags = flags
+        self.stopped = stopped
+        self.newly_stopped = newly_stopped
+
+    def __repr__(self) -> str:
+        return (
+            f"SafetyDecision(velocity_m_s={self.velocity_m_s!r}, flags={self.flags!r}, "
+            f"stopped={self.stopped}, newly_stopped={self.newly_stopped})"
+        )
 
 
 class OperatorStop:
@@ -117,24 +107,36 @@ class SafetyLayer:
 
     def __init__(self, config: SafetyConfig | None = None) -> None:
         self.config = config or SafetyConfig()
+        cfg = self.config
+        #: The shared rule (:class:`myocollab.safety.SafetyRule`), the environment's too.
+        self.rule = SafetyRule(cfg.v_max_m_s, cfg.f_stop_n, cfg.watchdog_cycles)
         self.reset()
 
     def reset(self) -> None:
         """Clear every latched stop and counter (an operator re-enabling motion)."""
-        self.latched = Stop.NONE
+        self.rule.reset()
         self.latch_message = ""
-        self.stale_cycles: dict[str, int] = {}
         self._was_stopped = False
         self._active_logged = 0
         self._stop_after = self.config.deadline_policy == "stop-after"
 
+    @property
+    def latched(self) -> int:
+        """:class:`Stop` bits latched so far (plain int)."""
+        return self.rule.latched
+
+    @property
+    def stale_cycles(self) -> dict[str, int]:
+        """Cycles in a row without a fresh sample, per stream."""
+        return self.rule.stale_cycles
+
     def latch(self, reason: Stop, message: str) -> None:
         """Latch ``reason`` (e.g. an input fault seen by the loop) with a log line."""
-        if not (self.latched & reason):
+        if not (self.rule.latched & reason):
             log.error("SAFETY STOP (latched): %s", message)
             if not self.latch_message:
                 self.latch_message = message
-        self.latched |= reason
+        self.rule.latch(reason)
 
     def decide(
         self,
@@ -163,46 +165,41 @@ class SafetyLayer:
         operator_stop : bool
             The stop button is pressed.
         """
-        cfg = self.config
-        if operator_stop:
+        rule = self.rule
+        if operator_stop and not rule.latched & _OPERATOR:
             self.latch(Stop.OPERATOR, "operator stop")
-        f = np.asarray(force_n, dtype=np.float64).reshape(-1)
-        f_norm = math.sqrt(float(f @ f))  # NaN when any element is NaN, inf with inf
-        finite_force = math.isfinite(f_norm)
-        if finite_force and f_norm > cfg.f_stop_n:
-            self.latch(Stop.FORCE, f"estimated force |F| = {f_norm:.1f} N exceeds {cfg.f_stop_n:g} N")
-        c = np.asarray(contact_force_n, dtype=np.float64).reshape(-1)
-        c_norm = math.sqrt(float(c @ c))
-        if not c_norm <= cfg.f_stop_n:  # also NaN: an unknown contact force stops
-            self.latch(Stop.CONTACT, f"contact force |F| = {c_norm:.1f} N exceeds {cfg.f_stop_n:g} N")
-        flags = int(self.latched)  # plain ints in the hot path (IntFlag arithmetic is slow)
-        stale_names = []
+        before = rule.latched
+        rule.check_contact(vector_norm(contact_force_n))  # NaN contact: an unknown contact force stops
+        rule.check_force(force_n)
+        if rule.latched != before:
+            self._log_latches(rule.latched & ~before)
         for name, ok in fresh.items():
-            n = 0 if ok else self.stale_cycles.get(name, 0) + 1
-            self.stale_cycles[name] = n
-            if n >= cfg.watchdog_cycles:
-                stale_names.append(f"{name} ({n} cycles)")
-        if stale_names:
-            flags |= _WATCHDOG
-        if self._stop_after and late_streak >= cfg.max_consecutive_overruns:
-            flags |= _OVERRUN
-        if not finite_force:
-            flags |= _NONFINITE_FORCE
-        sanitized = sanitize_velocity(requested_m_s, cfg.v_max_m_s)
-        if sanitized.nonfinite:
-            flags |= _NONFINITE_VELOCITY
-        if sanitized.clamped:
-            flags |= _CLAMPED
+            rule.check_fresh(name, ok)
+        hold = _OVERRUN if self._stop_after and late_streak >= self.config.max_consecutive_overruns else 0
+        out = np.empty(3)  # a new array: the loop hands it to the robot and the sinks
+        flags = rule.command(requested_m_s, out, hold)
         stopped = bool(flags & _STOPPING)
         transient = flags & _TRANSIENT
         if transient != self._active_logged:
-            self._log_transitions(transient, stale_names, late_streak)
+            self._log_transitions(transient, late_streak)
         newly = stopped and not self._was_stopped
         self._was_stopped = stopped
-        v = np.zeros(3) if stopped else sanitized.velocity_m_s
-        return SafetyDecision(v, Stop(flags), stopped, newly)
+        return SafetyDecision(out, Stop(flags), stopped, newly)
 
-    def _log_transitions(self, transient: int, stale: list[str], late_streak: int) -> None:
+    def _log_latches(self, new: int) -> None:
+        rule, lim = self.rule, self.config.f_stop_n
+        for bit, message in (
+            (_FORCE, f"estimated force |F| = {rule.force_norm_n:.1f} N exceeds {lim:g} N"),
+            (_CONTACT, f"contact force |F| = {rule.contact_norm_n:.1f} N exceeds {lim:g} N"),
+        ):
+            if new & bit:
+                log.error("SAFETY STOP (latched): %s", message)
+                if not self.latch_message:
+                    self.latch_message = message
+
+    def _log_transitions(self, transient: int, late_streak: int) -> None:
+        wd = self.config.watchdog_cycles
+        stale = [f"{name} ({n} cycles)" for name, n in self.rule.stale_cycles.items() if n >= wd]
         started = Stop(transient & ~self._active_logged)
         ended = Stop(self._active_logged & ~transient)
         if started & Stop.WATCHDOG:

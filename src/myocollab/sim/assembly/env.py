@@ -2,9 +2,10 @@
 
 The environment only wires the parts together (dm_control's physics / task split):
 
-1. the agent's action is a robot velocity (3,) m/s, passed through
-   :func:`myocollab.safety.sanitize_velocity` (clip to +-0.02 m/s; NaN/inf -> zero and
-   ``info["action_nonfinite"] = True``);
+1. the agent's action is a robot velocity (3,) m/s, passed through the shared safety rule
+   :class:`myocollab.safety.SafetyRule` (``self.safety_rule``, the runtime's rule: clip to
+   +-0.02 m/s; NaN/inf -> zero and ``info["action_nonfinite"] = True``; zero after a non-finite
+   force estimate or ``watchdog_cycles`` cycles without EMG; ``info["safety_flags"]``);
 2. :class:`~myocollab.sim.assembly.physics.AssemblyPhysics` executes it for one control cycle
    (50 ms) and reports the peak peg-fixture contact force;
 3. the task rules (:mod:`~myocollab.sim.assembly.task`): contact force > 50 N stops the trial
@@ -35,7 +36,7 @@ import numpy as np
 from gymnasium import spaces
 
 from myocollab.interfaces import ForceSource
-from myocollab.safety import sanitize_velocity
+from myocollab.safety import SafetyRule, Stop
 from myocollab.sim.assembly.config import AssemblyConfig
 from myocollab.sim.assembly.operator import OperatorParams, SimulatedOperator
 from myocollab.sim.assembly.physics import AssemblyPhysics
@@ -223,12 +224,15 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         v = self.config.v_max_m_s
         self.action_space = spaces.Box(-v, v, shape=(3,), dtype=np.float32)
         self._renderer: Any = None
+        #: The safety rule of the runtime (same class and limits): trained under, evaluated under.
+        self.safety_rule = SafetyRule(self.config.v_max_m_s, self.config.f_stop_n)
         self._op_rng = np.random.default_rng(0)
         self._sensor_rng = np.random.default_rng(0)
         self._init_episode_state()
 
     # ------------------------------------------------------------------ helpers
     def _init_episode_state(self) -> None:
+        self.safety_rule.reset()
         self._t = 0.0
         self._k = 0
         self._f_obs = np.zeros(3)
@@ -259,10 +263,15 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             noise = self.config.force_sensor_noise_n
             return f_true + noise * self._sensor_rng.standard_normal(3)
         assert chunk is not None and self.force_source is not None
-        est = np.asarray(self.force_source.update(chunk.emg, chunk.angles_deg), dtype=np.float64).reshape(-1)[:3]
-        if not np.all(np.isfinite(est)):
-            est = np.zeros(3)
-        return est
+        if self.safety_rule.check_fresh("emg", chunk.emg.shape[0] > 0):  # stale: keep the last estimate
+            return self._f_obs.copy()
+        return np.asarray(self.force_source.update(chunk.emg, chunk.angles_deg), dtype=np.float64).reshape(-1)[:3]
+
+    def _observe(self, est: np.ndarray, latch: bool) -> np.ndarray:
+        """Judge the force the controller will see with the safety rule; NaN/inf shown as zero."""
+        if math.isfinite(self.safety_rule.check_force(est, latch=latch)):
+            return est
+        return np.zeros(3)
 
     def _obs(self, f: np.ndarray, df: np.ndarray) -> np.ndarray:
         parts = [f, df]
@@ -293,7 +302,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._stream is not None:
             for _ in range(int(round(self.force_warmup_s / self.config.control_cycle_s))):
                 self._sense(self._f_true)
-        self._f_obs = self._sense(self._f_true)
+        self._f_obs = self._observe(self._sense(self._f_true), latch=False)
         obs = self._obs(self._f_obs, np.zeros(3))
         info = {
             "true_force_n": self._f_true.copy(),
@@ -307,15 +316,15 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._done:
             raise RuntimeError("step() called after the episode ended; call reset()")
-        sv = sanitize_velocity(np.asarray(action, dtype=np.float64), self.config.v_max_m_s)
-        v_cmd = sv.velocity_m_s
+        v_cmd = np.empty(3)
+        flags = self.safety_rule.command(action, v_cmd)
         phys = self.physics
         res = phys.step_cycle(v_cmd)
         self._k += 1
         self._t = self._k * self.config.control_cycle_s
         contact = res.contact_force_max_n
         self._peak = max(self._peak, contact)
-        if contact > self.config.f_stop_n:  # the safety rule holds in both modes
+        if self.safety_rule.check_contact(contact):  # the safety rule holds in both modes
             self._safety = True
             self._safety_reason = "contact_force"
             phys.hold()
@@ -332,15 +341,13 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         pos = phys.position_m()
         out = self.operator.step(pos, phys.velocity_m_s(), phys.contact_force_vector_n())
         f_true = out.force_n
-        f_obs = self._sense(f_true)
+        f_obs = self._observe(
+            self._sense(f_true),
+            latch=self.config.stop_on_estimated_force and not self._safety and not self._success,
+        )
         df = f_obs - self._f_obs
         self._f_obs, self._f_true, self._phase = f_obs, f_true, out.phase
-        if (
-            self.config.stop_on_estimated_force
-            and not self._safety
-            and not self._success
-            and math.sqrt(float(f_obs @ f_obs)) > self.config.f_stop_n
-        ):
+        if not self._safety and not self._success and self.safety_rule.latched & Stop.FORCE:
             # as the runtime safety layer does: an implausible force estimate stops the robot
             self._safety = True
             self._safety_reason = "estimated_force"
@@ -374,8 +381,9 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             "success": self._success,
             "safety_stop": self._safety,
             "safety_reason": self._safety_reason,
-            "action_nonfinite": sv.nonfinite,
-            "action_clamped": sv.clamped,
+            "action_nonfinite": bool(flags & Stop.NONFINITE_VELOCITY),
+            "action_clamped": bool(flags & Stop.CLAMPED),
+            "safety_flags": flags,
             "t_s": self._t,
             "hand_in_reach": self._hand_in_reach,
         }

@@ -1,0 +1,150 @@
+"""Per-participant calibration for the estimated-force path, and task-trial recordings.
+
+* :func:`record_task_trials` — the participant's EMG, joint angles and force-sensor reading
+  during assembly trials (true-force path, the reference follower as controller,
+  ``CollabAssemblyEnv(record_signals=True)``): the data on which a force model must work.
+* :func:`calibrate_participant` — simulate the calibration session (workstation protocol by
+  default), check its posture coverage of the task, fit a force model, save it; warns when the
+  task would leave the calibrated range.
+
+No algorithm logic lives here: the protocol is :mod:`myocollab.sim.participant.protocol`, the
+coverage :mod:`myocollab.data.coverage`, the models :mod:`myocollab.force`.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from myocollab.data.recording import Recording
+
+#: Episode seeds of recorded task trials (disjoint from the controller comparison's 1_000_000 + i).
+TASK_TRIAL_SEED_BASE = 2_000_000
+#: Session whose electrodes stay on from calibration to the task (the environment's default).
+CALIBRATION_SESSION = 1
+#: Default calibration length, s.
+CALIBRATION_S = 600.0
+#: Warn when more than this fraction of the task's postures lies outside the calibrated range.
+MAX_OUTSIDE = 0.2
+
+
+def record_task_trials(
+    participant_seed: int,
+    n_trials: int,
+    *,
+    arm: str = "light",
+    seed_base: int = TASK_TRIAL_SEED_BASE,
+    session: int = CALIBRATION_SESSION,
+) -> list[Recording]:
+    """``n_trials`` assembly trials of the reference follower, each as a 1 kHz Recording.
+
+    The controller sees the true force plus sensor noise, so the trials do not depend on any
+    force model; the recordings hold what the participant's sensors measured meanwhile (warm-up
+    included, ``meta["warmup_s"]``). Trial ``i`` uses ``env.reset(seed=seed_base + i)``.
+    """
+    from myocollab.sim.assembly.env import CollabAssemblyEnv, NullReward
+    from myocollab.sim.assembly.follower import HumanFollower
+
+    env = CollabAssemblyEnv(participant_seed=participant_seed, participant_session=session,
+                            participant_arm=arm, record_signals=True, reward=NullReward())
+    ctl = HumanFollower()
+    out = []
+    for i in range(int(n_trials)):
+        obs, _ = env.reset(seed=seed_base + i)
+        ctl.reset()
+        done = False
+        while not done:  # bounded by the environment's time limit
+            obs, _, term, trunc, _ = env.step(ctl.act(obs[:3], obs[3:6]))
+            done = bool(term or trunc)
+        out.append(env.trial_recording())
+    env.close()
+    return out
+
+
+def concat_recordings(recs: list[Recording], label: str) -> Recording:
+    """Trials back to back as one Recording (times made continuous; meta keeps the trial lengths)."""
+    if not recs:
+        raise ValueError("concat_recordings: no recordings")
+    fs = recs[0].fs_hz
+    emg = np.concatenate([r.emg for r in recs])
+    angles = None if recs[0].angles is None else np.concatenate([r.angles for r in recs if r.angles is not None])
+    force = None if recs[0].force is None else np.concatenate([r.force for r in recs if r.force is not None])
+    r0 = recs[0]
+    return Recording(t=np.arange(emg.shape[0]) / fs, emg=emg, fs_hz=fs, angles=angles, force=force,
+                     emg_names=r0.emg_names, angle_names=r0.angle_names, force_names=r0.force_names,
+                     meta={"participant": r0.meta.get("participant", ""), "session": label, "source": label,
+                           "trial_samples": [r.n_samples for r in recs]})
+
+
+@dataclass
+class Calibration:
+    """Result of :func:`calibrate_participant`."""
+
+    participant_seed: int
+    arm: str
+    model_dir: Path
+    protocol: str
+    seconds: float
+    coverage: dict[str, Any]
+    warning: str | None
+    simulate_s: float
+    train_s: float
+    fit_info: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"participant_seed": self.participant_seed, "arm": self.arm, "model_dir": str(self.model_dir),
+                "protocol": self.protocol, "seconds": self.seconds, "coverage": self.coverage,
+                "warning": self.warning, "simulate_s": self.simulate_s, "train_s": self.train_s,
+                "fit_info": self.fit_info}
+
+
+def calibrate_participant(
+    participant_seed: int,
+    out_dir: str | Path,
+    *,
+    arm: str = "light",
+    seconds: float = CALIBRATION_S,
+    protocol: str = "workstation",
+    model: str = "aga-tgnn",
+    seed: int = 0,
+    hyperparameters: dict[str, Any] | None = None,
+    session: int = CALIBRATION_SESSION,
+    max_outside: float = MAX_OUTSIDE,
+) -> Calibration:
+    """Simulate the calibration session, check its coverage of the task, fit and save ``model``.
+
+    The model goes to ``out_dir/model``, the session to ``out_dir/calibration.npz``, the coverage
+    (against the task's postures by inverse kinematics over the task box) to the result. A
+    calibration that leaves more than ``max_outside`` of the task's postures outside the
+    calibrated range raises a :class:`UserWarning` naming the numbers (and still returns).
+    """
+    from myocollab.data.coverage import posture_coverage
+    from myocollab.data.io import write_recording
+    from myocollab.force import make_estimator
+    from myocollab.sim.participant import Participant
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    person = Participant(participant_seed, arm=arm)
+    t0 = time.perf_counter()
+    rec = person.simulate_session(seconds, session, protocol=protocol)
+    sim_s = time.perf_counter() - t0
+    write_recording(rec, out / "calibration.npz")
+    task, names = person.task_postures()
+    assert rec.angles is not None
+    rep = posture_coverage(rec.angles, task, names)
+    msg = rep.warning(max_outside)
+    if msg:
+        warnings.warn(f"participant {participant_seed}: {msg}", UserWarning, stacklevel=2)
+    est = make_estimator(model, seed=seed, **(hyperparameters or {}))
+    t1 = time.perf_counter()
+    est.fit([rec])
+    train_s = time.perf_counter() - t1
+    path = est.save(out / "model")
+    info = {k: v for k, v in est.fit_info_.items() if k != "history"}
+    return Calibration(participant_seed, arm, path, protocol, float(seconds), rep.to_dict(), msg, sim_s, train_s, info)

@@ -1,0 +1,87 @@
+"""Force error on task trials, validation-only hyperparameter choice, trial recording, calibration."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from force_testdata import small_feature_config, synthetic_recording
+from typer.testing import CliRunner
+
+from myocollab.cli import app
+from myocollab.data.io import read_recording, write_recording
+from myocollab.experiments.force_compare import run_force_compare
+
+TINY = dict(hidden_size=8, graph_dim=3, aga_hidden=6, window_s=0.5, stride_s=0.5, patience_epochs=5)
+
+
+def test_extra_test_sets_and_grid_selection(tmp_path: Path) -> None:
+    train, test = synthetic_recording(8, 0), synthetic_recording(3, 1)
+    trials = [synthetic_recording(2.0, 10 + i) for i in range(2)]
+    grid = [{"learning_rate": 3e-3}, {"learning_rate": 1e-9}]  # the second cannot learn in 2 epochs
+    res = run_force_compare(train, test, tmp_path, seeds=(0, 1), models=("lstm", "ridge"), epochs=2,
+                            hyperparameters={"lstm": TINY, "ridge": {"products": False}}, feature_config=small_feature_config(), figures=False,
+                            extra_tests={"task": trials}, skip_s=0.5, hp_grid=grid)
+    sel = res["hp_selection"]["lstm"]
+    assert len(sel["tried"]) == 2 and sel["chosen"] == {"learning_rate": 3e-3}
+    assert "ridge" not in res["hp_selection"]  # deterministic models pick their penalty on validation themselves
+    assert res["models"]["lstm"]["hyperparameters"]["learning_rate"] == 3e-3
+    task = res["models"]["lstm"]["sets"]["task"]
+    assert len(task["per_seed"]) == 2 and task["summary"]["x"]["mean_error"]["n"] == 2
+    assert len(res["models"]["ridge"]["sets"]["task"]["per_seed"]) == 1
+    # the pooled task metric equals the metric over both trials' predictions after the skipped 0.5 s
+    from myocollab.force import load_model
+    from myocollab.force.metrics import axis_metrics
+
+    est = load_model(tmp_path / "models" / "ridge")
+    t, p = [], []
+    for r in trials:
+        mi = est.normalised_inputs(r, need_force=True)[0]
+        keep = mi.t >= mi.t[0] + 0.5
+        t.append(mi.force[keep])
+        p.append(est.predict(r).force[keep])
+    m = axis_metrics(np.concatenate(t), np.concatenate(p), ("x", "y", "z"))
+    assert res["models"]["ridge"]["sets"]["task"]["per_seed"][0]["y"]["mean_error"] == pytest.approx(m["y"]["mean_error"])
+    assert (tmp_path / "table3_task.md").read_text().count("| Ridge") == 3
+    assert "on 'task'" in (tmp_path / "table3_task.md").read_text()
+    assert res["sets"]["task"]["n_recordings"] == 2 and res["sets"]["task"]["winner"]["ranking"]
+
+
+@pytest.mark.slow
+def test_cli_compare_with_task_trials_and_bad_grid(tmp_path: Path) -> None:
+    tr = write_recording(synthetic_recording(8, 0), tmp_path / "train.npz")
+    te = write_recording(synthetic_recording(3, 1), tmp_path / "test.npz")
+    t1 = write_recording(synthetic_recording(2, 5), tmp_path / "t1.npz")
+    feat = ["--rms-window", "16", "--lpf-zeta", "0.05", "--no-denoise"]
+    runner = CliRunner()
+    res = runner.invoke(app, ["force", "compare", "--train", str(tr), "--test", str(te), "--out", str(tmp_path / "c"),
+                              "--models", "fos", "--seeds", "1", "--task-trials", str(t1), "--skip-s", "0.2", *feat])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "c" / "table3_task.md").is_file()
+    bad = runner.invoke(app, ["force", "compare", "--train", str(tr), "--test", str(te), "--out", str(tmp_path / "d"),
+                              "--models", "ridge", "--hp-grid", "{not json", *feat])
+    assert bad.exit_code == 2 and "--hp-grid" in bad.output
+
+
+@pytest.mark.slow
+def test_record_trials_cli_writes_trials(tmp_path: Path) -> None:
+    res = CliRunner().invoke(app, ["force", "record-trials", "--out", str(tmp_path), "--participant", "1", "--n", "1"])
+    assert res.exit_code == 0, res.output
+    rec = read_recording(tmp_path / "trial_00.npz")
+    assert rec.emg.shape[1] == 6 and rec.angles is not None and rec.force is not None
+    assert rec.meta["protocol"] == "assembly_trial" and rec.duration_s > 10
+    bad = CliRunner().invoke(app, ["force", "record-trials", "--out", str(tmp_path / "x"), "--n", "0"])
+    assert bad.exit_code == 2
+
+
+def test_calibrate_participant_warns_when_the_task_is_not_covered(tmp_path: Path) -> None:
+    from myocollab.experiments.calibration import calibrate_participant
+
+    with pytest.warns(UserWarning, match=r"% of the task's samples lie outside"):
+        cal = calibrate_participant(1, tmp_path, seconds=3.0, model="ridge", hyperparameters={"products": False})  # 4 s cannot cover the task
+    assert cal.warning is not None and cal.coverage["angles"]["outside_any"] > 0.2
+    assert (tmp_path / "model" / "config.json").is_file() and (tmp_path / "calibration.npz").is_file()
+    doc = json.loads(json.dumps(cal.to_dict()))
+    assert doc["protocol"] == "workstation" and doc["seconds"] == 3.0
