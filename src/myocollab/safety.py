@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from enum import IntFlag
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from myocollab.config import F_STOP_N, V_MAX_M_S, SafetyLimits
 
@@ -66,7 +67,7 @@ _NONFINITE_FORCE, _NONFINITE_VELOCITY = int(Stop.NONFINITE_FORCE), int(Stop.NONF
 _isfinite = math.isfinite
 
 
-def _floats3(v: object, what: str) -> list[float]:
+def _floats3(v: ArrayLike, what: str) -> list[float]:
     """``v`` (shape (3,) after flattening) as three Python floats."""
     if type(v) is np.ndarray and v.shape == (3,):
         return v.tolist()  # type: ignore[no-any-return]
@@ -76,7 +77,7 @@ def _floats3(v: object, what: str) -> list[float]:
     return flat  # type: ignore[no-any-return]
 
 
-def vector_norm(v: object) -> float:
+def vector_norm(v: ArrayLike) -> float:
     """Euclidean norm of a (3,) vector as a float (NaN when an element is NaN, inf with inf)."""
     if type(v) is np.ndarray and v.shape == (3,):
         x, y, z = v.tolist()
@@ -162,7 +163,7 @@ class SafetyRule:
             self.latched |= _CONTACT
         return bool(self.latched & _CONTACT)
 
-    def check_force(self, force_n: object, *, latch: bool = True) -> float:
+    def check_force(self, force_n: ArrayLike, *, latch: bool = True) -> float:
         """Judge the force estimate ``force_n`` (3,) N the controller acts on; returns ``|F|``.
 
         A finite ``|F| > f_stop_n`` latches :attr:`Stop.FORCE` (unless ``latch`` is False); a
@@ -195,7 +196,7 @@ class SafetyRule:
         return flags
 
     # ------------------------------------------------------------------ output
-    def command(self, request_m_s: object, out: np.ndarray, hold: int = 0) -> int:
+    def command(self, request_m_s: ArrayLike, out: np.ndarray, hold: int = 0) -> int:
         """Write the safe command for ``request_m_s`` (3,) m/s into ``out`` (3,) float64.
 
         Parameters
