@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from myocollab.config import F_STOP_N
+
 __all__ = ["PHASE_COLORS", "phase_spans", "plot_demo_phases", "plot_trial"]
 
 #: Shading of the four sub-motions (T1..T4 of Figure 6).
@@ -99,7 +101,7 @@ def plot_trial(record: Any, path: str | Path, title: str | None = None) -> Path:
         axs[2].plot(t, 1e3 * rec.velocity_achieved_m_s[:, k], label=f"v{_AXES[k].lower()} achieved")
         axs[2].plot(t, 1e3 * rec.velocity_cmd_m_s[:, k], ls=":", color=f"C{k}", lw=0.8)
     axs[3].plot(t, rec.contact_force_n, color="k", label="peak contact force")
-    axs[3].axhline(float(rec.meta.get("config", {}).get("f_stop_n", 50.0)), color="r", ls="--", label="safety stop")
+    axs[3].axhline(float(rec.meta.get("config", {}).get("f_stop_n", F_STOP_N)), color="r", ls="--", label="safety stop")
     axs[0].set_ylabel("peg tip (mm)\nhole = 0")
     axs[1].set_ylabel("hand force (N)\nsolid: seen, dotted: true")
     axs[2].set_ylabel("velocity (mm/s)\nsolid: achieved, dotted: cmd")

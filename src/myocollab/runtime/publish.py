@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from myocollab.config import ANGLE_NAMES, FORCE_NAMES
+from myocollab.config import ANGLE_NAMES, EMG_FS_HZ, FORCE_NAMES
 from myocollab.data.recording import Recording
 from myocollab.runtime.config import (
     ANGLE_STREAM_NAME,
@@ -173,7 +173,7 @@ class ParticipantPublisher:
         mode: str = "free-guiding",
         follow: bool = False,
         prefix: str = "",
-        fs_hz: float = 1000.0,
+        fs_hz: float = EMG_FS_HZ,
     ) -> None:
         if mode not in ("free-guiding", "pattern"):
             raise ValueError(f"mode must be 'free-guiding' or 'pattern', got {mode!r}")

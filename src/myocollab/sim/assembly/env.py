@@ -35,6 +35,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from myocollab.config import EMG_FS_HZ
 from myocollab.interfaces import ForceSource
 from myocollab.safety import SafetyRule, Stop
 from myocollab.sim.assembly.config import AssemblyConfig
@@ -207,7 +208,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         if force_path == "estimated" or self.record_signals:
             from myocollab.sim.participant import Participant
 
-            fs_hz = 1000.0
+            fs_hz = EMG_FS_HZ
             n = fs_hz * self.config.control_cycle_s
             if abs(n - round(n)) > 1e-9:
                 raise ValueError(
@@ -419,7 +420,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         if not self._sig["emg"]:
             raise RuntimeError("no trial recorded yet; call reset() first")
         emg = np.concatenate(self._sig["emg"])
-        fs = 1000.0
+        fs = EMG_FS_HZ
         return Recording(
             t=np.arange(emg.shape[0]) / fs,
             emg=emg,
