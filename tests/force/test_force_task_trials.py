@@ -85,3 +85,27 @@ def test_calibrate_participant_warns_when_the_task_is_not_covered(tmp_path: Path
     assert (tmp_path / "model" / "config.json").is_file() and (tmp_path / "calibration.npz").is_file()
     doc = json.loads(json.dumps(cal.to_dict()))
     assert doc["protocol"] == "workstation" and doc["seconds"] == 3.0
+
+
+def test_assembly_compare_force_path_refusals(tmp_path: Path) -> None:
+    runner = CliRunner()
+    res = runner.invoke(app, ["assembly", "compare", "--out", str(tmp_path / "a"), "--force-path", "guess"])
+    assert res.exit_code == 2 and "--force-path" in res.output
+    res = runner.invoke(app, ["assembly", "compare", "--out", str(tmp_path / "b"), "--force-path", "true",
+                              "--force-model", str(tmp_path)])
+    assert res.exit_code == 2 and "--force-path estimated" in res.output
+    res = runner.invoke(app, ["assembly", "compare", "--out", str(tmp_path / "c"), "--arm", "wooden"])
+    assert res.exit_code == 2 and "--arm" in res.output
+    assert not (tmp_path / "a").exists() and not (tmp_path / "c").exists()
+
+
+@pytest.mark.slow
+def test_assembly_compare_calibrates_each_participant_on_the_estimated_path(tmp_path: Path) -> None:
+    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path), "--force-path", "estimated",
+                                   "--calibration-s", "20", "--controllers", "ADC", "--trials", "1",
+                                   "--train-budget", "smoke"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads((tmp_path / "assembly_compare.json").read_text())
+    assert doc["participants"]["1"]["force_path"].startswith("estimated")
+    assert (tmp_path / "calibration" / "participant_1" / "model" / "config.json").is_file()
+    assert "n_stop_estimated_force" in doc["participants"]["1"]["controllers"]["ADC"]["summary"]

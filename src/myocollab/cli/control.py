@@ -143,6 +143,14 @@ def compare(
              "then trained and evaluated on the estimated-force path (EMG -> model -> force). Default: true "
              "force + sensor noise.",
     ),
+    force_path: str | None = typer.Option(
+        None, "--force-path",
+        help="true (true force + sensor noise) or estimated (EMG -> calibrated force model -> force). With "
+             "'estimated' and no --force-model, each participant is first calibrated at the workstation "
+             "(--calibration-s of the workstation protocol, AGA-TGNN; models in OUT/calibration/participant_N).",
+    ),
+    arm: str = typer.Option("light", "--arm", help="Participant arm backend: light or myoarm."),
+    calibration_s: float = typer.Option(600.0, "--calibration-s", help="Length of each calibration session, s."),
 ) -> None:
     """Train every controller and evaluate all on the same seeded trials (Table 4, Figure 13).
 
@@ -172,6 +180,15 @@ def compare(
         fail(f"--reward-window: {e} (got {reward_window!r})")
     if trials < 1:
         fail(f"--trials must be >= 1, got {trials}")
+    path = force_path if force_path is not None else ("estimated" if force_models else "true")
+    if path not in ("true", "estimated"):
+        fail(f"--force-path must be 'true' or 'estimated', got {force_path!r}")
+    if path == "true" and force_models:
+        fail("--force-model puts a force model in the loop: it needs --force-path estimated (or no --force-path)")
+    from myocollab.sim.participant import available_arms
+
+    if arm not in available_arms():
+        fail(f"--arm {arm}: unknown backend; available: {', '.join(available_arms())}")
     factories = None
     if force_models:
         if len(force_models) != participants:
@@ -179,10 +196,30 @@ def compare(
         factories = [_force_source_factory(p) for p in force_models]
     seed_everything(seed)
     torch.set_num_threads(1)
+    if path == "estimated" and factories is None:
+        import warnings
+
+        from myocollab.experiments.calibration import calibrate_participant
+        from myocollab.force.streaming import streaming_factory
+
+        if not calibration_s > 0:
+            fail(f"--calibration-s must be > 0, got {calibration_s}")
+        factories = []
+        for p in range(1, participants + 1):
+            with console.status(f"calibrating participant {p} ({arm}): {calibration_s:g} s workstation session, AGA-TGNN"):
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    cal = calibrate_participant(p, out / "calibration" / f"participant_{p}", arm=arm, seconds=calibration_s)
+            for w in caught:
+                console.print(f"[yellow]warning:[/] {w.message}", highlight=False, soft_wrap=True)
+            cov = cal.coverage["angles"]["outside_any"]
+            console.print(f"participant {p}: calibrated in {cal.simulate_s:.0f} s + {cal.train_s:.0f} s of training; "
+                          f"{100 * cov:.1f} % of the task's postures outside the calibrated range; model {cal.model_dir}")
+            factories.append(streaming_factory(cal.model_dir, fs_hz=1000.0))
     with _progress() as progress:
         result = run_assembly_compare(out, trials=trials, participants=participants, budget=train_budget,
                                       seed=seed, include=names, progress=progress,
-                                      force_source_factories=factories, reward=reading)
+                                      force_source_factories=factories, reward=reading, arm=arm)
     from rich.markdown import Markdown
 
     console.print(Markdown((out / "assembly_compare.md").read_text()))

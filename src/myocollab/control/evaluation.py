@@ -47,6 +47,7 @@ class TrialResult:
     aligned_fraction: float
     peak_contact_force_n: float
     nonfinite_commands: int = 0
+    safety_reason: str | None = None
 
 
 @dataclass
@@ -104,6 +105,7 @@ def run_trial(env: Any, controller: Any, seed: int, criteria: Any, trial: int = 
         aligned_fraction=float(scores.aligned_fraction),
         peak_contact_force_n=float(summary["peak_contact_force_n"]),
         nonfinite_commands=int(nonfinite),
+        safety_reason=summary.get("safety_reason"),
     )
     trace = Trace(ts, np.asarray(forces).tolist(), np.asarray(vels).tolist())
     return res, trace
@@ -139,6 +141,7 @@ def summarise(results: Sequence[TrialResult]) -> dict[str, Any]:
         "n_success": len(ok),
         "n_safety_stop": sum(r.safety_stop for r in results),
         "n_nonfinite_commands": sum(r.nonfinite_commands for r in results),
+        "n_stop_estimated_force": sum(r.safety_reason == "estimated_force" for r in results),
     }
     return out
 

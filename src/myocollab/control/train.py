@@ -441,6 +441,7 @@ def assembly_env_factory(
     config: Any = None,
     force_source_factory: Callable[[], Any] | None = None,
     reward_reading: Any = None,
+    participant_arm: str = "light",
 ) -> EnvFactory:
     """An :data:`EnvFactory` for ``myocollab.sim.assembly.env.CollabAssemblyEnv``.
 
@@ -457,6 +458,8 @@ def assembly_env_factory(
         estimated-force path); ``None`` uses the true force plus sensor noise.
     reward_reading : RewardReading, optional
         The expert reward's reading (default: the paper reading).
+    participant_arm : str
+        Arm backend of the simulated participant on the estimated path (``"light"``, ``"myoarm"``).
     """
 
     def make(mode: str) -> Any:
@@ -471,6 +474,7 @@ def assembly_env_factory(
             criteria=criteria,
             mode=mode,
             reward_reading=reward_reading,
+            participant_arm=participant_arm,
         )
 
     return make

@@ -106,8 +106,9 @@ def prepare_participant(
     n_demos: int = N_DEMOS,
     demo_seed: int = DEMO_SEED,
     reward: RewardReading = PAPER_READING,
+    arm: str = "light",
 ) -> ParticipantSetup:
-    """Demonstrations, criteria and the environment factory for one participant."""
+    """Demonstrations, criteria and the environment factory for one participant (``arm``: its arm backend)."""
     from myocollab.sim.assembly.config import AssemblyConfig
     from myocollab.sim.assembly.demos import simulate_demos
     from myocollab.skill.criteria import extract_skill
@@ -117,7 +118,8 @@ def prepare_participant(
     criteria = extract_skill(demos, cfg.control_cycle_s)
     samples = resample_demos(demos, cfg.control_cycle_s)
     factory = assembly_env_factory(
-        participant_seed, criteria=criteria, config=cfg, force_source_factory=force_source_factory, reward_reading=reward
+        participant_seed, criteria=criteria, config=cfg, force_source_factory=force_source_factory, reward_reading=reward,
+        participant_arm=arm,
     )
     label = "estimated (EMG force model)" if force_source_factory is not None else "true force + sensor noise"
     return ParticipantSetup(participant_seed, criteria, samples, factory, label, reward)
@@ -151,6 +153,7 @@ def run_assembly_compare(
     force_source_factories: Sequence[Callable[[], Any] | None] | None = None,
     reward: RewardReading = PAPER_READING,
     table5_controllers: Sequence[str] = TABLE5_CONTROLLERS,
+    arm: str = "light",
 ) -> dict[str, Any]:
     """Train every controller and evaluate them on the same seeded trials (Table 4 / Table 5).
 
@@ -212,6 +215,7 @@ def run_assembly_compare(
             "controllers": list(include),
             "table5_controllers": list(table5_controllers),
             "reward_reading": reward.name,
+            "arm": arm,
         },
         "paper_table4": PAPER_TABLE4,
         "paper_table5": PAPER_TABLE5,
@@ -220,7 +224,7 @@ def run_assembly_compare(
     traces: dict[str, Trace] = {}
     for p in range(1, participants + 1):
         fsf = force_source_factories[p - 1] if force_source_factories is not None else None
-        setup = prepare_participant(participant_seed=p, force_source_factory=fsf, reward=reward)
+        setup = prepare_participant(participant_seed=p, force_source_factory=fsf, reward=reward, arm=arm)
         names = list(include) if p == 1 else list(table5_controllers)
         pdir = out / f"participant_{p}"
         controllers, info = build_controllers(setup, b, seed, pdir, names, progress)
