@@ -12,7 +12,10 @@ round by round in separate processes, so both see the same machine load.
 Cases: ``decide`` -- one ``SafetyLayer.decide`` with an in-range request, a 5 N estimate, no contact
 and two fresh streams (the common cycle); ``decide_clamped`` -- the same with an over-speed request;
 ``sanitize`` -- ``myocollab.safety.sanitize_velocity`` of an in-range request; ``rule_command`` --
-``SafetyRule.command`` into a buffer (current tree only).
+``SafetyRule.command`` into a buffer (current tree only); ``env_step`` -- one step of
+``CollabAssemblyEnv`` on the true-force path with the human follower and no reward (300 steps per
+round, episodes reset as they end), where the rule replaced ``sanitize_velocity`` and the inline
+force checks.
 """
 
 from __future__ import annotations
@@ -54,6 +57,17 @@ res = {}
 for name, fn in cases.items():
     fn()
     res[name] = [t / number * 1e6 for t in timeit.repeat(fn, number=number, repeat=repeat)]
+from myocollab.sim.assembly import AssemblyConfig, HumanFollower
+from myocollab.sim.assembly.env import CollabAssemblyEnv, NullReward
+env, ctl, steps = CollabAssemblyEnv(reward=NullReward(), config=AssemblyConfig()), HumanFollower(), 300
+def run_env():
+    k, seed = 0, 0
+    while k < steps:
+        obs, _ = env.reset(seed=seed); ctl.reset(); seed += 1; done = False
+        while not done and k < steps:
+            obs, _, te, tr, _ = env.step(ctl.act(obs[:3], obs[3:])); k += 1; done = te or tr
+run_env()
+res["env_step"] = [t / steps * 1e6 for t in timeit.repeat(run_env, number=1, repeat=max(3, repeat // 3))]
 print(json.dumps(res))
 """
 
