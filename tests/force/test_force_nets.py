@@ -109,3 +109,55 @@ def test_build_net_rejects_unknown_and_bad_config() -> None:
         NetConfig(lag_d1=0)
     with pytest.raises(ValueError, match="graph_activation"):
         NetConfig(graph_activation="gelu")
+
+
+# ----------------------------------------------------------------------------- compiled LSTM cell
+@pytest.mark.parametrize("n_in,hidden,layers", [(1, 1, 1), (5, 16, 1), (33, 24, 2), (8, 7, 3)])
+def test_lstm_cell_equals_torch_lstm_on_random_inputs(n_in: int, hidden: int, layers: int) -> None:
+    """The generic compiled cell (input vector -> h, c) against nn.LSTM: float64 to 1e-12, the
+    float32 module to 1e-5, over 50 steps of random inputs (any input width)."""
+    from myocollab.force.nets import lstm_cell
+
+    torch.manual_seed(n_in * 100 + hidden)
+    lstm = torch.nn.LSTM(n_in, hidden, num_layers=layers)
+    xs = torch.randn(50, 1, n_in) * 2.0
+    with torch.no_grad():
+        y32, _ = lstm(xs)
+        y64, _ = lstm.double()(xs.double())
+    p = {k: v.detach().numpy().astype(np.float64) for k, v in lstm.named_parameters()}
+    ws = [np.ascontiguousarray(np.concatenate([p[f"weight_ih_l{i}"], p[f"weight_hh_l{i}"]], axis=1)) for i in range(layers)]
+    bs = [p[f"bias_ih_l{i}"] + p[f"bias_hh_l{i}"] for i in range(layers)]
+    state = [(np.zeros(hidden), np.zeros(hidden)) for _ in range(layers)]
+    out = []
+    for t in range(xs.shape[0]):
+        x = xs[t, 0].double().numpy().copy()
+        for i in range(layers):
+            h, c = state[i]
+            h2, c2 = np.empty(hidden), np.empty(hidden)
+            lstm_cell(ws[i], bs[i], x, h, c, h2, c2)
+            state[i] = (h2, c2)
+            x = h2
+        out.append(x)
+    got = np.array(out)
+    np.testing.assert_allclose(got, y64[:, 0].numpy(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got, y32[:, 0].numpy(), rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("arch", ["aga-tgnn", "aga-tgnn-literal", "fixed-tgnn"])
+@pytest.mark.parametrize("act", ["relu", "tanh", "elu", "identity"])
+@pytest.mark.parametrize("n_angles", [0, 2])
+def test_compiled_graph_encoder_equals_numpy_encoder(arch: str, act: str, n_angles: int) -> None:
+    cfg = NetConfig(lag_d1=4, hidden_size=5, graph_dim=3, aga_hidden=6, num_layers=1, graph_activation=act)
+    torch.manual_seed(2)
+    net = build_net(arch, 4, n_angles, 2, cfg).double().eval()
+    with torch.no_grad():
+        for p in net.parameters():
+            p.add_(0.5 * torch.randn_like(p))
+    st = NumpyStep(net)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        lag, ang = rng.standard_normal((4, 4)) * 3, rng.standard_normal(n_angles) * 3
+        np.testing.assert_allclose(st._encode_compiled(lag, ang), st.encode(lag, ang), rtol=1e-14, atol=1e-14)
+    lag[1, 2] = np.nan  # a NaN reaches the same outputs in both forms
+    with np.errstate(invalid="ignore"):
+        np.testing.assert_array_equal(np.isnan(st._encode_compiled(lag, ang)), np.isnan(st.encode(lag, ang)))

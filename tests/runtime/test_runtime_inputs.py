@@ -162,3 +162,23 @@ def test_sample_hold_fast_path_equals_the_general_rule(sizes: list[int], seed: i
         for i, ti in enumerate(te):
             j = max(int(np.searchsorted(tt, ti, side="right")) - 1, 0)
             np.testing.assert_array_equal(got[i], all_x[j])
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(0.0, 0.02), min_size=1, max_size=30), st.booleans())
+def test_array_source_rows_equal_the_modular_rule(steps: list[float], loop: bool) -> None:
+    """Rows delivered (views or gathers) are samples[i % n] for the due indices i, in order."""
+    clock = FakeClock()
+    x = np.arange(37 * 2, dtype=float).reshape(37, 2)
+    src = ArraySource(x, 1000.0, clock, 0.0, loop=loop)
+    got_i: list[float] = []
+    rows: list[np.ndarray] = []
+    for dt in steps:
+        clock.advance(dt)
+        ch = src.pull()
+        got_i += np.round(ch.timestamps * 1000.0).tolist()
+        rows += list(ch.samples)
+    idx = np.array(got_i, dtype=int)
+    assert np.all(np.diff(idx) == 1) and (idx.size == 0 or idx[0] == 0)
+    if idx.size:
+        np.testing.assert_array_equal(np.array(rows), x[idx % 37])

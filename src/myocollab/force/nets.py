@@ -33,13 +33,14 @@ angles as section 4.3 says ("both models directly couple EMG and angle signals")
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import torch
-from scipy.special import expit as _expit
 from torch import nn
 
 from myocollab.force.config import NetConfig
+from myocollab.jit import kernel
 
 #: One (h, c) pair per LSTM layer, each of shape (hidden,).
 State = list[tuple[torch.Tensor, torch.Tensor]]
@@ -316,6 +317,7 @@ class NumpyStep:
         self.w_f = p["head.weight"]
         self.b_f = p["head.bias"]
         self.hidden = self.cfg.hidden_size
+        self._cell: Any = lstm_cell  # compiles on first use; warm_up() binds the compiled one
         acts: dict[str, Callable[[np.ndarray], np.ndarray]] = {
             "relu": lambda z: np.maximum(z, 0.0),
             "tanh": np.tanh,
@@ -334,6 +336,19 @@ class NumpyStep:
                 self.n_nodes = int(round(np.sqrt(p["aga.l3.bias"].shape[0])))
         elif self.arch == "fixed-tgnn":
             self.static = _row_softmax(p["adj.static_logits"])
+        # the graph encoders run compiled (_graph_encode); the others are one slice/concatenation
+        self._graph = self.arch in ("aga-tgnn", "aga-tgnn-literal", "fixed-tgnn")
+        self._with_ang = self.arch != "aga-tgnn-literal"
+        self._act_code = ("relu", "tanh", "elu", "identity").index(self.cfg.graph_activation)
+        self._graph_kernel: Any = _graph_encode
+        self._empty1, self._empty2 = np.zeros(0), np.zeros((0, 0))
+        self._no_adj = np.zeros((0, 0))
+        if self.static is not None:
+            self.static = np.ascontiguousarray(self.static)
+        if self.mlp is not None:
+            self.mlp = [(np.ascontiguousarray(w), np.ascontiguousarray(b)) for w, b in self.mlp]
+        if self.w_g is not None:
+            self.w_g = np.ascontiguousarray(self.w_g)
 
     def adjacency(self, ang: np.ndarray) -> np.ndarray:
         if self.static is not None:
@@ -368,18 +383,134 @@ class NumpyStep:
     def step(
         self, lag: np.ndarray, ang: np.ndarray, state: list[tuple[np.ndarray, np.ndarray]]
     ) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
-        """One step: lag (C, d1), ang (A,), state -> (force (K,) normalised, new state)."""
-        x = self.encode(lag, ang)
-        hsz = self.hidden
+        """One step: lag (C, d1), ang (A,), state -> (force (K,) normalised, new state).
+
+        The LSTM layers run in the compiled :func:`lstm_cell` (equal to ``nn.LSTM`` to ~1e-15 in
+        float64; tested), whatever the encoder puts into the LSTM input vector.
+        """
+        x = self._encode_compiled(lag, ang) if self._graph else np.ascontiguousarray(self.encode(lag, ang), dtype=np.float64)
+        cell = self._cell
         new = []
         for (w, b), (h, c) in zip(self.layers, state, strict=True):
-            gates = w @ np.concatenate((x, h)) + b
-            sig = _expit(gates)
-            c = sig[hsz : 2 * hsz] * c + sig[:hsz] * np.tanh(gates[2 * hsz : 3 * hsz])
-            h = sig[3 * hsz :] * np.tanh(c)
-            new.append((h, c))
-            x = h
+            h_new, c_new = np.empty(self.hidden), np.empty(self.hidden)
+            cell(w, b, x, h, c, h_new, c_new)
+            new.append((h_new, c_new))
+            x = h_new
         return self.w_f @ x + self.b_f, new
+
+    def _encode_compiled(self, lag: np.ndarray, ang: np.ndarray) -> np.ndarray:
+        """:meth:`encode` of the graph networks in one compiled call (equal to it to ~1e-15; tested)."""
+        c, d1 = lag.shape
+        n_g = self.w_g.shape[1]
+        out = np.empty(c * n_g + (ang.shape[0] if self._with_ang else 0))
+        lag = np.ascontiguousarray(lag, dtype=np.float64)
+        ang = np.ascontiguousarray(ang, dtype=np.float64)
+        if self.mlp is not None:
+            (w1, b1), (w2, b2), (w3, b3) = self.mlp
+            self._graph_kernel(True, w1, b1, w2, b2, w3, b3, self._no_adj, self.cfg.logit_relu, ang, lag,
+                               self.w_g, self._act_code, self._with_ang, out)
+        else:
+            e = self._empty2
+            self._graph_kernel(False, e, self._empty1, e, self._empty1, e, self._empty1, self.static,
+                               self.cfg.logit_relu, ang, lag, self.w_g, self._act_code, self._with_ang, out)
+        return out
+
+    def warm_up(self) -> None:
+        """Compile (or load from the on-disk cache) the kernels now, not in the first step."""
+        self._cell = lstm_cell.compiled()
+        self._graph_kernel = _graph_encode.compiled()
+
+
+@kernel
+def _graph_encode(
+    use_mlp: bool,
+    w1: np.ndarray,
+    b1: np.ndarray,
+    w2: np.ndarray,
+    b2: np.ndarray,
+    w3: np.ndarray,
+    b3: np.ndarray,
+    static: np.ndarray,
+    logit_relu: bool,
+    ang: np.ndarray,
+    lag: np.ndarray,
+    w_g: np.ndarray,
+    act: int,
+    with_ang: bool,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled by numba (tested against NumpyStep.encode)
+    """LSTM input of a graph network, :meth:`NumpyStep.encode` in one call: the adjacency
+    (Eq. 5-7 from the angles through the MLP, or the static one), ``act(A @ lag @ W_g)``
+    flattened row-major, then the angles when ``with_ang``. ``act``: 0 relu, 1 tanh, 2 elu,
+    3 identity. Same operations and order as the numpy form (matrix products by BLAS)."""
+    if use_mlp:
+        n = int(round(np.sqrt(b3.shape[0])))
+        z1 = np.maximum(np.dot(w1, ang) + b1, 0.0)
+        z2 = np.maximum(np.dot(w2, z1) + b2, 0.0)
+        z3 = np.dot(w3, z2) + b3
+        if logit_relu:
+            z3 = np.maximum(z3, 0.0)
+        e = np.exp(z3 - z3.max()).reshape(n, n)
+        adj = np.empty((n, n))
+        for r in range(n):
+            s = 0.0
+            for k in range(n):
+                s += e[r, k]
+            for k in range(n):
+                adj[r, k] = e[r, k] / s
+    else:
+        adj = static
+    m = np.dot(np.dot(adj, lag), w_g)
+    rows, cols = m.shape
+    for r in range(rows):
+        for k in range(cols):
+            v = m[r, k]
+            if act == 0:
+                v = 0.0 if v < 0.0 else v  # NaN propagates, as np.maximum
+            elif act == 1:
+                v = np.tanh(v)
+            elif act == 2:
+                v = v if v > 0.0 else np.expm1(v)
+            out[r * cols + k] = v
+    if with_ang:
+        base = rows * cols
+        for k in range(ang.shape[0]):
+            out[base + k] = ang[k]
+
+
+@kernel
+def lstm_cell(
+    w: np.ndarray, b: np.ndarray, x: np.ndarray, h: np.ndarray, c: np.ndarray, h_out: np.ndarray, c_out: np.ndarray
+) -> None:  # pragma: no cover - compiled by numba (tested against nn.LSTM)
+    """One step of a generic LSTM layer (PyTorch's gate order i, f, g, o), batch 1, float64.
+
+    Parameters
+    ----------
+    w : ndarray, shape (4H, I + H)
+        ``[W_ih | W_hh]`` of the layer.
+    b : ndarray, shape (4H,)
+        ``b_ih + b_hh``.
+    x : ndarray, shape (I,)
+        The layer's input vector (any I).
+    h, c : ndarray, shape (H,)
+        Previous hidden and cell state.
+    h_out, c_out : ndarray, shape (H,)
+        Receive the new state (may not alias ``h``/``c``).
+    """
+    n_in = x.shape[0]
+    hsz = h.shape[0]
+    xh = np.empty(n_in + hsz)
+    xh[:n_in] = x
+    xh[n_in:] = h
+    g = np.dot(w, xh)  # BLAS gemv, as numpy's ``w @ [x; h]``
+    g += b
+    for j in range(hsz):
+        i_g = 1.0 / (1.0 + np.exp(-g[j]))
+        f_g = 1.0 / (1.0 + np.exp(-g[hsz + j]))
+        o_g = 1.0 / (1.0 + np.exp(-g[3 * hsz + j]))
+        cj = f_g * c[j] + i_g * np.tanh(g[2 * hsz + j])
+        c_out[j] = cj
+        h_out[j] = o_g * np.tanh(cj)
 
 
 def _row_softmax(z: np.ndarray) -> np.ndarray:

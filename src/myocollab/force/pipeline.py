@@ -9,6 +9,7 @@ saved with the model.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -204,6 +205,8 @@ def check_finite(
     x: np.ndarray, what: str, names: tuple[str, ...], t: np.ndarray | None, label: str
 ) -> None:
     """Raise ``ValueError`` naming the first sample and column of ``x`` that is NaN or inf."""
+    if math.isfinite(float(np.sum(x))):  # fast path (no temporary): a finite sum has no NaN/inf
+        return
     bad = ~np.isfinite(x)
     if bad.any():
         row, col = (int(v) for v in np.argwhere(bad)[0])

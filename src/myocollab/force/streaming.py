@@ -69,6 +69,16 @@ class StreamingForceEstimator:
         self._last = np.zeros(self.spec.n_forces)
         self.steps = 0
 
+    def warm_up(self) -> None:
+        """Run one model step on zeros, then :meth:`reset`: compiled kernels (features, LSTM cell)
+        are compiled or loaded from their cache now, not in the first cycle of an online loop."""
+        stepper = getattr(self.model, "stepper", None)
+        if hasattr(stepper, "warm_up"):
+            stepper.warm_up()
+        q = self.spec.decimation
+        self.update_all(np.zeros((q, self.spec.n_channels)), np.zeros((q, self.spec.n_angles)) if self.spec.n_angles else None)
+        self.reset()
+
     def update_all(self, emg: np.ndarray, angles: np.ndarray | None = None) -> np.ndarray:
         """Consume a chunk; return every model-step estimate it completed.
 

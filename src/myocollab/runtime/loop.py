@@ -298,7 +298,7 @@ class OnlineLoop:
         self._classify_into: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = getattr(
             owner, "classify_into", None
         )
-        for obj in (owner, controller):
+        for obj in (owner, controller, force_source):
             warm = getattr(obj, "warm_up", None)
             if callable(warm):
                 warm()

@@ -128,10 +128,12 @@ class ArraySource:
             due = min(due, self.samples.shape[0])
         if due <= self._next:
             return Chunk.empty(self.n_channels)
-        idx = np.arange(self._next, due)
+        start, n = self._next, self.samples.shape[0]
         self._next = due
-        rows = self.samples[idx % self.samples.shape[0]]
-        return Chunk(rows, self.t0_s + idx / self.fs_hz)
+        ts = self.t0_s + np.arange(start, due) / self.fs_hz
+        if start // n == (due - 1) // n:  # no wrap-around inside the chunk: a view, no gather
+            return Chunk(self.samples[start % n : (due - 1) % n + 1], ts)
+        return Chunk(self.samples[np.arange(start, due) % n], ts)
 
     def close(self) -> None:
         pass

@@ -22,7 +22,7 @@ class LatencyHistogram:
     def __init__(self) -> None:
         n_dec = np.log10(self.HI_S / self.LO_S)
         self.edges_s = self.LO_S * 10.0 ** (np.arange(int(n_dec * self.PER_DECADE) + 1) / self.PER_DECADE)
-        self.counts = np.zeros(self.edges_s.shape[0] + 1, dtype=np.int64)
+        self._counts = [0] * (self.edges_s.shape[0] + 1)  # a list: += 1 on an int is ~10x cheaper
         self._edges = self.edges_s.tolist()  # Python floats: indexing them costs ~20 ns, numpy's ~100 ns
         self.n = 0
         self.total_s = 0.0
@@ -31,12 +31,21 @@ class LatencyHistogram:
 
     def add(self, dt_s: float) -> None:
         """Count one duration (s); negative values count as 0."""
-        dt = max(0.0, float(dt_s))
-        self.counts[self._bin(dt)] += 1
+        dt = float(dt_s)
+        if not dt > 0.0:
+            dt = 0.0
+        self._counts[self._bin(dt)] += 1
         self.n += 1
         self.total_s += dt
-        self.max_s = max(self.max_s, dt)
-        self.min_s = min(self.min_s, dt)
+        if dt > self.max_s:
+            self.max_s = dt
+        if dt < self.min_s:
+            self.min_s = dt
+
+    @property
+    def counts(self) -> np.ndarray:
+        """Samples per bin, shape (len(edges_s) + 1,): bin ``i`` holds ``edges_s[i-1] < dt <= edges_s[i]``."""
+        return np.asarray(self._counts, dtype=np.int64)
 
     def _bin(self, dt: float) -> int:
         """``np.searchsorted(edges_s, dt, side="left")`` (the number of edges below ``dt``), from a
