@@ -47,9 +47,10 @@ class DemoConfig:
         Training seeds per force model (mean +- std in Tables 2-3).
     force_epochs : int
         Epoch cap per force model (early stopping may end sooner).
-    force_max_train_s : float
-        Wall-clock cap per neural training run, s (keeps the full demo within its time budget;
-        the force comparison in ``docs/results`` trains without it).
+    force_max_train_s : float or None
+        Optional wall-clock cap per neural training run, s. Default None: the epoch budget alone
+        (``force_epochs`` with early stopping), the same for every model, so results do not
+        depend on machine load (a cap penalises the slowest model).
     n_demos : int
         Leader-follower demonstrations for the skill criteria.
     trials : int
@@ -75,7 +76,7 @@ class DemoConfig:
     test_s: float = 120.0
     force_seeds: int = 3
     force_epochs: int = 30
-    force_max_train_s: float = 20.0
+    force_max_train_s: float | None = None
     n_demos: int = 10
     trials: int = 30
     control_budget: str = "quick"
@@ -101,7 +102,7 @@ class DemoConfig:
     def quick_config(cls, seed: int = 0, arm: str = "light") -> DemoConfig:
         """The <= 3-minute protocol that CI runs."""
         return cls(quick=True, seed=seed, participants=1, train_s=60.0, test_s=30.0, force_seeds=1,
-                   force_epochs=4, force_max_train_s=6.0, n_demos=3, trials=4, control_budget="smoke",
+                   force_epochs=4, n_demos=3, trials=4, control_budget="smoke",
                    arm=arm, estimated_trials=1)
 
 
@@ -218,7 +219,7 @@ def stage_force(stage_dir: Path, cfg: dict[str, Any], upstream: dict[str, dict[s
         first = k == 0
         result = run_force_compare(train, test, pdir, seeds=seeds if first else seeds[:1],
                                    models=None if first else ["aga-tgnn"],  # type: ignore[arg-type]
-                                   epochs=int(cfg["force_epochs"]), max_train_s=float(cfg["force_max_train_s"]),
+                                   epochs=int(cfg["force_epochs"]), max_train_s=None if cfg["force_max_train_s"] is None else float(cfg["force_max_train_s"]),
                                    progress=True, figures=first,
                                    label=f"simulated participant {pseed}")
         models[pseed] = str((pdir / "models" / "aga-tgnn").relative_to(run_dir))

@@ -154,11 +154,13 @@ def run_force_compare(
     selection: dict[str, Any] = {}
     for name in models:
         hp: dict[str, Any] = dict(hyper.get(name, {}))
+        reuse: dict[int, tuple[Any, float]] = {}
         if hp_grid and name not in DETERMINISTIC:
-            chosen, tried = _select_on_validation(name, train, hp, hp_grid, int(list(seeds)[0]), epochs,
-                                                  max_train_s, feature_config)
+            chosen, tried, best_est, best_s = _select_on_validation(name, train, hp, hp_grid, int(list(seeds)[0]),
+                                                                    epochs, max_train_s, feature_config)
             hp.update(chosen)
             selection[name] = {"chosen": chosen, "tried": tried}
+            reuse[int(list(seeds)[0])] = (best_est, best_s)  # the first seed's fit of the chosen setting
         if feature_config is not None:
             hp["feature_config"] = feature_config
         if name not in DETERMINISTIC:
@@ -169,10 +171,14 @@ def run_force_compare(
         run_seeds = list(seeds)[:1] if name in DETERMINISTIC else list(seeds)
         per_seed, seconds, infos = [], [], []
         for seed in run_seeds:
-            est = make_estimator(name, seed=int(seed), **hp)
-            t0 = time.perf_counter()
-            est.fit([train], progress=progress)
-            seconds.append(time.perf_counter() - t0)
+            if int(seed) in reuse:
+                est, fit_s = reuse[int(seed)]
+                seconds.append(fit_s)
+            else:
+                est = make_estimator(name, seed=int(seed), **hp)
+                t0 = time.perf_counter()
+                est.fit([train], progress=progress)
+                seconds.append(time.perf_counter() - t0)
             pred = est.predict(test)
             truth = est.normalised_inputs(test, need_force=True)[0].force
             assert truth is not None
@@ -352,9 +358,14 @@ def _select_on_validation(
     epochs: int | None,
     max_train_s: float | None,
     feature_config: FeatureConfig | None,
-) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """The grid setting with the lowest best validation MSE for ``name`` (seed ``seed``)."""
+) -> tuple[dict[str, Any], list[dict[str, Any]], Any, float]:
+    """The grid setting with the lowest best validation MSE for ``name`` (seed ``seed``).
+
+    Returns the setting, every tried setting's score, and the chosen setting's fitted estimator
+    with its fit time (reused as the first seed's run).
+    """
     tried: list[dict[str, Any]] = []
+    fits: list[tuple[Any, float]] = []
     for params in grid:
         hp = {**base, **params}
         if feature_config is not None:
@@ -367,10 +378,12 @@ def _select_on_validation(
         t0 = time.perf_counter()
         est.fit([train])
         hist = est.fit_info_.get("history", [])
+        fit_s = time.perf_counter() - t0
         tried.append({"params": dict(params), "best_val_mse": float(min(h["val_mse"] for h in hist)),
-                      "best_epoch": est.fit_info_.get("best_epoch"), "seconds": time.perf_counter() - t0})
-    best = min(tried, key=lambda r: float(r["best_val_mse"]))
-    return dict(best["params"]), tried
+                      "best_epoch": est.fit_info_.get("best_epoch"), "seconds": fit_s})
+        fits.append((est, fit_s))
+    k = min(range(len(tried)), key=lambda i: float(tried[i]["best_val_mse"]))
+    return dict(tried[k]["params"]), tried, fits[k][0], fits[k][1]
 
 
 def _winner(results: dict[str, Any]) -> dict[str, Any]:

@@ -91,14 +91,14 @@ class TrainingConfig:
         Seeds weight initialisation and window shuffling (no global RNG is touched).
     """
 
-    epochs: int = 80
-    batch_size: int = 16
+    epochs: int = 60
+    batch_size: int = 64
     window_s: float = 2.0
     stride_s: float = 1.0
     learning_rate: float = 3e-3
     weight_decay: float = 0.0
     val_fraction: float = 0.15
-    patience_epochs: int = 12
+    patience_epochs: int = 8
     smooth_lambda: float = 1e-4
     grad_clip: float = 1.0
     max_train_s: float | None = None
