@@ -49,6 +49,107 @@ def per_call_us(fn: Callable[[], object], calls: int, repeats: int) -> dict[str,
     return {"best_wall_us": min(wall), "median_wall_us": statistics.median(wall), "best_cpu_us": min(cpu)}
 
 
+def _pct(fn: Callable[[], object], n: int) -> dict[str, float]:
+    for _ in range(200):
+        fn()
+    ts = np.empty(n)
+    for i in range(n):
+        t0 = time.perf_counter()
+        fn()
+        ts[i] = time.perf_counter() - t0
+    ts *= 1e6
+    return {"p50_us": float(np.percentile(ts, 50)), "p99_us": float(np.percentile(ts, 99)), "n": n}
+
+
+def bench_force_step(n: int) -> dict[str, object]:
+    """AGA-TGNN step: compiled (the package's), plain numpy (the previous NumpyStep), torch eager, ONNX Runtime."""
+    import tempfile
+
+    import torch
+    from scipy.special import expit
+
+    from myocollab.force.export import OnnxForceModel, export_onnx
+    from myocollab.force.registry import make_estimator
+    from myocollab.force.streaming import StreamingForceEstimator
+    from myocollab.sim.participant import Participant
+
+    torch.set_num_threads(1)
+    rec = Participant(0).simulate_session(30.0, 0)
+    est = make_estimator("aga-tgnn", epochs=1).fit(rec)
+    st = est.stepper
+    st.warm_up()
+    d, c, a = est.history_len, est.spec_.n_channels, est.spec_.n_angles
+    rng = np.random.default_rng(0)
+    e_hist, a_hist = rng.standard_normal((d, c)), rng.standard_normal((d, a))
+    lag, ang = np.ascontiguousarray(e_hist.T), a_hist[-1].copy()
+
+    def numpy_step(state: list) -> tuple:  # type: ignore[type-arg]
+        """The previous NumpyStep.step: numpy encoder and LSTM (the plain-numpy reference)."""
+        x = st.encode(lag, ang)
+        hsz, new = st.hidden, []
+        for (w, b), (h, cc) in zip(st.layers, state, strict=True):
+            g = w @ np.concatenate((x, h)) + b
+            sig = expit(g)
+            cc = sig[hsz : 2 * hsz] * cc + sig[:hsz] * np.tanh(g[2 * hsz : 3 * hsz])
+            h = sig[3 * hsz :] * np.tanh(cc)
+            new.append((h, cc))
+            x = h
+        return st.w_f @ x + st.b_f, new
+
+    net32, net64 = est.net_.eval(), est.net64
+    lt, at = torch.from_numpy(lag).float(), torch.from_numpy(ang).float()
+    s32 = net32.init_state()
+
+    def torch_step() -> object:
+        with torch.inference_mode():
+            return net32.step(lt, at, s32)
+
+    # agreement over a random sequence of steps, state carried
+    s_np, s_t64, s_t32 = st.init_state(), net64.init_state(), net32.init_state()
+    d64 = d32 = 0.0
+    check = 200
+    for _ in range(check):
+        lg, an = rng.standard_normal((c, lag.shape[1])), rng.standard_normal(a)
+        y, s_np = st.step(lg, an, s_np)
+        with torch.inference_mode():
+            y64, s_t64 = net64.step(torch.from_numpy(lg), torch.from_numpy(an), s_t64)
+            y32, s_t32 = net32.step(torch.from_numpy(lg).float(), torch.from_numpy(an).float(), s_t32)
+        d64 = max(d64, float(np.abs(y - y64.numpy()).max()))
+        d32 = max(d32, float(np.abs(y - y32.numpy()).max()))
+    s0 = st.init_state()
+    rows: dict[str, dict[str, float]] = {
+        "compiled NumpyStep.step (numba encoder + LSTM cell)": _pct(lambda: st.step(lag, ang, s0), n),
+        "plain numpy step (previous NumpyStep)": _pct(lambda: numpy_step(s0), n),
+        "torch eager ForceNet.step (float32)": _pct(torch_step, max(n // 3, 200)),
+    }
+    with tempfile.TemporaryDirectory() as tmp:
+        sub = Path(tmp) / "model"
+        export_onnx(est, sub)
+        om = OnnxForceModel.load(sub)
+        so = om.init_state()
+        rows["ONNX Runtime step"] = _pct(lambda: om.step_normalised(e_hist, a_hist, so), n)
+    sfe = StreamingForceEstimator(est)
+    sfe.warm_up()
+    q = sfe.spec.decimation
+    k = [0]
+
+    def update() -> object:
+        i = k[0] % (rec.n_samples // q - 1)
+        k[0] += 1
+        return sfe.update(rec.emg[i * q : (i + 1) * q], rec.angles[i * q : (i + 1) * q])
+
+    rows["StreamingForceEstimator.update (one model step)"] = _pct(update, n)
+    return {
+        "model": f"aga-tgnn, hidden {st.hidden}, LSTM input {st.layers[0][0].shape[1] - st.hidden}, "
+        f"{len(st.layers)} layer(s), lag {lag.shape[1]}",
+        "decimation": q,
+        "rows": rows,
+        "check_steps": check,
+        "max_abs_diff_vs_torch64": d64,
+        "max_abs_diff_vs_torch32": d32,
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
@@ -103,6 +204,7 @@ def main() -> None:
         rows[name] = {"kernel": a, "reference": b, "speedup_best_cpu": b["best_cpu_us"] / a["best_cpu_us"]}
         print(f"{name}: {a['best_cpu_us']:.2f} us vs reference {b['best_cpu_us']:.2f} us ({rows[name]['speedup_best_cpu']:.1f}x)")
     sv = per_call_us(lambda: sanitize_velocity(f, 0.02), calls, reps)
+    force = bench_force_step(400 if args.quick else 3000)
     load1 = os.getloadavg()
     cmd = "nice -n 5 .venv/bin/python benchmarks/bench_kernels.py" + (" --quick" if args.quick else "")
     res = {
@@ -114,6 +216,7 @@ def main() -> None:
         "gpril_samples_per_model": BUDGETS["quick"].gpril_samples_per_model,
         "rows": rows,
         "sanitize_velocity_us": sv,
+        "aga_tgnn_step": force,
     }
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "bench_kernels.json").write_text(json.dumps(res, indent=2) + "\n")
@@ -142,6 +245,25 @@ def main() -> None:
         "",
         f"`myocollab.safety.sanitize_velocity` on a 3-vector (called by every controller and by the safety layer): "
         f"{sv['best_cpu_us']:.2f} us CPU best, {sv['median_wall_us']:.2f} us wall median.",
+        "",
+        f"## AGA-TGNN batch-1 streaming step ({force['model']})",
+        "",
+        "Per-call latency percentiles over consecutive calls (wall time, us). `model step` = one "
+        "`step_normalised` (encoder + LSTM + head); `update` = `StreamingForceEstimator.update` with the "
+        f"{force['decimation']} raw EMG samples of one model step (features, decimation, normalisers, step). "
+        "Target: update p99 <= 30 us.",
+        "",
+        "| implementation | p50 us | p99 us | ratio to torch eager (p50) |",
+        "| --- | ---: | ---: | ---: |",
+    ]
+    t50 = force["rows"]["torch eager ForceNet.step (float32)"]["p50_us"]
+    for name, r in force["rows"].items():
+        md.append(f"| {name} | {r['p50_us']:.1f} | {r['p99_us']:.1f} | {t50 / r['p50_us']:.1f}x |")
+    md += [
+        "",
+        f"Largest difference of the compiled step from torch (float64 net) over {force['check_steps']} random "
+        f"steps: {force['max_abs_diff_vs_torch64']:.1e}; from the float32 torch module: "
+        f"{force['max_abs_diff_vs_torch32']:.1e} (normalised force units).",
         "",
     ]
     (OUT / "bench_kernels.md").write_text("\n".join(md))

@@ -22,6 +22,7 @@ import argparse
 import json
 import os
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -38,12 +39,57 @@ from myocollab.runtime.sources import ArraySource
 REPO = Path(__file__).resolve().parents[1]
 
 
-def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classify: bool = True) -> dict[str, object]:  # type: ignore[no-untyped-def]
+class _NumpyADC:
+    """ADC computed in plain numpy (Eq. 28 as ``AdaptiveAdmittanceController.gains``): the reference."""
+
+    def __init__(self, adc) -> None:  # type: ignore[no-untyped-def]
+        self.adc = adc
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, f: np.ndarray, df: np.ndarray) -> np.ndarray:
+        from myocollab.safety import sanitize_velocity
+
+        kp, kd = self.adc.gains(f)
+        return sanitize_velocity((kp * f + kd * df / self.adc.cycle_s) / 1000.0, self.adc.v_max_m_s).velocity_m_s
+
+
+def _numpy_classifier(fmax: float, dfmax: float):  # type: ignore[no-untyped-def]
+    from myocollab.control.fuzzy import SubMotion, sub_motion_scores
+
+    def classify(f: np.ndarray, df: np.ndarray) -> np.ndarray:
+        z = sub_motion_scores(f, df, fmax, dfmax)
+        out = np.argmax(z, axis=1)
+        out[z.sum(axis=1) <= 0.0] = SubMotion.FA
+        return out
+
+    return classify
+
+
+def _numpy_lstm_cell(w, b, x, h, c, h_out, c_out) -> None:  # type: ignore[no-untyped-def]
+    """The previous NumpyStep LSTM arithmetic (numpy), with the compiled cell's signature."""
+    from scipy.special import expit
+
+    hsz = h.shape[0]
+    g = w @ np.concatenate((x, h)) + b
+    sig = expit(g)
+    c_out[:] = sig[hsz : 2 * hsz] * c + sig[:hsz] * np.tanh(g[2 * hsz : 3 * hsz])
+    h_out[:] = sig[3 * hsz :] * np.tanh(c_out)
+
+
+def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classify: bool = True,  # type: ignore[no-untyped-def]
+             reference: bool = False) -> dict[str, object]:
     from myocollab.force.streaming import StreamingForceEstimator
 
     clock = PerfClock()
     t0 = clock.now() + 0.01
     ctrl, classifier = build_controller(ControllerConfig(), cycle_s, 0.02)
+    if reference:  # the same loop with the fuzzy classifier, ADC and the model step in plain numpy
+        cc = ControllerConfig()
+        ctrl, classifier = _NumpyADC(ctrl), _numpy_classifier(cc.force_max_n, cc.dforce_max_n)
+        if model is not None and hasattr(model, "stepper"):
+            model.stepper._graph, model.stepper._cell = False, _numpy_lstm_cell
     force_stream = ArraySource(rec.force, rec.fs_hz, clock, t0, "force", loop=True) if force_kind == "stream" else None
     loop = OnlineLoop(
         emg=ArraySource(rec.emg, rec.fs_hz, clock, t0, "emg", loop=True),
@@ -63,12 +109,19 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         comp.append(result.record.compute_s)
         stage.append(np.diff(result.record.t_stage_s))
 
-    clock.sleep_until(t0)
+    clock.sleep_until(t0 + 0.05)  # after the kernels' warm-up in the loop's constructor
+    t_start = clock.now()
+    for src in loop.streams.values():  # start the paced sources now
+        if isinstance(src, ArraySource):
+            src.t0_s = t_start
     stats = loop.run(duration_s=seconds, on_cycle=on_cycle)
+    if reference and model is not None and hasattr(model, "stepper"):
+        model._stepper = None  # a fresh (compiled) stepper for later cases
     c = np.array(comp[1:]) * 1e3  # the first cycle carries start-up effects
     st = np.array(stage[1:]) * 1e3
+    label = force_kind if classify else f"{force_kind} (no fuzzy classifier)"
     return {
-        "force": force_kind if classify else f"{force_kind} (no fuzzy classifier)",
+        "force": label + (" [plain-numpy stages: reference]" if reference else ""),
         "cycle_ms": cycle_s * 1e3,
         "cycles": stats.cycles,
         "deadline_misses": stats.deadline_misses,
@@ -89,8 +142,12 @@ def main() -> None:
     ap.add_argument("--seconds-50ms", type=float, default=30.0)
     ap.add_argument("--seconds-1ms", type=float, default=10.0)
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results" / "runtime_bench")
+    ap.add_argument("--cases", default="stream,fos,aga-tgnn,stream-noclf,aga-tgnn-reference",
+                    help="Comma-separated subset of stream, fos, aga-tgnn, stream-noclf, aga-tgnn-reference.")
+    ap.add_argument("--cycles", default="50,1", help="Cycle lengths to run, ms (comma-separated, of 50 and 1).")
     args = ap.parse_args()
     torch.set_num_threads(1)
+    load0 = os.getloadavg()
     from myocollab.force.registry import make_estimator
     from myocollab.sim.participant import Participant
 
@@ -103,21 +160,28 @@ def main() -> None:
         models[name] = make_estimator(name, **hp).fit(train)
         fit_s[name] = time.perf_counter() - t
     cases = []
-    plan = [(kind, model, True) for kind, model in models.items()] + [("stream", None, False)]
-    for kind, model, classify in plan:
-        for cycle_s, seconds in ((0.05, args.seconds_50ms), (0.001, args.seconds_1ms)):
-            res = run_case(test, kind, model, cycle_s, seconds, classify)
+    wanted = args.cases.split(",")
+    plan = [(kind, model, True, False) for kind, model in models.items() if kind in wanted]
+    if "stream-noclf" in wanted:
+        plan.append(("stream", None, False, False))
+    if "aga-tgnn-reference" in wanted:
+        plan.append(("aga-tgnn", models["aga-tgnn"], True, True))
+    cycles = [(c, s) for c, s in ((0.05, args.seconds_50ms), (0.001, args.seconds_1ms)) if f"{c * 1e3:g}" in args.cycles.split(",")]
+    for kind, model, classify, ref in plan:
+        for cycle_s, seconds in cycles:
+            res = run_case(test, kind, model, cycle_s, seconds, classify, ref)
             cases.append(res)
             comp = res["compute_ms"]
             assert isinstance(comp, dict)
             print(f"{res['force']:>9} {cycle_s * 1e3:>4.0f} ms: p50 {comp['p50']:.3f} p99 {comp['p99']:.3f} max {comp['max']:.3f} ms, misses {res['deadline_misses']}/{res['cycles']}")
     load = os.getloadavg()
     out = {
-        "command": ".venv/bin/python benchmarks/bench_runtime.py",
+        "command": "nice -n 5 .venv/bin/python benchmarks/bench_runtime.py " + " ".join(sys.argv[1:]),
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "torch_threads": 1, "load_avg_end": load},
         "fit_s": fit_s,
-        "target_p99_ms_at_1ms": 0.5,
+        "target_p99_ms": 0.25,
+        "load_avg_start": load0,
         "cases": cases,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -129,7 +193,11 @@ def main() -> None:
         f"load average at the end {load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}; torch 1 thread).",
         "",
         "Compute latency = cycle start -> velocity command sent (inputs, force, Delta F, fuzzy, ADC, safety, robot).",
-        "In-process sources (no LSL). Target at 1 ms cycles: p99 <= 0.5 ms.",
+        "In-process sources (no LSL). Target (issue 14): p99 <= 0.25 ms at both cycles with AGA-TGNN, "
+        "zero deadline misses in 60 s at 1 ms. The `[plain-numpy stages: reference]` row runs the same loop "
+        "in the same process with the fuzzy classifier, ADC and the model's LSTM step in plain numpy (the "
+        "implementations before the compiled kernels), for a ratio measured under the same load.",
+        f"Load average at the start {load0[0]:.1f}/{load0[1]:.1f}/{load0[2]:.1f}.",
         "",
         "| force source | cycle | cycles | p50 ms | p99 ms | max ms | deadline misses | stage p50 ms: inputs / force / fuzzy / control / safety / send |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -142,6 +210,16 @@ def main() -> None:
             f"| {r['force']} | {r['cycle_ms']:g} ms | {r['cycles']} | {c['p50']:.3f} | {c['p99']:.3f} | {c['max']:.3f} | "
             f"{r['deadline_misses']} | " + " / ".join(f"{s50[k]:.3f}" for k in ("inputs", "force", "classify", "control", "safety", "sent")) + " |"
         )
+    lines.append("")
+    by = {(r["force"], r["cycle_ms"]): r["compute_ms"] for r in cases}
+    for cyc in (50.0, 1.0):
+        new_c, ref_c = by.get(("aga-tgnn", cyc)), by.get(("aga-tgnn [plain-numpy stages: reference]", cyc))
+        if isinstance(new_c, dict) and isinstance(ref_c, dict):
+            lines.append(
+                f"AGA-TGNN at {cyc:g} ms: compute p50 {new_c['p50']:.3f} ms vs {ref_c['p50']:.3f} ms with plain-numpy "
+                f"stages ({ref_c['p50'] / new_c['p50']:.1f}x), p99 {new_c['p99']:.3f} vs {ref_c['p99']:.3f} ms "
+                f"({ref_c['p99'] / new_c['p99']:.1f}x)."
+            )
     lines.append("")
     args.out.with_suffix(".md").write_text("\n".join(lines))
     print("\n".join(lines))

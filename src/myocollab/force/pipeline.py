@@ -205,7 +205,7 @@ def check_finite(
     x: np.ndarray, what: str, names: tuple[str, ...], t: np.ndarray | None, label: str
 ) -> None:
     """Raise ``ValueError`` naming the first sample and column of ``x`` that is NaN or inf."""
-    if math.isfinite(float(np.sum(x))):  # fast path (no temporary): a finite sum has no NaN/inf
+    if math.isfinite(float(np.asarray(x).sum())):  # fast path (no temporary): a finite sum has no NaN/inf
         return
     bad = ~np.isfinite(x)
     if bad.any():
