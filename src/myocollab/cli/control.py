@@ -8,6 +8,7 @@ from typing import Any
 import typer
 
 from myocollab.cli._common import console, fail, seed_everything
+from myocollab.config import EMG_FS_HZ
 
 app = typer.Typer(no_args_is_help=True)
 assembly_app = typer.Typer(no_args_is_help=True)
@@ -215,7 +216,7 @@ def compare(
             cov = cal.coverage["angles"]["outside_any"]
             console.print(f"participant {p}: calibrated in {cal.simulate_s:.0f} s + {cal.train_s:.0f} s of training; "
                           f"{100 * cov:.1f} % of the task's postures outside the calibrated range; model {cal.model_dir}")
-            factories.append(streaming_factory(cal.model_dir, fs_hz=1000.0))
+            factories.append(streaming_factory(cal.model_dir, fs_hz=EMG_FS_HZ))
     with _progress() as progress:
         result = run_assembly_compare(out, trials=trials, participants=participants, budget=train_budget,
                                       seed=seed, include=names, progress=progress,
