@@ -202,7 +202,7 @@ def test_the_env_and_the_runtime_hold_the_same_rule_object() -> None:
 
 def test_evaluation_loop_runs_under_the_rule() -> None:
     """``run_trial`` (Tables 4-5) steps the environment, so its trials obey the same rule."""
-    from myocollab.experiments.assembly_compare import run_trial
+    from myocollab.control.evaluation import run_trial
     from myocollab.sim.assembly.env import default_criteria
 
     cfg = AssemblyConfig(time_limit_s=1.0)
