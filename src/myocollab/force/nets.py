@@ -401,7 +401,7 @@ class NumpyStep:
     def _encode_compiled(self, lag: np.ndarray, ang: np.ndarray) -> np.ndarray:
         """:meth:`encode` of the graph networks in one compiled call (equal to it to ~1e-15; tested)."""
         c, d1 = lag.shape
-        n_g = self.w_g.shape[1]
+        n_g = self.w_g.shape[1]  # type: ignore[union-attr]  # graph models only (w_g set)
         out = np.empty(c * n_g + (ang.shape[0] if self._with_ang else 0))
         lag = np.ascontiguousarray(lag, dtype=np.float64)
         ang = np.ascontiguousarray(ang, dtype=np.float64)

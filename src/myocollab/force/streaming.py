@@ -73,7 +73,7 @@ class StreamingForceEstimator:
         """Run one model step on zeros, then :meth:`reset`: compiled kernels (features, LSTM cell)
         are compiled or loaded from their cache now, not in the first cycle of an online loop."""
         stepper = getattr(self.model, "stepper", None)
-        if hasattr(stepper, "warm_up"):
+        if stepper is not None and hasattr(stepper, "warm_up"):
             stepper.warm_up()
         q = self.spec.decimation
         self.update_all(np.zeros((q, self.spec.n_channels)), np.zeros((q, self.spec.n_angles)) if self.spec.n_angles else None)
