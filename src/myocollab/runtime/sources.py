@@ -351,11 +351,11 @@ class SampleHold:
                 self._t = self._t[-1:]
                 self._x = self._x[-1:]
             return np.repeat(self._x, m, axis=0)
-        idx = np.searchsorted(self._t, t_s, side="right") - 1
-        idx = np.clip(idx, 0, self._t.shape[0] - 1)
+        idx = np.searchsorted(self._t, t_s, side="right") - 1  # <= n - 1 by construction
+        np.maximum(idx, 0, out=idx)
         out = self._x[idx]
-        if t_s.shape[0]:
-            keep_from = int(max(0, min(idx.max(), self._t.shape[0] - 1)))
+        if m:
+            keep_from = int(idx.max())
             self._t = self._t[keep_from:]
             self._x = self._x[keep_from:]
         return out
