@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import typer
 
-from myocollab.cli import assembly, control, data, data_features, demo, force, runtime, simulate, skill  # noqa: F401
+from myocollab.cli import assembly, control, data, data_features, demo, force, runtime, simulate, skill, sweep  # noqa: F401
 
 app = typer.Typer(
     name="myocollab",
@@ -30,6 +30,7 @@ app.add_typer(control.assembly_app, name="assembly", help="Compare controllers o
 app.add_typer(runtime.stream_app, name="stream", help="Publish simulated or recorded data into LSL.")
 app.add_typer(runtime.app, name="runtime", help="Run, replay and inspect the online loop.")
 app.command("demo")(demo.demo)
+app.command("sweep")(sweep.sweep)
 
 
 @app.callback()
