@@ -103,6 +103,7 @@ def test_bad_protocol_and_workstation_fields_are_refused_by_name() -> None:
         "roam_s": {"roam_s": (3.0, 1.0)},
         "roam_probability": {"roam_probability": 1.5},
         "sweep_timeout_s": {"sweep_timeout_s": 0.0},
+        "gentle_push_n": {"gentle_push_n": 0.0},
     }
     from dataclasses import replace
 

@@ -241,7 +241,8 @@ def coverage(
     try:
         if targets:
             rep = recording_coverage(cal, targets)
-            reports.append(("recordings " + ", ".join(p.name for p in against), rep))
+            names = ", ".join(p.name for p in against) if len(against) <= 3 else f"{len(against)} recordings"
+            reports.append(("recordings " + names, rep))
             if rep.angles is not None:
                 target_angles = np.concatenate([t.angles for t in targets if t.angles is not None])
         if task_participant is not None:

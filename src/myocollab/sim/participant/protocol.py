@@ -186,6 +186,11 @@ class Workstation:
         Probability that free roaming follows a hold (otherwise the next sweep does).
     sweep_timeout_s : float
         A sweep that has not reached its waypoint by then ends anyway, s.
+    gentle_push_n : float
+        Weakest push of an isometric hold, N. Hold strengths are log-uniform between this and
+        ``force_max_n`` (the task's fine alignment is done with pushes of a few newtons, so these
+        must be well represented); sweep strengths are uniform in ``force_min_n``-``force_max_n``
+        (moving the handle takes 10-20 N in the task).
     """
 
     start_m: tuple[float, float, float]
@@ -197,6 +202,7 @@ class Workstation:
     roam_s: tuple[float, float] = (10.0, 25.0)
     roam_probability: float = 0.3
     sweep_timeout_s: float = 25.0
+    gentle_push_n: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("start_m", "hole_m"):
@@ -217,6 +223,8 @@ class Workstation:
             raise ValueError(f"Workstation.roam_probability must be in [0, 1], got {self.roam_probability}")
         if not self.sweep_timeout_s > 0:
             raise ValueError(f"Workstation.sweep_timeout_s must be > 0, got {self.sweep_timeout_s}")
+        if not self.gentle_push_n > 0:
+            raise ValueError(f"Workstation.gentle_push_n must be > 0, got {self.gentle_push_n}")
 
     @classmethod
     def peg_in_hole(
@@ -327,11 +335,13 @@ class WorkstationProtocol:
         w = min_jerk((t - self._t0) / self._ramp)
         return self._from + w * (self._to - self._from)
 
-    def _magnitude(self) -> float:
+    def _magnitude(self, low_n: float) -> float:
+        """Hold strength: log-uniform in [low_n, force_max] (gentle pushes, as in fine alignment,
+        as frequent per decade as strong ones), or a rest below 2 N."""
         cfg = self.config
         if self.rng.random() < cfg.rest_probability:
             return float(self.rng.uniform(0.0, 2.0))
-        return float(self.rng.uniform(cfg.force_min_n, cfg.force_max_n))
+        return float(np.exp(self.rng.uniform(np.log(low_n), np.log(cfg.force_max_n))))
 
     def _new_force(self, t: float, direction: np.ndarray, magnitude: float) -> None:
         cfg = self.config
@@ -379,11 +389,11 @@ class WorkstationProtocol:
         rng = self.rng
         if self.activity == "hold":
             d = rng.standard_normal(3)
-            self._new_force(t, d / np.linalg.norm(d), self._magnitude())
+            self._new_force(t, d / np.linalg.norm(d), self._magnitude(self.ws.gentle_push_n))
         else:  # sweep: towards the waypoint, the direction wandering around the way to go
             to_wp = self._waypoint - hand_pos_m
             d = to_wp / max(float(np.linalg.norm(to_wp)), 1e-9) + 0.5 * rng.standard_normal(3)
-            mag = float(rng.uniform(self.config.force_min_n, self.config.force_max_n))
+            mag = float(rng.uniform(self.config.force_min_n, self.config.force_max_n))  # moving: task-like pushes
             self._new_force(t, d / max(float(np.linalg.norm(d)), 1e-9), mag)
 
     def demand(self, t_s: float, hand_pos_m: np.ndarray) -> np.ndarray:
