@@ -174,6 +174,7 @@ def test_ray_executor_matches_local_and_retries_a_lost_worker(reference: SweepRe
     res = run_sweep(_tiny(), tmp_path / "out", RayExecutor(2, env={FAULTS_ENV: str(faults)}), figure=False)
     assert res.ok, res.failed
     assert not (faults / "force__p1__fos.exit").exists()  # the worker died once and Ray re-ran the task
+    assert json.loads((res.out_dir / "run.json").read_text())["node_ips"] == ["127.0.0.1"]  # loopback only
     assert len(list(CellCache(res.cache_dir).cells.iterdir())) == 3
     assert (res.out_dir / "summary.json").read_bytes() == (reference.out_dir / "summary.json").read_bytes()
 
@@ -228,3 +229,30 @@ def test_example_sweep_small(tmp_path: Path) -> None:
     assert summary["complete"] and {r["model"] for r in summary["table3"]} == {"fos", "lstm"}
     assert all(r["n_participants"] == 2 for r in summary["table3"])
     assert (tmp_path / "small" / "figure_participants.png").stat().st_size > 0
+
+
+CTRL_TOML = TINY_TOML.replace('models = ["fos", "lstm"]', 'models = ["fos"]') + """
+[control]
+controllers = ["ADC"]
+force_paths = ["true", "estimated"]
+force_model = "fos"
+budget = "smoke"
+trials = 1
+"""
+
+
+@pytest.mark.slow
+def test_controller_cells_on_both_force_paths(tmp_path: Path) -> None:
+    import tomllib
+
+    spec = parse_sweep_config(tomllib.loads(CTRL_TOML), "ctrl.toml")
+    res = run_sweep(spec, tmp_path / "out", LocalExecutor(2), figure=True)
+    assert res.ok, res.failed
+    rows = {(r["participant"], r["force_path"]): r for r in res.summary["table5"]}
+    assert set(rows) == {("p1", "true"), ("all (1)", "true"), ("p1", "estimated"), ("all (1)", "estimated")}
+    assert rows[("p1", "true")]["summary"]["n_trials"] == 1
+    cache = CellCache(res.cache_dir)
+    est = cache.entry(res.state.cells["ctrl/p1/ADC/estimated/s0"].cell.key)
+    assert est["upstream"] == {"force_model": res.state.cells["force/p1/fos"].cell.key}
+    assert est["result"]["force_path_label"].startswith("estimated")
+    assert "| p1 | ADC | estimated |" in (tmp_path / "out" / "table5.md").read_text()

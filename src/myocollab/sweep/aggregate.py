@@ -59,6 +59,16 @@ def _fmt(s: Mapping[str, Any], digits: int = 3, ci: bool = True) -> str:
     return txt
 
 
+def _fmt_rate(s: Mapping[str, Any]) -> str:
+    """A success rate across participants in percent: mean ± std [95 % CI]."""
+    if s.get("mean") is None:
+        return "n/a"
+    txt = f"{100 * s['mean']:.1f}%"
+    if s.get("std") is not None:
+        txt += f" ± {100 * s['std']:.1f} [{100 * s['ci_low']:.1f}, {100 * s['ci_high']:.1f}]"
+    return txt
+
+
 def _force_tables(spec: SweepSpec, results: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     assert spec.force is not None
     over: list[dict[str, Any]] = []
@@ -252,8 +262,8 @@ def aggregate(
               f"trials; budget '{spec.control.budget}'.\n\n")
         md += _md_table(["Participant", "Controller", "Force path", *[METRIC_LABELS[m] for m in METRICS]],
                         [[r["participant"], r["controller"], r["force_path"],
-                          *[format_stat(r["summary"][m], m) if not r["participant"].startswith("all") or m != "success_rate"
-                            else _fmt(r["summary"][m]) for m in METRICS]] for r in t5])
+                          *[_fmt_rate(r["summary"][m]) if r["participant"].startswith("all") and m == "success_rate"
+                            else format_stat(r["summary"][m], m) for m in METRICS]] for r in t5])
         write_text_atomic(out_dir / "table5.md", md)
         write_text_atomic(out_dir / "table5.csv", _csv(t5, ["participant", "controller", "force_path"], METRICS,
                                                         nested="summary"))

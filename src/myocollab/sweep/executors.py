@@ -17,11 +17,12 @@ cell's result: a cell runs the same function on the same inputs in any worker.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import socket
 import traceback
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -214,6 +215,32 @@ def check_ray_address(address: str, timeout_s: float = 3.0) -> None:
                             "'ray start --head' on that node, or omit --ray-address for a local instance") from exc
 
 
+@contextlib.contextmanager
+def _loopback_node_ip() -> Iterator[None]:
+    """Keep a local Ray instance on 127.0.0.1.
+
+    Ray (2.61 here) turns ``_node_ip_address="127.0.0.1"`` into the machine's reachable address
+    (``ray._private.services.resolve_ip_for_localhost``), and its servers then listen on every
+    interface. While the local instance starts, that resolution is skipped, so the GCS, raylet,
+    object manager and workers bind 127.0.0.1 only (checked in ``run.json``'s ``node_ips`` and
+    in docs/sweeps.md). A Ray without that function is left as it is.
+    """
+    try:
+        from ray._private import services
+    except ImportError:  # pragma: no cover - another Ray layout
+        yield
+        return
+    original = getattr(services, "resolve_ip_for_localhost", None)
+    if original is None:  # pragma: no cover
+        yield
+        return
+    services.resolve_ip_for_localhost = lambda host: host  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        services.resolve_ip_for_localhost = original  # type: ignore[assignment]
+
+
 class RayExecutor:
     """Ray tasks (see the module docstring).
 
@@ -243,6 +270,7 @@ class RayExecutor:
         self._by_key: dict[str, Any] = {}
         self._cells: dict[str, Cell] = {}
         self._started_here = False
+        self.node_ips: list[str] = []
 
     def start(self) -> None:
         try:
@@ -256,8 +284,10 @@ class RayExecutor:
             try:
                 runtime_env = {"env_vars": self.env} if self.env else None
                 if self.address is None:
-                    ray.init(num_cpus=self.workers, include_dashboard=False, _node_ip_address="127.0.0.1",
-                             log_to_driver=False, logging_level=logging.ERROR, runtime_env=runtime_env)
+                    with _loopback_node_ip():
+                        ray.init(num_cpus=self.workers, include_dashboard=False, _node_ip_address="127.0.0.1",
+                                 log_to_driver=False, logging_level=logging.ERROR, runtime_env=runtime_env)
+                    self.node_ips = sorted({str(n.get("NodeManagerAddress")) for n in ray.nodes()})
                 else:
                     ray.init(address=self.address, log_to_driver=False, logging_level=logging.ERROR,
                              runtime_env=runtime_env)
@@ -321,7 +351,8 @@ class RayExecutor:
         self._by_key.clear()
 
     def describe(self) -> dict[str, Any]:
-        d: dict[str, Any] = {"executor": "ray", "address": self.address or "local instance (127.0.0.1)"}
+        d: dict[str, Any] = {"executor": "ray", "address": self.address or "local instance (127.0.0.1)",
+                             "node_ips": self.node_ips}
         if self._ray is not None and self._ray.is_initialized():
             d["cluster_cpus"] = float(self._ray.cluster_resources().get("CPU", 0.0))
             d["nodes"] = len([n for n in self._ray.nodes() if n.get("Alive")])
