@@ -153,6 +153,13 @@ def test_unreachable_or_malformed_ray_address_is_refused() -> None:
         RayExecutor(1, f"127.0.0.1:{port}").start()
 
 
+def test_ray_auto_without_a_cluster_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("ray")
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)  # (assumes no Ray cluster runs on this machine)
+    with pytest.raises(ExecutorError, match="--ray-address auto: cannot connect"):
+        RayExecutor(1, "auto").start()
+
+
 def test_ray_missing_says_how_to_get_it(monkeypatch: pytest.MonkeyPatch) -> None:
     import builtins
 
