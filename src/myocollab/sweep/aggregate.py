@@ -147,7 +147,8 @@ def _csv(rows: list[dict[str, Any]], keys: Sequence[str], metrics: Sequence[str]
     return buf.getvalue()
 
 
-def _figure(spec: SweepSpec, per: list[dict[str, Any]], t5: list[dict[str, Any]], path: Path) -> None:
+def _figure(spec: SweepSpec, per: list[dict[str, Any]], t5: list[dict[str, Any]], force: list[dict[str, Any]],
+            path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -165,15 +166,21 @@ def _figure(spec: SweepSpec, per: list[dict[str, Any]], t5: list[dict[str, Any]]
         width = 0.8 / max(1, len(models))
         for j, model in enumerate(models):
             ys = []
-            for lab in labels:
-                vals = [r["mean_error"]["mean"] for r in per if r["model"] == model and r["participant"] == lab]
-                ys.append(float(np.mean(vals)) if vals else np.nan)
+            xj = x + (j - (len(models) - 1) / 2) * width
+            for i, p in enumerate(spec.participants):
+                # one value per seed: the mean absolute error averaged over axes
+                seeds = [float(np.mean([m["mean_error"] for m in r["metrics"].values()])) for r in force
+                         if r["model"] == model and r["participant"] == p.to_dict()]
+                ys.append(float(np.mean(seeds)) if seeds else np.nan)
+                if len(seeds) > 1:
+                    ax.plot([xj[i]] * len(seeds), seeds, "k.", ms=4)
             name = next(r["display_name"] for r in per if r["model"] == model)
-            ax.bar(x + (j - (len(models) - 1) / 2) * width, ys, width, label=name)
+            ax.bar(xj, ys, width, label=name)
         ax.set_xticks(x, labels)
         ax.set_xlabel("participant")
-        ax.set_ylabel("mean abs. error, mean of axes and seeds (N)")
-        ax.set_title("Force estimation per participant (test session)")
+        ax.set_ylabel("mean abs. error, mean of axes (N)")
+        ax.set_title("Force estimation per participant (test session)\nbar: mean over seeds; dots: each seed",
+                     fontsize=10)
         ax.legend(fontsize=8)
     if t5:
         ax = axes[0][k]
@@ -190,7 +197,7 @@ def _figure(spec: SweepSpec, per: list[dict[str, Any]], t5: list[dict[str, Any]]
         ax.set_xlabel("participant")
         ax.set_ylabel("assembly success rate (%)")
         ax.set_ylim(0, 105)
-        ax.set_title("Controllers per participant (trials of all seeds)")
+        ax.set_title("Controllers per participant\n(trials of all seeds pooled)", fontsize=10)
         ax.legend(fontsize=8)
     fig.tight_layout()
     with atomic_path(path) as tmp:
@@ -269,7 +276,7 @@ def aggregate(
                                                         nested="summary"))
         files += ["table5.md", "table5.csv"]
     if figure and (per or t5):
-        _figure(spec, per, t5, out_dir / "figure_participants.png")
+        _figure(spec, per, t5, results["force"], out_dir / "figure_participants.png")
         files.append("figure_participants.png")
     summary["files"] = files
     write_json_atomic(out_dir / "summary.json", summary, sort_keys=True, default=None)
