@@ -106,21 +106,21 @@ def test_failed_cell_is_reported_then_resumed_alone(reference: SweepResult, tmp_
     # An interrupted sweep: the reference cache without one finished cell.
     cache_dir = tmp_path / "cache"
     shutil.copytree(reference.cache_dir, cache_dir)
-    lost_key = reference.state.cells["force/p1/lstm/s0"].cell.key
+    lost_key = reference.state.cells["force/p1/fos"].cell.key
     shutil.rmtree(cache_dir / "cells" / lost_key)
     faults = tmp_path / "faults"
     faults.mkdir()
-    (faults / "force__p1__lstm__s0.raise").write_text("")
+    (faults / "force__p1__fos.raise").write_text("")
     failed = _run(tmp_path / "out", 1, env={FAULTS_ENV: str(faults)}, cache=cache_dir)
-    assert set(failed.failed) == {"force/p1/lstm/s0"}
-    assert "injected fault" in failed.failed["force/p1/lstm/s0"]
-    assert failed.summary["failed"] == ["force/p1/lstm/s0"] and not failed.summary["complete"]
+    assert set(failed.failed) == {"force/p1/fos"}
+    assert "injected fault" in failed.failed["force/p1/fos"]
+    assert failed.summary["failed"] == ["force/p1/fos"] and not failed.summary["complete"]
     cells = json.loads((tmp_path / "out" / "cells.json").read_text())
-    assert cells["force/p1/lstm/s0"]["status"] == "failed" and cells["force/p1/lstm/s0"]["cache"] is None
+    assert cells["force/p1/fos"]["status"] == "failed" and cells["force/p1/fos"]["cache"] is None
     resumed = _run(tmp_path / "out", 1, cache=cache_dir)
     statuses = {cid: c.status for cid, c in resumed.state.cells.items()}
-    assert [cid for cid, s in statuses.items() if s == "done"] == ["force/p1/lstm/s0"]
-    assert all(s == "cached" for cid, s in statuses.items() if cid != "force/p1/lstm/s0")
+    assert [cid for cid, s in statuses.items() if s == "done"] == ["force/p1/fos"]
+    assert all(s == "cached" for cid, s in statuses.items() if cid != "force/p1/fos")
     assert (tmp_path / "out" / "summary.json").read_bytes() == (reference.out_dir / "summary.json").read_bytes()
 
 
