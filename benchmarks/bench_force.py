@@ -81,14 +81,62 @@ def bench_update(est: Any, rec: Recording, steps: int) -> dict[str, float]:
     return _percentiles(times)
 
 
+def bench_calibration(train: Recording, threads: list[int], out: Path, command: str) -> dict[str, Any]:
+    """Calibration cost: fitting AGA-TGNN (default budget) on ``train``, wall and CPU time per thread count.
+
+    CPU time (``time.process_time``) is what the fit costs; wall time on a shared machine also
+    counts the time other jobs held the CPU, so both are written with the load average.
+    """
+    rows = []
+    for n in threads:
+        torch.set_num_threads(n)
+        load0 = os.getloadavg()
+        est = make_estimator("aga-tgnn", seed=0)
+        w0, c0 = time.perf_counter(), time.process_time()
+        est.fit([train])
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        rows.append({"threads": n, "wall_s": wall, "cpu_s": cpu, "epochs_run": est.fit_info_.get("epochs_run"),
+                     "best_epoch": est.fit_info_.get("best_epoch"), "loadavg_before": load0,
+                     "loadavg_after": os.getloadavg()})
+        print(json.dumps(rows[-1]), flush=True)
+    doc = {"train_recording_s": train.duration_s, "protocol": train.meta.get("protocol"), "rows": rows,
+           "cpus": os.cpu_count(), "target_s": 60.0}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bench_force_calibration.json").write_text(json.dumps(doc, indent=2))
+    lines = ["# Calibration cost: AGA-TGNN on one calibration session", "",
+             f"Command: `{command}`", "",
+             f"Training recording: {train.duration_s:.0f} s at {train.fs_hz:g} Hz, protocol "
+             f"{train.meta.get('protocol')!r}; default budget (batch 64, <= 60 epochs, patience 8); "
+             f"{os.cpu_count()} CPUs shared with other jobs. Target: <= 60 s on 2 cores.", "",
+             "| torch threads | wall, s | CPU, s | epochs (best) | load average before / after (1 min) |",
+             "|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['threads']} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['epochs_run']} ({r['best_epoch']}) | "
+                     f"{r['loadavg_before'][0]:.1f} / {r['loadavg_after'][0]:.1f} |")
+    lines += ["", "CPU time is summed over threads; with 2 threads on a free machine the wall time is at most "
+              "the CPU time. On a machine loaded by other jobs the wall time is an upper bound."]
+    (out / "bench_force_calibration.md").write_text("\n".join(lines) + "\n")
+    return doc
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--calibration", action="store_true",
+                    help="Only time the calibration (AGA-TGNN fit on --train-file or a 600 s workstation session "
+                         "of participant 1) with 1 and 2 threads -> bench_force_calibration.{json,md}.")
     ap.add_argument("--train-seconds", type=float, default=300.0)
     ap.add_argument("--skip-train", action="store_true", help="Fit each model for 1 epoch only (latency only).")
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--train-file", type=Path, default=None, help="Use this recording instead of simulating.")
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args()
+    if args.calibration:
+        from myocollab.data.io import read_recording
+        from myocollab.sim.participant.participant import Participant
+
+        rec = read_recording(args.train_file) if args.train_file is not None else Participant(1).simulate_session(600.0, 1)
+        bench_calibration(rec, [1, 2], args.out, ".venv/bin/python benchmarks/bench_force.py " + " ".join(sys.argv[1:]))
+        return
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)
     load_before = os.getloadavg()
