@@ -27,7 +27,7 @@ from myocollab.control.train import TrainConfig, train_imitation_ac
 from myocollab.skill.reward import PAPER_READING, SLIDING20_READING
 
 torch.set_num_threads(1)
-SMALL = ACConfig(hidden_units=16, batch_per_partition=8, buffer_capacity=2000, learning_starts=8, bc_epochs=0)
+SMALL = ACConfig(hidden_units=16, batch_per_partition=8, buffer_capacity=2000, learning_starts=8, bc_epochs=0, bc_coef=0.0)
 
 
 def test_log1m_tanh_sq_matches_the_direct_formula() -> None:
@@ -145,3 +145,33 @@ def test_training_refuses_an_env_with_another_reward_reading() -> None:
     factory = assembly_env_factory(0, reward_reading=SLIDING20_READING)
     with pytest.raises(ValueError, match="reward: ACConfig cumulative-pooled vs this run window20-per-axis"):
         train_imitation_ac(factory, SMALL, TrainConfig(pretrain_iters=2, task_episodes=0))
+
+
+def test_bc_term_keeps_the_policy_near_the_demonstrations() -> None:
+    """With rewards that pay moving against the force, the BC term holds the demonstrated response."""
+    rng = np.random.default_rng(0)
+    f_demo = rng.uniform(-10, 10, 2000)
+    v_demo = np.clip(0.002 * f_demo, -0.02, 0.02)
+    errors = {}
+    for coef in (0.0, 1000.0):
+        cfg = replace(SMALL, force_max_n=10.0, dforce_max_n=1.0, bc_coef=coef, mirror_augment=False, actor_lr=1e-3)
+        agent = ImitationActorCritic(cfg, seed=2)
+        agent.behaviour_clone(f_demo, np.zeros(2000), v_demo, epochs=30)
+        agent.set_demonstrations(f_demo, np.zeros(2000), v_demo)
+        for _ in range(300):  # transitions whose reward is higher the more the speed opposes the force
+            f = rng.uniform(-10, 10, 3)
+            z, u = agent.sample_action(agent.normalise(f, np.zeros(3)))
+            agent.store(f, np.zeros(3), z, -np.sign(f) * u * 10.0, f, np.zeros(3), False)
+        for _ in range(300):
+            agent.update()
+        probe = np.linspace(-8, 8, 9)
+        u = agent.mean_action(agent.normalise(probe, np.zeros(9))) * cfg.v_max_m_s
+        errors[coef] = float(np.abs(u - 0.002 * probe).mean())
+    assert errors[1000.0] < 0.5 * errors[0.0]
+    assert errors[1000.0] < 2e-3  # within 2 mm/s of the demonstrated response
+
+
+def test_bc_coef_is_validated_and_off_in_the_literal_learner() -> None:
+    with pytest.raises(ValueError, match="bc_coef"):
+        ACConfig(bc_coef=-1.0)
+    assert ACConfig.paper_literal().bc_coef == 0.0 and ACConfig().bc_coef > 0

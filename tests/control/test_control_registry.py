@@ -40,10 +40,10 @@ def demo_samples():  # type: ignore[no-untyped-def]
 
 
 def test_table4_order_and_labels() -> None:
-    assert CONTROLLER_ORDER == ("GPRIL", "ADC", "proposed", "proposed-literal", "ablation", "no-warm-start", "SAC")
+    assert CONTROLLER_ORDER == ("GPRIL", "ADC", "proposed", "proposed-literal", "ablation", "no-bc", "SAC")
     assert CONTROLLERS["proposed-literal"].label == "proposed (paper-literal)"
     assert [n for n in CONTROLLER_ORDER if CONTROLLERS[n].learned] == [
-        "proposed", "proposed-literal", "ablation", "no-warm-start", "SAC"]
+        "proposed", "proposed-literal", "ablation", "no-bc", "SAC"]
 
 
 def test_actor_critic_rows_differ_by_exactly_their_switch(demo_samples, toy_env_factory) -> None:  # type: ignore[no-untyped-def]
@@ -51,7 +51,7 @@ def test_actor_critic_rows_differ_by_exactly_their_switch(demo_samples, toy_env_
     base = actor_critic_config("proposed", ctx)
     assert base.reward == SLIDING20_READING  # the world's reading reaches the learner
     assert base.mismatch(actor_critic_config("ablation", ctx)) == {"fuzzy_replay": (True, False)}
-    assert base.mismatch(actor_critic_config("no-warm-start", ctx)) == {"bc_epochs": (base.bc_epochs, 0)}
+    assert base.mismatch(actor_critic_config("no-bc", ctx)) == {"bc_epochs": (base.bc_epochs, 0), "bc_coef": (base.bc_coef, 0.0)}
     lit = actor_critic_config("proposed-literal", ctx)
     assert lit == ACConfig.paper_literal(force_max_n=base.force_max_n, dforce_max_n=base.dforce_max_n, reward=SLIDING20_READING)
     with pytest.raises(ValueError, match="not an actor-critic row"):
@@ -70,8 +70,8 @@ def test_build_fitted_rows_and_refuse_unknown(demo_samples, toy_env_factory) -> 
 
 def test_build_a_learned_row_writes_its_training_folder(demo_samples, toy_env_factory, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     ctx = _ctx(demo_samples, toy_env_factory, tmp_path)
-    ctl, info = build_controller("no-warm-start", ctx)
-    assert (tmp_path / "train_no-warm-start" / "model" / "model.pt").is_file()
-    assert info["ac_config"]["bc_epochs"] == 0 and len(info["curves"]["pretrain_reward"]) == BUDGETS["smoke"].pretrain_iters
+    ctl, info = build_controller("no-bc", ctx)
+    assert (tmp_path / "train_no-bc" / "model" / "model.pt").is_file()
+    assert info["ac_config"]["bc_epochs"] == 0 and info["ac_config"]["bc_coef"] == 0 and len(info["curves"]["pretrain_reward"]) == BUDGETS["smoke"].pretrain_iters
     assert ctl.act(np.array([5.0, -5.0, 0.0]), np.zeros(3)).shape == (3,)
     assert TrainConfig(pretrain_iters=BUDGETS["smoke"].pretrain_iters).pretrain_iters == 60

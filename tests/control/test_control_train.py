@@ -15,7 +15,7 @@ from myocollab.control.actor_critic import ACConfig, ImitationActorCritic
 from myocollab.control.train import TrainConfig, train_imitation_ac
 
 torch.set_num_threads(1)
-CFG = ACConfig(force_max_n=10.0, dforce_max_n=1.0, hidden_units=16, batch_per_partition=8, learning_starts=32, bc_epochs=0)
+CFG = ACConfig(force_max_n=10.0, dforce_max_n=1.0, hidden_units=16, batch_per_partition=8, learning_starts=32, bc_epochs=0, bc_coef=0.0)
 
 
 @pytest.mark.slow

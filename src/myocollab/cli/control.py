@@ -57,7 +57,7 @@ def train(
     no_fuzzy: bool = typer.Option(False, "--no-fuzzy", help="Single replay buffer (the paper's ablation model)."),
     variant: str = typer.Option(
         "proposed", "--variant",
-        help="proposed | proposed-literal (Eq. 19-27 as written) | ablation | no-warm-start. --no-fuzzy = ablation.",
+        help="proposed | proposed-literal (Eq. 19-27 as written) | ablation | no-bc. --no-fuzzy = ablation.",
     ),
     seed: int = typer.Option(0, "--seed", help="Training seed."),
     resume: bool = typer.Option(False, "--resume", help="Continue from OUT/checkpoint when present."),
@@ -74,8 +74,8 @@ def train(
         fail("--force-model and --true-force are mutually exclusive")
     if no_fuzzy:
         variant = "ablation"
-    if variant not in ("proposed", "proposed-literal", "ablation", "no-warm-start"):
-        fail(f"--variant must be proposed, proposed-literal, ablation or no-warm-start, got {variant!r}")
+    if variant not in ("proposed", "proposed-literal", "ablation", "no-bc"):
+        fail(f"--variant must be proposed, proposed-literal, ablation or no-bc, got {variant!r}")
     if force_model is not None and not force_model.exists():
         fail(f"force model {force_model} does not exist")
     try:
@@ -129,8 +129,8 @@ def compare(
     participants: int = typer.Option(1, "--participants", help="1: Table 4; N > 1: also Table 5 for participants 1..N."),
     train_budget: str = typer.Option("quick", "--train-budget", help="smoke | quick | full."),
     controllers: str = typer.Option(
-        "GPRIL,ADC,proposed,proposed-literal,ablation,no-warm-start,SAC", "--controllers",
-        help="Comma-separated subset of GPRIL, ADC, proposed, proposed-literal, ablation, no-warm-start, SAC.",
+        "GPRIL,ADC,proposed,proposed-literal,ablation,no-bc,SAC", "--controllers",
+        help="Comma-separated subset of GPRIL, ADC, proposed, proposed-literal, ablation, no-bc, SAC.",
     ),
     reward_window: str = typer.Option(
         "cumulative", "--reward-window",

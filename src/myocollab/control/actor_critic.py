@@ -36,9 +36,11 @@ Read top to bottom:
    transitions ``(F, dF, z) -> (-F, -dF, -z)`` (the per-axis reward is invariant under it; the
    pre-training operator otherwise pushes one way for a whole stroke and the policy learns
    "move +" for every force).
-6. **Imitation warm start.** Before pre-training, the actor's mean is fitted by least squares
-   to the follower's speed in the leader-follower demonstrations (:meth:`behaviour_clone`),
-   our reading of "imitation" (``bc_epochs = 0`` is the no-warm-start ablation).
+6. **Imitation.** Before pre-training, the actor's mean is fitted by least squares to the
+   follower's speed in the leader-follower demonstrations (:meth:`behaviour_clone`), and a
+   behaviour-cloning term stays in the actor loss while the expert reward trains it
+   (``bc_coef``): our reading of "imitation reinforcement learning" (``bc_epochs = bc_coef = 0``
+   is the no-imitation ablation).
 
 Shapes: every per-sample tensor is 1-D ``(B,)``; network heads are squeezed from ``(B, 1)``
 before they meet the rewards (an ``(B, 1) - (B,)`` difference would silently broadcast to
@@ -149,6 +151,12 @@ class ACConfig:
         follower's force-to-speed response, fitted by least squares in speed.
     bc_lr : float
         Adam learning rate of the warm start.
+    bc_coef : float
+        Weight of a behaviour-cloning term kept in the actor loss during pre-training and task
+        training, ``bc_coef * mean((squash(mu(S_demo)) - v_demo / v_max)^2)`` over a mini-batch
+        of the demonstrations per update (0 = the bare Eq. 27). Keeps the policy near the
+        demonstrated response while the expert reward improves it (imitation and RL at once,
+        as in demonstration-augmented policy gradients); needs :meth:`set_demonstrations`.
     terminal_success : {"absorbing", "zero"}
         Value of the state after a successful assembly. ``"zero"`` (Eq. 26 with V = 0 after a
         termination, the literal reading) makes a success end a stream of positive rewards, so
@@ -194,6 +202,7 @@ class ACConfig:
     fuzzy_replay: bool = True
     bc_epochs: int = 30
     bc_lr: float = 1e-3
+    bc_coef: float = 100.0
     terminal_success: str = "absorbing"
     absorbing_reward: float = 2.0
     v_max_m_s: float = V_MAX_M_S
@@ -218,6 +227,8 @@ class ACConfig:
             raise ValueError(f"ACConfig.entropy_coef must be >= 0, got {self.entropy_coef}")
         if self.bc_epochs < 0:
             raise ValueError(f"ACConfig.bc_epochs must be >= 0, got {self.bc_epochs}")
+        if not (math.isfinite(self.bc_coef) and self.bc_coef >= 0):
+            raise ValueError(f"ACConfig.bc_coef must be finite and >= 0, got {self.bc_coef}")
         if self.squash not in ("tanh", "clip"):
             raise ValueError(f"ACConfig.squash must be 'tanh' or 'clip', got {self.squash!r}")
         if self.terminal_success not in ("absorbing", "zero"):
@@ -267,13 +278,14 @@ class ACConfig:
 
         Gaussian speed clipped to C1 (Eq. 20), learned softplus sigma with no floor to speak
         of, raw TD advantages, no entropy bonus, no importance weights, no mirrored samples,
-        no behaviour-cloning warm start, V = 0 after any termination. Learning rates, widths
+        no behaviour cloning (neither the warm start nor the term in the actor loss), V = 0 after
+        any termination. Learning rates, widths
         and the initial sigma, which the paper does not give, are ours.
         """
         base = {
             "squash": "clip", "sigma_min": 1e-3, "entropy_coef": 0.0, "entropy_of_squashed": False,
             "ratio_max": 0.0, "mirror_augment": False, "normalize_advantage": False, "bc_epochs": 0,
-            "terminal_success": "zero",
+            "bc_coef": 0.0, "terminal_success": "zero",
         }
         return cls(**{**base, **overrides})
 
@@ -384,6 +396,8 @@ class ImitationActorCritic:
             self.replay = ReplayBuffer(len(SubMotion) * config.buffer_capacity, 2, self.rng)
         self.n_updates_ = 0
         self.nonfinite_actions_ = 0
+        self._demo_s: torch.Tensor | None = None
+        self._demo_u: torch.Tensor | None = None
 
     # ----------------------------------------------------------------- state and policy
     def normalise(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
@@ -532,6 +546,10 @@ class ImitationActorCritic:
         else:
             weight = torch.ones_like(logp)
         actor_loss = -(weight * logp * adv).mean()
+        if cfg.bc_coef > 0 and self._demo_s is not None and self._demo_u is not None:
+            idx = torch.as_tensor(self.rng.integers(0, self._demo_s.shape[0], size=cfg.batch_size))
+            mu_d, _ = self.actor(self._demo_s[idx])
+            actor_loss = actor_loss + cfg.bc_coef * ((squash_torch(mu_d, cfg.squash) - self._demo_u[idx]) ** 2).mean()
         if cfg.entropy_coef > 0:
             actor_loss = actor_loss - cfg.entropy_coef * self._entropy(mu, sigma, dist).mean()
         self.actor_opt.zero_grad()
@@ -556,6 +574,26 @@ class ImitationActorCritic:
         return h
 
     # ------------------------------------------------------------------ warm start
+    def set_demonstrations(self, force_n: np.ndarray, dforce_n: np.ndarray, velocity_m_s: np.ndarray) -> None:
+        """Keep per-axis demonstration samples for the ``bc_coef`` term (mirrored when ``mirror_augment``)."""
+        s, u = self._demo_tensors(force_n, dforce_n, velocity_m_s)
+        self._demo_s, self._demo_u = s, u
+
+    def _demo_tensors(
+        self, force_n: np.ndarray, dforce_n: np.ndarray, velocity_m_s: np.ndarray
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        cfg = self.config
+        f = np.asarray(force_n, dtype=np.float64).reshape(-1)
+        df = np.asarray(dforce_n, dtype=np.float64).reshape(-1)
+        u = np.clip(np.asarray(velocity_m_s, dtype=np.float64).reshape(-1) / cfg.v_max_m_s, -1.0, 1.0)
+        if not (f.shape == df.shape == u.shape) or f.size == 0:
+            raise ValueError(f"behaviour_clone needs equal-length non-empty samples, got {f.shape}, {df.shape}, {u.shape}")
+        if not (np.all(np.isfinite(f)) and np.all(np.isfinite(df)) and np.all(np.isfinite(u))):
+            raise ValueError("behaviour_clone: demonstrations hold NaN/inf")
+        if cfg.mirror_augment:
+            f, df, u = np.concatenate([f, -f]), np.concatenate([df, -df]), np.concatenate([u, -u])
+        return torch.as_tensor(self.normalise(f, df)), torch.as_tensor(u)
+
     def behaviour_clone(
         self, force_n: np.ndarray, dforce_n: np.ndarray, velocity_m_s: np.ndarray, epochs: int | None = None,
         batch_size: int = 256,
@@ -579,17 +617,7 @@ class ImitationActorCritic:
         """
         cfg = self.config
         n_ep = cfg.bc_epochs if epochs is None else int(epochs)
-        f = np.asarray(force_n, dtype=np.float64).reshape(-1)
-        df = np.asarray(dforce_n, dtype=np.float64).reshape(-1)
-        u = np.clip(np.asarray(velocity_m_s, dtype=np.float64).reshape(-1) / cfg.v_max_m_s, -1.0, 1.0)
-        if not (f.shape == df.shape == u.shape) or f.size == 0:
-            raise ValueError(f"behaviour_clone needs equal-length non-empty samples, got {f.shape}, {df.shape}, {u.shape}")
-        if not (np.all(np.isfinite(f)) and np.all(np.isfinite(df)) and np.all(np.isfinite(u))):
-            raise ValueError("behaviour_clone: demonstrations hold NaN/inf")
-        if cfg.mirror_augment:
-            f, df, u = np.concatenate([f, -f]), np.concatenate([df, -df]), np.concatenate([u, -u])
-        s = torch.as_tensor(self.normalise(f, df))
-        target = torch.as_tensor(u)
+        s, target = self._demo_tensors(force_n, dforce_n, velocity_m_s)
         opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.bc_lr)
         losses: list[float] = []
         n = s.shape[0]

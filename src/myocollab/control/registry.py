@@ -13,7 +13,7 @@ Rows (Table 4 order, :data:`CONTROLLER_ORDER`):
 ``proposed``           imitation actor-critic with fuzzy replay, our documented deviations
 ``proposed-literal``   the same learner exactly as Eq. 19-27 write it (:meth:`ACConfig.paper_literal`)
 ``ablation``           ``proposed`` with a single replay buffer (the paper's ablation model)
-``no-warm-start``      ``proposed`` without the behaviour-cloning warm start
+``no-bc``              ``proposed`` without behaviour cloning (no warm start, no BC term)
 ``SAC``                stable-baselines3 SAC on the same reward, the same warm start, the same steps
 =====================  ==========================================================================
 """
@@ -135,7 +135,7 @@ def actor_critic_config(name: str, ctx: BuildContext) -> ACConfig:
             force_max_n=base.force_max_n, dforce_max_n=base.dforce_max_n, reward=ctx.reward
         ),
         "ablation": replace(base, fuzzy_replay=False),
-        "no-warm-start": replace(base, bc_epochs=0),
+        "no-bc": replace(base, bc_epochs=0, bc_coef=0.0),
     }
     if name not in variants:
         raise ValueError(f"{name!r} is not an actor-critic row; choose from {sorted(variants)}")
@@ -185,7 +185,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         ControllerSpec("proposed", "proposed", _build_actor_critic("proposed"), learned=True),
         ControllerSpec("proposed-literal", "proposed (paper-literal)", _build_actor_critic("proposed-literal"), learned=True),
         ControllerSpec("ablation", "ablation (single buffer)", _build_actor_critic("ablation"), learned=True),
-        ControllerSpec("no-warm-start", "proposed, no warm start", _build_actor_critic("no-warm-start"), learned=True),
+        ControllerSpec("no-bc", "proposed, no behaviour cloning", _build_actor_critic("no-bc"), learned=True),
         ControllerSpec("SAC", "SAC", _build_sac, learned=True),
     )
 }

@@ -171,8 +171,8 @@ def train_imitation_ac(
         A warm start without demonstrations, or an environment whose control cycle, speed
         limit or reward reading differs from ``ac_config``'s (both values named).
     """
-    if ac_config.bc_epochs > 0 and demos is None:
-        raise ValueError("ac_config.bc_epochs > 0 needs the demonstrations (demos=DemoSamples) for the warm start")
+    if (ac_config.bc_epochs > 0 or ac_config.bc_coef > 0) and demos is None:
+        raise ValueError("ac_config.bc_epochs > 0 or bc_coef > 0 needs the demonstrations (demos=DemoSamples)")
     out = Path(out_dir) if out_dir is not None else None
     agent = ImitationActorCritic(ac_config, seed=train_config.seed)
     curves = Curves()
@@ -182,6 +182,8 @@ def train_imitation_ac(
         agent, curves, start_iter, start_ep = _load_checkpoint(out / CHECKPOINT_DIR, ac_config)
         resumed = True
 
+    if ac_config.bc_coef > 0 and demos is not None:
+        agent.set_demonstrations(*demos.pooled())
     # --------------------------------------------------------------- 0. warm start
     if ac_config.bc_epochs > 0 and not resumed and demos is not None:
         t0 = time.perf_counter()

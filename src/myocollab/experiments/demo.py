@@ -322,7 +322,7 @@ def _control_manifest(stage_dir: Path, result: dict[str, Any]) -> dict[str, Any]
                "note": "Ours: mean ± std [95 % CI of the mean]; the paper's value in parentheses. Time and "
                        "error are over successful trials. 'proposed' is the imitation actor-critic with fuzzy "
                        "replay and our documented deviations, 'proposed (paper-literal)' the same learner as "
-                       "Eq. 19-27 write it, 'ablation' one replay buffer, 'no warm start' without the "
+                       "Eq. 19-27 write it, 'ablation' one replay buffer, 'no behaviour cloning' without the "
                        "behaviour-cloning start. docs/control.md lists every deviation with its measured effect."}]
     cols5, rows5 = table5_rows(result)
     if rows5:
