@@ -1,0 +1,115 @@
+"""Regenerate the issue-14 rows of the README's "Measured speed" table from the results files.
+
+Reads ``docs/results/{bench_features,bench_kernels,bench_compare,runtime_bench,runtime_bench_1ms_60s}.json``
+and replaces, in ``README.md``, the table rows whose first cell starts with one of the row labels
+below (rows of other benchmarks are left alone). Prints the rows.
+
+Run: ``.venv/bin/python benchmarks/speed_rows.py`` (after the benchmarks).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+RES = REPO / "docs" / "results"
+
+
+def _load(name: str) -> dict:  # type: ignore[type-arg]
+    return json.loads((RES / name).read_text())
+
+
+def _case(rb: dict, force: str, cycle_ms: float) -> dict:  # type: ignore[type-arg]
+    return next(c for c in rb["cases"] if c["force"] == force and c["cycle_ms"] == cycle_ms)
+
+
+def rows() -> dict[str, str]:
+    """Row label -> the full Markdown row."""
+    f = _load("bench_features.json")
+    k = _load("bench_kernels.json")
+    c = _load("bench_compare.json")
+    rb = _load("runtime_bench.json")
+    r60 = _load("runtime_bench_1ms_60s.json")
+    out: dict[str, str] = {}
+    lf = f["machine"]["loadavg_before"][0]
+    ratio = f["batch_ratio_vs_scipy_best_cpu"]
+    b = f["batch"]
+    ok = "" if ratio["rms_lpf_vs_scipy"] >= 3.0 else " — **not met**"
+    out["batch EMG features"] = (
+        f"| batch EMG features (RMS + low-pass), vs plain scipy in the same run | ≥ 3× | "
+        f"{ratio['rms_lpf_vs_scipy']:.1f}× ({b['rms_lpf']['best_cpu_msamples_per_s']:.0f} vs "
+        f"{b['scipy_rms_lpf (reference)']['best_cpu_msamples_per_s']:.0f} M samples/s); with the denoiser "
+        f"{ratio['denoise_rms_lpf_vs_scipy']:.1f}×{ok} (load {lf:.1f}) | `bench_features.md` |"
+    )
+    s = f["streaming_50x6"]
+    ok = "" if s["no_denoise"]["best_cpu_us"] <= 10.0 else " — **not met**"
+    ok_d = "" if s["denoise"]["best_cpu_us"] <= 10.0 else " (not met)"
+    out["streaming features"] = (
+        f"| streaming features, one 50-sample 6-channel chunk | ≤ 10 µs | {s['no_denoise']['best_cpu_us']:.1f} µs{ok}; "
+        f"{s['denoise']['best_cpu_us']:.1f} µs with the band-pass/notch{ok_d} (load {lf:.1f}) | `bench_features.md` |"
+    )
+    st = k["aga_tgnn_step"]["rows"]
+    comp = st["compiled NumpyStep.step (numba encoder + LSTM cell)"]
+    upd = st["StreamingForceEstimator.update (one model step)"]
+    torch_e = st["torch eager ForceNet.step (float32)"]
+    lk = k["loadavg_before"][0]
+    ok = "" if upd["p99_us"] <= 30.0 else " — **not met**"
+    out["AGA-TGNN streaming step"] = (
+        f"| AGA-TGNN streaming step, batch 1, one thread | p99 ≤ 30 µs | model step p50 {comp['p50_us']:.1f} / "
+        f"p99 {comp['p99_us']:.1f} µs ({torch_e['p50_us'] / comp['p50_us']:.1f}× torch eager); whole update "
+        f"(features, normalisers, step) p50 {upd['p50_us']:.0f} / p99 {upd['p99_us']:.0f} µs{ok} (load {lk:.1f}) | "
+        f"`bench_kernels.md` |"
+    )
+    g = k["rows"]["GPRIL act (3 axes)"]
+    out["GPRIL prediction per cycle"] = (
+        f"| GPRIL prediction per cycle (3 axes) vs scikit-learn `predict` | — | {g['kernel']['best_cpu_us']:.0f} µs vs "
+        f"{g['reference']['best_cpu_us']:.0f} µs ({g['speedup_best_cpu']:.0f}×), equal to 1e-9 (load {lk:.1f}) | "
+        f"`bench_kernels.md` |"
+    )
+    ok = "" if c["eval_s_total"] <= 30.0 else " — **not met**"
+    out["comparison, 4 controllers"] = (
+        f"| comparison, 4 controllers × 30 trials (evaluation) | ≤ 30 s | {c['eval_s_total']:.0f} s{ok} "
+        f"(GPRIL {c['eval_s_per_controller']['GPRIL']:.0f} s, {c['gpril_sklearn_eval_s']:.0f} s with sklearn's predict "
+        f"in the same run; load {c['loadavg_start'][0]:.1f}-{c['loadavg_end'][0]:.1f}) | `bench_compare.md` |"
+    )
+    a1 = _case(rb, "aga-tgnn", 1.0)["compute_ms"]
+    a50 = _case(rb, "aga-tgnn", 50.0)["compute_ms"]
+    x60 = _case(r60, "aga-tgnn", 1.0)
+    lr = rb["load_avg_start"][0]
+    ok1 = "" if a1["p99"] <= 0.25 else " — **not met**"
+    ok50 = "" if a50["p99"] <= 0.25 else " — **not met**"
+    out["online loop compute at a 1 ms cycle"] = (
+        f"| online loop compute at a 1 ms cycle (AGA-TGNN) | p99 ≤ 0.25 ms, 0 misses in 60 s | p50 {a1['p50']:.2f} / "
+        f"p99 {a1['p99']:.2f} ms{ok1}; 60 s run: p99 {x60['compute_ms']['p99']:.2f} ms, {x60['deadline_misses']} misses "
+        f"in {x60['cycles']} (load {lr:.1f} / {r60['load_avg_start'][0]:.1f}) | `runtime_bench.md` |"
+    )
+    out["online loop compute at a 50 ms cycle"] = (
+        f"| online loop compute at a 50 ms cycle (AGA-TGNN) | p99 ≤ 0.25 ms | p50 {a50['p50']:.2f} / p99 {a50['p99']:.2f} ms"
+        f"{ok50} (load {lr:.1f}) | `runtime_bench.md` |"
+    )
+    return out
+
+
+def main() -> None:
+    new = rows()
+    readme = REPO / "README.md"
+    lines = readme.read_text().split("\n")
+    done = set()
+    for i, line in enumerate(lines):
+        for key, row in new.items():
+            if line.startswith(f"| {key}"):
+                lines[i] = row
+                done.add(key)
+    # labels not in the table yet go after the 1 ms loop row
+    missing = sorted((k for k in new if k not in done), key=lambda k: "GPRIL" in k)  # the 50 ms loop row first
+    if missing:
+        anchor = next(i for i, line in enumerate(lines) if line.startswith("| online loop compute at a 1 ms cycle"))
+        for k in reversed(missing):
+            lines.insert(anchor + 1, new[k])
+    readme.write_text("\n".join(lines))
+    print("\n".join(new.values()))
+
+
+if __name__ == "__main__":
+    main()
