@@ -40,7 +40,7 @@ def demo_samples():  # type: ignore[no-untyped-def]
 
 
 def test_table4_order_and_labels() -> None:
-    assert CONTROLLER_ORDER == ("GPRIL", "ADC", "proposed", "proposed-literal", "ablation", "no-bc", "SAC")
+    assert CONTROLLER_ORDER == ("GPRIL", "ADC", "proposed", "proposed-literal", "ablation", "no-bc", "SAC", "bc-only")
     assert CONTROLLERS["proposed-literal"].label == "proposed (paper-literal)"
     assert [n for n in CONTROLLER_ORDER if CONTROLLERS[n].learned] == [
         "proposed", "proposed-literal", "ablation", "no-bc", "SAC"]
@@ -56,6 +56,14 @@ def test_actor_critic_rows_differ_by_exactly_their_switch(demo_samples, toy_env_
     assert lit == ACConfig.paper_literal(force_max_n=base.force_max_n, dforce_max_n=base.dforce_max_n, reward=SLIDING20_READING)
     with pytest.raises(ValueError, match="not an actor-critic row"):
         actor_critic_config("ADC", ctx)
+
+
+def test_bc_only_is_the_warm_started_actor_without_rl(demo_samples, toy_env_factory) -> None:  # type: ignore[no-untyped-def]
+    ctx = _ctx(demo_samples, toy_env_factory)
+    ctl, info = build_controller("bc-only", ctx)
+    c = info["curves"]
+    assert c["pretrain_reward"] == [] and c["task_mean_reward"] == [] and len(c["bc_loss"]) == ACConfig().bc_epochs
+    assert ctl.act(np.array([8.0, -8.0, 0.0]), np.zeros(3))[0] > 0.005  # follows the demonstrated response
 
 
 def test_build_fitted_rows_and_refuse_unknown(demo_samples, toy_env_factory) -> None:  # type: ignore[no-untyped-def]

@@ -130,7 +130,7 @@ def compare(
     train_budget: str = typer.Option("quick", "--train-budget", help="smoke | quick | full."),
     controllers: str = typer.Option(
         "GPRIL,ADC,proposed,proposed-literal,ablation,no-bc,SAC", "--controllers",
-        help="Comma-separated subset of GPRIL, ADC, proposed, proposed-literal, ablation, no-bc, SAC.",
+        help="Comma-separated subset of GPRIL, ADC, proposed, proposed-literal, ablation, no-bc, SAC, bc-only.",
     ),
     reward_window: str = typer.Option(
         "cumulative", "--reward-window",

@@ -15,6 +15,7 @@ Rows (Table 4 order, :data:`CONTROLLER_ORDER`):
 ``ablation``           ``proposed`` with a single replay buffer (the paper's ablation model)
 ``no-bc``              ``proposed`` without behaviour cloning (no warm start, no BC term)
 ``SAC``                stable-baselines3 SAC on the same reward, the same warm start, the same steps
+``bc-only``            the ``proposed`` actor after its warm start alone (no RL): what the RL adds
 =====================  ==========================================================================
 """
 
@@ -142,12 +143,13 @@ def actor_critic_config(name: str, ctx: BuildContext) -> ACConfig:
     return variants[name]
 
 
-def _build_actor_critic(name: str) -> Callable[[BuildContext], tuple[Any, dict[str, Any]]]:
+def _build_actor_critic(name: str, rl: bool = True) -> Callable[[BuildContext], tuple[Any, dict[str, Any]]]:
     def build(ctx: BuildContext) -> tuple[Any, dict[str, Any]]:
         from myocollab.control.train import TrainConfig, curves_to_json, train_imitation_ac
 
-        cfg = actor_critic_config(name, ctx)
-        tc = TrainConfig(pretrain_iters=ctx.budget.pretrain_iters, task_episodes=ctx.budget.task_episodes, seed=ctx.seed)
+        cfg = actor_critic_config("proposed" if name == "bc-only" else name, ctx)
+        b = ctx.budget
+        tc = TrainConfig(pretrain_iters=b.pretrain_iters if rl else 0, task_episodes=b.task_episodes if rl else 0, seed=ctx.seed)
         sub = ctx.out_dir / f"train_{name}" if ctx.out_dir is not None else None
         res = train_imitation_ac(ctx.env_factory, cfg, tc, out_dir=sub, progress=ctx.progress, demos=ctx.samples)
         return res.controller(name), {"ac_config": cfg.to_json(), "curves": curves_to_json(res.curves, tc)}
@@ -187,6 +189,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         ControllerSpec("ablation", "ablation (single buffer)", _build_actor_critic("ablation"), learned=True),
         ControllerSpec("no-bc", "proposed, no behaviour cloning", _build_actor_critic("no-bc"), learned=True),
         ControllerSpec("SAC", "SAC", _build_sac, learned=True),
+        ControllerSpec("bc-only", "behaviour cloning only", _build_actor_critic("bc-only", rl=False), learned=False),
     )
 }
 #: Table 4 column order.
