@@ -9,7 +9,7 @@ wall time is that of the whole ``myocollab sweep`` process (a fresh one per run)
 Writes ``docs/results/bench_sweep.json`` and ``docs/results/bench_sweep.md`` with the command,
 ``uptime`` before and after each run (the machine is shared: the load is part of the number).
 
-Run: ``.venv/bin/python benchmarks/bench_sweep.py [--calibration-s 120] [--test-s 60] [--epochs 15]``
+Run: ``.venv/bin/python benchmarks/bench_sweep.py [--calibration-s 90] [--test-s 45] [--epochs 10]``
 (``--quick``: 2 participants x 1 seed of 20-s sessions, to check the script).
 """
 
@@ -57,9 +57,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--participants", type=int, default=4)
     parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--calibration-s", type=float, default=120.0)
-    parser.add_argument("--test-s", type=float, default=60.0)
-    parser.add_argument("--epochs", type=int, default=15)
+    parser.add_argument("--calibration-s", type=float, default=90.0)
+    parser.add_argument("--test-s", type=float, default=45.0)
+    parser.add_argument("--epochs", type=int, default=10)
     parser.add_argument("--quick", action="store_true", help="2 participants x 1 seed, 20-s sessions, 2 epochs")
     parser.add_argument("--out", type=Path, default=REPO / "docs" / "results")
     args = parser.parse_args()
@@ -94,8 +94,13 @@ def main() -> int:
                 return 1
             run = json.loads((out / "run.json").read_text())
             cell_sum = sum(float(t.get("cell_seconds", 0.0)) for t in run["cell_timing"].values())
+            by_kind: dict[str, float] = {}
+            for cid, t in run["cell_timing"].items():
+                kind = cid.split("/")[0] + ("/" + cid.split("/")[2] if cid.startswith("force/") else "")
+                by_kind[kind] = by_kind.get(kind, 0.0) + float(t.get("cell_seconds", 0.0))
             runs.append({"workers": workers, "wall_s": wall, "driver_wall_s": float(run["wall_seconds"]),
-                         "cells": sum(run["counts"].values()), "sum_cell_s": cell_sum,
+                         "cells": sum(run["counts"].values()), "sum_cell_s": cell_sum, "cell_s_by_kind": by_kind,
+                         "occupancy": cell_sum / (workers * float(run["wall_seconds"])),
                          "uptime_before": before, "uptime_after": after})
             summaries.append((out / "summary.json").read_bytes())
             print(f"{workers} worker(s): {wall:.1f} s wall, {cell_sum:.1f} s in cells; {after}", flush=True)
@@ -122,12 +127,16 @@ def main() -> int:
         "Wall: the whole `myocollab sweep` process (imports and worker start-up included); driver: "
         "from the first cell submitted to the last result committed.",
         "",
-        "| workers | wall (s) | driver (s) | sum of cell times (s) | uptime before | uptime after |",
-        "|---|---|---|---|---|---|",
+        "Occupancy: sum of cell times / (workers x driver time), how busy the workers were kept.",
+        "",
+        "| workers | wall (s) | driver (s) | sum of cell times (s) | occupancy | cell time by kind (s) | uptime before "
+        "| uptime after |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in runs:
+        kinds = ", ".join(f"{k} {v:.0f}" for k, v in sorted(r["cell_s_by_kind"].items()))
         lines.append(f"| {r['workers']} | {r['wall_s']:.1f} | {r['driver_wall_s']:.1f} | {r['sum_cell_s']:.1f} | "
-                     f"{r['uptime_before']} | {r['uptime_after']} |")
+                     f"{100 * r['occupancy']:.0f} % | {kinds} | {r['uptime_before']} | {r['uptime_after']} |")
     lines += [
         "",
         f"Ratio 2 workers / 1 worker: **{ratio:.2f}** (target <= 0.6: {'met' if ratio <= 0.6 else 'NOT met'}). "
