@@ -71,6 +71,8 @@ class Executor(Protocol):
 
     def poll(self, timeout_s: float) -> list[Completion]: ...
 
+    def slots(self, cpus_per_cell: float) -> int: ...
+
     def retries(self) -> dict[str, int]: ...
 
     def shutdown(self) -> None: ...
@@ -182,6 +184,10 @@ class LocalExecutor:
                     self._futures[self._pool.submit(_local_cell, cell, paths)] = (cell, paths)
         return out
 
+    def slots(self, cpus_per_cell: float) -> int:
+        """Cells that can run at once: one per worker process."""
+        return self.workers
+
     def retries(self) -> dict[str, int]:
         return {k: v for k, v in self._attempts.items() if v}
 
@@ -271,6 +277,7 @@ class RayExecutor:
         self._cells: dict[str, Cell] = {}
         self._started_here = False
         self.node_ips: list[str] = []
+        self._cpus, self._cpus_at = float(self.workers), -1e9
 
     def start(self) -> None:
         try:
@@ -339,6 +346,17 @@ class RayExecutor:
             except ray.exceptions.RayError as exc:
                 out.append(Completion(cid, error=f"{type(exc).__name__}: {exc}"))
         return out
+
+    def slots(self, cpus_per_cell: float) -> int:
+        """Cells that fit the cluster's CPUs at once (at least one)."""
+        import time
+
+        now = time.monotonic()
+        if self._ray is not None and now - self._cpus_at > 5.0:  # the cluster may grow or shrink: re-read
+            self._cpus = float(self._ray.cluster_resources().get("CPU", 1.0))
+            self._cpus_at = now
+        cpus = self._cpus if self._ray is not None else float(self.workers)
+        return max(1, int(cpus // max(cpus_per_cell, 1e-9)))
 
     def retries(self) -> dict[str, int]:
         return {}  # Ray retries lost workers itself; the count is in Ray's task table

@@ -139,6 +139,7 @@ def run_sweep(
     try:
         while not all(finished(s.status) for s in state.cells.values()):
             changed = False
+            running = state.count("running")
             for st in state.cells.values():
                 if st.status not in ("pending", "elsewhere"):
                     continue
@@ -152,6 +153,8 @@ def run_sweep(
                 if cache.has(st.cell.key):
                     st.status, changed = "cached", True
                     continue
+                if running >= executor.slots(st.cell.cpus):
+                    continue  # submit only what can run now: "running" means running, timings are honest
                 lock = cache.try_lock(st.cell.key)
                 if lock is None:  # another sweep sharing the cache runs it; check again later
                     if st.status != "elsewhere":
@@ -164,6 +167,7 @@ def run_sweep(
                 locks[st.cell.id] = lock
                 executor.submit(st.cell, upstream_of(st.cell))
                 st.status, st.started, changed = "running", time.monotonic(), True
+                running += 1
             if changed:
                 notify()
             if all(finished(s.status) for s in state.cells.values()):
