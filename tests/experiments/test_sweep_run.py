@@ -195,7 +195,10 @@ def test_two_whole_sweeps_sharing_a_cache(reference: SweepResult, tmp_path: Path
     ran = [json.loads((tmp_path / f"o{i}" / "run.json").read_text())["counts"].get("done", 0) for i in (1, 2)]
     assert sum(ran) == 3  # each cell ran in exactly one of the two sweeps
     for i in (1, 2):
-        assert (tmp_path / f"o{i}" / "summary.json").read_bytes() == (reference.out_dir / "summary.json").read_bytes()
+        got = json.loads((tmp_path / f"o{i}" / "summary.json").read_text())
+        want = json.loads((reference.out_dir / "summary.json").read_text())
+        assert got.pop("files") == [*want.pop("files"), "figure_participants.png"]  # the CLI draws the figure
+        assert got == want
     assert len(list(CellCache(cache).cells.iterdir())) == 3 and list(CellCache(cache).staging.iterdir()) == []
 
 
@@ -231,7 +234,7 @@ def test_example_sweep_small(tmp_path: Path) -> None:
     assert (tmp_path / "small" / "figure_participants.png").stat().st_size > 0
 
 
-CTRL_TOML = TINY_TOML.replace('models = ["fos", "lstm"]', 'models = ["fos"]') + """
+CTRL_TOML = TINY_TOML.split("[force.hyperparameters.lstm]")[0].replace('models = ["fos", "lstm"]', 'models = ["fos"]') + """
 [control]
 controllers = ["ADC"]
 force_paths = ["true", "estimated"]
