@@ -280,12 +280,12 @@ class RayExecutor:
         self._cpus, self._cpus_at = float(self.workers), -1e9
 
     def start(self) -> None:
+        if self.address is not None:
+            check_ray_address(self.address)
         try:
             import ray
         except ImportError as exc:
             raise ExecutorError(RAY_HINT) from exc
-        if self.address is not None:
-            check_ray_address(self.address)
         self._ray = ray
         if not ray.is_initialized():
             try:
