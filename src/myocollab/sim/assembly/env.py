@@ -124,6 +124,9 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         Peg-in-hole, or the X-axis back-and-forth pre-training of section 4.4 (the peg stays
         40 mm above the fixture level, away from it; no success, episodes end by truncation
         or, should the fixture be hit, by the safety stop).
+    reward_reading : myocollab.skill.reward.RewardReading, optional
+        Span and axis pooling of the expert reward (default: the paper reading, the trial so
+        far with the axes averaged, ``myocollab.skill.reward.PAPER_READING``).
     reward : RewardModel, optional
         Replace the expert reward altogether (``reset()`` / ``step(force, velocity)`` returning
         an object with ``total``, ``total_axes`` and ``as_dict()``).
@@ -165,6 +168,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
         force_warmup_s: float = 2.0,
         record_signals: bool = False,
+        reward_reading: Any = None,
     ) -> None:
         super().__init__()
         if force_path is None:
@@ -197,7 +201,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             from myocollab.skill.reward import ExpertReward
 
             crit = criteria if criteria is not None else default_criteria(self.config)
-            reward = ExpertReward(crit, dt_s=self.config.control_cycle_s)
+            reward = ExpertReward(crit, reward_reading, dt_s=self.config.control_cycle_s)
         self.reward_model: RewardModel = reward
         self._stream: Any = None
         self._hand_in_reach = True
