@@ -25,3 +25,15 @@ def test_foreign_force_model_folder_is_refused(tmp_path: Path) -> None:
     assert res.exit_code == 2
     assert "--force-model" in res.output and "not_a_model" in res.output
     assert not (tmp_path / "o").exists()
+
+
+def test_bad_reward_window_and_participants_are_refused(tmp_path: Path) -> None:
+    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "o"), "--reward-window", "abc"])
+    assert res.exit_code == 2 and "reward-window" in res.output and "'abc'" in res.output
+    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "o"), "--participants", "0"])
+    assert res.exit_code == 2 and "--participants must be >= 1" in res.output
+    res = CliRunner().invoke(app, ["assembly", "reward-probe", "--gains", "x"])
+    assert res.exit_code == 2 and "--gains/--noise" in res.output
+    res = CliRunner().invoke(app, ["control", "train", "--out", str(tmp_path / "t"), "--variant", "magic"])
+    assert res.exit_code == 2 and "--variant" in res.output
+    assert not (tmp_path / "o").exists() and not (tmp_path / "t").exists()  # nothing half-written

@@ -199,6 +199,15 @@ def test_window_drops_old_cycles() -> None:
     np.testing.assert_allclose(t3.total_axes, t_ref.total_axes, rtol=1e-12)
 
 
+def test_reading_parse_from_command_line_words() -> None:
+    assert RewardReading.parse("cumulative") == PAPER_READING
+    assert RewardReading.parse("20", per_axis=True) == SLIDING20_READING
+    with pytest.raises(ValueError, match="'abc'"):
+        RewardReading.parse("abc")
+    with pytest.raises(ValueError, match=">= 2"):
+        RewardReading.parse("1")
+
+
 def test_reading_json_round_trip() -> None:
     for r in (PAPER_READING, SLIDING20_READING, RewardReading(window_cycles=7, pooled_axes=True, r_a=3.0)):
         assert RewardReading.from_json(r.to_json()) == r

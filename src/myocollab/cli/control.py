@@ -174,11 +174,9 @@ def compare(
     from myocollab.skill.reward import RewardReading
 
     try:
-        reading = RewardReading(
-            window_cycles=None if reward_window == "cumulative" else int(reward_window), pooled_axes=not reward_per_axis
-        )
+        reading = RewardReading.parse(reward_window, reward_per_axis)
     except ValueError as e:
-        fail(f"--reward-window: {e} (got {reward_window!r})")
+        fail(f"--reward-window: {e}")
     if trials < 1:
         fail(f"--trials must be >= 1, got {trials}")
     path = force_path if force_path is not None else ("estimated" if force_models else "true")

@@ -106,11 +106,9 @@ def score(
     from myocollab.skill.reward import RewardReading, expert_reward_trace
 
     try:
-        reading = RewardReading(
-            window_cycles=None if window == "cumulative" else int(window), pooled_axes=not per_axis, r_a=r_a
-        )
+        reading = RewardReading.parse(window, per_axis, r_a)
     except ValueError as e:
-        fail(escape(f"--window/--r-a: {e} (got --window {window!r})"))
+        fail(escape(f"--window/--r-a: {e}"))
     crit = _load_criteria(criteria)
     items = _read_demos(demos)
     table = Table(title=f"scores against {criteria.name} (reward reading {reading.name}, R_a={r_a:g})")

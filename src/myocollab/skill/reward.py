@@ -102,6 +102,21 @@ class RewardReading:
         span = "cumulative" if self.window_cycles is None else f"window{self.window_cycles}"
         return f"{span}-{'pooled' if self.pooled_axes else 'per-axis'}"
 
+    @classmethod
+    def parse(cls, window: str, per_axis: bool = False, r_a: float = 2.0) -> RewardReading:
+        """From command-line words: ``window`` is ``"cumulative"`` or a number of cycles.
+
+        Raises ``ValueError`` naming the bad value.
+        """
+        if window.strip().lower() == "cumulative":
+            w: int | None = None
+        else:
+            try:
+                w = int(window)
+            except ValueError:
+                raise ValueError(f"window must be 'cumulative' or a whole number of cycles >= 2, got {window!r}") from None
+        return cls(window_cycles=w, pooled_axes=not per_axis, r_a=r_a)
+
     def to_json(self) -> dict[str, Any]:
         """Plain dict (for checkpoints and results)."""
         return {"window_cycles": self.window_cycles, "pooled_axes": self.pooled_axes, "r_a": self.r_a}
