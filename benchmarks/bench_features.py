@@ -170,7 +170,7 @@ def main() -> None:
         "batch": {"rows": rows, "channels": 6, "fs_hz": fs, "repeats": reps, **batch},
         "batch_ratio_vs_scipy_best_cpu": ratios,
         "streaming_50x6": {"calls": calls, "repeats": reps, **stream},
-        "expert_reward_step": {"window_cycles": 20, "calls": calls, "repeats": reps, **reward},
+        "expert_reward_step": {"calls": calls, "repeats": reps, **reward},
         "calibration": calibration,
         "targets": {"batch_ratio_vs_scipy": 3.0, "stream_us_per_chunk": 10.0},
     }
@@ -201,7 +201,7 @@ def main() -> None:
            "| case | best (wall) | median (wall) | best (CPU time) |", "| --- | ---: | ---: | ---: |"]
     md += [f"| {k} | {v['best_wall_us']:.1f} | {v['median_wall_us']:.1f} | {v['best_cpu_us']:.1f} |"
            for k, v in stream.items()]
-    md += ["", f"ExpertReward.step (window 20): best {reward['best_wall_us']:.1f} us wall, median "
+    md += ["", f"ExpertReward.step (its default reading, `skill.reward`): best {reward['best_wall_us']:.1f} us wall, median "
            f"{reward['median_wall_us']:.1f} us, best {reward['best_cpu_us']:.1f} us CPU.", "",
            f"Calibration at the same time: one numpy call on 6 elements (np.add) {tiny['best_cpu_us']:.2f} us CPU; "
            f"copying the batch array {copy_rate['best_cpu_msamples_per_s']:.0f} M samples/s CPU.", "",
