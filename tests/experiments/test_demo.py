@@ -15,12 +15,14 @@ def test_quick_config_is_smaller_than_full() -> None:
     assert quick.participants == 1 and full.participants == 2
     assert quick.train_s < full.train_s and quick.trials < full.trials == 30
     assert full.force_seeds == 3
+    assert set(quick.controllers) < set(full.controllers) and "proposed-literal" in full.controllers
 
 
 @pytest.mark.parametrize(
     ("field", "value", "match"),
     [("participants", 0, "participants"), ("train_s", 0.0, "train_s"), ("trials", 0, "trials"),
-     ("control_budget", "huge", "control_budget"), ("force_path", "psychic", "force_path")],
+     ("control_budget", "huge", "control_budget"), ("force_path", "psychic", "force_path"),
+     ("controllers", ("ADC", "PID"), "controllers"), ("controllers", (), "controllers")],
 )
 def test_config_refuses_nonsense(field: str, value: object, match: str) -> None:
     with pytest.raises(ValueError, match=match):

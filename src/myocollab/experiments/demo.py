@@ -67,6 +67,9 @@ class DemoConfig:
     estimated_trials : int
         Trials of the closed-loop check on the estimated-force path (participant 1's
         calibrated AGA-TGNN in the loop) for the reference follower and ADC; 0 skips it.
+    controllers : tuple of str
+        Table 4 rows (names of ``myocollab.control.registry.CONTROLLERS``); the quick protocol
+        keeps the paper's four (GPRIL, ADC, proposed, ablation) to stay within its budget.
     """
 
     quick: bool = False
@@ -83,8 +86,15 @@ class DemoConfig:
     arm: str = "light"
     force_path: str = "true"
     estimated_trials: int = 5
+    controllers: tuple[str, ...] = ("GPRIL", "ADC", "proposed", "proposed-literal", "ablation", "no-bc", "SAC", "bc-only")
 
     def __post_init__(self) -> None:
+        from myocollab.control.registry import CONTROLLER_ORDER
+
+        unknown = [c for c in self.controllers if c not in CONTROLLER_ORDER]
+        if unknown or not self.controllers:
+            raise ValueError(f"DemoConfig.controllers: unknown or empty {unknown or list(self.controllers)}; "
+                             f"choose from {list(CONTROLLER_ORDER)}")
         if self.participants < 1:
             raise ValueError(f"DemoConfig.participants must be >= 1, got {self.participants}")
         if self.train_s <= 0 or self.test_s <= 0:
@@ -103,7 +113,7 @@ class DemoConfig:
         """The <= 3-minute protocol that CI runs."""
         return cls(quick=True, seed=seed, participants=1, train_s=60.0, test_s=30.0, force_seeds=1,
                    force_epochs=4, n_demos=3, trials=4, control_budget="smoke",
-                   arm=arm, estimated_trials=1)
+                   arm=arm, estimated_trials=1, controllers=("GPRIL", "ADC", "proposed", "ablation"))
 
 
 # ---------------------------------------------------------------------------- stages
@@ -272,7 +282,7 @@ def stage_control(stage_dir: Path, cfg: dict[str, Any], upstream: dict[str, dict
     factories = [streaming_factory(p) for p in model_dirs] if cfg["force_path"] == "estimated" else None
     result = run_assembly_compare(stage_dir, trials=int(cfg["trials"]), participants=int(cfg["participants"]),
                                   budget=str(cfg["control_budget"]), seed=int(cfg["seed"]),
-                                  force_source_factories=factories)
+                                  include=list(cfg["controllers"]), force_source_factories=factories)
     manifest = _control_manifest(stage_dir, result)
     if int(cfg["estimated_trials"]) > 0 and cfg["force_path"] == "true":
         manifest["tables"].append(_estimated_path_check(stage_dir, streaming_factory(model_dirs[0]),
@@ -357,7 +367,7 @@ def build_stages(cfg: DemoConfig) -> list[Stage]:
                                       "quick")}
     skill_cfg = {k: base[k] for k in ("seed", "n_demos")}
     control_cfg = {k: base[k] for k in ("seed", "participants", "trials", "control_budget", "quick", "arm",
-                                        "force_path", "estimated_trials")}
+                                        "force_path", "estimated_trials", "controllers")}
     return [
         Stage("recordings", "Simulated recordings", stage_recordings, rec_cfg),
         Stage("force", "Force estimation (Tables 2-3)", stage_force, force_cfg, ("recordings",)),
