@@ -2,7 +2,24 @@
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
+
 import numpy as np
+
+
+def per_call_us(fn: Callable[[], object], calls: int, repeats: int) -> tuple[list[float], list[float]]:
+    """Wall-clock and CPU microseconds per call, one value per repeat of ``calls`` calls (after a warm-up)."""
+    for _ in range(min(calls, 200)):
+        fn()
+    wall, cpu = [], []
+    for _ in range(repeats):
+        c0, t0 = time.process_time(), time.perf_counter()
+        for _ in range(calls):
+            fn()
+        wall.append((time.perf_counter() - t0) / calls * 1e6)
+        cpu.append((time.process_time() - c0) / calls * 1e6)
+    return wall, cpu
 
 
 class RmsForceSource:

@@ -32,6 +32,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
+from _common import per_call_us  # noqa: E402  (benchmarks/ is on sys.path when a script runs)
 from scipy import signal as _sig  # noqa: E402
 from scipy.ndimage import uniform_filter1d  # noqa: E402
 
@@ -53,20 +54,6 @@ def _times(fn: Callable[[], object], repeats: int) -> tuple[list[float], list[fl
         fn()
         wall.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
-    return wall, cpu
-
-
-def _per_call_us(fn: Callable[[], object], calls: int, repeats: int) -> tuple[list[float], list[float]]:
-    """Wall-clock and CPU microseconds per call, one value per repeat of ``calls`` calls."""
-    for _ in range(200):
-        fn()
-    wall, cpu = [], []
-    for _ in range(repeats):
-        c0, t0 = time.process_time(), time.perf_counter()
-        for _ in range(calls):
-            fn()
-        wall.append((time.perf_counter() - t0) / calls * 1e6)
-        cpu.append((time.process_time() - c0) / calls * 1e6)
     return wall, cpu
 
 
@@ -138,7 +125,7 @@ def main() -> None:
     stream: dict[str, dict[str, float]] = {}
     for name, cfg in (("no_denoise", plain), ("denoise", den)):
         sf = F.StreamingFeatures(cfg, 6, fs)
-        stream[name] = _summary_us(*_per_call_us(lambda sf=sf: sf.process(chunk), calls, reps))
+        stream[name] = _summary_us(*per_call_us(lambda sf=sf: sf.process(chunk), calls, reps))
 
     crit = SkillCriteria(
         f_imt_n=np.full(3, 5.0), v_imt_m_s=np.full(3, 1e-3), p_imt_n=np.full(3, 0.5),
@@ -146,11 +133,11 @@ def main() -> None:
     )
     rew = ExpertReward(crit)
     fz, vz = rng.normal(size=3), rng.normal(scale=0.01, size=3)
-    reward = _summary_us(*_per_call_us(lambda: rew.step(fz, vz), calls, reps))
+    reward = _summary_us(*per_call_us(lambda: rew.step(fz, vz), calls, reps))
 
     # calibration: what a trivial numpy call and a plain memory pass cost on this machine right now
     a6 = np.ones(6)
-    tiny = _summary_us(*_per_call_us(lambda: np.add(a6, a6), calls, reps))
+    tiny = _summary_us(*per_call_us(lambda: np.add(a6, a6), calls, reps))
     copy_rate = _summary_rate(n_scalar, *_times(lambda: x.copy(), reps))
     calibration = {"tiny_numpy_call": tiny, "array_copy": copy_rate}
 

@@ -30,22 +30,15 @@ from collections.abc import Callable  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from _common import per_call_us  # noqa: E402  (benchmarks/ is on sys.path when a script runs)
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "docs" / "results"
 
 
-def per_call_us(fn: Callable[[], object], calls: int, repeats: int) -> dict[str, float]:
+def per_call_summary(fn: Callable[[], object], calls: int, repeats: int) -> dict[str, float]:
     """Best and median wall, best CPU microseconds per call over ``repeats`` runs of ``calls`` calls."""
-    for _ in range(min(calls, 200)):
-        fn()
-    wall, cpu = [], []
-    for _ in range(repeats):
-        c0, t0 = time.process_time(), time.perf_counter()
-        for _ in range(calls):
-            fn()
-        wall.append((time.perf_counter() - t0) / calls * 1e6)
-        cpu.append((time.process_time() - c0) / calls * 1e6)
+    wall, cpu = per_call_us(fn, calls, repeats)
     return {"best_wall_us": min(wall), "median_wall_us": statistics.median(wall), "best_cpu_us": min(cpu)}
 
 
@@ -199,11 +192,11 @@ def main() -> None:
     }
     rows = {}
     for name, (new, ref) in pairs.items():
-        a = per_call_us(new, calls if "GPRIL" not in name else max(calls // 10, 100), reps)
-        b = per_call_us(ref, calls if "GPRIL" not in name else max(calls // 10, 100), reps)
+        a = per_call_summary(new, calls if "GPRIL" not in name else max(calls // 10, 100), reps)
+        b = per_call_summary(ref, calls if "GPRIL" not in name else max(calls // 10, 100), reps)
         rows[name] = {"kernel": a, "reference": b, "speedup_best_cpu": b["best_cpu_us"] / a["best_cpu_us"]}
         print(f"{name}: {a['best_cpu_us']:.2f} us vs reference {b['best_cpu_us']:.2f} us ({rows[name]['speedup_best_cpu']:.1f}x)")
-    sv = per_call_us(lambda: sanitize_velocity(f, 0.02), calls, reps)
+    sv = per_call_summary(lambda: sanitize_velocity(f, 0.02), calls, reps)
     force = bench_force_step(400 if args.quick else 3000)
     load1 = os.getloadavg()
     cmd = "nice -n 5 .venv/bin/python benchmarks/bench_kernels.py" + (" --quick" if args.quick else "")

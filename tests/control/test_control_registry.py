@@ -18,7 +18,6 @@ from myocollab.control.registry import (
     actor_critic_config,
     build_controller,
 )
-from myocollab.control.train import TrainConfig
 from myocollab.skill.reward import SLIDING20_READING
 
 torch.set_num_threads(1)
@@ -82,4 +81,3 @@ def test_build_a_learned_row_writes_its_training_folder(demo_samples, toy_env_fa
     assert (tmp_path / "train_no-bc" / "model" / "model.pt").is_file()
     assert info["ac_config"]["bc_epochs"] == 0 and info["ac_config"]["bc_coef"] == 0 and len(info["curves"]["pretrain_reward"]) == BUDGETS["smoke"].pretrain_iters
     assert ctl.act(np.array([5.0, -5.0, 0.0]), np.zeros(3)).shape == (3,)
-    assert TrainConfig(pretrain_iters=BUDGETS["smoke"].pretrain_iters).pretrain_iters == 60

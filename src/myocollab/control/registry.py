@@ -143,11 +143,15 @@ def actor_critic_config(name: str, ctx: BuildContext) -> ACConfig:
     return variants[name]
 
 
-def _build_actor_critic(name: str, rl: bool = True) -> Callable[[BuildContext], tuple[Any, dict[str, Any]]]:
+def _build_actor_critic(
+    name: str, variant: str | None = None, rl: bool = True
+) -> Callable[[BuildContext], tuple[Any, dict[str, Any]]]:
+    """Builder of the row ``name``: the actor-critic ``variant`` (default: ``name``), with or without RL."""
+
     def build(ctx: BuildContext) -> tuple[Any, dict[str, Any]]:
         from myocollab.control.train import TrainConfig, curves_to_json, train_imitation_ac
 
-        cfg = actor_critic_config("proposed" if name == "bc-only" else name, ctx)
+        cfg = actor_critic_config(variant or name, ctx)
         b = ctx.budget
         tc = TrainConfig(pretrain_iters=b.pretrain_iters if rl else 0, task_episodes=b.task_episodes if rl else 0, seed=ctx.seed)
         sub = ctx.out_dir / f"train_{name}" if ctx.out_dir is not None else None
@@ -189,7 +193,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         ControllerSpec("ablation", "ablation (single buffer)", _build_actor_critic("ablation"), learned=True),
         ControllerSpec("no-bc", "proposed, no behaviour cloning", _build_actor_critic("no-bc"), learned=True),
         ControllerSpec("SAC", "SAC", _build_sac, learned=True),
-        ControllerSpec("bc-only", "behaviour cloning only", _build_actor_critic("bc-only", rl=False), learned=False),
+        ControllerSpec("bc-only", "behaviour cloning only", _build_actor_critic("bc-only", "proposed", rl=False), learned=False),
     )
 }
 #: Table 4 column order.
