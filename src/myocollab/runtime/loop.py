@@ -28,6 +28,7 @@ from typing import Protocol
 
 import numpy as np
 
+from myocollab.config import CONTROL_CYCLE_S
 from myocollab.interfaces import Controller, ForceSource, Robot
 from myocollab.runtime.clock import Clock
 from myocollab.runtime.safety import OperatorStop, SafetyDecision, SafetyLayer, Stop
@@ -257,7 +258,7 @@ class OnlineLoop:
         controller: Controller,
         robot: Robot,
         clock: Clock,
-        cycle_s: float = 0.05,
+        cycle_s: float = CONTROL_CYCLE_S,
         *,
         angles: SampleSource | None = None,
         force_stream: SampleSource | None = None,
