@@ -1,87 +1,120 @@
-"""CLI command: `myocollab demo` — the whole method in one run."""
+"""CLI command: `myocollab demo` — the whole method in one run, on the sweep engine."""
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import typer
 
-from myocollab.cli._common import console, fail, seed_everything
-
-#: Rough stage durations (s) on a 2-core machine, used until a run has measured its own.
-_DEFAULT_ESTIMATES = {
-    True: {"recordings": 10, "force": 60, "skill": 10, "control": 60},
-    False: {"recordings": 60, "force": 420, "skill": 30, "control": 300},
-}
+from myocollab.cli._common import console, err_console, fail, seed_everything
 
 
 def demo(
     out: Path = typer.Option(Path("runs/demo"), "--out", help="Output folder (report.html is written here)."),
-    quick: bool = typer.Option(False, "--quick", help="CI-sized protocol (about 3 minutes on 2 cores)."),
-    force: bool = typer.Option(False, "--force", help="Redo every stage even when cached outputs match."),
+    quick: bool = typer.Option(False, "--quick", help="CI-sized protocol (about 2 minutes on 2 cores)."),
+    force: bool = typer.Option(False, "--force", help="Drop the cached cells and redo every one."),
     seed: int = typer.Option(0, "--seed", help="Master seed."),
     arm: str = typer.Option("light", "--arm", help="Participant arm backend: light or myoarm."),
-    trials: int | None = typer.Option(None, "--trials", help="Assembly trials per controller (default 30; quick 4)."),
+    trials: int | None = typer.Option(None, "--trials", help="Assembly trials per controller and force path "
+                                      "(default 30; quick 4)."),
     force_path: str = typer.Option(
-        "true", "--force-path",
-        help="What the controllers are trained and compared on: 'true' (operator force + sensor noise) or "
-             "'estimated' (each participant's calibrated AGA-TGNN in the loop; much slower).",
+        "both", "--force-path",
+        help="Force paths of the controller tables: 'both' (estimated first, then true), 'estimated' (each "
+             "participant's calibrated AGA-TGNN in the loop) or 'true' (operator force + sensor noise).",
     ),
+    controllers: str | None = typer.Option(
+        None, "--controllers",
+        help="Table 4 rows on both force paths, comma-separated, or 'all' (every registry row, the deviations "
+             "too). Default: the paper's rows plus the paper-literal learner (GPRIL,ADC,proposed,proposed-literal,"
+             "ablation) on both paths; quick: GPRIL,ADC,proposed,ablation on the true force, ADC,proposed on the "
+             "estimated force.",
+    ),
+    executor: str = typer.Option("local", "--executor", help="local (process pool) or ray."),
+    workers: int | None = typer.Option(
+        None, "--workers", help="Local processes, or the CPUs of a local Ray instance (default: cores available). "
+                                "The results do not depend on it."),
+    ray_address: str | None = typer.Option(
+        None, "--ray-address", help="Existing Ray cluster: auto or HOST:PORT (default: start a local instance)."),
 ) -> None:
     """Run the whole method on simulated participants and write DIR/report.html.
 
-    Simulate recordings -> calibrate and compare force models (Tables 2-3) -> demonstrations and
-    skill criteria -> train the controllers -> compare them (Tables 4-5) -> report. Finished stages
-    are cached in DIR; a re-run with the same options reuses them and an interrupted run resumes.
+    Recordings and calibration coverage -> force models (Tables 2-3) -> demonstrations and skill
+    criteria -> controllers trained and compared on the estimated force and on the true force
+    (Tables 4-5) -> report. Every step is a cell of the sweep engine, run in parallel on
+    --workers processes and cached in DIR/cache: a re-run reuses finished cells, an interrupted
+    run resumes. DIR/summary.json is the same for any worker count; DIR/run.json has the times.
     """
     from dataclasses import replace
 
-    from myocollab.experiments.demo import DemoConfig, run_demo
-    from myocollab.experiments.stages import Stage, StageResult
+    from rich.markup import escape
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from myocollab.experiments.demo import ALL_ROWS, FORCE_PATHS, DemoConfig, cell_counts, run_demo
+    from myocollab.sweep.executors import ExecutorError, make_executor
+    from myocollab.sweep.runner import SweepState
 
     seed_everything(seed)
+    paths = {"both": FORCE_PATHS, "estimated": ("estimated",), "true": ("true",)}.get(force_path)
+    if paths is None:
+        fail(f"--force-path must be both, estimated or true, got {force_path!r}")
     try:
         cfg = DemoConfig.quick_config(seed=seed, arm=arm) if quick else DemoConfig(seed=seed, arm=arm)
+        changes: dict[str, object] = {"force_paths": paths}
         if trials is not None:
-            cfg = replace(cfg, trials=trials)
-        if force_path != cfg.force_path:
-            cfg = replace(cfg, force_path=force_path)
+            changes["trials"] = trials
+        if controllers is not None:
+            rows = ALL_ROWS if controllers.strip() == "all" else tuple(
+                c.strip() for c in controllers.split(",") if c.strip())
+            changes["controllers"] = rows
+            changes["estimated_controllers"] = None  # the same rows on both paths
+        cfg = replace(cfg, **changes)  # type: ignore[arg-type]
     except ValueError as exc:
-        fail(str(exc))
-    estimates: dict[str, float] = {k: float(v) for k, v in _DEFAULT_ESTIMATES[cfg.quick].items()}
-    timing_file = out / "summary.json"
-    if timing_file.is_file():
-        try:
-            for name, entry in json.loads(timing_file.read_text()).get("stages", {}).items():
-                if not entry.get("cached"):
-                    estimates[name] = float(entry["seconds"])
-        except (OSError, ValueError, KeyError):
-            pass
-    t0 = time.perf_counter()
-    n_stages = 4
-    counter = {"i": 0}
+        fail(escape(str(exc)))
+    try:
+        engine = make_executor(executor, workers, ray_address)
+    except ExecutorError as exc:
+        fail(escape(str(exc)))
 
-    def on_start(stage: Stage, cached: bool) -> None:
-        counter["i"] += 1
-        if cached:
-            console.print(f"[dim][{counter['i']}/{n_stages}] {stage.title}: cached, reusing[/]")
-        else:
-            console.print(f"[bold][{counter['i']}/{n_stages}] {stage.title}[/] "
-                          f"(estimate ~{estimates.get(stage.name, 60):.0f} s)")
+    counts = cell_counts(cfg)
+    console.print(f"[bold]myocollab demo[/] ({'quick' if cfg.quick else 'full'}): "
+                  + ", ".join(f"{n} {k}" for k, n in counts.items()) + f" cells on {engine.name} executor, "
+                  f"{engine.workers} worker(s); cache {escape(str(out / 'cache'))}")
+    console.print("  " + ", ".join(f"{k}={v}" for k, v in cfg.to_dict().items()), highlight=False, soft_wrap=True)
+    progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                        TimeElapsedColumn(), TextColumn("{task.fields[info]}"), console=console, transient=False)
+    task = progress.add_task("demo cells", total=None, info="")
+    last = {"t": 0.0}
 
-    def on_done(result: StageResult) -> None:
-        if not result.cached:
-            console.print(f"    [green]done[/] in {result.seconds:.1f} s")
+    def on_update(state: SweepState) -> None:
+        now = time.monotonic()
+        finished = state.count("done", "cached", "failed", "blocked")
+        if now - last["t"] < 0.5 and finished < len(state.cells):
+            return
+        last["t"] = now
+        slow = ", ".join(f"{cid} {s:.0f}s" for cid, s in state.slowest_running(2))
+        info = (f"done {state.count('done')} · cached {state.count('cached')} · running {state.count('running')}"
+                + (f" · [red]failed {state.count('failed', 'blocked')}[/]" if state.count("failed", "blocked") else "")
+                + (f" · {escape(slow)}" if slow else ""))
+        progress.update(task, total=len(state.cells), completed=finished, info=info)
 
     command = "myocollab demo" + (" --quick" if quick else "") + f" --out {out}"
-    report, results = run_demo(cfg, out, force=force, command=command, on_start=on_start, on_done=on_done)
-    headline: dict[str, object] = {}
-    for r in results:
-        headline.update(r.manifest.get("headline", {}))
+    t0 = time.perf_counter()
+    try:
+        with progress:
+            result = run_demo(cfg, out, engine, force=force, command=command, on_update=on_update)
+    except ExecutorError as exc:
+        fail(escape(str(exc)))
+    if result.failed:
+        err_console.print(f"[bold red]{len(result.failed)} cell(s) did not finish[/] (re-run the same command to "
+                          "retry them; finished cells are kept); no report written:")
+        for cid, err in result.failed.items():
+            err_console.print(f"  [red]-[/] {escape(cid)}: {escape(err)}", highlight=False)
+        raise typer.Exit(1)
     console.rule("[bold]myocollab demo")
-    for k, v in headline.items():
+    for k, v in result.summary["headline"].items():
         console.print(f"  {k}: [bold]{v:.4g}[/]" if isinstance(v, float) else f"  {k}: [bold]{v}[/]")
-    console.print(f"  total time: {time.perf_counter() - t0:.1f} s")
-    console.print(f"  report: [link=file://{report.resolve()}]{report}[/link]")
+    run = result.run
+    console.print(f"  total time: {time.perf_counter() - t0:.1f} s ({run.get('counts')}; load before "
+                  f"{run.get('load_before')}, after {run.get('load_after')})")
+    console.print(f"  report: [link=file://{result.report.resolve()}]{result.report}[/link]")

@@ -1,6 +1,6 @@
 """The cells of a sweep: what each computes, its cache key, and the graph they form.
 
-Three kinds, each a pure function of its configuration and its upstream cells' outputs:
+Four kinds, each a pure function of its configuration and its upstream cells' outputs:
 
 =============  =================================================================================
 ``recordings``  one per participant: the calibration session (session 1, the participant's
@@ -9,13 +9,18 @@ Three kinds, each a pure function of its configuration and its upstream cells' o
 ``force``       one per participant x seed x force model (deterministic models: one per
                 participant): calibrate on the calibration session and evaluate on the test
                 session through :func:`myocollab.experiments.force_compare.run_force_compare`
-                (the Table 3 protocol), keep the model.
+                (the Table 3 protocol), keep the model and its test-session predictions.
+``skill``       leader-follower demonstrations (``simulate_demos``) and their skill criteria
+                (``extract_skill`` at the control cycle), computed once; the demo's controller
+                cells take both from it, so the criteria the report shows are the ones the
+                controllers are rewarded with.
 ``controller``  one per participant x seed x controller x force path: build (fit or train)
                 through :func:`myocollab.control.registry.build_controller` in the participant's
-                world (:func:`myocollab.experiments.assembly_compare.prepare_participant`) and
-                evaluate on the seeded trials (:func:`myocollab.control.evaluation.evaluate_controller`);
-                on the estimated path the participant's calibrated force model (a ``force`` cell)
-                is in the loop.
+                world (:func:`myocollab.experiments.assembly_compare.prepare_participant`; with a
+                ``skill`` upstream, its demonstrations and criteria) and evaluate on the seeded
+                trials (:func:`myocollab.control.evaluation.evaluate_controller`), keeping the
+                first trial's trace (Figure 13); on the estimated path the participant's
+                calibrated force model (a ``force`` cell) is in the loop.
 =============  =================================================================================
 
 A cell's key is a hash of its kind, its configuration and its upstream cells' keys (which are
@@ -46,10 +51,10 @@ from typing import Any
 
 from myocollab.sweep.config import CALIBRATION_SESSION, TEST_SESSION, ParticipantSpec, SweepSpec
 
-__all__ = ["CELL_VERSION", "FAULTS_ENV", "Cell", "CellOutput", "execute_cell", "expand_cells"]
+__all__ = ["CELL_VERSION", "FAULTS_ENV", "Cell", "CellGraph", "CellOutput", "execute_cell", "expand_cells"]
 
 #: Bump when a cell's computation or output layout changes: every cached cell is then redone.
-CELL_VERSION = 1
+CELL_VERSION = 2
 #: Test hook: a folder where a file ``<cell id with / as __>.exit`` makes that cell's worker die
 #: (``os._exit``) and ``.raise`` makes it raise, once each (the file is consumed). Used by the tests
 #: to simulate a lost worker and a failing cell; unset in normal use.
@@ -76,6 +81,10 @@ class Cell:
         Resource request (Ray: per task; local: one pool slot per cell).
     max_retries : int
         Re-runs after a lost worker.
+    priority : float
+        Among cells ready at the same time, higher runs first (e.g. the expected run time, so the
+        longest cells start early and the pool is not left with one long cell at the end). Not
+        part of the key: it changes when a cell runs, never what it computes.
     """
 
     id: str
@@ -86,6 +95,7 @@ class Cell:
     cpus: float = 1.0
     memory_mb: int = 1500
     max_retries: int = 2
+    priority: float = 0.0
 
     @property
     def safe_id(self) -> str:
@@ -111,19 +121,39 @@ def cell_key(kind: str, config: Mapping[str, Any], upstream_keys: Mapping[str, s
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
+class CellGraph:
+    """Cells added upstream before downstream, each keyed as it is added.
+
+    ``cpus``, ``memory_mb`` and ``max_retries`` are the resources every cell asks for.
+    """
+
+    def __init__(self, cpus: float = 1.0, memory_mb: int = 1500, max_retries: int = 2) -> None:
+        self.cells: list[Cell] = []
+        self.keys: dict[str, str] = {}
+        self._res = (float(cpus), int(memory_mb), int(max_retries))
+
+    def add(self, cid: str, kind: str, config: dict[str, Any], upstream: tuple[tuple[str, str], ...] = (),
+            priority: float = 0.0) -> str:
+        """Add a cell (its upstream cells must be in the graph already); returns its id."""
+        if cid in self.keys:
+            raise ValueError(f"cell {cid!r} added twice")
+        missing = [uid for _, uid in upstream if uid not in self.keys]
+        if missing:
+            raise ValueError(f"cell {cid!r}: upstream {missing} not in the graph (add upstream cells first)")
+        key = cell_key(kind, config, {role: self.keys[uid] for role, uid in upstream})
+        self.keys[cid] = key
+        cpus, mem, retries = self._res
+        self.cells.append(Cell(cid, kind, config, upstream, key, cpus, mem, retries, priority))
+        return cid
+
+
 def expand_cells(spec: SweepSpec) -> list[Cell]:
     """All cells of ``spec``, upstream before downstream, keys filled in."""
     from myocollab.experiments.force_compare import DETERMINISTIC
 
     res = spec.resources
-    cells: list[Cell] = []
-    keys: dict[str, str] = {}
-
-    def add(cid: str, kind: str, config: dict[str, Any], upstream: tuple[tuple[str, str], ...] = ()) -> None:
-        key = cell_key(kind, config, {role: keys[uid] for role, uid in upstream})
-        keys[cid] = key
-        cells.append(Cell(cid, kind, config, upstream, key, res.cpus_per_cell, res.memory_mb_per_cell,
-                          res.max_retries))
+    graph = CellGraph(res.cpus_per_cell, res.memory_mb_per_cell, res.max_retries)
+    add = graph.add
 
     for p in spec.participants:
         rec_id = f"rec/{p.label}"
@@ -153,7 +183,7 @@ def expand_cells(spec: SweepSpec) -> list[Cell]:
                             config["force_model"] = fm
                             upstream = (("force_model", fid),)
                         add(f"ctrl/{p.label}/{name}/{path}/s{seed}", "controller", config, upstream)
-    return cells
+    return graph.cells
 
 
 # ---------------------------------------------------------------------------- execution
@@ -265,7 +295,36 @@ def _run_force(cell: Cell, scratch: Path, upstream: Mapping[str, CellOutput | st
         target = out / "model" / rel
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_bytes(data)
+    # The test-session predictions (t, force_pred, force_true): Figures 9-11 are drawn from them.
+    (out / "predictions.npz").write_bytes((work / f"predictions_{model}.npz").read_bytes())
     return result, timing
+
+
+def _run_skill(cell: Cell, scratch: Path, upstream: Mapping[str, CellOutput | str]) -> tuple[dict[str, Any], dict[str, Any]]:
+    from myocollab.data.demos import write_demos
+    from myocollab.sim.assembly.config import AssemblyConfig
+    from myocollab.sim.assembly.demos import simulate_demos
+    from myocollab.skill.criteria import extract_skill
+
+    cfg = cell.config
+    acfg = AssemblyConfig()
+    t0 = time.perf_counter()
+    demos = simulate_demos(int(cfg["n_demos"]), seed=int(cfg["demo_seed"]), config=acfg)
+    criteria = extract_skill(demos, acfg.control_cycle_s)
+    write_demos(demos, scratch / "out" / "demos.h5")
+    result = {"n_demos": len(demos), "demo_seed": int(cfg["demo_seed"]),
+              "successes": sum(bool(d.meta.get("success")) for d in demos), "criteria": criteria.to_dict()}
+    return result, {"simulate_seconds": time.perf_counter() - t0}
+
+
+def _skill_inputs(up: CellOutput | str, scratch: Path) -> tuple[Any, Any]:
+    """The demonstrations and the criteria of a ``skill`` cell."""
+    from myocollab.data.demos import read_demos
+    from myocollab.skill.criteria import SkillCriteria
+
+    folder = _upstream_dir(up, scratch, "skill")
+    result = up.result if isinstance(up, CellOutput) else json.loads((Path(up) / "cell.json").read_text())["result"]
+    return read_demos(folder / "demos.h5"), SkillCriteria.from_dict(result["criteria"])
 
 
 def _run_controller(cell: Cell, scratch: Path, upstream: Mapping[str, CellOutput | str]) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -280,7 +339,11 @@ def _run_controller(cell: Cell, scratch: Path, upstream: Mapping[str, CellOutput
         from myocollab.force.streaming import streaming_factory
 
         factory = streaming_factory(_upstream_dir(upstream["force_model"], scratch, "force_model") / "model")
-    setup = prepare_participant(p.seed, force_source_factory=factory, arm=p.arm)
+    if "skill" in upstream:
+        demos, criteria = _skill_inputs(upstream["skill"], scratch)
+        setup = prepare_participant(p.seed, force_source_factory=factory, arm=p.arm, demos=demos, criteria=criteria)
+    else:
+        setup = prepare_participant(p.seed, force_source_factory=factory, arm=p.arm)
     name = str(cfg["controller"])
     out = scratch / "out"
     ctx = BuildContext(setup.samples, setup.env_factory, BUDGETS[str(cfg["budget"])], int(cfg["seed"]), out, None,
@@ -288,8 +351,10 @@ def _run_controller(cell: Cell, scratch: Path, upstream: Mapping[str, CellOutput
     t0 = time.perf_counter()
     ctl, info = build_controller(name, ctx)
     t1 = time.perf_counter()
-    trials, _ = evaluate_controller(name, ctl, setup.env_factory, setup.criteria, int(cfg["trials"]))
+    trials, trace = evaluate_controller(name, ctl, setup.env_factory, setup.criteria, int(cfg["trials"]))
     timing: dict[str, Any] = {"build_seconds": t1 - t0, "eval_seconds": time.perf_counter() - t1}
+    # The first trial's operator force and robot speed (Figure 13).
+    (out / "trace.json").write_text(json.dumps(_json_ready(asdict(trace)), separators=(",", ":")))
     result = {"participant": cfg["participant"], "controller": name, "seed": cfg["seed"],
               "force_path": cfg["force_path"], "force_path_label": setup.force_path_label,
               "summary": _json_ready(summarise(trials)),
@@ -298,7 +363,7 @@ def _run_controller(cell: Cell, scratch: Path, upstream: Mapping[str, CellOutput
     return result, timing
 
 
-_KINDS = {"recordings": _run_recordings, "force": _run_force, "controller": _run_controller}
+_KINDS = {"recordings": _run_recordings, "force": _run_force, "skill": _run_skill, "controller": _run_controller}
 
 
 def _inject_fault(cell: Cell) -> None:

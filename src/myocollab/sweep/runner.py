@@ -5,6 +5,9 @@ the cache (:class:`~myocollab.sweep.cache.CellCache`) as it arrives, and keeps g
 fails: the cells below a failed one are marked ``blocked``, everything else finishes. A re-run
 of the same config skips every committed cell, so an interrupted or partly failed sweep resumes
 with only the unfinished cells. Progress is reported through ``on_update(SweepState)``.
+
+:func:`run_cells` is that loop on any list of cells (the demo builds its own graph); among the
+cells ready at one time it submits the highest :attr:`~myocollab.sweep.cells.Cell.priority` first.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from myocollab.sweep.cells import Cell, expand_cells
 from myocollab.sweep.config import SweepSpec
 from myocollab.sweep.executors import Executor, Upstream
 
-__all__ = ["CellState", "SweepResult", "SweepState", "run_sweep"]
+__all__ = ["CellRun", "CellState", "SweepResult", "SweepState", "run_cells", "run_sweep"]
 
 #: States a cell passes through. ``elsewhere``: another sweep sharing the cache holds its lock.
 STATES: tuple[str, ...] = ("pending", "running", "elsewhere", "done", "cached", "failed", "blocked")
@@ -80,45 +83,41 @@ class SweepResult:
         return not self.failed
 
 
-def run_sweep(
-    spec: SweepSpec,
-    out_dir: str | Path,
+@dataclass
+class CellRun:
+    """Outcome of :func:`run_cells`: the final state, the executor's description and retries."""
+
+    state: SweepState
+    cache: CellCache
+    described: dict[str, Any]
+    retries: dict[str, int]
+    wall_seconds: float
+
+    @property
+    def failed(self) -> dict[str, str]:
+        """Failed and blocked cells with their errors."""
+        return {cid: str(c.error) for cid, c in self.state.cells.items() if c.status in ("failed", "blocked")}
+
+
+def run_cells(
+    cells: list[Cell],
+    cache: CellCache,
     executor: Executor,
     *,
-    cache_dir: str | Path | None = None,
     on_update: Callable[[SweepState], None] | None = None,
     poll_s: float = 0.25,
-    figure: bool = True,
-) -> SweepResult:
-    """Run (or resume) ``spec`` with ``executor``; write the aggregate into ``out_dir``.
+) -> CellRun:
+    """Run every cell of ``cells`` (upstream before downstream) that ``cache`` lacks, on ``executor``.
 
-    Parameters
-    ----------
-    spec : SweepSpec
-    out_dir : path
-        Receives ``summary.json`` (deterministic: the same for any executor, worker count,
-        completion order or cache state), ``table3*.md|csv``, ``table5.md|csv``,
-        ``figure_participants.png``, ``cells.json`` (each cell's key, status, cache folder, error)
-        and ``run.json`` (executor, wall times, retries, hosts).
-    executor : Executor
-        Started here and shut down at the end.
-    cache_dir : path, optional
-        The cell cache (default ``out_dir/cache``); several sweeps may share one.
-    on_update : callable, optional
-        Called with the live :class:`SweepState` after every change and at least every ``poll_s``.
-    figure : bool
-        Draw the per-participant figure.
+    Each result is committed into ``cache`` as it arrives; a failed cell blocks the cells below it
+    and the rest still run. Among the cells ready at one time the highest ``priority`` is
+    submitted first (ties: list order). ``executor`` is started here and shut down at the end.
     """
-    from myocollab.sweep.aggregate import aggregate
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    cache = CellCache(cache_dir if cache_dir is not None else out / "cache")
-    cells = expand_cells(spec)
     by_id = {c.id: c for c in cells}
-    state = SweepState({c.id: CellState(c) for c in cells})
-    locks: dict[str, CellLock] = {}
+    order = sorted(range(len(cells)), key=lambda i: (-cells[i].priority, i))
+    state = SweepState({cells[i].id: CellState(cells[i]) for i in order})
     t_start = time.perf_counter()
+    locks: dict[str, CellLock] = {}
 
     def notify() -> None:
         if on_update is not None:
@@ -200,7 +199,46 @@ def run_sweep(
         retries = executor.retries()
         described = executor.describe()
         executor.shutdown()
-    wall = time.perf_counter() - t_start
+    return CellRun(state, cache, described, retries, time.perf_counter() - t_start)
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out_dir: str | Path,
+    executor: Executor,
+    *,
+    cache_dir: str | Path | None = None,
+    on_update: Callable[[SweepState], None] | None = None,
+    poll_s: float = 0.25,
+    figure: bool = True,
+) -> SweepResult:
+    """Run (or resume) ``spec`` with ``executor``; write the aggregate into ``out_dir``.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    out_dir : path
+        Receives ``summary.json`` (deterministic: the same for any executor, worker count,
+        completion order or cache state), ``table3*.md|csv``, ``table5.md|csv``,
+        ``figure_participants.png``, ``cells.json`` (each cell's key, status, cache folder, error)
+        and ``run.json`` (executor, wall times, retries, hosts).
+    executor : Executor
+        Started here and shut down at the end.
+    cache_dir : path, optional
+        The cell cache (default ``out_dir/cache``); several sweeps may share one.
+    on_update : callable, optional
+        Called with the live :class:`SweepState` after every change and at least every ``poll_s``.
+    figure : bool
+        Draw the per-participant figure.
+    """
+    from myocollab.sweep.aggregate import aggregate
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cache = CellCache(cache_dir if cache_dir is not None else out / "cache")
+    cells = expand_cells(spec)
+    run = run_cells(cells, cache, executor, on_update=on_update, poll_s=poll_s)
+    state, wall, retries, described = run.state, run.wall_seconds, run.retries, run.described
 
     summary = aggregate(spec, cells, {c.id: state.cells[c.id].status for c in cells}, cache, out, figure=figure)
     cells_doc = {c.id: {"key": c.key, "kind": c.kind, "status": state.cells[c.id].status,
