@@ -107,15 +107,24 @@ def prepare_participant(
     demo_seed: int = DEMO_SEED,
     reward: RewardReading = PAPER_READING,
     arm: str = "light",
+    demos: Sequence[Any] | None = None,
+    criteria: Any = None,
 ) -> ParticipantSetup:
-    """Demonstrations, criteria and the environment factory for one participant (``arm``: its arm backend)."""
+    """Demonstrations, criteria and the environment factory for one participant (``arm``: its arm backend).
+
+    ``demos`` and ``criteria`` (given together) reuse demonstrations and skill criteria computed
+    once elsewhere (the demo's skill cell) instead of simulating ``n_demos`` with ``demo_seed``.
+    """
     from myocollab.sim.assembly.config import AssemblyConfig
     from myocollab.sim.assembly.demos import simulate_demos
     from myocollab.skill.criteria import extract_skill
 
     cfg = AssemblyConfig()
-    demos = simulate_demos(n_demos, seed=demo_seed, config=cfg)
-    criteria = extract_skill(demos, cfg.control_cycle_s)
+    if (demos is None) != (criteria is None):
+        raise ValueError("prepare_participant: give demos and criteria together (or neither)")
+    if demos is None:
+        demos = simulate_demos(n_demos, seed=demo_seed, config=cfg)
+        criteria = extract_skill(demos, cfg.control_cycle_s)
     samples = resample_demos(demos, cfg.control_cycle_s)
     factory = assembly_env_factory(
         participant_seed, criteria=criteria, config=cfg, force_source_factory=force_source_factory, reward_reading=reward,
