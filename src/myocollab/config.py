@@ -1,5 +1,8 @@
 """Cross-stage configuration: rates, EMG feature settings and the safety limits.
 
+The numbers here are the one definition of each fact of the set-up; a run bundles them in a
+:class:`myocollab.rig.Rig` (built at the edge, stored in every artifact; see ``docs/rig.md``).
+
 Each stage keeps its own frozen config dataclass in its package (``force.config``,
 ``sim.assembly.config`` ...); what more than one stage must agree on lives here, once.
 Names carry units. Rates are checked when a config is built, so an inconsistent set of
@@ -14,10 +17,18 @@ from dataclasses import dataclass
 V_MAX_M_S: float = 0.02
 #: Contact (or estimated) force above which motion stops at once, N.
 F_STOP_N: float = 50.0
+#: Default number of control cycles without a fresh input that stop motion.
+WATCHDOG_CYCLES: int = 2
 #: Default EMG sample rate of the simulated participant, Hz.
 EMG_FS_HZ: float = 1000.0
+#: Default joint-angle sample rate, Hz (the simulator and aligned recordings: the EMG rate).
+ANGLE_FS_HZ: float = EMG_FS_HZ
+#: Default rate of the force models' input features, Hz.
+MODEL_RATE_HZ: float = 100.0
 #: Default control cycle, s.
 CONTROL_CYCLE_S: float = 0.05
+#: Default physics step of the simulated world, s.
+PHYSICS_STEP_S: float = 0.002
 
 #: Canonical names of the four joint angles of a recording (degrees).
 ANGLE_NAMES: tuple[str, ...] = ("elbow", "shoulder_x", "shoulder_y", "shoulder_z")
@@ -66,7 +77,7 @@ class FeatureConfig:
 
     rms_window: int = 64
     lpf_zeta: float = 0.00628
-    model_rate_hz: float = 100.0
+    model_rate_hz: float = MODEL_RATE_HZ
     denoise: bool = True
     bandpass_hz: tuple[float, float] = (20.0, 450.0)
     notch_hz: tuple[float, ...] = (50.0,)
@@ -113,7 +124,7 @@ class SafetyLimits:
 
     v_max_m_s: float = V_MAX_M_S
     f_stop_n: float = F_STOP_N
-    watchdog_cycles: int = 2
+    watchdog_cycles: int = WATCHDOG_CYCLES
 
     def __post_init__(self) -> None:
         if not self.v_max_m_s > 0:

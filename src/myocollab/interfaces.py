@@ -110,3 +110,86 @@ class Robot(Protocol):
 
     def stop(self) -> None:
         """Bring the robot to rest now; must always succeed and be idempotent."""
+
+
+@dataclass(frozen=True)
+class ObsLayout:
+    """Named slices of the ``myocollab/CollabAssembly-v0`` observation (one definition for every consumer).
+
+    The observation is ``[F, dF]`` (6,) N, with ``extra=True`` followed by ``[p, v]``:
+
+    ========== ========= ======= ==================================================
+    name       slice     unit    meaning
+    ========== ========= ======= ==================================================
+    force      ``0:3``   N       F_d[t], the force the controller sees, robot base frame
+    dforce     ``3:6``   N       dF_d[t] = F_d[t] - F_d[t-1] (per control cycle)
+    position   ``6:9``   m       peg tip relative to the hole's top centre (extra only)
+    velocity   ``9:12``  m/s     achieved end-effector velocity (extra only)
+    ========== ========= ======= ==================================================
+
+    Every element is clipped to +-``limit`` (the observation space's bound). Read an observation
+    with ``layout.force(obs)`` / ``layout.split(obs)``, never with positional indices.
+
+    Attributes
+    ----------
+    extra : bool
+        Whether ``position`` and ``velocity`` are present.
+    limit : float
+        Bound of every element of the observation space.
+    """
+
+    extra: bool = False
+    limit: float = 200.0
+
+    FORCE = slice(0, 3)
+    DFORCE = slice(3, 6)
+    POSITION = slice(6, 9)
+    VELOCITY = slice(9, 12)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Field names in order."""
+        return ("force", "dforce", "position", "velocity") if self.extra else ("force", "dforce")
+
+    @property
+    def size(self) -> int:
+        """Length of the observation vector."""
+        return 3 * len(self.names)
+
+    def slices(self) -> dict[str, slice]:
+        """Field name -> slice of the observation vector."""
+        every = {"force": self.FORCE, "dforce": self.DFORCE, "position": self.POSITION, "velocity": self.VELOCITY}
+        return {n: every[n] for n in self.names}
+
+    def force(self, obs: np.ndarray) -> np.ndarray:
+        """F_d (3,) N (a copy)."""
+        return np.array(obs[self.FORCE], dtype=np.float64)
+
+    def dforce(self, obs: np.ndarray) -> np.ndarray:
+        """dF_d (3,) N (a copy)."""
+        return np.array(obs[self.DFORCE], dtype=np.float64)
+
+    def split(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(F_d, dF_d)``, each (3,) N (copies): the controller's state of Eq. 19."""
+        return self.force(obs), self.dforce(obs)
+
+    def field(self, obs: np.ndarray, name: str) -> np.ndarray:
+        """Field ``name`` of ``obs`` (a copy); ``KeyError`` naming the fields when absent."""
+        sl = self.slices().get(name)
+        if sl is None:
+            raise KeyError(f"observation field {name!r} not in this layout; fields are {self.names}")
+        return np.array(obs[sl], dtype=np.float64)
+
+    def pack(self, force: np.ndarray, dforce: np.ndarray, position: np.ndarray | None = None,
+             velocity: np.ndarray | None = None) -> np.ndarray:
+        """Build an observation (``size``,) from its fields, clipped to +-``limit``."""
+        parts = [force, dforce]
+        if self.extra:
+            if position is None or velocity is None:
+                raise ValueError("ObsLayout(extra=True).pack needs position and velocity")
+            parts += [position, velocity]
+        return np.clip(np.concatenate(parts), -self.limit, self.limit)
+
+
+#: The default observation layout (``[F, dF]``).
+OBS_LAYOUT = ObsLayout()

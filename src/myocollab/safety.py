@@ -36,7 +36,7 @@ from enum import IntFlag
 import numpy as np
 from numpy.typing import ArrayLike
 
-from myocollab.config import F_STOP_N, V_MAX_M_S, SafetyLimits
+from myocollab.config import F_STOP_N, V_MAX_M_S, WATCHDOG_CYCLES, SafetyLimits
 
 
 class Stop(IntFlag):
@@ -122,7 +122,9 @@ class SafetyRule:
         "contact_norm_n", "_inputs",
     )
 
-    def __init__(self, v_max_m_s: float = V_MAX_M_S, f_stop_n: float = F_STOP_N, watchdog_cycles: int = 2) -> None:
+    def __init__(
+        self, v_max_m_s: float = V_MAX_M_S, f_stop_n: float = F_STOP_N, watchdog_cycles: int = WATCHDOG_CYCLES
+    ) -> None:
         SafetyLimits(v_max_m_s, f_stop_n, watchdog_cycles)  # validates the three
         self.v_max_m_s = float(v_max_m_s)
         self.f_stop_n = float(f_stop_n)

@@ -88,7 +88,7 @@ def test_force_source_protocol_reset_and_chunk_errors() -> None:
 def test_model_directory_round_trip(name: str, tmp_path: Path) -> None:
     est, rec = _fitted(name)
     path = est.save(tmp_path / "m")
-    assert {p.name for p in path.iterdir()} == {"config.json", "normaliser.json", "weights.pt"}
+    assert {p.name for p in path.iterdir()} == {"config.json", "normaliser.json", "weights.pt", "rig.json"}
     cfg = json.loads((path / "config.json").read_text())
     assert cfg["model"] == name and cfg["spec"]["emg_names"] == list(rec.emg_names)
     assert cfg["spec"]["feature_config"]["rms_window"] == 16 and "torch" in cfg["software"]

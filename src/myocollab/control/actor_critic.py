@@ -47,7 +47,10 @@ before they meet the rewards (an ``(B, 1) - (B,)`` difference would silently bro
 ``(B, B)``; tests check this).
 
 Saving: ``model.pt`` holds the ``state_dict`` (loaded with ``weights_only=True``) and
-``config.json`` the :class:`ACConfig`; a checkpoint made with another config refuses to load.
+``config.json`` the :class:`ACConfig` and the :class:`~myocollab.rig.Rig` it was trained on
+(``"rig"``); a checkpoint made with another config, or (given the run's rig) for another control
+cycle or other safety limits, refuses to load. Build the config of a run with
+:meth:`ACConfig.for_rig` so its cycle and speed limit are the rig's.
 """
 
 from __future__ import annotations
@@ -64,9 +67,10 @@ import torch
 from torch import nn
 
 from myocollab.atomic import atomic_path, write_text_atomic
-from myocollab.config import CONTROL_CYCLE_S, V_MAX_M_S
+from myocollab.config import CONTROL_CYCLE_S, PHYSICS_STEP_S, V_MAX_M_S, SafetyLimits
 from myocollab.control.fuzzy import FuzzySubMotionClassifier, SubMotion
 from myocollab.control.replay import Batch, PartitionedReplay, ReplayBuffer
+from myocollab.rig import Rig, RigMismatch, Timing, stored_rig
 from myocollab.safety import sanitize_velocity
 from myocollab.skill.reward import PAPER_READING, RewardReading
 
@@ -81,6 +85,9 @@ CHECKPOINT_KIND = "myocollab.ImitationAC"
 STATE_LAYOUT = "F,dF"
 #: The fields a checkpoint must share with the world it runs in (refused otherwise).
 WORLD_FIELDS: tuple[str, ...] = ("cycle_s", "v_max_m_s", "state_layout", "reward")
+#: The rig fields a checkpoint must share with the run that uses it: the cycle (``dforce`` is per
+#: cycle) and the safety limits (trained under the rule it runs under).
+CONTROLLER_RIG_FIELDS: tuple[str, ...] = ("timing.control_cycle_s", "limits")
 
 
 @dataclass(frozen=True)
@@ -271,6 +278,24 @@ class ACConfig:
         if isinstance(d.get("reward"), dict):
             d["reward"] = RewardReading.from_json(d["reward"])
         return cls(**d)
+
+    @classmethod
+    def for_rig(cls, rig: Rig, **hyperparameters: Any) -> ACConfig:
+        """The config of a run on ``rig``: its control cycle and velocity limit, other fields as given."""
+        clash = sorted({"cycle_s", "v_max_m_s"} & set(hyperparameters))
+        if clash:
+            raise ValueError(f"ACConfig.for_rig: {clash} come from the rig")
+        return cls(cycle_s=rig.timing.control_cycle_s, v_max_m_s=rig.limits.v_max_m_s, **hyperparameters)
+
+    def rig(self, base: Rig | None = None) -> Rig:
+        """``base`` (default ``Rig()``) with this config's cycle and velocity limit (old checkpoints' rig)."""
+        b = base if base is not None else Rig()
+        physics = b.timing.physics_step_s if Timing.nests(self.cycle_s, b.timing.physics_step_s) else (
+            PHYSICS_STEP_S if Timing.nests(self.cycle_s, PHYSICS_STEP_S) else self.cycle_s)
+        t = b.timing
+        timing = Timing(t.emg_fs_hz, t.angle_fs_hz, t.model_rate_hz, self.cycle_s, physics)
+        lim = SafetyLimits(self.v_max_m_s, b.limits.f_stop_n, b.limits.watchdog_cycles)
+        return Rig(timing, lim, b.participant)
 
     @classmethod
     def paper_literal(cls, **overrides: Any) -> ACConfig:
@@ -636,8 +661,15 @@ class ImitationActorCritic:
         return losses
 
     # ---------------------------------------------------------------------- save/load
-    def save(self, directory: str | Path) -> Path:
-        """Write ``model.pt`` (state_dict) and ``config.json`` into ``directory`` atomically."""
+    def save(self, directory: str | Path, rig: Rig | None = None) -> Path:
+        """Write ``model.pt`` (state_dict) and ``config.json`` (config and rig) into ``directory`` atomically.
+
+        ``rig`` (default :attr:`rig_` when set, else :meth:`ACConfig.rig`) must have this config's
+        cycle and velocity limit (refused otherwise, naming both).
+        """
+        use = rig if rig is not None else getattr(self, "rig_", None)
+        use = use if use is not None else self.config.rig()
+        _config_agrees(self.config, use, "the rig given to save()")
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
         state = {f"actor.{k}": v for k, v in self.actor.state_dict().items()}
@@ -648,13 +680,17 @@ class ImitationActorCritic:
             "config": self.config.to_json(),
             "seed": self.seed,
             "n_updates": self.n_updates_,
+            "rig": use.to_dict(),
             "versions": {"torch": torch.__version__, "numpy": np.__version__},
         }
         write_text_atomic(d / CONFIG_FILE, json.dumps(meta, indent=2))
+        self.rig_ = use
         return d
 
     @classmethod
-    def load(cls, directory: str | Path, expected_config: ACConfig | None = None) -> ImitationActorCritic:
+    def load(
+        cls, directory: str | Path, expected_config: ACConfig | None = None, rig: Rig | None = None
+    ) -> ImitationActorCritic:
         """Load a checkpoint written by :meth:`save`.
 
         Parameters
@@ -663,12 +699,17 @@ class ImitationActorCritic:
             Checkpoint folder holding ``model.pt`` and ``config.json``.
         expected_config : ACConfig, optional
             When given, the checkpoint must have been made with exactly this config.
+        rig : Rig, optional
+            The run's rig: a checkpoint trained at another control cycle or under other safety
+            limits is refused. The stored rig is kept in :attr:`rig_` (a checkpoint written before
+            rigs were stored: :meth:`ACConfig.rig`, with a ``RigNotice``).
 
         Raises
         ------
         FileNotFoundError, ValueError
             Missing files, another kind of checkpoint, or a config mismatch (the message names
-            the differing fields).
+            the differing fields); :class:`~myocollab.rig.RigMismatch` for another rig (both
+            values named).
         """
         d = Path(directory)
         cfg_path, model_path = d / CONFIG_FILE, d / MODEL_FILE
@@ -701,6 +742,12 @@ class ImitationActorCritic:
         except RuntimeError as exc:
             raise ValueError(f"{model_path} does not match the networks of its config.json: {exc}") from exc
         agent.n_updates_ = int(meta.get("n_updates", 0))
+        what = f"checkpoint {d}"
+        stored = stored_rig(meta.get("rig"), what=what, default=config.rig())
+        _config_agrees(config, stored, f"{cfg_path} rig")
+        agent.rig_ = stored
+        if rig is not None:
+            rig.check(stored, what=what, parts=CONTROLLER_RIG_FIELDS)
         return agent
 
     def training_state(self) -> dict[str, Any]:
@@ -726,16 +773,39 @@ def _show(x: Any) -> str:
     return x.name if isinstance(x, RewardReading) else repr(x)
 
 
+def _config_agrees(config: ACConfig, rig: Rig, what: str) -> None:
+    """Refuse a ``rig`` whose cycle or velocity limit is not ``config``'s (both named)."""
+    bad = []
+    if not math.isclose(rig.timing.control_cycle_s, config.cycle_s, rel_tol=1e-9):
+        bad.append(f"timing.control_cycle_s: {what} {rig.timing.control_cycle_s:g} vs ACConfig.cycle_s {config.cycle_s:g}")
+    if not math.isclose(rig.limits.v_max_m_s, config.v_max_m_s, rel_tol=1e-9):
+        bad.append(f"limits.v_max_m_s: {what} {rig.limits.v_max_m_s:g} vs ACConfig.v_max_m_s {config.v_max_m_s:g}")
+    if bad:
+        raise RigMismatch(f"{what} disagrees with the controller config ({'; '.join(bad)})")
+
+
 def check_world(
-    config: ACConfig, *, cycle_s: float, v_max_m_s: float, reward: RewardReading | None, source: str = "controller"
+    config: ACConfig,
+    *,
+    cycle_s: float | None = None,
+    v_max_m_s: float | None = None,
+    reward: RewardReading | None,
+    source: str = "controller",
+    rig: Rig | None = None,
 ) -> None:
     """Refuse a controller trained for another world (cycle, speed limit, state layout, reward reading).
+
+    The cycle and speed limit are ``rig``'s when given, else ``cycle_s`` and ``v_max_m_s``.
 
     Raises
     ------
     ValueError
         Naming every differing field with both values.
     """
+    if rig is not None:
+        cycle_s, v_max_m_s = rig.timing.control_cycle_s, rig.limits.v_max_m_s
+    if cycle_s is None or v_max_m_s is None:
+        raise ValueError("check_world needs a rig or both cycle_s and v_max_m_s")
     here = {"cycle_s": float(cycle_s), "v_max_m_s": float(v_max_m_s), "state_layout": STATE_LAYOUT}
     if reward is not None:
         here["reward"] = reward  # type: ignore[assignment]
@@ -781,14 +851,18 @@ class ImitationACController:
     @classmethod
     def load(
         cls, directory: str | Path, name: str = "proposed", *, cycle_s: float | None = None,
-        v_max_m_s: float | None = None, reward: RewardReading | None = None,
+        v_max_m_s: float | None = None, reward: RewardReading | None = None, rig: Rig | None = None,
     ) -> ImitationACController:
         """Controller from a checkpoint folder (see :meth:`ImitationActorCritic.load`).
 
-        When ``cycle_s`` and ``v_max_m_s`` are given (and optionally ``reward``), a checkpoint
-        trained for another world is refused (:func:`check_world`).
+        With ``rig``, a checkpoint for another cycle or other safety limits is refused
+        (:class:`~myocollab.rig.RigMismatch`, both values named). When ``cycle_s`` and
+        ``v_max_m_s`` are given (and optionally ``reward``), a checkpoint trained for another
+        world is refused (:func:`check_world`).
         """
-        agent = ImitationActorCritic.load(directory)
+        agent = ImitationActorCritic.load(directory, rig=rig)
+        if reward is not None and rig is not None:
+            check_world(agent.config, rig=rig, reward=reward, source=f"checkpoint {directory}")
         if cycle_s is not None and v_max_m_s is not None:
             check_world(agent.config, cycle_s=cycle_s, v_max_m_s=v_max_m_s, reward=reward, source=f"checkpoint {directory}")
         return cls(agent, name=name)

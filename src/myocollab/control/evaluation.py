@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from myocollab.interfaces import EnvFactory
+from myocollab.interfaces import OBS_LAYOUT, EnvFactory
 
 #: Evaluation trial i uses ``env.reset(seed=EVAL_SEED_BASE + i)``.
 EVAL_SEED_BASE = 1_000_000
@@ -62,10 +62,11 @@ class Trace:
 def run_trial(env: Any, controller: Any, seed: int, criteria: Any, trial: int = 0, name: str = "") -> tuple[TrialResult, Trace]:
     """Run one trial of ``controller`` in ``env`` and score it.
 
-    The controller sees the observation ``[F, dF]`` and its command goes to ``env.step``
-    (the environment sanitises it again). Bounded by the environment's time limit. A
+    The controller sees the ``force`` and ``dforce`` fields of the observation
+    (:class:`myocollab.interfaces.ObsLayout`) and its command goes to ``env.step`` (the
+    environment applies the shared safety rule). Bounded by the environment's time limit. A
     non-finite command is executed as zero velocity by the environment and counted in
-    ``nonfinite_commands``.
+    ``nonfinite_commands``. Cycle times are the environment's ``info["t_s"]``.
     """
     from myocollab.skill.criteria import score_trial
 
@@ -78,7 +79,7 @@ def run_trial(env: Any, controller: Any, seed: int, criteria: Any, trial: int = 
     k = 0
     nonfinite = 0
     while not done:
-        f, df = obs[:3].copy(), obs[3:6].copy()
+        f, df = OBS_LAYOUT.split(obs)
         v = np.asarray(controller.act(f, df), dtype=np.float64).reshape(3)
         obs, _, term, trunc, info = env.step(v)
         nonfinite += bool(info.get("action_nonfinite", False))
@@ -86,7 +87,7 @@ def run_trial(env: Any, controller: Any, seed: int, criteria: Any, trial: int = 
         forces.append(f)
         vels.append(np.asarray(info["velocity_cmd"], dtype=np.float64))
         k += 1
-        ts.append(float(info.get("t_s", k * 0.05)))
+        ts.append(float(info["t_s"]))
         done = bool(term or trunc)
     summary = info["trial"]
     scores = score_trial(np.asarray(forces), np.asarray(vels), criteria)

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from myocollab.config import ANGLE_NAMES, FORCE_NAMES
+from myocollab.rig import Rig, RigMismatch, RigNotice, Timing, stored_rig
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,8 +40,9 @@ class Recording:
     units : dict
         Unit per stream, e.g. ``{"emg": "mV", "angles": "deg", "force": "N"}``.
     meta : dict
-        ``participant``, ``session``, ``source``, ``warnings`` (list of str) and anything
-        else a reader or the simulator wants to keep. JSON-serialisable values only.
+        ``participant``, ``session``, ``source``, ``warnings`` (list of str), ``rig`` (the
+        :class:`~myocollab.rig.Rig` it was recorded on, as a dict; see :meth:`check_rig`) and
+        anything else a reader or the simulator wants to keep. JSON-serialisable values only.
     """
 
     t: np.ndarray
@@ -153,6 +155,101 @@ class Recording:
             meta={**self.meta, "warnings": list(self.meta.get("warnings", [])), "dropped_emg": dropped},
         )
 
+    # ------------------------------------------------------------------ the rig
+    @property
+    def rig(self) -> Rig | None:
+        """The rig stored in ``meta["rig"]`` (None for a recording written without one)."""
+        d = self.meta.get("rig")
+        return None if d is None else stored_rig(d, what=f"recording {self.meta.get('source', '')}".rstrip())
+
+    def check_rig(self, rig: Rig, *, what: str | None = None, participant: bool = False) -> Recording:
+        """This recording on ``rig``: checked, or resampled to the rig's EMG rate when that is safe.
+
+        Parameters
+        ----------
+        rig : Rig
+            The run's rig.
+        what : str, optional
+            Names the recording in messages (default: ``meta["source"]``).
+        participant : bool
+            Also require the stored rig's participant seed and arm to be ``rig``'s (a
+            participant-specific use, e.g. calibrating that participant's model).
+
+        Returns
+        -------
+        Recording
+            ``self`` when its rate is the rig's; else a copy decimated by the whole factor
+            ``fs_hz / rig.timing.emg_fs_hz`` (anti-aliased, ``scipy.signal.resample_poly``), with
+            a notice in ``meta["warnings"]`` and a :class:`~myocollab.rig.RigNotice` warning.
+            A recording without a stored rig is taken at its own rate (notice).
+
+        Raises
+        ------
+        RigMismatch
+            A rate that cannot be converted safely (slower than the rig, or not a whole
+            multiple of it), a stored rig that contradicts ``fs_hz``, or (``participant``)
+            another participant; the message names both values.
+        """
+        name = what or f"recording {self.meta.get('source', '')}".rstrip()
+        d = self.meta.get("rig")
+        if d is None:
+            import warnings
+
+            warnings.warn(f"{name} stores no rig (written before rigs were stored, or foreign data); "
+                          f"taking it at its own EMG rate {self.fs_hz:g} Hz", RigNotice, stacklevel=2)
+        else:
+            mine = stored_rig(d, what=name)
+            if mine.timing.emg_fs_hz != self.fs_hz:
+                raise RigMismatch(
+                    f"{name}: its stored rig says EMG at {mine.timing.emg_fs_hz:g} Hz but the samples are at "
+                    f"{self.fs_hz:g} Hz; the file is inconsistent"
+                )
+            if participant:
+                rig.check(mine, what=name, parts=("participant.seed", "participant.arm"))
+        want = rig.timing.emg_fs_hz
+        if self.fs_hz == want:
+            return self
+        if not _is_multiple(self.fs_hz, want):
+            raise RigMismatch(
+                f"timing.emg_fs_hz: {name} {self.fs_hz:g} vs this rig {want:g}; only a whole-factor "
+                "down-sampling is a safe conversion; record at the rig's rate or build the rig at this one"
+            )
+        return self._decimate(int(round(self.fs_hz / want)), name, rig)
+
+    def _decimate(self, factor: int, name: str, rig: Rig) -> Recording:
+        import warnings
+
+        from scipy.signal import resample_poly
+
+        def dec(x: np.ndarray | None) -> np.ndarray | None:
+            return None if x is None else resample_poly(x, 1, factor, axis=0)
+
+        fs = self.fs_hz / factor
+        emg = dec(self.emg)
+        assert emg is not None
+        n = emg.shape[0]
+        notice = f"{name}: resampled from {self.fs_hz:g} Hz to the rig's {fs:g} Hz (anti-aliased decimation by {factor})"
+        warnings.warn(notice, RigNotice, stacklevel=3)
+        old = self.meta.get("rig")
+        base = rig if old is None else Rig.from_dict(old)
+        new_rig = Rig(replace(base.timing, emg_fs_hz=fs, angle_fs_hz=fs, model_rate_hz=rig.timing.model_rate_hz),
+                      base.limits, base.participant)
+        return replace(
+            self,
+            t=self.t[0] + np.arange(n) / fs,
+            emg=emg,
+            fs_hz=fs,
+            angles=dec(self.angles),
+            force=dec(self.force),
+            meta={**self.meta, "warnings": [*self.meta.get("warnings", []), notice], "rig": new_rig.to_dict()},
+        )
+
+    def with_rig(self, rig: Rig) -> Recording:
+        """A copy with ``meta["rig"]`` set to ``rig``; refused when the rig's EMG rate is not ``fs_hz``."""
+        if rig.timing.emg_fs_hz != self.fs_hz:
+            raise RigMismatch(f"timing.emg_fs_hz: recording {self.fs_hz:g} vs rig {rig.timing.emg_fs_hz:g}")
+        return self.with_meta(rig=rig.to_dict())
+
     def with_meta(self, **updates: Any) -> Recording:
         """A copy with ``meta`` updated by ``updates``."""
         return replace(self, meta={**self.meta, **updates})
@@ -177,3 +274,7 @@ class Recording:
             and self.units == other.units
             and self.meta == other.meta
         )
+
+
+def _is_multiple(big: float, small: float) -> bool:
+    return Timing.nests(big, small)

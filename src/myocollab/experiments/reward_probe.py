@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from myocollab.config import V_MAX_M_S
+from myocollab.interfaces import OBS_LAYOUT
 from myocollab.safety import sanitize_velocity
 from myocollab.skill.reward import PAPER_READING, SLIDING20_READING, RewardReading, expert_reward_trace
 
@@ -76,7 +77,7 @@ def probe_controllers(
     """The probe's policies as factories ``make(noise) -> Controller``: zero, bang-bang, one per gain, a checkpoint."""
     makers: dict[str, Callable[[float], Any]] = {
         "zero speed": lambda s: FunctionController(lambda f, df: np.zeros(3), s),
-        "bang-bang 0.02 sign(F)": lambda s: FunctionController(lambda f, df: 0.02 * np.sign(f), s),
+        f"bang-bang {V_MAX_M_S:g} sign(F)": lambda s: FunctionController(lambda f, df: V_MAX_M_S * np.sign(f), s),
     }
     for g in gains_mm_s_n:
         makers[f"proportional {g:g} mm/s per N"] = (lambda gg: (lambda s: FunctionController(_proportional(gg), s)))(g)
@@ -127,8 +128,8 @@ def reward_probe(
                 info: dict[str, Any] = {}
                 done = False
                 while not done:  # bounded by the time limit
-                    f = np.asarray(obs[:3], dtype=np.float64).copy()
-                    obs, _, te, tr, info = env.step(ctl.act(f, obs[3:6]))
+                    f, df = OBS_LAYOUT.split(obs)
+                    obs, _, te, tr, info = env.step(ctl.act(f, df))
                     fs.append(f)
                     vs.append(np.asarray(info["velocity_cmd"], dtype=np.float64))
                     done = bool(te or tr)

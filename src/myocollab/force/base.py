@@ -9,6 +9,7 @@ time; :class:`myocollab.force.streaming.StreamingForceEstimator` wraps it for ra
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -20,6 +21,7 @@ import numpy as np
 from myocollab.config import FeatureConfig
 from myocollab.data.recording import Recording
 from myocollab.force.pipeline import AffineScaler, InputSpec, ModelInputs, model_rate_inputs
+from myocollab.rig import Rig, RigMismatch, Timing, stored_rig
 
 
 @dataclass(frozen=True)
@@ -265,21 +267,79 @@ class ForceEstimator:
         raise NotImplementedError
 
     # ------------------------------------------------------------------ persistence
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the model directory (see :mod:`myocollab.force.io`); returns its path."""
+    def save(self, path: str | os.PathLike[str], rig: Rig | None = None) -> Path:
+        """Write the model directory (see :mod:`myocollab.force.io`) and its ``rig.json``; returns its path.
+
+        ``rig`` (default: :attr:`rig_` when set, else the rig of the input spec's rates with
+        default limits and participant) must have the EMG and model rates the model was
+        trained at (refused otherwise, naming both). ``rig.json`` is written atomically after
+        the directory; a directory without it loads as an old model (see :meth:`load`).
+        """
+        from myocollab.atomic import write_text_atomic
         from myocollab.force.io import save_model
 
-        return save_model(self, path)
+        self._require_fitted()
+        use = rig if rig is not None else getattr(self, "rig_", None)
+        use = use if use is not None else spec_rig(self)
+        _refuse_disagreement(use.differences(spec_rig(self, use), MODEL_RIG_FIELDS), "the rig given to save()")
+        out = save_model(self, path)
+        write_text_atomic(Path(out) / RIG_FILE, json.dumps(use.to_dict(), indent=2))
+        self.rig_ = use
+        return out
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> ForceEstimator:
-        """Read a model directory written by :meth:`save`."""
+    def load(cls, path: str | os.PathLike[str], rig: Rig | None = None) -> ForceEstimator:
+        """Read a model directory written by :meth:`save`; with ``rig``, refuse one trained on another.
+
+        The stored rig (``rig.json``; for a model written before rigs were stored, the rig of
+        its input spec's rates, with a ``RigNotice``) is kept in :attr:`rig_`. With ``rig``, a
+        model trained at another EMG or model rate is refused (:class:`~myocollab.rig.RigMismatch`
+        naming both values): feed it a resampled recording or rebuild the rig instead.
+        """
         from myocollab.force.io import load_model
 
         est = load_model(path)
         if cls is not ForceEstimator and not isinstance(est, cls):
             raise ValueError(f"{path} holds a {est.name!r} model, not {cls.name!r}")
+        what = f"force model {path}"
+        f = Path(path) / RIG_FILE
+        d: Any = None
+        if f.is_file():
+            try:
+                d = json.loads(f.read_text())
+            except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+                raise ValueError(f"{f} is not valid JSON ({exc}); the model directory is corrupted") from exc
+        stored = stored_rig(d, what=what, default=spec_rig(est))
+        _refuse_disagreement(stored.differences(spec_rig(est, stored), MODEL_RIG_FIELDS), str(f))
+        est.rig_ = stored
+        if rig is not None:
+            rig.check(stored, what=what, parts=MODEL_RIG_FIELDS)
         return est
+
+
+#: The stored rig of a model directory.
+RIG_FILE = "rig.json"
+#: The rig fields a force model must share with the run that uses it.
+MODEL_RIG_FIELDS: tuple[str, ...] = ("timing.emg_fs_hz", "timing.model_rate_hz")
+
+
+def spec_rig(est: ForceEstimator, base: Rig | None = None) -> Rig:
+    """``base`` (default ``Rig()``) with the EMG and model rates of ``est``'s input spec."""
+    b = base if base is not None else Rig()
+    spec = est.spec_
+    fs, model = float(spec.fs_hz), float(spec.feature_config.model_rate_hz)
+    try:
+        timing = Timing(emg_fs_hz=fs, angle_fs_hz=fs, model_rate_hz=model,
+                        control_cycle_s=b.timing.control_cycle_s, physics_step_s=b.timing.physics_step_s)
+    except ValueError as exc:
+        raise RigMismatch(f"the model's rates (EMG {fs:g} Hz, model {model:g} Hz) do not fit the rig ({exc})") from exc
+    return Rig(timing, b.limits, b.participant)
+
+
+def _refuse_disagreement(diff: list[tuple[str, Any, Any]], what: str) -> None:
+    if diff:
+        detail = "; ".join(f"{k}: {what} {a:g} vs the model's input spec {b:g}" for k, a, b in diff)
+        raise RigMismatch(f"{what} disagrees with the model ({detail})")
 
 
 def _slice_inputs(mi: ModelInputs, sl: slice) -> ModelInputs:

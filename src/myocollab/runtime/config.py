@@ -13,7 +13,16 @@ from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
-from myocollab.config import CONTROL_CYCLE_S, EMG_FS_HZ, F_STOP_N, V_MAX_M_S, SafetyLimits
+from myocollab.config import (
+    CONTROL_CYCLE_S,
+    EMG_FS_HZ,
+    F_STOP_N,
+    PHYSICS_STEP_S,
+    V_MAX_M_S,
+    WATCHDOG_CYCLES,
+    SafetyLimits,
+)
+from myocollab.rig import Rig, RigParticipant, Timing
 
 #: Names used by ``myocollab stream simulate`` and the default configuration.
 EMG_STREAM_NAME = "myocollab_emg"
@@ -195,7 +204,7 @@ class SafetyConfig:
 
     v_max_m_s: float = V_MAX_M_S
     f_stop_n: float = F_STOP_N
-    watchdog_cycles: int = 2
+    watchdog_cycles: int = WATCHDOG_CYCLES
     deadline_policy: str = "stop-after"
     max_consecutive_overruns: int = 2
 
@@ -295,6 +304,18 @@ class RuntimeConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict (JSON-serialisable), the inverse of :func:`config_from_dict`."""
         return asdict(self)
+
+    def rig(self, participant: RigParticipant | None = None) -> Rig:
+        """The :class:`~myocollab.rig.Rig` of this loop: its cycle, EMG rate and safety limits.
+
+        The physics step is the simulated world's default when it divides the cycle, else the
+        cycle itself (a live loop has no physics; the stepped simulated robot advances one
+        command per cycle). ``participant`` defaults to ``RigParticipant()``.
+        """
+        physics = PHYSICS_STEP_S if Timing.nests(self.cycle_s, PHYSICS_STEP_S) else self.cycle_s
+        timing = Timing(emg_fs_hz=self.emg_fs_hz, angle_fs_hz=self.emg_fs_hz, control_cycle_s=self.cycle_s,
+                        physics_step_s=physics)
+        return Rig(timing, self.safety.limits, participant if participant is not None else RigParticipant())
 
 
 T = TypeVar("T")

@@ -96,6 +96,9 @@ class SessionRecorder:
         Append buffered rows and flush the file every this many cycles.
     stream_names : dict of str -> str, optional
         Source names (LSL stream names) per key, stored for reference.
+    rig_json : str, optional
+        The run's :class:`~myocollab.rig.Rig` as JSON, stored in the ``rig_json`` attribute
+        (``myocollab.runtime.session.session_rig`` reads it back).
     """
 
     def __init__(
@@ -106,6 +109,7 @@ class SessionRecorder:
         cycle_s: float,
         flush_every_cycles: int = 20,
         stream_names: dict[str, str] | None = None,
+        rig_json: str | None = None,
     ) -> None:
         if flush_every_cycles < 1:
             raise ValueError(f"flush_every_cycles must be >= 1, got {flush_every_cycles}")
@@ -125,6 +129,8 @@ class SessionRecorder:
         f.attrs["format_version"] = FORMAT_VERSION
         f.attrs["config_json"] = config_json
         f.attrs["cycle_s"] = float(cycle_s)
+        if rig_json is not None:
+            f.attrs["rig_json"] = rig_json
         f.attrs["streams_json"] = json.dumps(
             {k: {"n_channels": int(c), "name": (stream_names or {}).get(k, k)} for k, c in self.streams.items()}
         )

@@ -19,11 +19,12 @@ from types import FrameType
 from typing import Any
 
 from myocollab.config import FORCE_NAMES
+from myocollab.rig import Rig, RigMismatch, stored_rig
 from myocollab.runtime.clock import Clock, PerfClock
 from myocollab.runtime.config import RuntimeConfig, config_to_json
 from myocollab.runtime.factory import Pipeline, build_pipeline, build_robot
 from myocollab.runtime.loop import OnlineLoop, Sink
-from myocollab.runtime.recorder import SessionRecorder
+from myocollab.runtime.recorder import SessionLog, SessionRecorder
 from myocollab.runtime.safety import OperatorStop, SafetyLayer
 from myocollab.runtime.sources import SampleSource
 
@@ -62,6 +63,7 @@ def open_live_session(
     clock: Clock | None = None,
     record_path: Path | None = None,
     sources: dict[str, SampleSource] | None = None,
+    rig: Rig | None = None,
 ) -> LiveSession:
     """Resolve the streams (bounded by ``lsl.resolve_timeout_s``) and build the loop.
 
@@ -69,6 +71,10 @@ def open_live_session(
     ----------
     sources : dict, optional
         Pre-opened sources by key (``emg``, ``angles``, ``force``), instead of LSL (tests).
+    rig : Rig, optional
+        The run's rig (default ``cfg.rig()``); it must agree with ``cfg`` (cycle, EMG rate,
+        safety limits), the force model's EMG rate and the controller checkpoint's cycle and
+        limits, and is stored in the session log (``rig_json``).
 
     Raises
     ------
@@ -76,9 +82,13 @@ def open_live_session(
         When a stream is not found in time.
     FileNotFoundError
         When a model or controller path does not exist.
+    myocollab.rig.RigMismatch
+        When the rig, the config, the force model or the checkpoint disagree (both values named).
     """
     clock = clock or PerfClock()
+    rig = check_config_rig(cfg, rig)
     pipeline = build_pipeline(cfg)
+    check_pipeline_rig(pipeline, rig)
     closers: list[Callable[[], None]] = []
     sinks: dict[str, Sink] = {}
     if sources is None:
@@ -113,6 +123,7 @@ def open_live_session(
             cfg.cycle_s,
             cfg.record.flush_every_cycles,
             stream_names={k: s.name for k, s in sources.items()},
+            rig_json=rig.to_json(),
         )
     loop = OnlineLoop(
         emg=sources["emg"],
@@ -130,6 +141,50 @@ def open_live_session(
         recorder=recorder,
     )
     return LiveSession(loop, pipeline, record_path, closers)
+
+
+def check_config_rig(cfg: RuntimeConfig, rig: Rig | None) -> Rig:
+    """``rig`` checked against ``cfg``'s cycle, EMG rate and safety limits (``cfg.rig()`` when None)."""
+    mine = cfg.rig(None if rig is None else rig.participant)
+    if rig is None:
+        return mine
+    rig.check(mine, what="the runtime config", parts=("timing.control_cycle_s", "timing.emg_fs_hz", "limits"))
+    return rig
+
+
+def check_pipeline_rig(pipeline: Pipeline, rig: Rig) -> None:
+    """Refuse a force model for another EMG rate, or a controller checkpoint for another cycle or limits."""
+    model = getattr(pipeline.force_source, "model", None)
+    spec = getattr(model, "spec_", None)
+    if spec is not None and float(spec.fs_hz) != rig.timing.emg_fs_hz:
+        raise RigMismatch(
+            f"the force model was made for another rig (timing.emg_fs_hz: the force model {float(spec.fs_hz):g} "
+            f"vs this rig {rig.timing.emg_fs_hz:g}); refusing to use it"
+        )
+    agent_rig = getattr(getattr(pipeline.controller, "agent", None), "rig_", None)
+    if isinstance(agent_rig, Rig):
+        from myocollab.control.actor_critic import CONTROLLER_RIG_FIELDS
+
+        rig.check(agent_rig, what="the controller checkpoint", parts=CONTROLLER_RIG_FIELDS)
+
+
+def session_rig(log: SessionLog) -> Rig:
+    """The rig a session log was recorded on (``rig_json``); for a log written before rigs were
+    stored, the rig of its stored config (with a ``RigNotice``)."""
+    from myocollab.runtime.config import config_from_dict
+
+    what = f"session log {log.path}"
+    raw = log.attrs.get("rig_json")
+    if raw is None:
+        return stored_rig(None, what=what, default=config_from_dict(log.config, where=f"{log.path}:config_json").rig())
+    return stored_rig(str(raw), what=what)
+
+
+def check_session_rig(log: SessionLog, rig: Rig) -> Rig:
+    """Refuse a session log recorded on another timing or limits than ``rig`` (both values named); returns its rig."""
+    stored = session_rig(log)
+    rig.check(stored, what=f"session log {log.path}", parts=("timing", "limits"))
+    return stored
 
 
 def install_signal_stop(operator: OperatorStop) -> Callable[[], None]:

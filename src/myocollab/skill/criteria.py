@@ -40,10 +40,15 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from myocollab.rig import Rig, RigMismatch, RigNotice, stored_rig
+
 if TYPE_CHECKING:  # only for annotations; any object with t, force, velocity, meta works
     from myocollab.data.demos import Demonstration
 
 __all__ = [
+    "CRITERIA_RIG_FIELDS",
+    "load_criteria",
+    "save_criteria",
     "NO_EFFECTIVE_MOTION",
     "NO_MOTION",
     "OK",
@@ -68,6 +73,9 @@ NO_EFFECTIVE_MOTION = "no_effective_motion"
 TOO_FEW_SAMPLES = "too_few_samples"
 
 _FORMAT = "myocollab.SkillCriteria/1"
+#: The rig fields criteria must share with the run that rewards or scores with them: the cycle
+#: (Eq. 14-16 difference per cycle) and the velocity limit the demonstrations' follower obeyed.
+CRITERIA_RIG_FIELDS: tuple[str, ...] = ("timing.control_cycle_s", "limits.v_max_m_s")
 
 
 class AxisValue(NamedTuple):
@@ -336,6 +344,9 @@ class SkillCriteria:
         Control cycle the criteria were computed at, s.
     f_status : tuple of str
         Per-axis status of Eq. 11 (``"ok"`` or ``"no_motion"``).
+    rig : Rig or None
+        The rig the demonstrations were made on (stored in the JSON; None for criteria written
+        before rigs were stored). Its control cycle is ``dt_s``.
     """
 
     f_imt_n: np.ndarray
@@ -348,6 +359,7 @@ class SkillCriteria:
     n_cycles: int
     dt_s: float
     f_status: tuple[str, ...] = field(default=(OK, OK, OK))
+    rig: Rig | None = None
 
     def __post_init__(self) -> None:
         for name in ("f_imt_n", "v_imt_m_s", "p_imt_n"):
@@ -370,6 +382,24 @@ class SkillCriteria:
         if len(st) != 3 or any(s not in (OK, NO_MOTION) for s in st):
             raise ValueError(f"SkillCriteria.f_status must be 3 of 'ok'/'no_motion', got {st}")
         object.__setattr__(self, "f_status", st)
+        if self.rig is not None and not np.isclose(self.rig.timing.control_cycle_s, self.dt_s, rtol=1e-9, atol=0):
+            raise RigMismatch(
+                f"SkillCriteria: dt_s {self.dt_s:g} s but the rig's control cycle is {self.rig.timing.control_cycle_s:g} s"
+            )
+
+    def check_rig(self, rig: Rig, what: str = "skill criteria") -> None:
+        """Refuse criteria made for another cycle or velocity limit than ``rig``'s (both values named).
+
+        Criteria without a stored rig are compared through their ``dt_s`` (the cycle) only.
+        """
+        if self.rig is None:
+            if not np.isclose(self.dt_s, rig.timing.control_cycle_s, rtol=1e-9, atol=0):
+                raise RigMismatch(
+                    f"{what} was made for another rig (timing.control_cycle_s: {what} {self.dt_s:g} vs this rig "
+                    f"{rig.timing.control_cycle_s:g}); refusing to use it"
+                )
+            return
+        rig.check(self.rig, what=what, parts=CRITERIA_RIG_FIELDS)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe dictionary (plain floats, lists and ints)."""
@@ -385,6 +415,7 @@ class SkillCriteria:
             "n_cycles": int(self.n_cycles),
             "dt_s": float(self.dt_s),
             "f_status": list(self.f_status),
+            "rig": None if self.rig is None else self.rig.to_dict(),
         }
 
     @classmethod
@@ -410,11 +441,14 @@ class SkillCriteria:
             n_cycles=int(d["n_cycles"]),
             dt_s=float(d["dt_s"]),
             f_status=tuple(d.get("f_status", (OK, OK, OK))),
+            rig=None if d.get("rig") is None else stored_rig(d["rig"], what="SkillCriteria"),
         )
 
     def equals(self, other: SkillCriteria, atol: float = 0.0) -> bool:
         """Same values (arrays within ``atol``), counts, cycle and status."""
         a, b = self.to_dict(), other.to_dict()
+        if a.pop("rig") != b.pop("rig"):
+            return False
         for k, v in a.items():
             if isinstance(v, list) and v and isinstance(v[0], float):
                 if not np.allclose(v, b[k], atol=atol, rtol=0.0):
@@ -477,7 +511,7 @@ def resample_to_cycle(t: np.ndarray, x: np.ndarray, dt_s: float) -> np.ndarray:
     return np.diff(at, axis=0) / dt_s
 
 
-def extract_skill(demos: Sequence[Demonstration], dt_s: float) -> SkillCriteria:
+def extract_skill(demos: Sequence[Demonstration], dt_s: float | None = None, rig: Rig | None = None) -> SkillCriteria:
     """Skill criteria F_imt, V_imt, P_imt of a set of demonstrations at control cycle ``dt_s``.
 
     Each demonstration is first brought to the control cycle with :func:`resample_to_cycle`
@@ -490,14 +524,20 @@ def extract_skill(demos: Sequence[Demonstration], dt_s: float) -> SkillCriteria:
     ----------
     demos : sequence of Demonstration
         Each with ``t`` (N,) s, ``force`` (N, 3) N and ``velocity`` (N, 3) m/s.
-    dt_s : float
-        Control cycle, s (paper: 0.05).
+    dt_s : float, optional
+        Control cycle, s (paper: 0.05); default: the rig's (one given with a rig must equal it).
+    rig : Rig, optional
+        The rig the demonstrations were made on, stored in the criteria.
 
     Returns
     -------
     SkillCriteria
     """
-    if not dt_s > 0:
+    if rig is not None:
+        if dt_s is not None and not np.isclose(dt_s, rig.timing.control_cycle_s, rtol=1e-9, atol=0):
+            raise RigMismatch(f"extract_skill: dt_s {dt_s:g} s vs the rig's control cycle {rig.timing.control_cycle_s:g} s")
+        dt_s = rig.timing.control_cycle_s
+    if dt_s is None or not dt_s > 0:
         raise ValueError(f"dt_s must be > 0, got {dt_s}")
     if len(demos) == 0:
         raise ValueError("extract_skill needs at least one demonstration, got none")
@@ -542,7 +582,55 @@ def extract_skill(demos: Sequence[Demonstration], dt_s: float) -> SkillCriteria:
         n_cycles=n_cycles,
         dt_s=float(dt_s),
         f_status=tuple(OK if n > 0 else NO_MOTION for n in n_move),
+        rig=rig,
     )
+
+
+def save_criteria(criteria: SkillCriteria, path: Any, **extra: Any) -> None:
+    """Write ``criteria`` (with its rig) and ``extra`` JSON fields (e.g. ``source``) to ``path`` atomically."""
+    import json
+
+    from myocollab.atomic import write_text_atomic
+
+    write_text_atomic(path, json.dumps({**criteria.to_dict(), **extra}, indent=2) + "\n")
+
+
+def load_criteria(path: Any, rig: Rig | None = None) -> SkillCriteria:
+    """Read criteria written by :func:`save_criteria` (extra fields ignored); with ``rig``, check them.
+
+    Criteria written before rigs were stored load with ``rig=None`` and a ``RigNotice``; their
+    ``dt_s`` is still compared with the rig's cycle.
+
+    Raises
+    ------
+    FileNotFoundError, ValueError
+        A missing or invalid file (named); :class:`~myocollab.rig.RigMismatch` for criteria of
+        another cycle or velocity limit (both values named).
+    """
+    import json
+    from pathlib import Path
+
+    p = Path(path)
+    try:
+        d = json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{p}: not valid JSON ({exc})") from exc
+    if not isinstance(d, dict):
+        raise ValueError(f"{p}: expected a JSON object")
+    known = {"format", "f_imt_n", "v_imt_m_s", "p_imt_n", "f_imt_overall_n", "v_imt_overall_m_s", "p_imt_overall_n",
+             "n_demos", "n_cycles", "dt_s", "f_status", "rig"}
+    try:
+        crit = SkillCriteria.from_dict({k: v for k, v in d.items() if k in known})
+    except ValueError as exc:
+        raise ValueError(f"{p}: {exc}") from exc
+    if crit.rig is None:
+        import warnings
+
+        warnings.warn(f"skill criteria {p} store no rig (written before rigs were stored); only their cycle "
+                      f"dt_s={crit.dt_s:g} s is checked", RigNotice, stacklevel=2)
+    if rig is not None:
+        crit.check_rig(rig, what=f"skill criteria {p}")
+    return crit
 
 
 # ----------------------------------------------------------------------------- whole trials

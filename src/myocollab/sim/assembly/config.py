@@ -7,12 +7,20 @@ limit is refused here, with a message naming the field, rather than deep inside 
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
-from myocollab.config import CONTROL_CYCLE_S, F_STOP_N, V_MAX_M_S, _whole_multiple
+from myocollab.config import CONTROL_CYCLE_S, F_STOP_N, PHYSICS_STEP_S, V_MAX_M_S, _whole_multiple
+from myocollab.rig import Rig
 
-__all__ = ["AssemblyConfig"]
+__all__ = ["AssemblyConfig", "RIG_FIELDS"]
+
+#: The fields of :class:`AssemblyConfig` that come from the :class:`~myocollab.rig.Rig`.
+RIG_FIELDS: tuple[str, ...] = ("physics_dt_s", "control_cycle_s", "v_max_m_s", "f_stop_n")
+#: The same facts as rig fields.
+RIG_CHECKED: tuple[str, ...] = (
+    "timing.physics_step_s", "timing.control_cycle_s", "limits.v_max_m_s", "limits.f_stop_n",
+)
 
 
 @dataclass(frozen=True)
@@ -67,7 +75,7 @@ class AssemblyConfig:
         ``f_stop_n``, as the runtime safety layer does with an implausible estimate.
     """
 
-    physics_dt_s: float = 0.002
+    physics_dt_s: float = PHYSICS_STEP_S
     control_cycle_s: float = CONTROL_CYCLE_S
     peg_diameter_m: float = 0.00998
     hole_diameter_m: float = 0.01103
@@ -92,7 +100,10 @@ class AssemblyConfig:
             if not ok:
                 raise ValueError(f"AssemblyConfig.{msg}")
 
-        need(0 < self.physics_dt_s <= 0.002, f"physics_dt_s must be in (0, 0.002] s, got {self.physics_dt_s}")
+        need(
+            0 < self.physics_dt_s <= PHYSICS_STEP_S,
+            f"physics_dt_s must be in (0, {PHYSICS_STEP_S:g}] s, got {self.physics_dt_s}",
+        )
         need(self.control_cycle_s > 0, f"control_cycle_s must be > 0, got {self.control_cycle_s}")
         need(
             self.control_cycle_s >= self.physics_dt_s
@@ -149,6 +160,33 @@ class AssemblyConfig:
     def max_cycles(self) -> int:
         """Control cycles in one trial (the time limit)."""
         return int(round(self.time_limit_s / self.control_cycle_s))
+
+    # ------------------------------------------------------------------ the rig
+    @classmethod
+    def from_rig(cls, rig: Rig, **world: Any) -> AssemblyConfig:
+        """The world of ``rig``: its physics step, control cycle, velocity limit and force stop.
+
+        ``world`` sets the other fields (geometry, servo, task rules); the four rig fields
+        cannot be given here (they come from the rig only).
+        """
+        clash = sorted(set(world) & set(RIG_FIELDS))
+        if clash:
+            raise ValueError(f"AssemblyConfig.from_rig: {clash} come from the rig; build another Rig instead")
+        t, lim = rig.timing, rig.limits
+        return cls(physics_dt_s=t.physics_step_s, control_cycle_s=t.control_cycle_s, v_max_m_s=lim.v_max_m_s,
+                   f_stop_n=lim.f_stop_n, **world)
+
+    def check_rig(self, rig: Rig) -> None:
+        """Refuse a ``rig`` whose physics step, cycle, velocity limit or force stop differ from this world's.
+
+        Raises ``myocollab.rig.RigMismatch`` naming each differing field with both values.
+        """
+        mine = Rig(
+            replace(rig.timing, physics_step_s=self.physics_dt_s, control_cycle_s=self.control_cycle_s),
+            replace(rig.limits, v_max_m_s=self.v_max_m_s, f_stop_n=self.f_stop_n),
+            rig.participant,
+        )
+        rig.check(mine, what="AssemblyConfig", parts=RIG_CHECKED)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable copy of the fields."""

@@ -35,8 +35,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from myocollab.config import EMG_FS_HZ
-from myocollab.interfaces import ForceSource
+from myocollab.config import EMG_FS_HZ, SafetyLimits
+from myocollab.interfaces import ForceSource, ObsLayout
+from myocollab.rig import Rig, RigParticipant, Timing
 from myocollab.safety import SafetyRule, Stop
 from myocollab.sim.assembly.config import AssemblyConfig
 from myocollab.sim.assembly.operator import OperatorParams, SimulatedOperator
@@ -49,7 +50,9 @@ __all__ = ["CollabAssemblyEnv", "NullReward", "RewardModel", "default_criteria",
 DEFAULT_CRITERIA_SEED = 0
 DEFAULT_CRITERIA_N = 5
 #: Bound of the observation space per element, N (observations are clipped to it).
-OBS_LIMIT_N = 200.0
+OBS_LIMIT_N = ObsLayout.limit
+#: Participant of the environment when neither a rig nor participant arguments are given.
+_DEFAULT_PARTICIPANT = RigParticipant(seed=0, arm="light", session=1)
 
 
 class RewardModel(Protocol):
@@ -98,6 +101,48 @@ def default_criteria(config: AssemblyConfig | None = None) -> Any:
     return extract_skill(demos, cfg.control_cycle_s)
 
 
+def _resolve_rig(
+    rig: Rig | None, config: AssemblyConfig | None, seed: int | None, arm: str | None, session: int | None
+) -> Rig:
+    """The environment's rig: ``rig`` checked against ``config`` and the participant arguments,
+    or one built from them (the default EMG rate, ``config``'s timing and limits)."""
+    given = {"seed": seed, "arm": arm, "session": session}
+    if rig is None:
+        cfg = config if config is not None else AssemblyConfig()
+        d = _DEFAULT_PARTICIPANT
+        part = RigParticipant(
+            seed=d.seed if seed is None else int(seed),
+            arm=d.arm if arm is None else str(arm),
+            session=d.session if session is None else int(session),
+        )
+        timing = Timing(emg_fs_hz=EMG_FS_HZ, angle_fs_hz=EMG_FS_HZ, control_cycle_s=cfg.control_cycle_s,
+                        physics_step_s=cfg.physics_dt_s)
+        try:
+            return Rig(timing, SafetyLimits(cfg.v_max_m_s, cfg.f_stop_n), part)
+        except ValueError as exc:
+            raise ValueError(f"CollabAssemblyEnv: the config's timing does not fit the rig rules ({exc})") from exc
+    if config is not None:
+        config.check_rig(rig)
+    bad = [
+        f"participant_{k}: argument {v!r} vs rig {getattr(rig.participant, k)!r}"
+        for k, v in given.items()
+        if v is not None and v != getattr(rig.participant, k)
+    ]
+    if bad:
+        raise ValueError(f"CollabAssemblyEnv: participant arguments disagree with the rig ({'; '.join(bad)})")
+    return rig
+
+
+def _check_criteria_cycle(criteria: Any, cycle_s: float) -> None:
+    """Refuse skill criteria computed at another control cycle than the env's (both named)."""
+    dt = getattr(criteria, "dt_s", None)
+    if dt is not None and not math.isclose(float(dt), cycle_s, rel_tol=1e-9):
+        raise ValueError(
+            f"skill criteria were computed at a {float(dt):g} s cycle, the environment runs a {cycle_s:g} s cycle; "
+            "extract them at the environment's cycle"
+        )
+
+
 class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
     """Human-robot collaborative peg-in-hole with a simulated operator.
 
@@ -105,21 +150,31 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
     ----------
     force_source : ForceSource, optional
         Estimator from EMG/angles to hand force; required for ``force_path="estimated"``.
-    participant_seed : int
-        Identity of the simulated participant (operator habits and arm model).
-    participant_session : int
+    rig : myocollab.rig.Rig, optional
+        The run's rig: timing (EMG rate, control cycle, physics step), limits (velocity clamp,
+        force stop, watchdog cycles of the safety rule) and participant (seed, arm, session).
+        When given, ``config`` defaults to ``AssemblyConfig.from_rig(rig)`` (a ``config`` given
+        as well must agree with it) and the participant arguments default to the rig's (one
+        given as well must agree). Without it the rig is built from ``config`` and the
+        participant arguments (:attr:`rig`).
+    participant_seed : int, optional
+        Identity of the simulated participant (operator habits and arm model); default 0.
+    participant_session : int, optional
         On the estimated path, the participant's recording session whose electrode placement,
         gains and sensor biases hold during the trials: the session the force model was
         calibrated in (electrodes stay on between calibration and the task). Each
-        ``reset(seed=...)`` is a new trial of that session with its own noise.
-    participant_arm : str
-        Arm backend of the simulated participant (``"light"`` or ``"myoarm"``).
+        ``reset(seed=...)`` is a new trial of that session with its own noise. Default 1.
+    participant_arm : str, optional
+        Arm backend of the simulated participant (``"light"`` or ``"myoarm"``); default ``"light"``.
     force_path : {"estimated", "true"}, optional
         Default: ``"estimated"`` when a ``force_source`` is given, else ``"true"``.
     config : AssemblyConfig, optional
         World, timing and task rules.
     criteria : SkillCriteria, optional
-        Skill criteria of the expert reward; default :func:`default_criteria`.
+        Skill criteria of the expert reward, computed once per run from one set of
+        demonstrations and passed in (the report scores with the same object, :attr:`criteria`).
+        Criteria computed at another control cycle are refused. Default :func:`default_criteria`
+        (for a bare ``gymnasium.make``).
     mode : {"assembly", "pretrain"}
         Peg-in-hole, or the X-axis back-and-forth pre-training of section 4.4 (the peg stays
         40 mm above the fixture level, away from it; no success, episodes end by truncation
@@ -155,10 +210,10 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
     def __init__(
         self,
         force_source: ForceSource | None = None,
-        participant_seed: int = 0,
+        participant_seed: int | None = None,
         force_path: str | None = None,
-        participant_session: int = 1,
-        participant_arm: str = "light",
+        participant_session: int | None = None,
+        participant_arm: str | None = None,
         config: AssemblyConfig | None = None,
         criteria: Any = None,
         mode: str = "assembly",
@@ -169,6 +224,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         force_warmup_s: float = 2.0,
         record_signals: bool = False,
         reward_reading: Any = None,
+        rig: Rig | None = None,
     ) -> None:
         super().__init__()
         if force_path is None:
@@ -185,10 +241,11 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"force_warmup_s must be >= 0 s, got {force_warmup_s}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.config = config if config is not None else AssemblyConfig()
+        self.rig = _resolve_rig(rig, config, participant_seed, participant_arm, participant_session)
+        self.config = config if config is not None else AssemblyConfig.from_rig(self.rig)
         self.force_source = force_source
         self.force_path = force_path
-        self.participant_seed = int(participant_seed)
+        self.participant_seed = self.rig.participant.seed
         self.mode = mode
         self.extra_obs = bool(extra_obs)
         self.reward_velocity = reward_velocity
@@ -201,7 +258,11 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             from myocollab.skill.reward import ExpertReward
 
             crit = criteria if criteria is not None else default_criteria(self.config)
+            _check_criteria_cycle(crit, self.config.control_cycle_s)
             reward = ExpertReward(crit, reward_reading, dt_s=self.config.control_cycle_s)
+            criteria = crit
+        #: The skill criteria of the expert reward (None with a replaced ``reward``).
+        self.criteria = criteria
         self.reward_model: RewardModel = reward
         self._stream: Any = None
         self._hand_in_reach = True
@@ -212,25 +273,20 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         if force_path == "estimated" or self.record_signals:
             from myocollab.sim.participant import Participant
 
-            fs_hz = EMG_FS_HZ
-            n = fs_hz * self.config.control_cycle_s
-            if abs(n - round(n)) > 1e-9:
-                raise ValueError(
-                    f"control_cycle_s={self.config.control_cycle_s} s is not a whole number of "
-                    f"EMG samples at {fs_hz} Hz"
-                )
-            self._n_emg = int(round(n))
-            self._participant = Participant(self.participant_seed, arm=participant_arm)
-            self._stream = self._participant.stream(int(participant_session), fs_hz=fs_hz)
+            part = self.rig.participant
+            self._n_emg = self.rig.timing.emg_per_cycle  # a whole number: the Rig checked it
+            self._participant = Participant(part.seed, arm=part.arm)
+            self._stream = self._participant.stream(part.session, fs_hz=self.rig.timing.emg_fs_hz)
             mid = 0.5 * self.physics.start_position_m  # midpoint between start and hole (origin)
             self._hand_offset = np.asarray(self._participant.workspace_center_m, dtype=np.float64) - mid
-        n_obs = 12 if self.extra_obs else 6
-        self.observation_space = spaces.Box(-OBS_LIMIT_N, OBS_LIMIT_N, shape=(n_obs,), dtype=np.float64)
+        #: Named slices of the observation (:class:`myocollab.interfaces.ObsLayout`).
+        self.obs_layout = ObsLayout(extra=self.extra_obs)
+        self.observation_space = spaces.Box(-OBS_LIMIT_N, OBS_LIMIT_N, shape=(self.obs_layout.size,), dtype=np.float64)
         v = self.config.v_max_m_s
         self.action_space = spaces.Box(-v, v, shape=(3,), dtype=np.float32)
         self._renderer: Any = None
         #: The safety rule of the runtime (same class and limits): trained under, evaluated under.
-        self.safety_rule = SafetyRule(self.config.v_max_m_s, self.config.f_stop_n)
+        self.safety_rule = SafetyRule.from_limits(self.rig.limits)
         self._op_rng = np.random.default_rng(0)
         self._sensor_rng = np.random.default_rng(0)
         self._init_episode_state()
@@ -279,10 +335,9 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         return np.zeros(3)
 
     def _obs(self, f: np.ndarray, df: np.ndarray) -> np.ndarray:
-        parts = [f, df]
         if self.extra_obs:
-            parts += [self.physics.position_m(), self.physics.velocity_m_s()]
-        return np.clip(np.concatenate(parts), -OBS_LIMIT_N, OBS_LIMIT_N)
+            return self.obs_layout.pack(f, df, self.physics.position_m(), self.physics.velocity_m_s())
+        return self.obs_layout.pack(f, df)
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -413,7 +468,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         """The participant's signals of the current (or just finished) trial as a Recording.
 
         Raw EMG (n, 6) mV, joint angles (n, 4) deg and the force-sensor reading (n, 3) N at
-        1 kHz, from the start of the warm-up (``meta["warmup_s"]``) to the last cycle. Needs
+        the rig's EMG rate (``meta["rig"]``), from the start of the warm-up (``meta["warmup_s"]``) to the last cycle. Needs
         ``record_signals=True``.
         """
         if not self.record_signals:
@@ -424,7 +479,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         if not self._sig["emg"]:
             raise RuntimeError("no trial recorded yet; call reset() first")
         emg = np.concatenate(self._sig["emg"])
-        fs = EMG_FS_HZ
+        fs = self.rig.timing.emg_fs_hz
         return Recording(
             t=np.arange(emg.shape[0]) / fs,
             emg=emg,
@@ -442,6 +497,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
                 "warmup_s": self.force_warmup_s,
                 "force_path": self.force_path,
                 "trial": self.trial_summary(),
+                "rig": self.rig.to_dict(),
             },
         )
 
@@ -477,6 +533,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
                 "mode": self.mode,
                 "operator": self.operator_params.to_dict(),
                 "config": self.config.to_dict(),
+                "rig": self.rig.to_dict(),
             },
         )
 

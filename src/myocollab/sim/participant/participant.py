@@ -6,8 +6,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from myocollab.config import ANGLE_NAMES, FORCE_NAMES, MUSCLE_NAMES
+from myocollab.config import ANGLE_NAMES, EMG_FS_HZ, FORCE_NAMES, MUSCLE_NAMES
 from myocollab.data.recording import Recording
+from myocollab.rig import Rig, RigParticipant, Timing
 from myocollab.sim.participant.backends import make_arm
 from myocollab.sim.participant.config import NeuromuscularParams, ParticipantConfig
 from myocollab.sim.participant.protocol import (
@@ -118,8 +119,26 @@ class Participant:
                         out.append(np.degrees(q))
         return np.asarray(out, dtype=np.float64).reshape(-1, len(ANGLE_NAMES)), ANGLE_NAMES
 
+    def _session_rig(self, rig: Rig | None, fs_hz: float | None, session_seed: int) -> Rig:
+        """The rig of one recorded session: ``rig`` (checked against this person and ``fs_hz``)
+        with this session, or a default rig of this person at ``fs_hz``."""
+        if rig is None:
+            fs = EMG_FS_HZ if fs_hz is None else float(fs_hz)
+            return Rig(timing=Timing(emg_fs_hz=fs, angle_fs_hz=fs),
+                       participant=RigParticipant(self.seed, self.arm_name, session_seed))
+        bad = []
+        if rig.participant.seed != self.seed:
+            bad.append(f"participant seed: rig {rig.participant.seed} vs this person {self.seed}")
+        if rig.participant.arm != self.arm_name:
+            bad.append(f"arm: rig {rig.participant.arm!r} vs this person {self.arm_name!r}")
+        if fs_hz is not None and float(fs_hz) != rig.timing.emg_fs_hz:
+            bad.append(f"EMG rate: rig {rig.timing.emg_fs_hz:g} Hz vs fs_hz={float(fs_hz):g} Hz")
+        if bad:
+            raise ValueError(f"simulate_session: the rig does not describe this session ({'; '.join(bad)})")
+        return rig.with_participant(session=session_seed)
+
     # ------------------------------------------------------------------ streaming
-    def stream(self, session_seed: int, fs_hz: float = 1000.0) -> ParticipantStream:
+    def stream(self, session_seed: int, fs_hz: float = EMG_FS_HZ) -> ParticipantStream:
         """A closed-loop stream of session ``session_seed`` at ``fs_hz`` (already reset).
 
         Same (seed, session_seed) -> same electrode placement, sensor biases and noise.
@@ -131,10 +150,11 @@ class Participant:
         self,
         seconds: float,
         session_seed: int,
-        fs_hz: float = 1000.0,
+        fs_hz: float | None = None,
         progress: Callable[[int, int], None] | None = None,
         protocol: str = "workstation",
         workstation: Workstation | None = None,
+        rig: Rig | None = None,
     ) -> Recording:
         """Record one calibration session (section 2.1.1) of ``seconds`` s.
 
@@ -156,25 +176,33 @@ class Participant:
             Duration, s (> 0).
         session_seed : int
             Which session of this person (>= 0).
-        fs_hz : float
-            Sample rate, Hz; a whole multiple of ``config.share_rate_hz``.
+        fs_hz : float, optional
+            Sample rate, Hz; a whole multiple of ``config.share_rate_hz``. Default: the rig's
+            EMG rate, else ``myocollab.config.EMG_FS_HZ``; one given with a rig must equal it.
         progress : callable, optional
             Called as ``progress(samples_done, samples_total)`` about every 1 % of the session.
         protocol : {"workstation", "free_guiding"}
         workstation : Workstation, optional
             The workstation of ``protocol="workstation"`` (default: the peg-in-hole task of
             section 4.1 centred on this person's workspace, :meth:`workstation`).
+        rig : myocollab.rig.Rig, optional
+            The run's rig; its participant must be this person (seed and arm). Stored in
+            ``meta["rig"]`` with this session; without one, a rig of this person, session and
+            rate with the default limits is stored.
 
         Returns
         -------
         Recording
             ``emg`` (n, 6) mV, ``angles`` (n, 4) deg, ``force`` (n, 3) N (force-sensor
-            reading); ``meta`` with participant, session, source ``"simulated"``, arm, seeds.
+            reading); ``meta`` with participant, session, source ``"simulated"``, arm, seeds, rig.
         """
         if not (np.isfinite(seconds) and seconds > 0):
             raise ValueError(f"seconds must be a positive finite duration, got {seconds!r}")
-        chunk = self.config.samples_per_solve(fs_hz)
         session_seed = _check_seed(session_seed, "session_seed")
+        fs = float(fs_hz) if fs_hz is not None else (rig.timing.emg_fs_hz if rig is not None else EMG_FS_HZ)
+        chunk = self.config.samples_per_solve(fs)
+        rig = self._session_rig(rig, fs_hz, session_seed)
+        fs_hz = rig.timing.emg_fs_hz
         if protocol not in PROTOCOLS:
             raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
         stream = self.stream(session_seed, fs_hz)
@@ -244,6 +272,7 @@ class Participant:
                 "protocol_time_s": {k: round(v, 2) for k, v in getattr(proto, "time_in", {}).items()},
                 "hand_position_m": _hand_summary(hand[:n_steps]),
                 "simulator_version": SIMULATOR_VERSION,
+                "rig": rig.to_dict(),
                 "body": self.body_summary(),
                 "neuromuscular": self.traits.summary(),
                 "warnings": warnings,
