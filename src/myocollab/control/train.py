@@ -39,7 +39,7 @@ from myocollab.atomic import write_json_atomic as _write_json_atomic
 from myocollab.control.actor_critic import ACConfig, ImitationACController, ImitationActorCritic, check_world
 from myocollab.control.baselines import SB3Controller, sac_obs_scale
 from myocollab.control.demo_data import DemoSamples, preset_maxima
-from myocollab.interfaces import EnvFactory
+from myocollab.interfaces import OBS_LAYOUT, EnvFactory
 
 CHECKPOINT_DIR = "checkpoint"
 MODEL_DIR = "model"
@@ -197,19 +197,19 @@ def train_imitation_ac(
         axes = np.asarray(train_config.pretrain_axes)
         bar = progress.add_task("pre-training (X)", total=train_config.pretrain_iters, completed=start_iter) if progress else None
         env = env_factory("pretrain")
-        _check_env_world(env, ac_config)
+        _check_env_world(env, ac_config, agent)
         t0 = time.perf_counter()
         episode = 0
         obs, _ = env.reset(seed=train_config.seed + 100_000 + start_iter)
         obs = np.asarray(obs, dtype=np.float64)
         for it in range(start_iter, train_config.pretrain_iters):
-            f, df = obs[:3], obs[3:]
+            f, df = OBS_LAYOUT.split(obs)
             z, u_ax = agent.sample_action(agent.normalise(f[axes], df[axes]))
             u = np.zeros(3)
             u[axes] = u_ax
             obs2, _, term, trunc, info = _env_step(env, u * vmax)
             ra = _reward_axes(info)
-            agent.store(f[axes], df[axes], z, ra[axes], obs2[:3][axes], obs2[3:][axes], term)
+            agent.store(f[axes], df[axes], z, ra[axes], OBS_LAYOUT.force(obs2)[axes], OBS_LAYOUT.dforce(obs2)[axes], term)
             if agent.ready():
                 for _ in range(ac_config.updates_per_step):
                     agent.update()
@@ -231,7 +231,7 @@ def train_imitation_ac(
     if train_config.task_episodes > start_ep:
         bar = progress.add_task("task training", total=train_config.task_episodes, completed=start_ep) if progress else None
         env = env_factory("assembly")
-        _check_env_world(env, ac_config)
+        _check_env_world(env, ac_config, agent)
         t0 = time.perf_counter()
         for ep in range(start_ep, train_config.task_episodes):
             obs, _ = env.reset(seed=train_config.seed + ep)
@@ -239,11 +239,11 @@ def train_imitation_ac(
             total, steps, info = 0.0, 0, {}
             done = False
             while not done:  # bounded by the environment's time limit (truncation)
-                f, df = obs[:3], obs[3:]
+                f, df = OBS_LAYOUT.split(obs)
                 z, u = agent.sample_action(agent.normalise(f, df))
                 obs2, _, term, trunc, info = _env_step(env, u * vmax)
                 ra = _reward_axes(info)
-                agent.store(f, df, z, ra, obs2[:3], obs2[3:], term, success=bool(info.get("success", False)))
+                agent.store(f, df, z, ra, *OBS_LAYOUT.split(obs2), term, success=bool(info.get("success", False)))
                 if agent.ready():
                     for _ in range(ac_config.updates_per_step):
                         agent.update()
@@ -272,8 +272,11 @@ def train_imitation_ac(
     return TrainResult(agent, curves, out)
 
 
-def _check_env_world(env: Any, ac_config: ACConfig) -> None:
-    """Refuse to train in an environment whose cycle, speed limit or reward reading differ from the config's."""
+def _check_env_world(env: Any, ac_config: ACConfig, agent: ImitationActorCritic | None = None) -> None:
+    """Refuse to train in an environment whose cycle, speed limit or reward reading differ from the config's.
+
+    The environment's rig (``env.rig``) becomes ``agent.rig_``: the checkpoint stores the rig it was trained on.
+    """
     base = getattr(env, "unwrapped", env)
     cfg = getattr(base, "config", None)
     if cfg is None or not hasattr(cfg, "control_cycle_s"):
@@ -283,6 +286,9 @@ def _check_env_world(env: Any, ac_config: ACConfig) -> None:
         ac_config, cycle_s=cfg.control_cycle_s, v_max_m_s=cfg.v_max_m_s,
         reward=getattr(reward_model, "reading", None), source="ACConfig",
     )
+    rig = getattr(base, "rig", None)
+    if agent is not None and rig is not None:
+        agent.rig_ = rig
 
 
 def curves_to_json(curves: Curves, train_config: TrainConfig | None = None) -> dict[str, Any]:
@@ -444,6 +450,7 @@ def assembly_env_factory(
     force_source_factory: Callable[[], Any] | None = None,
     reward_reading: Any = None,
     participant_arm: str = "light",
+    rig: Any = None,
 ) -> EnvFactory:
     """An :data:`EnvFactory` for ``myocollab.sim.assembly.env.CollabAssemblyEnv``.
 
@@ -462,21 +469,26 @@ def assembly_env_factory(
         The expert reward's reading (default: the paper reading).
     participant_arm : str
         Arm backend of the simulated participant on the estimated path (``"light"``, ``"myoarm"``).
+    rig : myocollab.rig.Rig, optional
+        The run's rig: the environment's timing, safety limits and participant (then
+        ``participant_seed`` and ``participant_arm`` are not used; ``config`` must agree with it).
     """
 
     def make(mode: str) -> Any:
         from myocollab.sim.assembly.env import CollabAssemblyEnv
 
         fs = force_source_factory() if force_source_factory is not None else None
+        who: dict[str, Any] = (
+            {"rig": rig} if rig is not None else {"participant_seed": participant_seed, "participant_arm": participant_arm}
+        )
         return CollabAssemblyEnv(
             force_source=fs,
-            participant_seed=participant_seed,
             force_path="estimated" if fs is not None else "true",
             config=config,
             criteria=criteria,
             mode=mode,
             reward_reading=reward_reading,
-            participant_arm=participant_arm,
+            **who,
         )
 
     return make

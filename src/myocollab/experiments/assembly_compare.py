@@ -54,10 +54,13 @@ from myocollab.experiments.assembly_tables import (
     table_markdown,
 )
 from myocollab.interfaces import EnvFactory
+from myocollab.rig import Rig, RigMismatch
+from myocollab.sim.assembly.env import DEFAULT_CRITERIA_N, DEFAULT_CRITERIA_SEED
 from myocollab.skill.reward import PAPER_READING, RewardReading
 
-N_DEMOS = 5
-DEMO_SEED = 0
+#: Demonstrations per run when none are passed in: the environment's default criteria's.
+N_DEMOS = DEFAULT_CRITERIA_N
+DEMO_SEED = DEFAULT_CRITERIA_SEED
 #: Controllers of Table 5 (participants 2..N).
 TABLE5_CONTROLLERS: tuple[str, ...] = ("proposed", "ADC")
 
@@ -109,26 +112,41 @@ def prepare_participant(
     arm: str = "light",
     demos: Sequence[Any] | None = None,
     criteria: Any = None,
+    rig: Rig | None = None,
 ) -> ParticipantSetup:
     """Demonstrations, criteria and the environment factory for one participant (``arm``: its arm backend).
 
     ``demos`` and ``criteria`` (given together) reuse demonstrations and skill criteria computed
-    once elsewhere (the demo's skill cell) instead of simulating ``n_demos`` with ``demo_seed``.
+    once elsewhere (the demo's skill cell) instead of simulating ``n_demos`` with ``demo_seed``;
+    the same criteria object then rewards the learners (the env's expert reward) and scores
+    every controller (the report). ``rig`` (default: the default rig of ``participant_seed`` and
+    ``arm``) sets the world's timing and safety limits and the participant; its participant must
+    be ``participant_seed`` on ``arm``, and given criteria must be of its cycle and speed limit
+    (:class:`~myocollab.rig.RigMismatch` otherwise, both values named).
     """
     from myocollab.sim.assembly.config import AssemblyConfig
     from myocollab.sim.assembly.demos import simulate_demos
     from myocollab.skill.criteria import extract_skill
 
-    cfg = AssemblyConfig()
+    if rig is None:
+        rig = Rig.build(participant_seed=participant_seed, arm=arm)
+    elif (rig.participant.seed, rig.participant.arm) != (participant_seed, arm):
+        raise RigMismatch(
+            f"prepare_participant: participant {participant_seed} on the {arm!r} arm, but the rig is participant "
+            f"{rig.participant.seed} on the {rig.participant.arm!r} arm"
+        )
+    cfg = AssemblyConfig.from_rig(rig)
     if (demos is None) != (criteria is None):
         raise ValueError("prepare_participant: give demos and criteria together (or neither)")
     if demos is None:
         demos = simulate_demos(n_demos, seed=demo_seed, config=cfg)
-        criteria = extract_skill(demos, cfg.control_cycle_s)
+        criteria = extract_skill(demos, rig=rig)
+    else:
+        criteria.check_rig(rig, what="the skill criteria passed in")
     samples = resample_demos(demos, cfg.control_cycle_s)
     factory = assembly_env_factory(
         participant_seed, criteria=criteria, config=cfg, force_source_factory=force_source_factory, reward_reading=reward,
-        participant_arm=arm,
+        rig=rig,
     )
     label = "estimated (EMG force model)" if force_source_factory is not None else "true force + sensor noise"
     return ParticipantSetup(participant_seed, criteria, samples, factory, label, reward)
@@ -163,6 +181,9 @@ def run_assembly_compare(
     reward: RewardReading = PAPER_READING,
     table5_controllers: Sequence[str] = TABLE5_CONTROLLERS,
     arm: str = "light",
+    demos: Sequence[Any] | None = None,
+    criteria: Any = None,
+    rig: Rig | None = None,
 ) -> dict[str, Any]:
     """Train every controller and evaluate them on the same seeded trials (Table 4 / Table 5).
 
@@ -190,6 +211,16 @@ def run_assembly_compare(
         Reading of the expert reward the learners train on (default: the paper reading).
     table5_controllers : sequence of str
         Controllers run for participants 2..N.
+    arm : str
+        Arm backend of every participant (ignored when ``rig`` is given: the rig's).
+    demos, criteria : optional
+        Demonstrations and their skill criteria computed once for the run (given together):
+        every participant's controllers are warm-started from these demonstrations, rewarded
+        with these criteria and scored against them. Default: ``N_DEMOS`` demonstrations of
+        seed ``DEMO_SEED``, simulated and extracted once here.
+    rig : Rig, optional
+        The run's rig (timing, safety limits, arm); participant ``p`` runs on
+        ``rig.with_participant(seed=p)``. Stored in the result (``protocol.rig``).
 
     Returns
     -------
@@ -207,6 +238,18 @@ def run_assembly_compare(
         raise ValueError(f"unknown controller(s) {unknown}; choose from {list(CONTROLLER_ORDER)}")
     if force_source_factories is not None and len(force_source_factories) != participants:
         raise ValueError(f"{len(force_source_factories)} force-source factories for {participants} participant(s)")
+    if (demos is None) != (criteria is None):
+        raise ValueError("run_assembly_compare: give demos and criteria together (or neither)")
+    rig = rig if rig is not None else Rig.build(arm=arm)
+    arm = rig.participant.arm
+    simulated = demos is None
+    if demos is None:
+        from myocollab.sim.assembly.config import AssemblyConfig
+        from myocollab.sim.assembly.demos import simulate_demos
+        from myocollab.skill.criteria import extract_skill
+
+        demos = simulate_demos(N_DEMOS, seed=DEMO_SEED, config=AssemblyConfig.from_rig(rig))
+        criteria = extract_skill(demos, rig=rig)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     b = BUDGETS[budget]
@@ -218,13 +261,15 @@ def run_assembly_compare(
             "budget": budget,
             "budget_detail": asdict(b),
             "seed": seed,
-            "n_demos": N_DEMOS,
-            "demo_seed": DEMO_SEED,
+            "n_demos": len(demos),
+            "demo_seed": DEMO_SEED if simulated else None,
             "eval_seed_base": EVAL_SEED_BASE,
             "controllers": list(include),
             "table5_controllers": list(table5_controllers),
             "reward_reading": reward.name,
             "arm": arm,
+            "rig": rig.to_dict(),
+            "criteria": criteria.to_dict(),
         },
         "paper_table4": PAPER_TABLE4,
         "paper_table5": PAPER_TABLE5,
@@ -233,7 +278,8 @@ def run_assembly_compare(
     traces: dict[str, Trace] = {}
     for p in range(1, participants + 1):
         fsf = force_source_factories[p - 1] if force_source_factories is not None else None
-        setup = prepare_participant(participant_seed=p, force_source_factory=fsf, reward=reward, arm=arm)
+        setup = prepare_participant(participant_seed=p, force_source_factory=fsf, reward=reward, arm=arm,
+                                    demos=demos, criteria=criteria, rig=rig.with_participant(seed=p))
         names = list(include) if p == 1 else list(table5_controllers)
         pdir = out / f"participant_{p}"
         controllers, info = build_controllers(setup, b, seed, pdir, names, progress)

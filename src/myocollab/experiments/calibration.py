@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from myocollab.data.recording import Recording
+from myocollab.interfaces import OBS_LAYOUT
 
 #: Episode seeds of recorded task trials (disjoint from the controller comparison's 1_000_000 + i).
 TASK_TRIAL_SEED_BASE = 2_000_000
@@ -59,7 +60,7 @@ def record_task_trials(
         ctl.reset()
         done = False
         while not done:  # bounded by the environment's time limit
-            obs, _, term, trunc, _ = env.step(ctl.act(obs[:3], obs[3:6]))
+            obs, _, term, trunc, _ = env.step(ctl.act(*OBS_LAYOUT.split(obs)))
             done = bool(term or trunc)
         out.append(env.trial_recording())
     env.close()

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from myocollab.data.demos import Demonstration
+from myocollab.interfaces import OBS_LAYOUT
 from myocollab.sim.assembly.config import AssemblyConfig
 from myocollab.sim.assembly.follower import FollowerParams, HumanFollower
 
@@ -63,7 +64,7 @@ def simulate_demo(
     t, fs, vs, phases = [], [], [], []
     last: dict[str, Any] = info
     for k in range(cfg.max_cycles):
-        f, df = obs[:3].copy(), obs[3:6].copy()
+        f, df = OBS_LAYOUT.split(obs)
         v = follower.act(f, df)
         t.append(k * cfg.control_cycle_s)
         fs.append(f)
