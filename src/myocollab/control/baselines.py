@@ -23,6 +23,8 @@ from myocollab.control.fuzzy import FuzzySubMotionClassifier, SubMotion
 from myocollab.jit import kernel
 from myocollab.safety import sanitize_velocity
 
+_F64 = np.dtype(np.float64)
+
 log = logging.getLogger(__name__)
 
 
@@ -75,6 +77,8 @@ class AdaptiveAdmittanceController:
         self.f_max_n = float(f_max_n)
         self.cycle_s = float(cycle_s)
         self.v_max_m_s = float(v_max_m_s)
+        if not v_max_m_s > 0:
+            raise ValueError(f"v_max_m_s must be > 0, got {v_max_m_s}")
         self._speed: Any = _adc_kernel  # compiles on first use; warm_up() binds the compiled one
 
     @classmethod
@@ -111,16 +115,20 @@ class AdaptiveAdmittanceController:
         """Stateless; nothing to reset."""
 
     def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
-        """Eq. 28 speed, shape (3,), m/s, clamped by ``sanitize_velocity``.
+        """Eq. 28 speed, shape (3,), m/s, clamped by ``sanitize_velocity``'s rule.
 
-        The unclamped speed is :meth:`speed_m_s` (a compiled kernel, equal to the numpy form
-        ``(k_p F + k_d dF / dt) / 1000`` with :meth:`gains` bit for bit; tested).
+        One compiled call: the unclamped speed is :meth:`speed_m_s` (equal to the numpy form
+        ``(k_p F + k_d dF / dt) / 1000`` with :meth:`gains` bit for bit), then the clamp
+        (equal to ``sanitize_velocity`` of it, NaN/inf included; tested).
         """
-        f = np.ascontiguousarray(force_n, dtype=np.float64).reshape(3)
-        df = np.ascontiguousarray(dforce_n, dtype=np.float64).reshape(3)
+        f, df = force_n, dforce_n
+        if not (type(f) is np.ndarray and f.dtype == _F64 and f.shape == (3,) and f.flags.c_contiguous):
+            f = np.ascontiguousarray(force_n, dtype=np.float64).reshape(3)
+        if not (type(df) is np.ndarray and df.dtype == _F64 and df.shape == (3,) and df.flags.c_contiguous):
+            df = np.ascontiguousarray(dforce_n, dtype=np.float64).reshape(3)
         v = np.empty(3)
-        self._speed(f, df, self.kp_min_mm_s_n, self.kp_max_mm_s_n, self.f_min_n, self.f_max_n, self.cycle_s, v)
-        return sanitize_velocity(v, self.v_max_m_s).velocity_m_s
+        self._speed(f, df, self.kp_min_mm_s_n, self.kp_max_mm_s_n, self.f_min_n, self.f_max_n, self.cycle_s, self.v_max_m_s, v)
+        return v
 
     def speed_m_s(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
         """Unclamped Eq. 28 speed for forces of any length (N,), m/s."""
@@ -129,7 +137,7 @@ class AdaptiveAdmittanceController:
         if f.shape != df.shape:
             raise ValueError(f"force_n and dforce_n must have the same length, got {f.shape} and {df.shape}")
         v = np.empty(f.shape[0])
-        self._speed(f, df, self.kp_min_mm_s_n, self.kp_max_mm_s_n, self.f_min_n, self.f_max_n, self.cycle_s, v)
+        self._speed(f, df, self.kp_min_mm_s_n, self.kp_max_mm_s_n, self.f_min_n, self.f_max_n, self.cycle_s, 0.0, v)
         return v
 
     def warm_up(self) -> None:
@@ -150,11 +158,19 @@ class AdaptiveAdmittanceController:
 
 @kernel
 def _adc_kernel(
-    f: np.ndarray, df: np.ndarray, kp_min: float, kp_max: float, f_min: float, f_max: float, cycle_s: float, out: np.ndarray
+    f: np.ndarray, df: np.ndarray, kp_min: float, kp_max: float, f_min: float, f_max: float, cycle_s: float,
+    v_max: float, out: np.ndarray,
 ) -> None:  # pragma: no cover - compiled by numba (tested against AdaptiveAdmittanceController.gains)
     """Eq. 28 per element, the operations of :meth:`AdaptiveAdmittanceController.gains` and
-    ``(kp * f + kd * df / dt) / 1000`` in the same order (np.clip's NaN propagation kept)."""
-    for i in range(f.shape[0]):
+    ``(kp * f + kd * df / dt) / 1000`` in the same order (np.clip's NaN propagation kept).
+
+    With ``v_max > 0`` the result is then passed through ``sanitize_velocity``'s rule in the same
+    call (zero when any element is NaN/inf, else each clipped to +-v_max with the same
+    comparisons; tested equal): :meth:`AdaptiveAdmittanceController.act` in one call. With
+    ``v_max <= 0`` the speed is left unclamped (:meth:`~AdaptiveAdmittanceController.speed_m_s`).
+    """
+    n = f.shape[0]
+    for i in range(n):
         frac = (abs(f[i]) - f_min) / (f_max - f_min)
         kp = (kp_max - kp_min) * frac + kp_min
         if kp < kp_min:
@@ -163,6 +179,16 @@ def _adc_kernel(
             kp = kp_max
         kd = 0.2 * np.sqrt(kp)
         out[i] = (kp * f[i] + kd * df[i] / cycle_s) / 1000.0
+    if not v_max > 0:
+        return
+    for i in range(n):
+        if not np.isfinite(out[i]):
+            for k in range(n):
+                out[k] = 0.0
+            return
+    for i in range(n):
+        x = out[i]
+        out[i] = v_max if x > v_max else (-v_max if x < -v_max else x)
 
 
 class GPRILController:

@@ -274,6 +274,19 @@ class AffineScaler:
             return np.zeros((np.shape(z)[0], 0))
         return np.asarray(self.normaliser.inverse_transform(z), dtype=np.float64)
 
+    def affine(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(mean, scale)``, each shape (width,): :meth:`transform` is ``(x - mean) / scale`` and
+        :meth:`inverse` ``z * scale + mean`` (empty arrays when width is 0). For callers that apply
+        them in a compiled kernel (the streaming estimator); read-only copies."""
+        if self.width == 0:
+            mean, scale = np.zeros(0), np.ones(0)
+        else:
+            mean = np.array(self.normaliser.mean_, dtype=np.float64)
+            scale = np.array(self.normaliser.scale_, dtype=np.float64)
+        mean.setflags(write=False)
+        scale.setflags(write=False)
+        return mean, scale
+
     def to_dict(self) -> dict[str, Any]:
         return {"width": self.width, "normaliser": self.normaliser.to_dict() if self.width else None}
 

@@ -17,6 +17,9 @@ from typing import Any
 import numpy as np
 
 from myocollab.force.base import ForceEstimator
+from myocollab.jit import kernel
+
+_F64 = np.dtype(np.float64)
 
 
 class StreamingForceEstimator:
@@ -51,6 +54,21 @@ class StreamingForceEstimator:
         self._dec_e = StreamingDecimator(self.spec.decimation)
         self._dec_a = StreamingDecimator(self.spec.decimation)
         self._hist_len = model.history_len
+        scalers = model.scalers_
+        # the normalisers as (mean, scale) vectors, applied per model step in one compiled call
+        self._mu_e, self._sd_e = scalers["features"].affine()
+        self._mu_a, self._sd_a = scalers["angles"].affine()
+        self._mu_f, self._sd_f = scalers["force"].affine()
+        self._push: Any = _push_history  # compiled on first use; warm_up() binds the compiled ones
+        self._finite: Any = _all_finite
+        c, a, k = self.spec.n_channels, self.spec.n_angles, self.spec.n_forces
+        self._c, self._a, self._k = c, a, k
+        # rolling histories: features channel-major (C, L) (the stepper's lag layout; the model
+        # gets its transpose, the (L, C) view of the protocol), angles (L, A)
+        self._lag = np.zeros((c, self._hist_len))
+        self._ahist = np.zeros((self._hist_len, a))
+        self._no_steps = np.zeros((0, k))
+        self._no_steps.setflags(write=False)
         self.reset()
 
     @property
@@ -63,21 +81,42 @@ class StreamingForceEstimator:
         for dec in (self._dec_e, self._dec_a):
             if hasattr(dec, "reset"):
                 dec.reset()
-        self._e_hist: np.ndarray | None = None
-        self._a_hist: np.ndarray | None = None
+        self._filled = False  # the first model step edge-pads the histories with its own row
         self._state: Any = self.model.init_state()
         self._last = np.zeros(self.spec.n_forces)
         self.steps = 0
 
     def warm_up(self) -> None:
-        """Run one model step on zeros, then :meth:`reset`: compiled kernels (features, LSTM cell)
-        are compiled or loaded from their cache now, not in the first cycle of an online loop."""
+        """Run one model step on zeros, then :meth:`reset`: compiled kernels (features, history,
+        LSTM cell) are compiled or loaded from their cache now, not in the first cycle of an
+        online loop."""
         stepper = getattr(self.model, "stepper", None)
         if stepper is not None and hasattr(stepper, "warm_up"):
             stepper.warm_up()
+        self._features.warm_up()
+        self._push = _push_history.compiled()
+        self._finite = _all_finite.compiled()
         q = self.spec.decimation
         self.update_all(np.zeros((q, self.spec.n_channels)), np.zeros((q, self.spec.n_angles)) if self.spec.n_angles else None)
         self.reset()
+
+    def _check(self, emg: np.ndarray, angles: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """``spec.check_chunk`` with a fast path for float64 arrays of the right shapes (one
+        compiled finiteness scan); anything else, or a non-finite value, goes through
+        ``check_chunk`` itself, which converts or raises with its message."""
+        if type(emg) is np.ndarray and emg.dtype == _F64 and emg.ndim == 2 and emg.shape[1] == self._c:
+            if not self._a:
+                a = np.empty((emg.shape[0], 0))
+                if self._finite(emg, a):
+                    return emg, a
+            elif (
+                type(angles) is np.ndarray
+                and angles.dtype == _F64
+                and angles.shape == (emg.shape[0], self._a)
+                and self._finite(emg, angles)
+            ):
+                return emg, angles
+        return self.spec.check_chunk(emg, angles)
 
     def update_all(self, emg: np.ndarray, angles: np.ndarray | None = None) -> np.ndarray:
         """Consume a chunk; return every model-step estimate it completed.
@@ -91,36 +130,37 @@ class StreamingForceEstimator:
         -------
         ndarray, shape (j, K), N
             One row per model step completed in this chunk (j may be 0).
+
+        Notes
+        -----
+        Per model step: the decimated feature and angle rows are normalised and shifted into
+        the rolling histories by one compiled call (:func:`_push_history`: the normalisers'
+        ``(x - mean) / scale`` and the shift, the same arithmetic as the numpy form), then the
+        model's ``step_normalised`` runs; the outputs are de-normalised with the force
+        normaliser's ``z * scale + mean``. Nothing else is allocated per call.
         """
-        e, a = self.spec.check_chunk(emg, angles)
-        if e.shape[0] == 0:
-            return np.zeros((0, self.spec.n_forces))
-        feats = np.asarray(self._features.process(e), dtype=np.float64)
-        e_dec = np.asarray(self._dec_e.process(feats), dtype=np.float64).reshape(-1, self.spec.n_channels)
-        if self.spec.n_angles:
-            a_dec = np.asarray(self._dec_a.process(a), dtype=np.float64).reshape(-1, self.spec.n_angles)
-        else:
-            self._dec_a.process(np.zeros((e.shape[0], 1)))
-            a_dec = np.zeros((e_dec.shape[0], 0))
+        e, a = self._check(emg, angles)
+        m = e.shape[0]
+        if m == 0:
+            return self._no_steps
+        feats = self._features.process(e)
+        e_dec = self._dec_e.process(feats)
+        a_dec = self._dec_a.process(a)
         j = e_dec.shape[0]
         if j == 0:
-            return np.zeros((0, self.spec.n_forces))
-        en = self.model.scalers_["features"].transform(e_dec)
-        an = self.model.scalers_["angles"].transform(a_dec)
-        out = np.empty((j, self.spec.n_forces))
+            return self._no_steps
+        out = np.empty((j, self._k))
+        lag, ahist, push, model = self._lag, self._ahist, self._push, self.model
+        mu_e, sd_e, mu_a, sd_a = self._mu_e, self._sd_e, self._mu_a, self._sd_a
+        lag_t = lag.T  # (L, C) view: the layout of the step_normalised protocol
+        state = self._state
         for i in range(j):
-            if self._e_hist is None or self._a_hist is None:
-                self._e_hist = np.repeat(en[i : i + 1], self._hist_len, axis=0)
-                self._a_hist = np.repeat(an[i : i + 1], self._hist_len, axis=0)
-            else:
-                # shift in place (np.roll allocates and costs ~70 us per call at this size)
-                self._e_hist[:-1] = self._e_hist[1:]
-                self._e_hist[-1] = en[i]
-                self._a_hist[:-1] = self._a_hist[1:]
-                self._a_hist[-1] = an[i]
-            y, self._state = self.model.step_normalised(self._e_hist, self._a_hist, self._state)
+            push(lag, ahist, e_dec[i], a_dec[i], mu_e, sd_e, mu_a, sd_a, not self._filled)
+            self._filled = True
+            y, state = model.step_normalised(lag_t, ahist, state)
             out[i] = y
-        forces = self.model.scalers_["force"].inverse(out)
+        self._state = state
+        forces = out * self._sd_f + self._mu_f  # the force normaliser's inverse_transform
         self._last = forces[-1].copy()
         self.steps += j
         return forces
@@ -129,6 +169,61 @@ class StreamingForceEstimator:
         """ForceSource protocol: consume a chunk and return the newest estimate, shape (K,), N."""
         self.update_all(emg, angles)
         return self._last.copy()
+
+
+@kernel
+def _all_finite(e: np.ndarray, a: np.ndarray) -> bool:  # pragma: no cover - compiled by numba
+    """Every value of ``e`` (m, C) and ``a`` (m, A) is finite."""
+    for i in range(e.shape[0]):
+        for k in range(e.shape[1]):
+            if not np.isfinite(e[i, k]):
+                return False
+    for i in range(a.shape[0]):
+        for k in range(a.shape[1]):
+            if not np.isfinite(a[i, k]):
+                return False
+    return True
+
+
+@kernel
+def _push_history(
+    lag: np.ndarray,
+    ahist: np.ndarray,
+    e_row: np.ndarray,
+    a_row: np.ndarray,
+    mu_e: np.ndarray,
+    sd_e: np.ndarray,
+    mu_a: np.ndarray,
+    sd_a: np.ndarray,
+    fill: bool,
+) -> None:  # pragma: no cover - compiled by numba (tested through streaming == batch)
+    """Normalise one model-rate row and append it to the rolling histories, in place.
+
+    ``lag`` (C, L) holds the normalised features channel-major, oldest first; ``ahist`` (L, A)
+    the normalised angles. The new values are ``(e_row - mu_e) / sd_e`` and
+    ``(a_row - mu_a) / sd_a`` (the normalisers' transform, same operations); with ``fill`` (the
+    first step of a stream) every slot is set to them (edge padding), otherwise the histories
+    shift by one and the new values take the last slot.
+    """
+    c, n = lag.shape
+    for k in range(c):
+        v = (e_row[k] - mu_e[k]) / sd_e[k]
+        if fill:
+            for t in range(n):
+                lag[k, t] = v
+        else:
+            for t in range(n - 1):
+                lag[k, t] = lag[k, t + 1]
+            lag[k, n - 1] = v
+    for k in range(ahist.shape[1]):
+        v = (a_row[k] - mu_a[k]) / sd_a[k]
+        if fill:
+            for t in range(n):
+                ahist[t, k] = v
+        else:
+            for t in range(n - 1):
+                ahist[t, k] = ahist[t + 1, k]
+            ahist[n - 1, k] = v
 
 
 def streaming_factory(

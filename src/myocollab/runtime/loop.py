@@ -20,6 +20,7 @@ offline objects, called in their streaming form.
 
 from __future__ import annotations
 
+import gc
 import logging
 import math
 from collections.abc import Callable
@@ -49,6 +50,8 @@ log = logging.getLogger("myocollab.runtime")
 STAGES: tuple[str, ...] = ("start", "inputs", "force", "classify", "control", "safety", "sent")
 
 _CLAMPED = int(Stop.CLAMPED)
+_FAULT = int(Stop.FAULT)
+_F64 = np.dtype(np.float64)
 _FLAG_BITS: tuple[tuple[int, str], ...] = tuple((int(f), str(f.name)) for f in Stop if f)
 
 #: ``input_event`` codes stored per stream and cycle (what replay must reproduce).
@@ -299,7 +302,7 @@ class OnlineLoop:
         self._classify_into: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = getattr(
             owner, "classify_into", None
         )
-        for obj in (owner, controller, force_source):
+        for obj in (owner, controller, force_source, self.hold, *self.guards.values()):
             warm = getattr(obj, "warm_up", None)
             if callable(warm):
                 warm()
@@ -371,7 +374,7 @@ class OnlineLoop:
         events: dict[str, int] = {}
         bad: dict[str, int] = {}
         results = {key: self._pull(key, raw, events, bad) for key in self.streams}
-        fault_free = not (self.safety.latched & Stop.FAULT)
+        fault_free = not (self.safety.latched & _FAULT)
         ts[1] = clock.now()
 
         # --- force estimate
@@ -392,14 +395,16 @@ class OnlineLoop:
                     force = self.force_n
             else:
                 force = self.force_n
-            force = np.asarray(force, dtype=np.float64).reshape(-1)
-            if force.shape != (3,):
-                raise ValueError(f"force source returned shape {force.shape}, expected (3,)")
+            if not (type(force) is np.ndarray and force.dtype == _F64 and force.shape == (3,)):
+                force = np.asarray(force, dtype=np.float64).reshape(-1)
+                if force.shape != (3,):
+                    raise ValueError(f"force source returned shape {force.shape}, expected (3,)")
         except Exception as exc:  # a model failure must end in a safe state, not a crash
             self.safety.latch(Stop.FAULT, f"force estimation failed: {type(exc).__name__}: {exc}")
             force = np.full(3, np.nan)
         self.force_n = force
-        finite = math.isfinite(force[0]) and math.isfinite(force[1]) and math.isfinite(force[2])
+        fx, fy, fz = force.tolist()
+        finite = math.isfinite(fx) and math.isfinite(fy) and math.isfinite(fz)
         prev = self._prev_force
         if prev is None or not finite:
             dforce = np.zeros(3) if finite else np.full(3, np.nan)
@@ -422,9 +427,11 @@ class OnlineLoop:
         ts[3] = clock.now()
         if finite:
             try:
-                v_req = np.asarray(self.controller.act(force, dforce), dtype=np.float64).reshape(-1)
-                if v_req.shape != (3,):
-                    raise ValueError(f"controller returned shape {v_req.shape}, expected (3,)")
+                v_req = self.controller.act(force, dforce)
+                if not (type(v_req) is np.ndarray and v_req.dtype == _F64 and v_req.shape == (3,)):
+                    v_req = np.asarray(v_req, dtype=np.float64).reshape(-1)
+                    if v_req.shape != (3,):
+                        raise ValueError(f"controller returned shape {v_req.shape}, expected (3,)")
             except Exception as exc:
                 self.safety.latch(Stop.FAULT, f"controller failed: {type(exc).__name__}: {exc}")
                 v_req = np.zeros(3)
@@ -454,10 +461,11 @@ class OnlineLoop:
         else:
             self.robot.send_velocity(decision.velocity_m_s)
         ts[6] = clock.now()
-        for name, value in (("force", force), ("velocity", decision.velocity_m_s)):
-            sink = self.sinks.get(name)
-            if sink is not None:
-                sink.push(value)
+        if self.sinks:
+            for name, value in (("force", force), ("velocity", decision.velocity_m_s)):
+                sink = self.sinks.get(name)
+                if sink is not None:
+                    sink.push(value)
 
         rec = CycleRecord(
             cycle=self.cycle,
@@ -492,6 +500,7 @@ class OnlineLoop:
         on_cycle: Callable[[CycleResult], None] | None = None,
         stop_on_operator: bool = True,
         discard_backlog: bool = True,
+        realtime_gc: bool = True,
     ) -> LoopStats:
         """Run cycles on the clock's grid until ``n_cycles``/``duration_s`` or the operator stops.
 
@@ -504,6 +513,15 @@ class OnlineLoop:
         Samples that sources buffered before the run starts (an LSL inlet opened seconds
         earlier) are discarded when ``discard_backlog`` (sources with a ``discard_backlog``
         method), so the first cycle is not a burst of stale data.
+
+        Garbage collection (``realtime_gc``): a pass of Python's cyclic collector over the
+        objects of a process that imported torch takes milliseconds (generation 1) to hundreds
+        of milliseconds (generation 2), whenever an allocation count triggers it, i.e. inside
+        some cycle: at a 1 ms cycle these pauses were most of the deadline misses. With
+        ``realtime_gc`` the objects alive at the start are frozen (``gc.freeze``: never scanned
+        again), automatic collection is off during the run, and the young generations are
+        collected by :class:`SlackCollector` in a cycle's slack (after its work, only when
+        enough time remains before the next slot); the previous state is restored at the end.
 
         The robot is always stopped when this method returns, whatever the reason (end of
         run, operator, exception).
@@ -527,6 +545,9 @@ class OnlineLoop:
                         n = 0  # the first cycle sees it again and latches the fault
                     if n:
                         log.info("%s: discarded %d sample(s) buffered before the start", key, n)
+        collector = SlackCollector(clock) if realtime_gc else None
+        if collector is not None:
+            collector.start()
         t0 = clock.now()
         slot = 0
         t_next = t0
@@ -568,10 +589,83 @@ class OnlineLoop:
                 if stop_on_operator and rec.operator_stop:
                     log.error("operator stop: ending the run after cycle %d", rec.cycle)
                     break
+                if collector is not None:
+                    collector.maybe_collect(t_next)
         finally:
             try:
                 self.robot.stop()
             finally:
-                if self.recorder is not None:
-                    self.recorder.close()
+                try:
+                    if self.recorder is not None:
+                        self.recorder.close()
+                finally:
+                    if collector is not None:
+                        collector.stop()
         return stats
+
+
+class SlackCollector:
+    """Python's cyclic garbage collection moved into the loop's slack time (see :meth:`OnlineLoop.run`).
+
+    :meth:`start` collects once, freezes every live object (``gc.freeze``) and disables the
+    automatic collector; :meth:`maybe_collect`, called after a cycle's work, collects the young
+    generations when their allocation counts passed the interpreter's thresholds *and* the time
+    left before ``t_next`` exceeds the budget of that generation; :meth:`stop` restores the
+    automatic collector (if it was on) and unfreezes. A run that never has the slack still
+    collects generation 0 once its count is ``force_factor`` times the threshold, so memory stays
+    bounded whatever the load.
+
+    Parameters
+    ----------
+    clock : Clock
+        The loop's clock (time left = ``t_next - clock.now()``).
+    slack_s : tuple of float
+        Time that must remain before the next slot to collect generation 0, 1 and 2, s
+        (measured costs after the freeze, at load ~1: ~20 us, ~0.1 ms, ~1 ms).
+    force_factor : int
+        Generation 0 is collected regardless of the slack at this multiple of its threshold.
+    """
+
+    def __init__(self, clock: Clock, slack_s: tuple[float, float, float] = (2e-4, 5e-4, 5e-3), force_factor: int = 50) -> None:
+        self.clock = clock
+        self.slack_s = slack_s
+        self.force_factor = int(force_factor)
+        self.thresholds = gc.get_threshold()
+        self.collections = [0, 0, 0]
+        self._was_enabled = False
+        self._active = False
+
+    def start(self) -> None:
+        self._was_enabled = gc.isenabled()
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        self._active = True
+
+    def maybe_collect(self, t_next: float) -> int:
+        """Collect if due and affordable before ``t_next``; returns the generation collected or -1."""
+        c0, c1, c2 = gc.get_count()
+        th0, th1, th2 = self.thresholds
+        if c0 < th0 or th0 <= 0:
+            return -1
+        left = t_next - self.clock.now()
+        s0, s1, s2 = self.slack_s
+        if left >= s2 and c2 >= th2 and c1 >= th1:
+            gen = 2
+        elif left >= s1 and c1 >= th1:
+            gen = 1
+        elif left >= s0 or c0 >= self.force_factor * th0:
+            gen = 0
+        else:
+            return -1
+        gc.collect(gen)
+        self.collections[gen] += 1
+        return gen
+
+    def stop(self) -> None:
+        if not self._active:
+            return
+        self._active = False
+        gc.unfreeze()
+        if self._was_enabled:
+            gc.enable()

@@ -39,6 +39,8 @@ _TRANSIENT = int(Stop.WATCHDOG | Stop.OVERRUN | Stop.NONFINITE_FORCE | Stop.NONF
 _STOPPING = int(STOPPING)
 _OVERRUN, _OPERATOR = int(Stop.OVERRUN), int(Stop.OPERATOR)
 _FORCE, _CONTACT = int(Stop.FORCE), int(Stop.CONTACT)
+#: int -> Stop, filled as combinations occur (building an IntFlag costs ~1 us per cycle)
+_STOP_OF: dict[int, Stop] = {}
 
 
 class SafetyDecision:
@@ -173,8 +175,9 @@ class SafetyLayer:
         rule.check_force(force_n)
         if rule.latched != before:
             self._log_latches(rule.latched & ~before)
+        check_fresh = rule.check_fresh
         for name, ok in fresh.items():
-            rule.check_fresh(name, ok)
+            check_fresh(name, ok)
         hold = _OVERRUN if self._stop_after and late_streak >= self.config.max_consecutive_overruns else 0
         out = np.empty(3)  # a new array: the loop hands it to the robot and the sinks
         flags = rule.command(requested_m_s, out, hold)
@@ -184,7 +187,10 @@ class SafetyLayer:
             self._log_transitions(transient, late_streak)
         newly = stopped and not self._was_stopped
         self._was_stopped = stopped
-        return SafetyDecision(out, Stop(flags), stopped, newly)
+        flag = _STOP_OF.get(flags)
+        if flag is None:
+            flag = _STOP_OF[flags] = Stop(flags)
+        return SafetyDecision(out, flag, stopped, newly)
 
     def _log_latches(self, new: int) -> None:
         rule, lim = self.rule, self.config.f_stop_n

@@ -13,11 +13,11 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from myocollab.jit import kernel
 from myocollab.runtime.clock import Clock
 
 log = logging.getLogger("myocollab.runtime")
@@ -31,9 +31,9 @@ class ChannelCountError(RuntimeError):
     """A stream delivered a chunk with another channel count than the configured one."""
 
 
-@dataclass(frozen=True)
-class Chunk:
-    """Samples that arrived together.
+class Chunk(NamedTuple):
+    """Samples that arrived together (a named tuple: one is built per stream and cycle, and a
+    tuple costs a fraction of a frozen dataclass).
 
     Attributes
     ----------
@@ -52,7 +52,17 @@ class Chunk:
 
     @staticmethod
     def empty(n_channels: int) -> Chunk:
-        return Chunk(np.empty((0, n_channels)), np.empty(0))
+        """A chunk of no samples (shared and read-only: one per channel count)."""
+        got = _EMPTY.get(n_channels)
+        if got is None:
+            x, t = np.empty((0, n_channels)), np.empty(0)
+            x.setflags(write=False)
+            t.setflags(write=False)
+            got = _EMPTY[n_channels] = Chunk(x, t)
+        return got
+
+
+_EMPTY: dict[int, Chunk] = {}
 
 
 @runtime_checkable
@@ -123,14 +133,17 @@ class ArraySource:
         self._next = 0
 
     def pull(self) -> Chunk:
-        due = int(np.floor((self.clock.now() - self.t0_s) * self.fs_hz + 1e-9)) + 1
+        due = math.floor((self.clock.now() - self.t0_s) * self.fs_hz + 1e-9) + 1
         if not self.loop:
             due = min(due, self.samples.shape[0])
         if due <= self._next:
             return Chunk.empty(self.n_channels)
         start, n = self._next, self.samples.shape[0]
         self._next = due
-        ts = self.t0_s + np.arange(start, due) / self.fs_hz
+        if due - start == 1:  # one sample (1 ms cycles): the same float64 arithmetic without arange
+            ts = np.array([self.t0_s + start / self.fs_hz])
+        else:
+            ts = self.t0_s + np.arange(start, due) / self.fs_hz
         if start // n == (due - 1) // n:  # no wrap-around inside the chunk: a view, no gather
             return Chunk(self.samples[start % n : (due - 1) % n + 1], ts)
         return Chunk(self.samples[np.arange(start, due) % n], ts)
@@ -238,7 +251,12 @@ class InputGuard:
         self.name = name
         self.n_channels = int(n_channels)
         self.log_every = int(log_every)
+        self._vet: Any = _chunk_in_order  # compiled on first use; warm_up() binds the compiled one
         self.reset()
+
+    def warm_up(self) -> None:
+        """Compile (or load from the on-disk cache) the vetting kernel now, not in the first cycle."""
+        self._vet = _chunk_in_order.compiled()
 
     def reset(self) -> None:
         self.last_t_s = -np.inf
@@ -269,16 +287,10 @@ class InputGuard:
         m = x.shape[0]
         if m == 0:
             return GuardResult(x, ts, 0, 0, 0)
-        # fast path: all finite (a finite sum; an overflowing sum of finite values just takes the
-        # exact path below), strictly increasing and after the newest accepted sample
-        t_last = float(ts[-1])
-        if (
-            ts[0] > self.last_t_s
-            and math.isfinite(t_last)
-            and math.isfinite(float(x.sum()))
-            and (m == 1 or bool((ts[1:] > ts[:-1]).all()))
-        ):
-            self.last_t_s = t_last
+        # fast path (one compiled pass): every value finite, timestamps finite, strictly
+        # increasing and after the newest accepted sample
+        if self._vet(x, ts, self.last_t_s):
+            self.last_t_s = float(ts[-1])
             return GuardResult(x, ts, m, 0, 0)
         finite = np.all(np.isfinite(x), axis=1) & np.isfinite(ts)
         # Timestamps must exceed the running maximum (of earlier chunks and earlier rows).
@@ -312,50 +324,131 @@ class InputGuard:
         return GuardResult(x[keep], ts[keep], m, n_nonfinite, n_order)
 
 
+@kernel
+def _chunk_in_order(x: np.ndarray, ts: np.ndarray, last_t_s: float) -> bool:  # pragma: no cover - numba
+    """True when every value of ``x`` (m, C) is finite and the timestamps ``ts`` (m,) are finite,
+    strictly increasing and all after ``last_t_s`` (the guard's fast path; m >= 1)."""
+    prev = last_t_s
+    for i in range(ts.shape[0]):
+        t = ts[i]
+        if not t > prev:  # also NaN
+            return False
+        prev = t
+        for k in range(x.shape[1]):
+            if not np.isfinite(x[i, k]):
+                return False
+    return bool(np.isfinite(prev))
+
+
 class SampleHold:
     """Aligns a slower or jittered stream (angles) to EMG timestamps by sample-and-hold.
 
     Each EMG sample at time ``t`` gets the newest held sample with timestamp ``<= t``; when none
     is that old yet, the oldest known is used. At most ``max_keep`` samples are kept (bounded
     memory also when nothing is aligned, e.g. with a force stream instead of a model).
+
+    The held samples live in preallocated buffers; :meth:`push` and :meth:`align` are one
+    compiled call each (no per-cycle allocation but the aligned output).
     """
 
     def __init__(self, n_channels: int, max_keep: int = 4096) -> None:
         self.n_channels = int(n_channels)
         self.max_keep = int(max_keep)
+        if self.max_keep < 1:
+            raise ValueError(f"SampleHold.max_keep must be >= 1, got {max_keep}")
+        self._tb = np.empty(self.max_keep)
+        self._xb = np.empty((self.max_keep, self.n_channels))
+        self._push: Any = _hold_push  # compiled on first use; warm_up() binds the compiled ones
+        self._align: Any = _hold_align
         self.reset()
 
+    def warm_up(self) -> None:
+        """Compile (or load from the on-disk cache) the kernels now, not in the first cycle."""
+        self._push = _hold_push.compiled()
+        self._align = _hold_align.compiled()
+
     def reset(self) -> None:
-        self._t = np.empty(0)
-        self._x = np.empty((0, self.n_channels))
+        self._n = 0
+
+    @property
+    def _t(self) -> np.ndarray:
+        """Held timestamps, oldest first (a view)."""
+        return self._tb[: self._n]
+
+    @property
+    def _x(self) -> np.ndarray:
+        """Held samples, shape (n, C) (a view)."""
+        return self._xb[: self._n]
 
     @property
     def started(self) -> bool:
-        return self._t.shape[0] > 0
+        return self._n > 0
 
     def push(self, result: GuardResult) -> None:
         """Add accepted samples (timestamps increasing across calls, as the guard ensures)."""
         if not result.fresh:
             return
-        self._t = np.concatenate((self._t, result.timestamps))[-self.max_keep :]
-        self._x = np.concatenate((self._x, result.samples))[-self.max_keep :]
+        x = result.samples
+        if x.dtype != np.float64 or x.ndim != 2:
+            x = np.asarray(x, dtype=np.float64).reshape(-1, self.n_channels)
+        self._n = self._push(self._tb, self._xb, self._n, np.asarray(result.timestamps, dtype=np.float64), x)
 
     def align(self, t_s: np.ndarray) -> np.ndarray:
         """Held values at times ``t_s`` (m,), shape (m, n_channels); drop history no longer needed."""
         if not self.started:
             raise RuntimeError("SampleHold.align called before any sample arrived")
-        n = self._t.shape[0]
-        m = t_s.shape[0]
-        if m and t_s[0] >= self._t[-1]:  # the usual case: every EMG sample is at or after the newest angle
-            if n > 1:
-                self._t = self._t[-1:]
-                self._x = self._x[-1:]
-            return np.repeat(self._x, m, axis=0)
-        idx = np.searchsorted(self._t, t_s, side="right") - 1  # <= n - 1 by construction
-        np.maximum(idx, 0, out=idx)
-        out = self._x[idx]
-        if m:
-            keep_from = int(idx.max())
-            self._t = self._t[keep_from:]
-            self._x = self._x[keep_from:]
+        t = np.asarray(t_s, dtype=np.float64).reshape(-1)
+        out = np.empty((t.shape[0], self.n_channels))
+        self._n = self._align(self._tb, self._xb, self._n, t, out)
         return out
+
+
+@kernel
+def _hold_push(tb: np.ndarray, xb: np.ndarray, n: int, ts: np.ndarray, x: np.ndarray) -> int:  # pragma: no cover
+    """Append rows ``(ts, x)`` to the first ``n`` rows of the buffers ``tb`` (K,), ``xb`` (K, C),
+    keeping the newest ``K``; returns the new count."""
+    cap = tb.shape[0]
+    m = ts.shape[0]
+    first = m - cap if m > cap else 0  # rows of the chunk that are kept
+    keep_old = cap - (m - first)  # room left for old rows
+    if n > keep_old:  # drop the oldest held rows
+        drop = n - keep_old
+        for i in range(keep_old):
+            tb[i] = tb[i + drop]
+            for k in range(xb.shape[1]):
+                xb[i, k] = xb[i + drop, k]
+        n = keep_old
+    for i in range(first, m):
+        tb[n] = ts[i]
+        for k in range(xb.shape[1]):
+            xb[n, k] = x[i, k]
+        n += 1
+    return n
+
+
+@kernel
+def _hold_align(tb: np.ndarray, xb: np.ndarray, n: int, t_s: np.ndarray, out: np.ndarray) -> int:  # pragma: no cover
+    """``out[i]`` = the held row with the newest timestamp ``<= t_s[i]`` (the oldest when none),
+    i.e. ``xb[max(searchsorted(tb[:n], t_s, "right") - 1, 0)]``; ``t_s`` increasing. Drops the
+    rows older than the newest one used; returns the new count."""
+    m = t_s.shape[0]
+    j = 0  # candidate index, nondecreasing while t_s increases
+    j_max = 0
+    for i in range(m):
+        t = t_s[i]
+        if i > 0 and not t >= t_s[i - 1]:  # out of order (the guard prevents it): search afresh
+            j = 0
+        while j + 1 < n and tb[j + 1] <= t:
+            j += 1
+        if j > j_max:
+            j_max = j
+        for k in range(xb.shape[1]):
+            out[i, k] = xb[j, k]
+    j = j_max
+    if m == 0 or j == 0:
+        return n
+    for i in range(n - j):
+        tb[i] = tb[i + j]
+        for k in range(xb.shape[1]):
+            xb[i, k] = xb[i + j, k]
+    return n - j

@@ -49,6 +49,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from myocollab.config import CONTROL_CYCLE_S
+from myocollab.jit import kernel
 from myocollab.skill.criteria import SkillCriteria, _cnt_from_sums, _comfort_value, _rel_diff
 
 __all__ = [
@@ -61,6 +62,8 @@ __all__ = [
     "expert_reward_terms_trace",
     "expert_reward_trace",
 ]
+
+_F64 = np.dtype(np.float64)
 
 #: Weight of each named term in the scalar reward (habit 6): r = R_F + R_V - penalty.
 REWARD_WEIGHTS: dict[str, float] = {"comfort": 1.0, "smoothness": 1.0, "penalty": -1.0}
@@ -165,12 +168,21 @@ class RewardTerms:
 
     def as_dict(self) -> dict[str, float]:
         """Named terms (axis means) and ``total``; ``total = sum(REWARD_WEIGHTS[k] * terms[k])``."""
-        terms = {
-            "comfort": float(np.mean(self.comfort)),
-            "smoothness": float(np.mean(self.smoothness)),
-            "penalty": float(np.mean(self.penalty)),
+        return {
+            "comfort": _mean3(self.comfort),
+            "smoothness": _mean3(self.smoothness),
+            "penalty": _mean3(self.penalty),
+            "total": self.total,
         }
-        return {**terms, "total": self.total}
+
+
+def _mean3(x: np.ndarray) -> float:
+    """``float(np.mean(x))``; for a (3,) array in Python floats, the same sum in the same order
+    (numpy adds fewer than 8 elements left to right) divided by 3, at a tenth of the cost."""
+    if type(x) is np.ndarray and x.shape == (3,) and x.dtype == _F64:
+        a, b, c = x.tolist()
+        return (a + b + c) / 3
+    return float(np.mean(x))
 
 
 def _resolve(
@@ -296,10 +308,15 @@ class ExpertReward:
         """Forget the trial (start of a new one)."""
         w = self.reading.window_cycles
         self._ring = np.zeros((w, 5, 3)) if w is not None else None  # energy, effective, move, |dV|, |dF|
+        self._ring_buf = self._ring if self._ring is not None else np.zeros((1, 5, 3))
         self._sums = np.zeros((5, 3))
         self._prev_f = np.zeros(3)
         self._prev_v = np.zeros(3)
         self._n = 0
+        c = self.criteria
+        self._imt = np.array([c.f_imt_n, c.v_imt_m_s, c.p_imt_n], dtype=np.float64).reshape(3, 3)
+        self._imt_overall = (float(c.f_imt_overall_n), float(c.v_imt_overall_m_s), float(c.p_imt_overall_n))
+        self._kernel: Any = _reward_step_kernel.compiled()
 
     @property
     def n_in_window(self) -> int:
@@ -321,38 +338,167 @@ class ExpertReward:
         -------
         RewardTerms
         """
-        f = np.asarray(force_n, dtype=np.float64).reshape(-1)
-        v = np.asarray(velocity_m_s, dtype=np.float64).reshape(-1)
+        f, v = force_n, velocity_m_s
+        if not (type(f) is np.ndarray and f.dtype == _F64 and f.shape == (3,)):
+            f = np.asarray(force_n, dtype=np.float64).reshape(-1)
+        if not (type(v) is np.ndarray and v.dtype == _F64 and v.shape == (3,)):
+            v = np.asarray(velocity_m_s, dtype=np.float64).reshape(-1)
         if f.shape != (3,) or v.shape != (3,):
             raise ValueError(f"force_n and velocity_m_s must have shape (3,), got {f.shape} and {v.shape}")
-        if not (math.isfinite(f.sum()) and math.isfinite(v.sum())):
+        fx, fy, fz = f.tolist()
+        vx, vy, vz = v.tolist()
+        if not (math.isfinite(fx + fy + fz) and math.isfinite(vx + vy + vz)):
             raise ValueError("force_n and velocity_m_s must be finite")
-        row = np.empty((5, 3))
-        row[0], row[1], row[2] = _contributions(f, v, self.dt_s)
-        if self._n > 0:
-            np.abs(v - self._prev_v, out=row[3])
-            np.abs(f - self._prev_f, out=row[4])
-        else:
-            row[3:] = 0.0
-        w = self.reading.window_cycles
-        if self._ring is None or w is None:
-            self._sums += row  # cumulative: the same additions, in the same order, as the batch cumsum
-        else:
-            # a window: sum the ring (exact zeros stay zero; a running difference would leave
-            # rounding residue where the window holds no motion)
-            self._ring[self._n % w] = row  # slots not yet written hold zeros
-            oldest = (self._n + 1) % w if self._n + 1 >= w else 0
-            self._sums = self._ring.sum(axis=0)
-            self._sums[3:] -= self._ring[oldest, 3:]  # no change before the oldest cycle inside the window
-        self._n += 1
-        self._prev_f, self._prev_v = f, v
-        k = self._n if w is None else min(self._n, w)
-        s = self._sums
-        rf, rv, pen, deg = _terms(
-            s[0], s[1], np.rint(s[2]), s[3], s[4], np.asarray(k - 1), v * f > 0, self.criteria, self.reading
+        rd = self.reading
+        w = rd.window_cycles
+        out = np.empty((5, 3))
+        fo, vo, po = self._imt_overall
+        total = self._kernel(
+            f, v, self.dt_s, self._ring_buf, 0 if w is None else w, self._n, self._sums, self._prev_f, self._prev_v,
+            rd.pooled_axes, float(rd.r_a), self._imt, fo, vo, po, out,
         )
-        total_axes = rf + rv - pen
-        return RewardTerms(np.array(rf), np.array(rv), pen, total_axes, float(total_axes.sum()) / 3.0, np.array(deg))
+        self._n += 1
+        return RewardTerms(out[0], out[1], out[2], out[3], total, out[4] != 0.0)
+
+
+@kernel
+def _reward_step_kernel(
+    f: np.ndarray,
+    v: np.ndarray,
+    dt_s: float,
+    ring: np.ndarray,
+    w: int,
+    n: int,
+    sums: np.ndarray,
+    prev_f: np.ndarray,
+    prev_v: np.ndarray,
+    pooled: bool,
+    r_a: float,
+    imt: np.ndarray,
+    f_imt_o: float,
+    v_imt_o: float,
+    p_imt_o: float,
+    out: np.ndarray,
+) -> float:  # pragma: no cover - compiled by numba (tested against expert_reward_terms_trace)
+    """One :meth:`ExpertReward.step` in a single compiled call; returns the scalar reward.
+
+    The state is updated in place: the per-cycle contributions of :func:`_contributions` (row of
+    ``|F dx|``, ``sign(F dx)|dx|``, ``dx != 0``, ``|dV|``, ``|dF|``) go into ``sums`` (5, 3) directly
+    (``w == 0``: the trial so far, the same additions in the same order as the batch cumsum) or
+    into the ring ``ring`` (w, 5, 3), whose rows are then summed in order (exact zeros stay zero),
+    minus the changes before the oldest cycle in the window; ``prev_f``/``prev_v`` receive
+    ``f``/``v``. Then ``_terms`` for one cycle, every rule of :func:`_terms` and the criteria
+    helpers (``_cnt_from_sums``, ``_comfort_value``, ``_rel_diff``) in scalar form with the same
+    operations in the same order. ``imt`` rows: ``F_imt``, ``V_imt``, ``P_imt`` per axis.
+    ``out`` (5, 3) receives comfort, smoothness, penalty, total per axis and degenerate (1.0/0.0).
+    """
+    row = np.empty((5, 3))
+    for d in range(3):
+        dx = v[d] * dt_s
+        work = f[d] * dx
+        sg = 1.0 if work > 0.0 else (-1.0 if work < 0.0 else 0.0)
+        row[0, d] = abs(work)
+        row[1, d] = sg * abs(dx)
+        row[2, d] = 1.0 if dx != 0.0 else 0.0
+        if n > 0:
+            row[3, d] = abs(v[d] - prev_v[d])
+            row[4, d] = abs(f[d] - prev_f[d])
+        else:
+            row[3, d] = 0.0
+            row[4, d] = 0.0
+    if w == 0:
+        for r in range(5):
+            for d in range(3):
+                sums[r, d] += row[r, d]
+        k = n + 1
+    else:
+        slot = n % w
+        for r in range(5):
+            for d in range(3):
+                ring[slot, r, d] = row[r, d]
+        oldest = (n + 1) % w if n + 1 >= w else 0
+        for r in range(5):
+            for d in range(3):
+                acc = ring[0, r, d]
+                for i in range(1, w):
+                    acc += ring[i, r, d]
+                sums[r, d] = acc
+        for r in range(3, 5):
+            for d in range(3):
+                sums[r, d] -= ring[oldest, r, d]
+        k = min(n + 1, w)
+    for d in range(3):
+        prev_f[d] = f[d]
+        prev_v[d] = v[d]
+    n_diff = k - 1
+    have = n_diff > 0
+    denom = float(max(n_diff, 1))
+    moved = np.empty(3, dtype=np.bool_)
+    good = np.empty(3, dtype=np.bool_)
+    f_cnt = np.empty(3)
+    for d in range(3):
+        energy, effective = sums[0, d], sums[1, d]
+        moved[d] = np.rint(sums[2, d]) > 0
+        good[d] = moved[d] and effective > 0
+        if good[d]:
+            f_cnt[d] = energy / effective
+        elif moved[d]:
+            f_cnt[d] = np.inf
+        else:
+            f_cnt[d] = 0.0
+    if pooled:
+        n_axes = 0
+        acc = 0.0
+        for d in range(3):
+            if moved[d]:
+                n_axes += 1
+            acc += f_cnt[d] if moved[d] else 0.0
+        overall = acc / max(n_axes, 1) if n_axes > 0 else 0.0
+        s_f = overall + f_imt_o
+        rf_zero = s_f == 0
+        rf = 1.0 if rf_zero else 2.0 * f_imt_o / s_f
+        if n_axes == 0:
+            rf = 1.0
+        no_good = not (good[0] or good[1] or good[2])
+        cv = (sums[3, 0] + sums[3, 1] + sums[3, 2]) / (3.0 * denom)
+        s_v = cv + v_imt_o
+        zv = s_v == 0
+        hv = 0.0 if zv else (cv - v_imt_o) / s_v
+        cp = (sums[4, 0] + sums[4, 1] + sums[4, 2]) / (3.0 * denom)
+        s_p = cp + p_imt_o
+        zp = s_p == 0
+        hp = 0.0 if zp else (cp - p_imt_o) / s_p
+        rv = 1.0 - 0.5 * hv - 0.5 * hp if have else 1.0
+        deg = no_good or rf_zero or (not have) or zv or zp
+        for d in range(3):
+            out[0, d] = rf
+            out[1, d] = rv
+            out[4, d] = 1.0 if deg else 0.0
+    else:
+        for d in range(3):
+            s_f = f_cnt[d] + imt[0, d]
+            rf_zero = s_f == 0
+            rf = 1.0 if rf_zero else 2.0 * imt[0, d] / s_f
+            if not moved[d]:
+                rf = 1.0
+            cv = sums[3, d] / denom
+            s_v = cv + imt[1, d]
+            zv = s_v == 0
+            hv = 0.0 if zv else (cv - imt[1, d]) / s_v
+            cp = sums[4, d] / denom
+            s_p = cp + imt[2, d]
+            zp = s_p == 0
+            hp = 0.0 if zp else (cp - imt[2, d]) / s_p
+            out[0, d] = rf
+            out[1, d] = 1.0 - 0.5 * hv - 0.5 * hp if have else 1.0
+            deg = (not good[d]) or rf_zero or (not have) or zv or zp
+            out[4, d] = 1.0 if deg else 0.0
+    total = 0.0
+    for d in range(3):
+        out[2, d] = 0.0 if v[d] * f[d] > 0 else r_a
+        out[3, d] = out[0, d] + out[1, d] - out[2, d]
+        total += out[3, d]
+    return total / 3.0
 
 
 def _span_sums(x: np.ndarray, w: int | None) -> np.ndarray:
