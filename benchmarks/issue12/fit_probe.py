@@ -43,9 +43,10 @@ def main() -> None:
         name, hp = spec.split(":", 1)
         t = time.time()
         est = make_estimator(name, seed=0, **json.loads(hp)).fit([train])
-        h = est.fit_info_["history"]
+        h = est.fit_info_.get("history") or []  # FOS / ridge: no epochs
+        best = round(min(x["val_mse"] for x in h), 4) if h else None
         print(name, hp, "fit", round(time.time() - t, 1), "epochs", len(h), "best val MSE",
-              round(min(x["val_mse"] for x in h), 4), "held-out", mae(est, [held]), "task", mae(est, trials, 2.0),
+              best, "held-out", mae(est, [held]), "task", mae(est, trials, 2.0),
               flush=True)
 
 
