@@ -45,20 +45,26 @@ from myocollab.sim.assembly import AssemblyConfig, HumanFollower  # noqa: E402
 from myocollab.sim.assembly.env import CollabAssemblyEnv, NullReward  # noqa: E402
 
 
-def run_case(env: CollabAssemblyEnv, trials: int) -> dict[str, Any]:
+def run_case(env: CollabAssemblyEnv, trials: int, commands: list[list[np.ndarray]] | None = None) -> dict[str, Any]:
+    """Run ``trials`` episodes with the human follower; ``commands`` (if given) receives, per trial,
+    the sanitised velocity the environment sent to the physics in each cycle."""
     ctrl = HumanFollower()
     steps, wall, cpu, trial_walls, sim_s = 0, 0.0, 0.0, [], []
     for i in range(trials):
         obs, _ = env.reset(seed=i)
         ctrl.reset()
+        sent: list[np.ndarray] = []
         t0 = time.perf_counter()
         c0 = time.process_time()
         n = 0
         for _ in range(env.config.max_cycles):
             obs, _, term, trunc, info = env.step(ctrl.act(obs[:3], obs[3:]))
             n += 1
+            sent.append(info["velocity_cmd"])
             if term or trunc:
                 break
+        if commands is not None:
+            commands.append(sent)
         dt = time.perf_counter() - t0
         cpu += time.process_time() - c0
         steps += n
@@ -75,6 +81,25 @@ def run_case(env: CollabAssemblyEnv, trials: int) -> dict[str, Any]:
         "mean_trial_sim_s": float(np.mean(sim_s)),
         "mean_trial_wall_s": float(np.mean(trial_walls)),
     }
+
+
+def physics_only(cfg: AssemblyConfig, commands: list[list[np.ndarray]]) -> dict[str, Any]:
+    """The reference of issue 14: the same MuJoCo model stepped by ``AssemblyPhysics.step_cycle``
+    with the commands an environment run sent (one call per control cycle, nothing else: no
+    operator, sensor, observation, reward or safety rule). (A bare ``mujoco.mj_step`` loop of the
+    model is no floor: ``step_cycle`` switches collision detection off in free space.)"""
+    from myocollab.sim.assembly.physics import AssemblyPhysics
+
+    phys = AssemblyPhysics(cfg)
+    steps, cpu = 0, 0.0
+    for cmds in commands:
+        phys.reset()
+        c0 = time.process_time()
+        for v in cmds:
+            phys.step_cycle(v)
+        cpu += time.process_time() - c0
+        steps += len(cmds)
+    return {"control_steps": steps, "steps_per_s": steps / cpu}
 
 
 class Admittance:
@@ -200,14 +225,17 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results")
     args = ap.parse_args()
     cfg = AssemblyConfig()
+    load0 = os.getloadavg()[0]
     results: dict[str, Any] = {}
     notes: list[str] = []
     results["true"] = run_case(CollabAssemblyEnv(force_path="true", config=cfg, reward=NullReward()), args.trials)
+    commands: list[list[np.ndarray]] = []
     try:
         env = CollabAssemblyEnv(force_path="true", config=cfg)
-        results["true+expert_reward"] = run_case(env, args.trials)
+        results["true+expert_reward"] = run_case(env, args.trials, commands)
     except ImportError as exc:
         notes.append(f"expert reward unavailable ({exc}); case skipped")
+    reference = physics_only(cfg, commands) if commands else None
     try:
         env = CollabAssemblyEnv(force_source=RmsForceSource(), force_path="estimated", config=cfg, reward=NullReward())
         results["estimated"] = run_case(env, max(1, args.trials // 2))
@@ -231,8 +259,13 @@ def main() -> None:
         "command": " ".join([".venv/bin/python", "benchmarks/bench_env.py", *sys.argv[1:]]),
         "machine": {"python": platform.python_version(), "cpu_count": os.cpu_count(), "platform": platform.platform()},
         "targets": {"true_steps_per_s": 2000, "true_20s_trial_s": 0.2, "estimated_steps_per_s": 500},
+        "load_average_1min_start": load0,
         "load_average_1min": os.getloadavg()[0],
         "results": results,
+        "physics_only_reference": reference,
+        "env_with_reward_vs_physics_only": (
+            results["true+expert_reward"]["steps_per_s"] / reference["steps_per_s"] if reference else None
+        ),
         "controller_outcomes": table,
         "estimated_path_check": check,
         "notes": notes,
@@ -255,9 +288,24 @@ def main() -> None:
             f"| {k} | {r['steps_per_s']:.0f} | {r['steps_per_s_wall']:.0f} | {r['cpu_per_20s_trial_s']:.3f} | "
             f"{r['trials']} | {r['mean_trial_sim_s']:.1f} |"
         )
+    if reference is not None:
+        ratio = doc["env_with_reward_vs_physics_only"]
+        lines.append(
+            f"| physics only (reference): `AssemblyPhysics.step_cycle` with the commands of the `true+expert_reward` "
+            f"trials | {reference['steps_per_s']:.0f} | | | {args.trials} | |"
+        )
+        lines += [
+            "",
+            f"Env with the expert reward / physics-only loop, same run (issue 14 target >= 0.8): **{ratio:.2f}**"
+            + (" (met)." if ratio >= 0.8 else " (not met)."),
+        ]
     lines += ["", "Targets: true path >= 2000 steps/s and a 20 s trial <= 0.2 s; estimated path >= 500 steps/s.", ""]
     lines += [f"- {n}" for n in notes]
-    lines += [f"- 1-minute load average at the end: {doc['load_average_1min']:.1f} (other jobs share the 2 cores)", ""]
+    lines += [
+        f"- 1-minute load average at the start {load0:.1f}, at the end {doc['load_average_1min']:.1f} "
+        "(other jobs share the 2 cores)",
+        "",
+    ]
     lines += [
         "## Task outcomes with reference controllers",
         "",

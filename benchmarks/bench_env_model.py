@@ -43,6 +43,24 @@ def main() -> None:
     env = CollabAssemblyEnv(force_source=StreamingForceEstimator(est), participant_seed=args.participant)
     follower = HumanFollower()
     steps = 0
+    # CPU seconds spent in the two parts of the EMG path (the rest is physics, operator, reward)
+    spent = {"force estimator (StreamingForceEstimator.update)": 0.0, "EMG/angle synthesis (ParticipantStream.step)": 0.0}
+
+    def timed(fn, key):  # type: ignore[no-untyped-def]
+        def wrapper(*a, **k):  # type: ignore[no-untyped-def]
+            c = time.process_time()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent[key] += time.process_time() - c
+        return wrapper
+
+    keys = list(spent)
+    env.force_source.update = timed(env.force_source.update, keys[0])  # type: ignore[method-assign,union-attr]
+    obs, _ = env.reset(seed=0)  # builds the participant stream (and compiles/loads the kernels)
+    env._stream.step = timed(env._stream.step, keys[1])  # type: ignore[method-assign,union-attr]
+    for k in keys:
+        spent[k] = 0.0
     load0 = os.getloadavg()[0]
     cpu0, wall0 = time.process_time(), time.perf_counter()
     for trial in range(args.trials):
@@ -54,17 +72,24 @@ def main() -> None:
             steps += 1
             done = bool(term or trunc)
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+    per_step_us = {k: v / steps * 1e6 for k, v in spent.items()}
+    per_step_us["rest (physics, operator, observation, reward, safety)"] = cpu / steps * 1e6 - sum(per_step_us.values())
     result = {"model": str(args.model), "model_name": est.__class__.__name__, "participant": args.participant,
               "trials": args.trials, "steps": steps, "steps_per_s_cpu": steps / cpu, "steps_per_s_wall": steps / wall,
+              "cpu_us_per_step": per_step_us,
               "load_average_start": load0, "load_average_end": os.getloadavg()[0]}
     write_json_atomic(args.out.with_suffix(".json"), result)
-    cmd = f"`.venv/bin/python benchmarks/bench_env_model.py --model {args.model}`"
+    cmd = f"`nice -n 5 .venv/bin/python benchmarks/bench_env_model.py --model {args.model}`"
     md = (f"# Assembly environment with a trained force model in the loop\n\nCommand: {cmd}\n\n"
           f"Model `{args.model}`; participant {args.participant}; {args.trials} trials with the human-like follower; "
           "expert reward on; each reset includes the 2 s estimator warm-up.\n\n"
           "| steps | control steps/s (CPU) | control steps/s (wall) | load average start / end |\n|---:|---:|---:|---|\n"
           f"| {steps} | {steps / cpu:.0f} | {steps / wall:.0f} | {load0:.1f} / {os.getloadavg()[0]:.1f} |\n\n"
-          "Target (issue #4): the EMG -> estimated-force path at >= 500 control steps/s.\n")
+          "CPU per control step (50 ms of EMG = 50 samples, 5 model steps), microseconds:\n\n"
+          "| part | us per control step |\n|---|---:|\n"
+          + "".join(f"| {k} | {v:.0f} |\n" for k, v in per_step_us.items())
+          + "\nTargets: issue #4 >= 500 control steps/s; issue 14 >= 2000 control steps/s "
+          f"({'met' if steps / cpu >= 2000 else 'not met'}).\n")
     write_text_atomic(args.out.with_suffix(".md"), md)
     print(json.dumps(result, indent=2))
 

@@ -82,6 +82,30 @@ def test_force_source_protocol_reset_and_chunk_errors() -> None:
     bad[4, 0] = np.nan
     with pytest.raises(ValueError, match="sample 4"):
         s.update(bad, rec.angles[:10])
+    bad_a = rec.angles[:10].copy()
+    bad_a[7, 2] = np.inf
+    with pytest.raises(ValueError, match="angles is not finite at sample 7"):
+        s.update(rec.emg[:10], bad_a)
+    with pytest.raises(ValueError, match=r"angle chunk has shape \(9, 4\)"):
+        s.update(rec.emg[:10], rec.angles[:9])
+
+
+def test_fast_input_path_equals_the_converting_path() -> None:
+    """float64 chunks take the compiled check (issue 14); float32, lists and strided views go through
+    ``check_chunk``'s conversion; the estimates are the same, the refused chunks leave no trace."""
+    est, rec = _fitted("aga-tgnn")
+    a, b = StreamingForceEstimator(est), StreamingForceEstimator(est)
+    bad = rec.emg[:30].copy()
+    bad[3, 1] = np.nan
+    for k in range(0, 600, 30):
+        e, g = rec.emg[k : k + 30], rec.angles[k : k + 30]
+        if k == 300:  # refused by both; the state is untouched
+            for s in (a, b):
+                with pytest.raises(ValueError):
+                    s.update_all(bad, g)
+        np.testing.assert_array_equal(
+            a.update_all(e, g), b.update_all(np.asfortranarray(e).tolist() if k % 60 else np.asfortranarray(e), g.tolist())
+        )
 
 
 @pytest.mark.parametrize("name", ["aga-tgnn", "fos", "lstm"])

@@ -171,14 +171,19 @@ def test_array_source_rows_equal_the_modular_rule(steps: list[float], loop: bool
     clock = FakeClock()
     x = np.arange(37 * 2, dtype=float).reshape(37, 2)
     src = ArraySource(x, 1000.0, clock, 0.0, loop=loop)
+    src.t0_s = 0.3  # a start off the sample grid: timestamps t0 + i / fs, bit for bit
     got_i: list[float] = []
+    stamps: list[float] = []
     rows: list[np.ndarray] = []
     for dt in steps:
         clock.advance(dt)
         ch = src.pull()
-        got_i += np.round(ch.timestamps * 1000.0).tolist()
+        stamps += ch.timestamps.tolist()
         rows += list(ch.samples)
+    got_i = np.round((np.array(stamps) - 0.3) * 1000.0).tolist()
     idx = np.array(got_i, dtype=int)
     assert np.all(np.diff(idx) == 1) and (idx.size == 0 or idx[0] == 0)
+    # single-sample chunks take a scalar path: the same float64 arithmetic as the arange form
+    np.testing.assert_array_equal(np.array(stamps), 0.3 + np.arange(idx.size) / 1000.0)
     if idx.size:
         np.testing.assert_array_equal(np.array(rows), x[idx % 37])

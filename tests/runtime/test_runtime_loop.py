@@ -311,3 +311,47 @@ def test_run_validates_arguments() -> None:
     with pytest.raises(ValueError, match="duration_s"):
         loop.run(duration_s=0)
     assert loop.run(duration_s=0.5).cycles == 10
+
+
+def test_run_moves_garbage_collection_into_the_slack_and_restores_it() -> None:
+    """realtime_gc (issue 14): during run() the automatic collector is off and the start-up objects
+    are frozen; afterwards both are as before. A run without realtime_gc leaves the GC alone."""
+    import gc
+
+    seen: list[tuple[bool, int]] = []
+    loop, _, _ = tiny_world(1.0)
+    was = gc.isenabled()
+    gc.enable()
+    try:
+        loop.run(n_cycles=5, on_cycle=lambda r: seen.append((gc.isenabled(), gc.get_freeze_count())))
+        assert all(not on and frozen > 0 for on, frozen in seen)
+        assert gc.isenabled() and gc.get_freeze_count() == 0
+        seen.clear()
+        loop.run(n_cycles=3, on_cycle=lambda r: seen.append((gc.isenabled(), gc.get_freeze_count())), realtime_gc=False)
+        assert all(on and frozen == 0 for on, frozen in seen)
+    finally:
+        if not was:
+            gc.disable()
+
+
+def test_slack_collector_collects_only_what_the_time_left_affords() -> None:
+    import gc
+
+    from myocollab.runtime.loop import SlackCollector
+
+    clock = FakeClock(0.0)
+    was = gc.isenabled()
+    col = SlackCollector(clock, slack_s=(1e-3, 1e-2, 1e-1), force_factor=4)
+    col.start()
+    try:
+        th0 = col.thresholds[0]
+        junk = [[i] for i in range(th0 + 10)]  # > threshold live container objects
+        assert col.maybe_collect(t_next=0.0) == -1  # no time left: not collected
+        assert col.maybe_collect(t_next=0.002) == 0  # 2 ms: generation 0 only
+        junk += [[i] for i in range(4 * th0 + 10)]
+        assert col.maybe_collect(t_next=0.0) == 0  # far past the threshold: collected regardless
+        assert col.collections[0] == 2
+        del junk
+    finally:
+        col.stop()
+    assert gc.isenabled() == was and gc.get_freeze_count() == 0

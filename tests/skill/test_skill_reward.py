@@ -213,3 +213,70 @@ def test_reading_json_round_trip() -> None:
         assert RewardReading.from_json(r.to_json()) == r
     assert PAPER_READING.name == "cumulative-pooled"
     assert SLIDING20_READING.name == "window20-per-axis"
+
+
+def _numpy_step_reference(crit: SkillCriteria, reading: RewardReading, f: np.ndarray, v: np.ndarray) -> list[dict]:
+    """The reward by its numpy definition, cycle by cycle: ``_contributions`` into running sums (a
+    ring summed in order for a window) and ``_terms`` of them (the step before the compiled kernel)."""
+    from myocollab.skill.reward import _contributions, _terms
+
+    w = reading.window_cycles
+    ring = np.zeros((w or 1, 5, 3))
+    sums = np.zeros((5, 3))
+    out = []
+    for n in range(f.shape[0]):
+        row = np.empty((5, 3))
+        row[0], row[1], row[2] = _contributions(f[n], v[n], 0.05)
+        row[3] = np.abs(v[n] - v[n - 1]) if n else 0.0
+        row[4] = np.abs(f[n] - f[n - 1]) if n else 0.0
+        if w is None:
+            sums += row
+        else:
+            ring[n % w] = row
+            sums = ring.sum(axis=0)
+            sums[3:] -= ring[(n + 1) % w if n + 1 >= w else 0, 3:]
+        k = n + 1 if w is None else min(n + 1, w)
+        rf, rv, pen, deg = _terms(sums[0], sums[1], np.rint(sums[2]), sums[3], sums[4], np.asarray(k - 1),
+                                  v[n] * f[n] > 0, crit, reading)
+        tot = rf + rv - pen
+        out.append({"comfort": np.array(rf), "smoothness": np.array(rv), "penalty": pen, "total_axes": tot,
+                    "degenerate": np.array(deg), "total": float(tot.sum()) / 3.0})
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**16),
+    window=st.sampled_from([None, 2, 3, 7, 20]),
+    t_len=st.integers(1, 50),
+    zero_frac=st.floats(0.0, 0.9),
+    pooled=st.booleans(),
+    r_a=st.sampled_from([0.0, 2.0, 3.5]),
+)
+def test_compiled_step_equals_the_numpy_definition_bit_for_bit(
+    seed: int, window: int | None, t_len: int, zero_frac: float, pooled: bool, r_a: float
+) -> None:
+    """The compiled ExpertReward.step (issue 14) gives every term of ``_terms`` on the running sums
+    exactly, zero-denominator rules included (no motion, opposing motion, zero criteria), and the
+    cumulative reading equals the batch trace to 1e-12 (the same additions in the same order)."""
+    rng = np.random.default_rng(seed)
+    f = rng.normal(0, 5, size=(t_len, 3))
+    v = rng.normal(0, 0.01, size=(t_len, 3))
+    v[rng.random((t_len, 3)) < zero_frac] = 0.0
+    f[rng.random((t_len, 3)) < zero_frac / 2] = 0.0
+    if seed % 3 == 0:
+        v = -np.abs(v) * np.sign(f)  # motion against the force: F_cnt = inf, R_F = 0
+    crit = _crit(f_imt=float(rng.choice([0.0, 4.0])), v_imt=float(rng.choice([0.0, 0.002])),
+                 p_imt=float(rng.choice([0.0, 1.0])))
+    reading = RewardReading(window_cycles=window, pooled_axes=pooled, r_a=r_a)
+    rew = ExpertReward(crit, reading)
+    got = [rew.step(f[i], v[i]) for i in range(t_len)]
+    ref = _numpy_step_reference(crit, reading, f, v)
+    for g, r in zip(got, ref, strict=True):
+        for name in ("comfort", "smoothness", "penalty", "total_axes", "degenerate"):
+            np.testing.assert_array_equal(getattr(g, name), r[name])
+        assert g.total == r["total"]
+        assert g.as_dict() == {k: float(np.mean(r[k])) for k in ("comfort", "smoothness", "penalty")} | {"total": r["total"]}
+    if window is None:
+        batch = expert_reward_terms_trace(f, v, crit, reading)
+        np.testing.assert_allclose(batch["total_axes"], np.array([g.total_axes for g in got]), rtol=1e-12, atol=1e-12)

@@ -316,7 +316,7 @@ class ExpertReward:
         c = self.criteria
         self._imt = np.array([c.f_imt_n, c.v_imt_m_s, c.p_imt_n], dtype=np.float64).reshape(3, 3)
         self._imt_overall = (float(c.f_imt_overall_n), float(c.v_imt_overall_m_s), float(c.p_imt_overall_n))
-        self._kernel: Any = _reward_step_kernel.compiled()
+        self._kernel: Any = _compiled_step()
 
     @property
     def n_in_window(self) -> int:
@@ -339,10 +339,10 @@ class ExpertReward:
         RewardTerms
         """
         f, v = force_n, velocity_m_s
-        if not (type(f) is np.ndarray and f.dtype == _F64 and f.shape == (3,)):
-            f = np.asarray(force_n, dtype=np.float64).reshape(-1)
-        if not (type(v) is np.ndarray and v.dtype == _F64 and v.shape == (3,)):
-            v = np.asarray(velocity_m_s, dtype=np.float64).reshape(-1)
+        if not (type(f) is np.ndarray and f.dtype == _F64 and f.shape == (3,) and f.flags.c_contiguous):
+            f = np.ascontiguousarray(force_n, dtype=np.float64).reshape(-1)
+        if not (type(v) is np.ndarray and v.dtype == _F64 and v.shape == (3,) and v.flags.c_contiguous):
+            v = np.ascontiguousarray(velocity_m_s, dtype=np.float64).reshape(-1)
         if f.shape != (3,) or v.shape != (3,):
             raise ValueError(f"force_n and velocity_m_s must have shape (3,), got {f.shape} and {v.shape}")
         fx, fy, fz = f.tolist()
@@ -359,6 +359,22 @@ class ExpertReward:
         )
         self._n += 1
         return RewardTerms(out[0], out[1], out[2], out[3], total, out[4] != 0.0)
+
+
+def _compiled_step() -> Any:
+    """The compiled :func:`_reward_step_kernel`, called once on dummy state the first time (so
+    compiling, or loading it from numba's cache, happens at the first reset, not in a step)."""
+    global _WARM
+    fn = _reward_step_kernel.compiled()
+    if not _WARM:
+        z3, z53 = np.zeros(3), np.zeros((5, 3))
+        fn(z3, z3.copy(), 0.05, np.zeros((1, 5, 3)), 0, 0, z53.copy(), z3.copy(), z3.copy(), True, 2.0,
+           np.ones((3, 3)), 1.0, 1.0, 1.0, z53)
+        _WARM = True
+    return fn
+
+
+_WARM = False
 
 
 @kernel
