@@ -114,3 +114,20 @@ def test_quick_demo_report_and_bit_identical_summary_with_one_and_two_workers(tm
     again = run_demo(cfg, tmp_path / "w2", LocalExecutor(2))  # everything from the cache
     assert again.run["counts"] == {"cached": len(build_cells(cfg))}
     assert json.loads((tmp_path / "w2" / "summary.json").read_text()) == two.summary
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [(["--force-path", "psychic"], "--force-path"), (["--controllers", "ADC,PID"], "PID"),
+     (["--executor", "slurm"], "slurm"), (["--workers", "0"], "--workers"), (["--trials", "0"], "trials"),
+     (["--ray-address", "auto"], "--ray-address needs --executor ray")],
+)
+def test_cli_refuses_bad_options_before_any_cell(tmp_path: Path, args: list[str], match: str) -> None:
+    from typer.testing import CliRunner
+
+    from myocollab.cli import app
+
+    res = CliRunner().invoke(app, ["demo", "--quick", "--out", str(tmp_path / "o"), *args])
+    assert res.exit_code == 2
+    assert match in " ".join(res.output.split())
+    assert not (tmp_path / "o" / "cache").exists()

@@ -458,9 +458,15 @@ def _control_sections(cfg: DemoConfig, cells: _Cells, run_dir: Path) -> list[dic
         cov_rows.append(row)
         if fig:
             figures.append(fig)
+    warnings = [f"participant {k}: {w}" for k in range(1, cfg.participants + 1)
+                if (w := cells.result(f"rec/p{k}").get("coverage_warning"))]
     est_tables.append({"id": "Calibration coverage", "title": "Postures of the task outside each participant's "
                        "calibrated range", "columns": ["Participant", "calibration", "task postures outside on >= 1 "
-                       "angle", "nearest calibration posture, median / p95 / max (deg)"], "rows": cov_rows})
+                       "angle", "nearest calibration posture, median / p95 / max (deg)"], "rows": cov_rows,
+                       "note": ("Target: the postures of the task's workspace (inverse kinematics over the task box, "
+                                "as `myocollab data coverage CALIB --task-participant K`). "
+                                + (" ".join(f"Warning, {w}" for w in warnings) if warnings else
+                                   "No calibration leaves more than 20 % of the task's postures uncovered."))})
     headline: dict[str, Any] = {}
     for path in cfg.force_paths:
         p1 = results[path]["participants"]["1"]["controllers"]

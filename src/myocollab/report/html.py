@@ -64,8 +64,8 @@ our simulated world, not a replication on people.</p>
 {% endfor %}
 <h2>Configuration and seeds</h2>
 <table class="kv">{% for k, v in config %}<tr><td>{{ k }}</td><td><code>{{ v }}</code></td></tr>{% endfor %}</table>
-<h2>Run time per stage</h2>
-<table><tr><th>Stage</th><th>Seconds</th><th>From cache</th></tr>
+<h2>Run time</h2>
+<table><tr><th>Part</th><th>Seconds</th><th>From cache</th></tr>
 {% for r in timings %}<tr><td>{{ r[0] }}</td><td>{{ r[1] }}</td><td>{{ r[2] }}</td></tr>{% endfor %}</table>
 <h2>Software</h2>
 <table class="kv">{% for k, v in versions %}<tr><td>{{ k }}</td><td>{{ v }}</td></tr>{% endfor %}</table>
@@ -118,7 +118,7 @@ def build_report(
         Page title and the command that produced the run.
     config : mapping
         Configuration and seeds, flattened to ``key -> value``.
-    timings : sequence of (stage title, seconds, from cache)
+    timings : sequence of (part of the run, seconds, from cache)
     headline : mapping, optional
         Headline numbers shown at the top.
     """
