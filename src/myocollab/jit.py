@@ -18,6 +18,7 @@ dispatcher.
 
 from __future__ import annotations
 
+import types
 from collections.abc import Callable
 from typing import Any
 
@@ -40,11 +41,27 @@ class Kernel:
         self._compiled: Any = None
 
     def compiled(self) -> Any:
-        """The numba dispatcher (compiled, or loaded from the on-disk cache, on first call)."""
+        """The numba dispatcher (compiled, or loaded from the on-disk cache, on first call).
+
+        A kernel may call other kernels of its module by their global names: those globals are
+        replaced by the callees' dispatchers for the compilation (numba calls them directly,
+        without going back to Python), so a fused kernel reuses the arithmetic of the kernels it
+        composes instead of repeating it.
+        """
         if self._compiled is None:
             import numba
 
-            self._compiled = numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)(self.py_func)
+            fn = self.py_func
+            deps = {
+                name: obj.compiled()
+                for name in fn.__code__.co_names
+                if isinstance(obj := fn.__globals__.get(name), Kernel) and obj is not self
+            }
+            if deps:
+                fn = types.FunctionType(fn.__code__, {**fn.__globals__, **deps}, fn.__name__, fn.__defaults__, fn.__closure__)
+                fn.__qualname__ = self.py_func.__qualname__
+                fn.__module__ = self.py_func.__module__
+            self._compiled = numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)(fn)
         return self._compiled
 
     def __call__(self, *args: Any) -> Any:

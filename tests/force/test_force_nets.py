@@ -161,3 +161,25 @@ def test_compiled_graph_encoder_equals_numpy_encoder(arch: str, act: str, n_angl
     lag[1, 2] = np.nan  # a NaN reaches the same outputs in both forms
     with np.errstate(invalid="ignore"):
         np.testing.assert_array_equal(np.isnan(st._encode_compiled(lag, ang)), np.isnan(st.encode(lag, ang)))
+
+
+@pytest.mark.parametrize("arch", ["aga-tgnn", "aga-tgnn-literal", "fixed-tgnn"])
+@pytest.mark.parametrize("n_angles", [0, 3])
+def test_fused_graph_step_equals_the_two_call_step_bit_for_bit(arch: str, n_angles: int) -> None:
+    """Issue 14: a one-layer graph network's step runs encoder + LSTM cell in one compiled call
+    (``_graph_lstm_step``, the same two kernels composed); outputs and carried state are those of
+    the two-call path exactly, over a sequence of random steps."""
+    cfg = NetConfig(lag_d1=3, hidden_size=7, graph_dim=2, aga_hidden=5, num_layers=1)
+    torch.manual_seed(4)
+    net = build_net(arch, 4, n_angles, 3, cfg).double().eval()
+    fused, split = NumpyStep(net), NumpyStep(net)
+    split._fuse = False
+    rng = np.random.default_rng(3)
+    s_f, s_s = fused.init_state(), split.init_state()
+    for _ in range(30):
+        lag, ang = rng.standard_normal((4, 3)), rng.standard_normal(n_angles)
+        y_f, s_f = fused.step(lag, ang, s_f)
+        y_s, s_s = split.step(lag, ang, s_s)
+        np.testing.assert_array_equal(y_f, y_s)
+        np.testing.assert_array_equal(s_f[0][0], s_s[0][0])
+        np.testing.assert_array_equal(s_f[0][1], s_s[0][1])

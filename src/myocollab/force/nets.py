@@ -341,6 +341,9 @@ class NumpyStep:
         self._with_ang = self.arch != "aga-tgnn-literal"
         self._act_code = ("relu", "tanh", "elu", "identity").index(self.cfg.graph_activation)
         self._graph_kernel: Any = _graph_encode
+        self._fused_kernel: Any = _graph_lstm_step
+        self._x_buf: np.ndarray | None = None  # the fused step's LSTM input vector (internal, reused)
+        self._fuse = True  # one-layer graph networks: encoder + cell in one call (False: two calls)
         self._empty1, self._empty2 = np.zeros(0), np.zeros((0, 0))
         self._no_adj = np.zeros((0, 0))
         if self.static is not None:
@@ -388,6 +391,8 @@ class NumpyStep:
         The LSTM layers run in the compiled :func:`lstm_cell` (equal to ``nn.LSTM`` to ~1e-15 in
         float64; tested), whatever the encoder puts into the LSTM input vector.
         """
+        if self._fuse and self._graph and len(self.layers) == 1:
+            return self._step_fused(lag, ang, state)
         x = self._encode_compiled(lag, ang) if self._graph else np.ascontiguousarray(self.encode(lag, ang), dtype=np.float64)
         cell = self._cell
         new = []
@@ -415,10 +420,35 @@ class NumpyStep:
                                self.cfg.logit_relu, ang, lag, self.w_g, self._act_code, self._with_ang, out)
         return out
 
+    def _step_fused(
+        self, lag: np.ndarray, ang: np.ndarray, state: list[tuple[np.ndarray, np.ndarray]]
+    ) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+        """:meth:`step` of a one-layer graph network with the encoder and the LSTM cell in one
+        compiled call (:func:`_graph_lstm_step`: the same two kernels on the same inputs, so the
+        result is the unfused one bit for bit; tested), the head in numpy as before."""
+        (w, b), = self.layers
+        (h, c), = state
+        h_new, c_new = np.empty(self.hidden), np.empty(self.hidden)
+        lag = np.ascontiguousarray(lag, dtype=np.float64)
+        ang = np.ascontiguousarray(ang, dtype=np.float64)
+        x = self._x_buf
+        if x is None or x.shape[0] != w.shape[1] - self.hidden:
+            x = self._x_buf = np.empty(w.shape[1] - self.hidden)
+        if self.mlp is not None:
+            (w1, b1), (w2, b2), (w3, b3) = self.mlp
+            self._fused_kernel(True, w1, b1, w2, b2, w3, b3, self._no_adj, self.cfg.logit_relu, ang, lag, self.w_g,
+                               self._act_code, self._with_ang, x, w, b, h, c, h_new, c_new)
+        else:
+            e = self._empty2
+            self._fused_kernel(False, e, self._empty1, e, self._empty1, e, self._empty1, self.static, self.cfg.logit_relu,
+                               ang, lag, self.w_g, self._act_code, self._with_ang, x, w, b, h, c, h_new, c_new)
+        return self.w_f @ h_new + self.b_f, [(h_new, c_new)]
+
     def warm_up(self) -> None:
         """Compile (or load from the on-disk cache) the kernels now, not in the first step."""
         self._cell = lstm_cell.compiled()
         self._graph_kernel = _graph_encode.compiled()
+        self._fused_kernel = _graph_lstm_step.compiled()
 
 
 @kernel
@@ -511,6 +541,36 @@ def lstm_cell(
         cj = f_g * c[j] + i_g * np.tanh(g[2 * hsz + j])
         c_out[j] = cj
         h_out[j] = o_g * np.tanh(cj)
+
+
+@kernel
+def _graph_lstm_step(
+    use_mlp: bool,
+    w1: np.ndarray,
+    b1: np.ndarray,
+    w2: np.ndarray,
+    b2: np.ndarray,
+    w3: np.ndarray,
+    b3: np.ndarray,
+    static: np.ndarray,
+    logit_relu: bool,
+    ang: np.ndarray,
+    lag: np.ndarray,
+    w_g: np.ndarray,
+    act: int,
+    with_ang: bool,
+    x: np.ndarray,
+    w: np.ndarray,
+    b: np.ndarray,
+    h: np.ndarray,
+    c: np.ndarray,
+    h_out: np.ndarray,
+    c_out: np.ndarray,
+) -> None:  # pragma: no cover - compiled by numba (tested equal to the unfused step)
+    """:func:`_graph_encode` into ``x``, then :func:`lstm_cell` on it: a one-layer graph
+    network's step up to the head in a single call (the kernels are called, not copied)."""
+    _graph_encode(use_mlp, w1, b1, w2, b2, w3, b3, static, logit_relu, ang, lag, w_g, act, with_ang, x)
+    lstm_cell(w, b, x, h, c, h_out, c_out)
 
 
 def _row_softmax(z: np.ndarray) -> np.ndarray:
