@@ -170,7 +170,7 @@ def test_criteria_store_their_rig_and_refuse_another(tmp_path: Path) -> None:
     crit = _criteria(Rig())
     save_criteria(crit, tmp_path / "c.json", source="demos.h5")
     back = load_criteria(tmp_path / "c.json", rig=Rig())
-    assert back.equals(crit) and back.rig == Rig()
+    assert back.equals(crit) and back.rig == Rig() and crit.rig == Rig()
     with pytest.raises(RigMismatch, match="timing.control_cycle_s: skill criteria .*c.json 0.05 vs this rig 0.01"):
         load_criteria(tmp_path / "c.json", rig=Rig.build(control_cycle_s=0.01))
     with pytest.raises(RigMismatch, match="limits.v_max_m_s: skill criteria .* 0.02 vs this rig 0.01"):

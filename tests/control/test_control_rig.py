@@ -46,3 +46,24 @@ def test_checkpoint_written_before_rigs_loads_with_the_config_rig(tmp_path: Path
     with pytest.warns(RigNotice, match="stores no rig"):
         agent = ImitationActorCritic.load(tmp_path / "old", rig=Rig.build(control_cycle_s=0.02))
     assert agent.rig_.timing.control_cycle_s == 0.02
+
+
+def test_controllers_are_built_for_the_rig_of_their_world() -> None:
+    """A non-default rig reaches the learner's config and the baselines' clamp; training checks it."""
+    from myocollab.control.registry import BUDGETS, BuildContext, actor_critic_config, build_controller
+    from myocollab.control.train import _check_env_world
+    from myocollab.experiments.assembly_compare import prepare_participant
+
+    rig = Rig.build(participant_seed=1, control_cycle_s=0.02, v_max_m_s=0.01)
+    setup = prepare_participant(1, n_demos=1, rig=rig)
+    assert setup.criteria.dt_s == 0.02 and setup.criteria.rig == rig
+    ctx = BuildContext(setup.samples, setup.env_factory, BUDGETS["smoke"], 0, None, None, setup.reward, setup.rig)
+    for variant in ("proposed", "proposed-literal"):
+        cfg = actor_critic_config(variant, ctx)
+        assert (cfg.cycle_s, cfg.v_max_m_s) == (0.02, 0.01)
+        env = setup.env_factory("assembly")
+        _check_env_world(env, cfg)  # the world and the learner agree
+    adc, _ = build_controller("ADC", ctx)
+    assert adc.v_max_m_s == 0.01 and adc.cycle_s == 0.02
+    with pytest.raises(RigMismatch, match="participant 2 on the 'light' arm, but the rig is participant 1"):
+        prepare_participant(2, n_demos=1, rig=rig)

@@ -9,7 +9,19 @@ from __future__ import annotations
 
 import typer
 
-from myocollab.cli import assembly, control, data, data_features, demo, force, runtime, simulate, skill, sweep  # noqa: F401
+from myocollab.cli import (  # noqa: F401
+    assembly,
+    control,
+    data,
+    data_features,
+    demo,
+    force,
+    rig,
+    runtime,
+    simulate,
+    skill,
+    sweep,
+)
 
 app = typer.Typer(
     name="myocollab",
@@ -29,6 +41,7 @@ app.add_typer(control.app, name="control", help="Train collaborative controllers
 app.add_typer(control.assembly_app, name="assembly", help="Compare controllers on the assembly task.")
 app.add_typer(runtime.stream_app, name="stream", help="Publish simulated or recorded data into LSL.")
 app.add_typer(runtime.app, name="runtime", help="Run, replay and inspect the online loop.")
+app.add_typer(rig.app, name="rig", help="Write, show and check the rig (rates, limits, participant).")
 app.command("demo")(demo.demo)
 app.command("sweep")(sweep.sweep)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import random
+from pathlib import Path
 from typing import Any, NoReturn
 
 import numpy as np
@@ -32,6 +33,26 @@ def fail(message: str, code: int = EXIT_INVALID) -> NoReturn:
     """Print ``message`` in red on stderr and exit with ``code``."""
     err_console.print(f"[bold red]error:[/] {message}")
     raise typer.Exit(code)
+
+
+#: Help of every command's ``--rig`` option.
+RIG_HELP = "Rig JSON (rates, safety limits, participant; `myocollab rig write`, docs/rig.md). Default: the built-in rig."
+
+
+def load_rig(path: Any) -> Any:
+    """The :class:`myocollab.rig.Rig` in the JSON file ``path`` (None when ``path`` is None); exit 2 naming a bad file."""
+    if path is None:
+        return None
+    from rich.markup import escape
+
+    from myocollab.rig import Rig
+
+    try:
+        return Rig.from_json(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        fail(f"rig file {escape(str(path))} not found")
+    except (UnicodeDecodeError, ValueError, TypeError) as exc:
+        fail(escape(f"{path}: {exc}"))
 
 
 def show_recording_warnings(rec: Any, label: str = "") -> None:

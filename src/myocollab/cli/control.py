@@ -7,8 +7,7 @@ from typing import Any
 
 import typer
 
-from myocollab.cli._common import console, fail, seed_everything
-from myocollab.config import EMG_FS_HZ
+from myocollab.cli._common import RIG_HELP, console, fail, load_rig, seed_everything
 
 app = typer.Typer(no_args_is_help=True)
 assembly_app = typer.Typer(no_args_is_help=True)
@@ -34,14 +33,20 @@ def _progress() -> Any:
     )
 
 
-def _force_source_factory(force_model: Path | None) -> Any:
-    """Factory of StreamingForceEstimator for a saved force model, or None (true-force path)."""
+def _force_source_factory(force_model: Path | None, rig: Any = None) -> Any:
+    """Factory of StreamingForceEstimator for a saved force model, or None (true-force path).
+
+    With ``rig``, a model trained for another EMG or model rate is refused (both values named).
+    """
     if force_model is None:
         return None
+    from myocollab.force.base import ForceEstimator
     from myocollab.force.streaming import streaming_factory
 
     try:
-        return streaming_factory(force_model)
+        if rig is not None:
+            ForceEstimator.load(force_model, rig=rig)
+        return streaming_factory(force_model, fs_hz=None if rig is None else rig.timing.emg_fs_hz)
     except (OSError, ValueError) as exc:
         fail(f"--force-model {force_model}: cannot load the force model: {exc}")
 
@@ -61,6 +66,7 @@ def train(
     ),
     seed: int = typer.Option(0, "--seed", help="Training seed."),
     resume: bool = typer.Option(False, "--resume", help="Continue from OUT/checkpoint when present."),
+    rig_file: Path | None = typer.Option(None, "--rig", help=RIG_HELP + " --participant sets its participant."),
 ) -> None:
     """Pre-train and task-train the imitation actor-critic (paper section 4.4)."""
     import torch
@@ -84,10 +90,15 @@ def train(
         fail(str(exc))
     seed_everything(seed)
     torch.set_num_threads(1)
-    fsf = _force_source_factory(force_model)
+    from myocollab.rig import Rig
+
+    base = load_rig(rig_file)
+    rig = (base if base is not None else Rig()).with_participant(seed=participant)
+    fsf = _force_source_factory(force_model, rig)
     with console.status("simulating demonstrations and skill criteria"):
-        setup = prepare_participant(participant, force_source_factory=fsf)
-    cfg = actor_critic_config(variant, BuildContext(setup.samples, setup.env_factory, BUDGETS["quick"], seed))
+        setup = prepare_participant(participant, force_source_factory=fsf, arm=rig.participant.arm, rig=rig)
+    cfg = actor_critic_config(variant, BuildContext(setup.samples, setup.env_factory, BUDGETS["quick"], seed,
+                                                    reward=setup.reward, rig=setup.rig))
     console.print(
         f"participant {participant}, force path: {setup.force_path_label}; "
         f"fuzzy maxima F={cfg.force_max_n:.2f} N, dF={cfg.dforce_max_n:.3f} N/cycle; replay: "
@@ -150,8 +161,13 @@ def compare(
              "'estimated' and no --force-model, each participant is first calibrated at the workstation "
              "(--calibration-s of the workstation protocol, AGA-TGNN; models in OUT/calibration/participant_N).",
     ),
-    arm: str = typer.Option("light", "--arm", help="Participant arm backend: light or myoarm."),
+    arm: str | None = typer.Option(None, "--arm", help="Participant arm backend: light or myoarm (default: the rig's, light)."),
     calibration_s: float = typer.Option(600.0, "--calibration-s", help="Length of each calibration session, s."),
+    rig_file: Path | None = typer.Option(None, "--rig", help=RIG_HELP),
+    criteria_file: Path | None = typer.Option(
+        None, "--criteria", help="Skill criteria JSON (`skill extract`) to reward and score with; needs --demos."),
+    demos_file: Path | None = typer.Option(
+        None, "--demos", help="The demonstrations those criteria came from (warm starts); needs --criteria."),
 ) -> None:
     """Train every controller and evaluate all on the same seeded trials (Table 4, Figure 13).
 
@@ -184,15 +200,33 @@ def compare(
         fail(f"--force-path must be 'true' or 'estimated', got {force_path!r}")
     if path == "true" and force_models:
         fail("--force-model puts a force model in the loop: it needs --force-path estimated (or no --force-path)")
+    from myocollab.rig import Rig, RigMismatch
     from myocollab.sim.participant import available_arms
 
+    rig = load_rig(rig_file)
+    if rig is not None and arm is not None and arm != rig.participant.arm:
+        fail(f"--arm {arm} disagrees with the rig's arm {rig.participant.arm!r} ({rig_file})")
+    arm = arm if arm is not None else (rig.participant.arm if rig is not None else "light")
+    rig = rig if rig is not None else Rig.build(arm=arm)
     if arm not in available_arms():
         fail(f"--arm {arm}: unknown backend; available: {', '.join(available_arms())}")
+    demos = criteria = None
+    if (criteria_file is None) != (demos_file is None):
+        fail("--criteria and --demos go together (the criteria of those demonstrations)")
+    if criteria_file is not None and demos_file is not None:
+        from myocollab.cli.skill import _read_demos
+        from myocollab.skill.criteria import load_criteria
+
+        try:
+            criteria = load_criteria(criteria_file, rig=rig)
+        except (OSError, ValueError) as exc:
+            fail(f"--criteria {criteria_file}: {exc}")
+        demos = _read_demos(demos_file)
     factories = None
     if force_models:
         if len(force_models) != participants:
             fail(f"--force-model: give one model per participant ({participants}), got {len(force_models)}")
-        factories = [_force_source_factory(p) for p in force_models]
+        factories = [_force_source_factory(p, rig) for p in force_models]
     seed_everything(seed)
     torch.set_num_threads(1)
     if path == "estimated" and factories is None:
@@ -214,11 +248,15 @@ def compare(
             cov = cal.coverage["angles"]["outside_any"]
             console.print(f"participant {p}: calibrated in {cal.simulate_s:.0f} s + {cal.train_s:.0f} s of training; "
                           f"{100 * cov:.1f} % of the task's postures outside the calibrated range; model {cal.model_dir}")
-            factories.append(streaming_factory(cal.model_dir, fs_hz=EMG_FS_HZ))
+            factories.append(streaming_factory(cal.model_dir, fs_hz=rig.timing.emg_fs_hz))
     with _progress() as progress:
-        result = run_assembly_compare(out, trials=trials, participants=participants, budget=train_budget,
-                                      seed=seed, include=names, progress=progress,
-                                      force_source_factories=factories, reward=reading, arm=arm)
+        try:
+            result = run_assembly_compare(out, trials=trials, participants=participants, budget=train_budget,
+                                          seed=seed, include=names, progress=progress,
+                                          force_source_factories=factories, reward=reading, arm=arm, rig=rig,
+                                          demos=demos, criteria=criteria)
+        except RigMismatch as exc:
+            fail(str(exc))
     from rich.markdown import Markdown
 
     console.print(Markdown((out / "assembly_compare.md").read_text()))

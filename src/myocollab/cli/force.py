@@ -11,7 +11,16 @@ from rich.markup import escape
 from rich.table import Table
 
 from myocollab.atomic import atomic_path, write_json_atomic
-from myocollab.cli._common import console, drop_or_refuse_flat, fail, seed_everything, show_recording_warnings
+from myocollab.cli._common import (
+    RIG_HELP,
+    console,
+    drop_or_refuse_flat,
+    err_console,
+    fail,
+    load_rig,
+    seed_everything,
+    show_recording_warnings,
+)
 
 app = typer.Typer(no_args_is_help=True)
 
@@ -100,13 +109,32 @@ def train(
     resume: bool = typer.Option(False, "--resume", help="Continue from --checkpoint-dir after an interruption."),
     threads: int = typer.Option(1, "--threads", help=_THREADS_HELP),
     drop_channel: list[str] = typer.Option([], "--drop-channel", help=_DROP_HELP),
+    rig_file: Path | None = typer.Option(
+        None, "--rig", help=RIG_HELP + " The recording is checked (or down-sampled) to it; stored in the model."),
 ) -> None:
-    """Calibrate a force model on one participant's recording and save it."""
+    """Calibrate a force model on one participant's recording and save it (with the rig it was trained on)."""
+    import warnings
+
     from myocollab.force import make_estimator
+    from myocollab.force.base import spec_rig
+    from myocollab.rig import RigMismatch
 
     seed_everything(seed)
     _threads(threads)
+    rig = load_rig(rig_file)
     rec = drop_or_refuse_flat(_read(data, format, columns), drop_channel, str(data))
+    if rig is not None:
+        if model_rate_hz is not None and model_rate_hz != rig.timing.model_rate_hz:
+            fail(f"--model-rate {model_rate_hz:g} disagrees with the rig's model rate {rig.timing.model_rate_hz:g} Hz")
+        model_rate_hz = rig.timing.model_rate_hz
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                rec = rec.check_rig(rig, what=f"recording {data}")
+            except RigMismatch as exc:
+                fail(escape(str(exc)))
+        for w in caught:
+            err_console.print(f"[yellow]notice:[/] {escape(str(w.message))}", highlight=False)
     params = _parse_hp(hp)
     params["feature_config"] = _feature_config(rec.fs_hz, rms_window, lpf_zeta, model_rate_hz, no_denoise)
     if epochs is not None and model != "fos":
@@ -114,7 +142,7 @@ def train(
     try:
         est = make_estimator(model, seed=seed, **params)
         est.fit([rec], checkpoint_dir=checkpoint_dir, resume=resume, progress=True)
-        path = est.save(out)
+        path = est.save(out, rig=spec_rig(est, rig if rig is not None else rec.rig))  # rates from the model
     except (ValueError, TypeError) as exc:
         fail(escape(str(exc)))
     info = est.fit_info_

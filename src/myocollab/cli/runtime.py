@@ -17,7 +17,15 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from myocollab.cli._common import console, err_console, fail, seed_everything, show_recording_warnings
+from myocollab.cli._common import (
+    RIG_HELP,
+    console,
+    err_console,
+    fail,
+    load_rig,
+    seed_everything,
+    show_recording_warnings,
+)
 
 app = typer.Typer(no_args_is_help=True)
 stream_app = typer.Typer(no_args_is_help=True)
@@ -55,6 +63,8 @@ def run(
     view: bool = typer.Option(True, "--view/--no-view", help="Live terminal view."),
     summary_json: Path = typer.Option(None, "--summary-json", help="Write the run's statistics here (JSON)."),
     verbose: bool = typer.Option(False, "--verbose", "-v"),
+    rig_file: Path = typer.Option(
+        None, "--rig", help=RIG_HELP + " Must agree with the config, the model and the checkpoint; stored in the session."),
 ) -> None:
     """Run the online loop against LSL streams (Ctrl-C, q or space stops the robot)."""
     from dataclasses import replace
@@ -73,11 +83,12 @@ def run(
     if duration is not None and duration <= 0:
         fail(f"--duration must be > 0, got {duration}")
     record_path = resolve_record_path(cfg.record.path if record is None else record)
+    rig = load_rig(rig_file)
     operator = OperatorStop()
     restore = install_signal_stop(operator)
     try:
         try:
-            session = open_live_session(cfg, operator=operator, record_path=record_path)
+            session = open_live_session(cfg, operator=operator, record_path=record_path, rig=rig)
         except (StreamNotFoundError, FileNotFoundError, ValueError, FileExistsError) as exc:
             fail(str(exc))
         keys = KeyStop(operator)

@@ -10,7 +10,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from myocollab.cli._common import console, fail
+from myocollab.cli._common import RIG_HELP, console, fail, load_rig
 from myocollab.config import CONTROL_CYCLE_S
 
 if TYPE_CHECKING:
@@ -58,17 +58,23 @@ def _criteria_table(c: SkillCriteria) -> Table:
 def extract(
     demos: Path = typer.Option(..., "--demos", help="Demonstrations file ([demo,]t,fx,fy,fz,vx,vy,vz; .csv/.npz/.h5)."),
     json_out: Path = typer.Option(..., "--json", help="Where to write the criteria (JSON)."),
-    dt: float = typer.Option(CONTROL_CYCLE_S, "--dt", help="Control cycle the criteria are computed at, s."),
+    dt: float | None = typer.Option(
+        None, "--dt", help=f"Control cycle the criteria are computed at, s (default: the rig's, {CONTROL_CYCLE_S:g})."),
+    rig_file: Path | None = typer.Option(None, "--rig", help=RIG_HELP + " Stored in the criteria."),
 ) -> None:
     """Skill criteria F_imt, V_imt, P_imt (per axis and overall) of a set of demonstrations."""
-    from myocollab.skill.criteria import extract_skill
+    from myocollab.rig import Rig
+    from myocollab.skill.criteria import extract_skill, save_criteria
 
+    rig = load_rig(rig_file)
+    if rig is None and dt is None:
+        rig = Rig()  # the built-in rig; with only --dt the criteria store no rig (any cycle the data has)
     items = _read_demos(demos)
     try:
-        crit = extract_skill(items, dt)
+        crit = extract_skill(items, dt, rig=rig)
     except ValueError as e:
         fail(escape(f"{demos}: {e}"))
-    _write_json({**crit.to_dict(), "source": str(demos)}, json_out)
+    save_criteria(crit, json_out, source=str(demos))
     console.print(_criteria_table(crit))
     for a, s in zip(_AXES, crit.f_status, strict=True):
         if s != "ok":
@@ -76,15 +82,19 @@ def extract(
     console.print(f"[green]wrote[/] {escape(str(json_out))}", highlight=False)
 
 
-def _load_criteria(path: Path) -> SkillCriteria:
-    from myocollab.skill.criteria import SkillCriteria
+def _load_criteria(path: Path, rig: Any = None) -> SkillCriteria:
+    import warnings
+
+    from myocollab.rig import RigNotice
+    from myocollab.skill.criteria import load_criteria
 
     try:
-        d = json.loads(path.read_text())
-        return SkillCriteria.from_dict({k: v for k, v in d.items() if k != "source"})
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RigNotice)  # old criteria: their dt_s is still checked
+            return load_criteria(path, rig=rig)
     except FileNotFoundError:
         fail(f"{path}: file not found")
-    except (json.JSONDecodeError, ValueError) as e:
+    except ValueError as e:
         fail(escape(f"{path}: {e}"))
 
 
@@ -98,6 +108,7 @@ def score(
     per_axis: bool = typer.Option(False, "--per-axis", help="Score each axis against its own criteria instead of averaging the axes."),
     r_a: float = typer.Option(2.0, "--r-a", help="Auxiliary penalty R_a of Eq. 18."),
     json_out: Path | None = typer.Option(None, "--json", help="Also write the scores as JSON."),
+    rig_file: Path | None = typer.Option(None, "--rig", help=RIG_HELP + " Criteria of another cycle or speed limit are refused."),
 ) -> None:
     """Score trials against criteria: whole-trial comfort/smoothness (Eq. 13/16) and expert reward (Eq. 18)."""
     import numpy as np
@@ -109,7 +120,7 @@ def score(
         reading = RewardReading.parse(window, per_axis, r_a)
     except ValueError as e:
         fail(escape(f"--window/--r-a: {e}"))
-    crit = _load_criteria(criteria)
+    crit = _load_criteria(criteria, load_rig(rig_file))
     items = _read_demos(demos)
     table = Table(title=f"scores against {criteria.name} (reward reading {reading.name}, R_a={r_a:g})")
     for col in ("trial", "cycles", "comfort R_F", "smoothness R_V", "V*F>0", "mean reward", "final reward"):

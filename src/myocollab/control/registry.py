@@ -27,11 +27,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from myocollab.config import V_MAX_M_S
 from myocollab.control.actor_critic import ACConfig
 from myocollab.control.baselines import AdaptiveAdmittanceController, GPRILController
 from myocollab.control.demo_data import DemoSamples
 from myocollab.control.fuzzy import FuzzySubMotionClassifier
 from myocollab.interfaces import EnvFactory
+from myocollab.rig import Rig
 from myocollab.skill.reward import PAPER_READING, RewardReading
 
 __all__ = ["BUDGETS", "CONTROLLERS", "CONTROLLER_ORDER", "BuildContext", "Budget", "ControllerSpec", "build_controller"]
@@ -88,6 +90,9 @@ class BuildContext:
     progress : rich.progress.Progress or None
     reward : RewardReading
         The expert reward's reading in ``env_factory``'s world.
+    rig : myocollab.rig.Rig or None
+        The rig of ``env_factory``'s world: the learners' cycle and speed limit and the
+        baselines' velocity clamp come from it (None: the defaults of ``myocollab.config``).
     """
 
     samples: DemoSamples
@@ -97,6 +102,12 @@ class BuildContext:
     out_dir: Path | None = None
     progress: Any = None
     reward: RewardReading = PAPER_READING
+    rig: Rig | None = None
+
+    @property
+    def v_max_m_s(self) -> float:
+        """The velocity limit of the world (the rig's, else ``config.V_MAX_M_S``)."""
+        return self.rig.limits.v_max_m_s if self.rig is not None else V_MAX_M_S
 
     def classifier(self) -> FuzzySubMotionClassifier:
         """The fuzzy classifier with the demonstrations' preset maxima."""
@@ -130,10 +141,13 @@ def actor_critic_config(name: str, ctx: BuildContext) -> ACConfig:
     from myocollab.control.train import ac_config_from_demos
 
     base = ac_config_from_demos(ctx.samples, reward=ctx.reward)
+    if ctx.rig is not None:  # the learner scales and checks with the world's cycle and speed limit
+        base = replace(base, cycle_s=ctx.rig.timing.control_cycle_s, v_max_m_s=ctx.rig.limits.v_max_m_s)
     variants = {
         "proposed": base,
         "proposed-literal": ACConfig.paper_literal(
-            force_max_n=base.force_max_n, dforce_max_n=base.dforce_max_n, reward=ctx.reward
+            force_max_n=base.force_max_n, dforce_max_n=base.dforce_max_n, reward=ctx.reward,
+            cycle_s=base.cycle_s, v_max_m_s=base.v_max_m_s,
         ),
         "ablation": replace(base, fuzzy_replay=False),
         "no-bc": replace(base, bc_epochs=0, bc_coef=0.0),
@@ -162,7 +176,7 @@ def _build_actor_critic(
 
 
 def _build_adc(ctx: BuildContext) -> tuple[Any, dict[str, Any]]:
-    adc = AdaptiveAdmittanceController.from_demonstrations(ctx.samples)
+    adc = AdaptiveAdmittanceController.from_demonstrations(ctx.samples, v_max_m_s=ctx.v_max_m_s)
     return adc, {"constants": adc.to_json()}
 
 

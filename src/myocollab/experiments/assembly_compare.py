@@ -101,6 +101,7 @@ class ParticipantSetup:
     env_factory: EnvFactory
     force_path_label: str
     reward: RewardReading = PAPER_READING
+    rig: Rig | None = None
 
 
 def prepare_participant(
@@ -149,7 +150,7 @@ def prepare_participant(
         rig=rig,
     )
     label = "estimated (EMG force model)" if force_source_factory is not None else "true force + sensor noise"
-    return ParticipantSetup(participant_seed, criteria, samples, factory, label, reward)
+    return ParticipantSetup(participant_seed, criteria, samples, factory, label, reward, rig)
 
 
 def build_controllers(
@@ -161,7 +162,7 @@ def build_controllers(
     progress: Any | None = None,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Fit/train every requested controller; returns ``(controllers, training_info)``."""
-    ctx = BuildContext(setup.samples, setup.env_factory, budget, seed, out_dir, progress, setup.reward)
+    ctx = BuildContext(setup.samples, setup.env_factory, budget, seed, out_dir, progress, setup.reward, setup.rig)
     controllers: dict[str, Any] = {}
     info: dict[str, Any] = {}
     for name in include:

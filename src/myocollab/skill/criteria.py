@@ -445,10 +445,10 @@ class SkillCriteria:
         )
 
     def equals(self, other: SkillCriteria, atol: float = 0.0) -> bool:
-        """Same values (arrays within ``atol``), counts, cycle and status."""
+        """Same values (arrays within ``atol``), counts, cycle and status (the stored rig is not compared)."""
         a, b = self.to_dict(), other.to_dict()
-        if a.pop("rig") != b.pop("rig"):
-            return False
+        a.pop("rig")
+        b.pop("rig")
         for k, v in a.items():
             if isinstance(v, list) and v and isinstance(v[0], float):
                 if not np.allclose(v, b[k], atol=atol, rtol=0.0):
