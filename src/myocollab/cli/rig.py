@@ -97,8 +97,9 @@ def _check_artifact(path: Path, rig: Any) -> str:
         return "runtime session log"
     from myocollab.data.io import read_recording
 
-    out = read_recording(path).check_rig(rig)
-    return "recording" + (f" (would be resampled to {out.fs_hz:g} Hz)" if "rig" in out.meta else "")
+    rec = read_recording(path)
+    out = rec.check_rig(rig, what=f"recording {path}", participant=True)
+    return "recording" + (f" (down-sampled to {out.fs_hz:g} Hz on use)" if out is not rec else "")
 
 
 @app.command("check")
@@ -106,7 +107,12 @@ def check(
     artifacts: list[Path] = typer.Argument(..., help="Recordings, model or checkpoint folders, criteria JSON, session logs."),
     rig_file: Path = typer.Option(None, "--rig", help="Rig JSON to check against (default: the built-in rig)."),
 ) -> None:
-    """Check that each artifact was made for the rig; exit 2 naming the first mismatch (both values)."""
+    """Check that each artifact was made for the rig; exit 2 naming the first mismatch (both values).
+
+    Recordings: EMG rate (a whole-factor down-sampling is accepted, with a notice) and participant
+    (seed, arm); force models: EMG and model rates; controller checkpoints: cycle and limits;
+    skill criteria: cycle and velocity limit; session logs: timing and limits.
+    """
     from myocollab.rig import Rig, RigNotice
 
     rig = load_rig(rig_file) if rig_file is not None else Rig()
