@@ -1,8 +1,8 @@
 """Per-cycle diagnosis of one controller on the estimated-force path (issue 12, myoArm).
 
-Usage: ``.venv/bin/python benchmarks/issue12/diag_estimated.py MODEL ARM CONTROLLER TRIALS OUT.npz``
+Usage: ``.venv/bin/python benchmarks/issue12/diag_estimated.py MODEL ARM CONTROLLER TRIALS OUT.npz [PARTICIPANT]``
 (CONTROLLER: ``ADC`` or ``follower``; MODEL ``true``: the true-force path, with the participant's
-signals recorded alongside so the same quantities are logged). Runs evaluation trials ``EVAL_SEED_BASE + i`` as
+signals recorded alongside so the same quantities are logged); PARTICIPANT defaults to 1. Runs evaluation trials ``EVAL_SEED_BASE + i`` as
 ``assembly compare`` does (``prepare_participant``, ``build_controller`` with the smoke budget)
 and logs per control cycle: the operator's intended force (what the true-force path shows), the
 force the participant's arm actually produced (mean over the cycle), the force-sensor reading,
@@ -29,8 +29,9 @@ from myocollab.sim.assembly.follower import HumanFollower
 def main() -> None:
     torch.set_num_threads(1)
     model, arm, ctl_name, trials, out = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), sys.argv[5]
+    pseed = int(sys.argv[6]) if len(sys.argv) > 6 else 1
     fsf = None if model == "true" else streaming_factory(model, fs_hz=1000.0)
-    setup = prepare_participant(1, force_source_factory=fsf, arm=arm)
+    setup = prepare_participant(pseed, force_source_factory=fsf, arm=arm)
     if ctl_name == "follower":
         ctl = HumanFollower()
     else:
@@ -39,7 +40,7 @@ def main() -> None:
     if fsf is None:  # true-force path; record_signals builds the participant's stream to log
         from myocollab.sim.assembly.env import CollabAssemblyEnv
 
-        env = CollabAssemblyEnv(participant_seed=1, participant_arm=arm, criteria=setup.criteria, record_signals=True)
+        env = CollabAssemblyEnv(participant_seed=pseed, participant_arm=arm, criteria=setup.criteria, record_signals=True)
     else:
         env = setup.env_factory("assembly")
     stream = env._stream
