@@ -68,3 +68,28 @@ def test_live_session_refuses_a_checkpoint_of_another_cycle(tmp_path: Path) -> N
         warnings.simplefilter("ignore", RigNotice)
         with pytest.raises(RigMismatch, match="timing.control_cycle_s: the controller checkpoint 0.02 vs this rig 0.05"):
             _record(cfg, tmp_path / "x.h5")
+
+
+def test_simulated_robot_advances_one_rig_cycle_per_command() -> None:
+    from myocollab.runtime.config import RobotConfig
+    from myocollab.runtime.factory import build_robot
+
+    robot = build_robot(RobotConfig(kind="mujoco"), FakeClock(), Rig.build(control_cycle_s=0.02))
+    t0 = robot.read_state().t_s
+    robot.send_velocity(np.zeros(3))
+    assert robot.read_state().t_s - t0 == pytest.approx(0.02)
+    robot = build_robot(RobotConfig(kind="mujoco"), FakeClock())  # the built-in rig: 50 ms
+    t0 = robot.read_state().t_s
+    robot.send_velocity(np.zeros(3))
+    assert robot.read_state().t_s - t0 == pytest.approx(0.05)
+
+
+def test_emg_stream_of_another_nominal_rate_is_refused() -> None:
+    from types import SimpleNamespace
+
+    from myocollab.runtime.session import check_stream_rate
+
+    check_stream_rate(SimpleNamespace(name="emg", nominal_srate_hz=1000.0), Rig())
+    check_stream_rate(SimpleNamespace(name="emg", nominal_srate_hz=0.0), Rig())  # irregular: not checked
+    with pytest.raises(RigMismatch, match="EMG stream 'emg' .*nominal rate 2000 vs this rig 1000"):
+        check_stream_rate(SimpleNamespace(name="emg", nominal_srate_hz=2000.0), Rig())

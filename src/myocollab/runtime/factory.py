@@ -120,13 +120,19 @@ def build_pipeline(cfg: RuntimeConfig, model_path: str | None = None, controller
     )
 
 
-def build_robot(cfg: RobotConfig, clock: Clock) -> Robot:
-    """The robot named by ``cfg.kind``."""
+def build_robot(cfg: RobotConfig, clock: Clock, rig: Any = None) -> Robot:
+    """The robot named by ``cfg.kind``; the simulated one steps the ``rig``'s cycle per command.
+
+    ``rig`` (a :class:`myocollab.rig.Rig`, default the built-in one) sets the MuJoCo robot's
+    physics step, control cycle and limits, so each command advances one cycle of the loop.
+    """
     if cfg.kind == "mujoco":
+        from myocollab.rig import Rig
         from myocollab.runtime.robot import SteppedSimRobot
+        from myocollab.sim.assembly.config import AssemblyConfig
         from myocollab.sim.assembly.robot import MujocoRobot
 
-        return SteppedSimRobot(MujocoRobot())
+        return SteppedSimRobot(MujocoRobot(config=AssemblyConfig.from_rig(rig if rig is not None else Rig())))
     from myocollab.runtime.robot import KinematicRobot
 
     return KinematicRobot(clock)

@@ -105,6 +105,7 @@ def open_live_session(
                 sources[key] = src
                 closers.append(src.close)
                 log.info("opened LSL stream '%s' (%s, %d ch, offset %.3f ms)", src.name, key, src.n_channels, src.offset_s * 1e3)
+            check_stream_rate(sources["emg"], rig)
         except BaseException:
             for fn in closers:
                 fn()
@@ -113,7 +114,7 @@ def open_live_session(
             sinks["force"] = LSLSink(lc.force_outlet, "Force", FORCE_NAMES, "N", 1.0 / cfg.cycle_s)
         if lc.velocity_outlet:
             sinks["velocity"] = LSLSink(lc.velocity_outlet, "Velocity", ("vx", "vy", "vz"), "m/s", 1.0 / cfg.cycle_s)
-    robot = build_robot(cfg.robot, clock)
+    robot = build_robot(cfg.robot, clock, rig)
     recorder = None
     if record_path is not None:
         recorder = SessionRecorder(
@@ -166,6 +167,17 @@ def check_pipeline_rig(pipeline: Pipeline, rig: Rig) -> None:
         from myocollab.control.actor_critic import CONTROLLER_RIG_FIELDS
 
         rig.check(agent_rig, what="the controller checkpoint", parts=CONTROLLER_RIG_FIELDS)
+
+
+def check_stream_rate(source: Any, rig: Rig) -> None:
+    """Refuse an EMG stream whose nominal rate (LSL ``nominal_srate``; 0 = irregular, not checked)
+    is not the rig's EMG rate (both named): the force model's filters assume that rate."""
+    nominal = float(getattr(source, "nominal_srate_hz", 0.0) or 0.0)
+    if nominal > 0 and nominal != rig.timing.emg_fs_hz:
+        raise RigMismatch(
+            f"EMG stream '{getattr(source, 'name', '?')}' is not on this rig (timing.emg_fs_hz: the stream's nominal "
+            f"rate {nominal:g} vs this rig {rig.timing.emg_fs_hz:g}); refusing to run"
+        )
 
 
 def session_rig(log: SessionLog) -> Rig:
