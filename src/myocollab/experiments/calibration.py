@@ -127,6 +127,7 @@ def calibrate_participant(
     from myocollab.data.coverage import posture_coverage
     from myocollab.data.io import write_recording
     from myocollab.force import make_estimator
+    from myocollab.force.base import spec_rig
     from myocollab.sim.participant import Participant
 
     out = Path(out_dir)
@@ -146,6 +147,6 @@ def calibrate_participant(
     t1 = time.perf_counter()
     est.fit([rec])
     train_s = time.perf_counter() - t1
-    path = est.save(out / "model")
+    path = est.save(out / "model", rig=spec_rig(est, rec.rig))  # the calibration session's participant
     info = {k: v for k, v in est.fit_info_.items() if k != "history"}
     return Calibration(participant_seed, arm, path, protocol, float(seconds), rep.to_dict(), msg, sim_s, train_s, info)

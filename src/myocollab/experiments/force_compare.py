@@ -27,6 +27,7 @@ from myocollab.atomic import atomic_path, write_json_atomic, write_text_atomic
 from myocollab.config import FeatureConfig
 from myocollab.data.recording import Recording
 from myocollab.force import MODEL_NAMES, make_estimator
+from myocollab.force.base import spec_rig
 from myocollab.force.metrics import axis_labels, axis_metrics
 
 #: Models of the ablation table (Table 2) and the baseline table (Table 3), paper order.
@@ -190,7 +191,7 @@ def run_force_compare(
             if seed == run_seeds[0]:
                 preds[name] = {"t": pred.t, "pred": pred.force, "true": truth, "labels": labels}
                 fitted[name] = est
-                est.save(out / "models" / name)
+                est.save(out / "models" / name, rig=spec_rig(est, train.rig))  # the calibration session's rig
                 with atomic_path(out / f"predictions_{name}.npz") as tmp_npz:
                     np.savez(tmp_npz, t=pred.t, force_pred=pred.force, force_true=truth)
         results[name] = {
