@@ -127,7 +127,8 @@ def test_data_atomic_reexport_is_the_same_object() -> None:
     assert _atomic.write_json_atomic is write_json_atomic
 
 
-def test_stages_write_json_atomic_is_the_shared_one() -> None:
-    from myocollab.experiments import stages
+def test_sweep_write_json_atomic_is_the_shared_one() -> None:
+    # the demo's old stage runner (experiments/stages.py) became the sweep engine's cells, runner and cache
+    from myocollab.sweep import cache, runner
 
-    assert stages.write_json_atomic is write_json_atomic
+    assert runner.write_json_atomic is write_json_atomic and cache.write_json_atomic is write_json_atomic
