@@ -3,7 +3,10 @@
 Run: ``.venv/bin/python benchmarks/demo_results.py RUN_DIR [RUN_DIR ...] [--out docs/results/demo_full.md]``,
 e.g. the 2-worker and the 1-worker run of ``myocollab demo --out RUN_DIR --workers N``. The first run's
 tables are printed; every run's wall time, worker count and load (``os.getloadavg`` before the cells,
-after them) go into the timing table, and the ``summary.json`` files are compared byte for byte.
+after them) go into the timing table, and the ``summary.json`` files are compared byte for byte. A run
+directory's ``run_cells.json``, when present, is read instead of its ``run.json``: a copy of the
+``run.json`` of the invocation that ran the cells, kept before a later all-cached re-run (which
+only rebuilds the report) overwrote it.
 Nothing here runs the demo: the numbers are the runs' own.
 """
 
@@ -30,19 +33,26 @@ def _table_md(t: dict[str, Any]) -> list[str]:
     return [*lines, ""]
 
 
+def _run(r: Path) -> dict[str, Any]:
+    f = r / "run_cells.json" if (r / "run_cells.json").is_file() else r / "run.json"
+    return dict(json.loads(f.read_text()))
+
+
 def render(runs: list[Path], header: str) -> str:
     first = json.loads((runs[0] / "summary.json").read_text())
     lines = ["# `myocollab demo`: a full run", "", header, ""]
-    lines += ["| run | executor, workers | cells run / cached | sum of cell times (s) | wall (s) | load before → after "
-              "(1/5/15 min) |", "|---|---|---|---:|---:|---|"]
+    lines += ["| run | executor, workers | cells run / cached | sum of cell wall times (s) | sum of cell CPU times (s) "
+              "| wall (s) | load before → after (1/5/15 min) |", "|---|---|---|---:|---:|---:|---|"]
     blobs = []
     for r in runs:
-        run = json.loads((r / "run.json").read_text())
+        run = _run(r)
         blobs.append((r / "summary.json").read_bytes())
         counts = run.get("counts", {})
         cell_sum = sum(float(v) for v in run.get("cell_seconds_by_kind", {}).values())
+        cpu = run.get("cell_cpu_seconds_by_kind") or {}
+        cpu_txt = f"{sum(float(v) for v in cpu.values()):.0f}" if cpu else "not recorded"
         lines.append(f"| `{r}` | {run.get('executor')}, {run.get('workers')} | {counts.get('done', 0)} / "
-                     f"{counts.get('cached', 0)} | {cell_sum:.0f} | **{float(run['wall_seconds']):.0f}** "
+                     f"{counts.get('cached', 0)} | {cell_sum:.0f} | {cpu_txt} | **{float(run['wall_seconds']):.0f}** "
                      f"({float(run['wall_seconds']) / 60:.1f} min) | {run.get('load_before')} → "
                      f"{run.get('load_after')} |")
     lines.append("")
@@ -50,7 +60,7 @@ def render(runs: list[Path], header: str) -> str:
         same = all(b == blobs[0] for b in blobs[1:])
         lines += [f"`summary.json` (headline, configuration, every table) byte-identical across these runs: "
                   f"**{'yes' if same else 'NO'}**.", ""]
-    run0 = json.loads((runs[0] / "run.json").read_text())
+    run0 = _run(runs[0])
     lines += ["Cell time by kind in the first run (s, sum over its cells): " + ", ".join(
         f"{k} {v:.0f}" for k, v in sorted(run0.get("cell_seconds_by_kind", {}).items())) + ".", ""]
     slow = sorted(((cid, c["seconds"]) for cid, c in run0["cells"].items() if c.get("seconds")),

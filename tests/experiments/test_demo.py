@@ -120,6 +120,7 @@ def test_quick_demo_report_and_bit_identical_summary_with_one_and_two_workers(tm
     ("args", "match"),
     [(["--force-path", "psychic"], "--force-path"), (["--controllers", "ADC,PID"], "PID"),
      (["--executor", "slurm"], "slurm"), (["--workers", "0"], "--workers"), (["--trials", "0"], "trials"),
+     (["--calibration-s", "0"], "train_s"),
      (["--ray-address", "auto"], "--ray-address needs --executor ray")],
 )
 def test_cli_refuses_bad_options_before_any_cell(tmp_path: Path, args: list[str], match: str) -> None:

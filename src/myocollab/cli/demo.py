@@ -18,6 +18,9 @@ def demo(
     arm: str = typer.Option("light", "--arm", help="Participant arm backend: light or myoarm."),
     trials: int | None = typer.Option(None, "--trials", help="Assembly trials per controller and force path "
                                       "(default 30; quick 4)."),
+    calibration_s: float | None = typer.Option(
+        None, "--calibration-s", help="Workstation calibration session per participant, s (default 300; quick 60; "
+                                      "issue 12's calibration protocol uses 600, slower)."),
     force_path: str = typer.Option(
         "both", "--force-path",
         help="Force paths of the controller tables: 'both' (estimated first, then true), 'estimated' (each "
@@ -63,6 +66,8 @@ def demo(
         changes: dict[str, object] = {"force_paths": paths}
         if trials is not None:
             changes["trials"] = trials
+        if calibration_s is not None:
+            changes["train_s"] = calibration_s
         if controllers is not None:
             rows = ALL_ROWS if controllers.strip() == "all" else tuple(
                 c.strip() for c in controllers.split(",") if c.strip())

@@ -356,10 +356,13 @@ def _skill_section(cells: _Cells, run_dir: Path) -> dict[str, Any]:
     fig = run_dir / "figures" / "figure6_demo.png"
     fig.parent.mkdir(parents=True, exist_ok=True)
     plot_demo_phases(demos[0], fig, axis=1)
+    def g(vals: Sequence[float]) -> list[str]:
+        return [f"{float(v):.4g}" for v in vals]
+
     rows = [
-        ["F_imt (N), Eq. 11", *crit["f_imt_n"], crit["f_imt_overall_n"]],
-        ["V_imt (m/s change per cycle), Eq. 14", *crit["v_imt_m_s"], crit["v_imt_overall_m_s"]],
-        ["P_imt (N change per cycle), Eq. 14", *crit["p_imt_n"], crit["p_imt_overall_n"]],
+        ["F_imt (N), Eq. 11", *g([*crit["f_imt_n"], crit["f_imt_overall_n"]])],
+        ["V_imt (m/s change per cycle), Eq. 14", *g([*crit["v_imt_m_s"], crit["v_imt_overall_m_s"]])],
+        ["P_imt (N change per cycle), Eq. 14", *g([*crit["p_imt_n"], crit["p_imt_overall_n"]])],
     ]
     return {"title": "Demonstrations and skill criteria",
             "text": "Simulated leader-follower demonstrations (the follower blindfolded: it moves only in response "
@@ -571,16 +574,22 @@ def run_demo(
     run = run_cells(cells, cache, engine, on_update=on_update)
     cells_s = time.perf_counter() - t0
     by_kind: dict[str, float] = {}
+    cpu_by_kind: dict[str, float] = {}
     for st in run.state.cells.values():
         if st.status == "done" and st.seconds is not None:
             kind = st.cell.kind if st.cell.kind != "controller" else f"controller ({st.cell.config['force_path']})"
             by_kind[kind] = by_kind.get(kind, 0.0) + float(st.seconds)
+            cpu = cache.entry(st.cell.key).get("timing", {}).get("cpu_seconds")
+            if cpu is not None:
+                cpu_by_kind[kind] = cpu_by_kind.get(kind, 0.0) + float(cpu)
     run_doc: dict[str, Any] = {
         **run.described, "command": command, "cells_wall_seconds": cells_s, "load_before": load_before,
         "load_after_cells": _load(), "cpu_count": os.cpu_count(),
         "counts": {s: run.state.count(s) for s in STATES if run.state.count(s)}, "retries": run.retries,
-        "cell_seconds_by_kind": by_kind,
-        "cells": {cid: {"status": st.status, "seconds": st.seconds, "error": st.error, "key": st.cell.key}
+        "cell_seconds_by_kind": by_kind, "cell_cpu_seconds_by_kind": cpu_by_kind,
+        "cells": {cid: {"status": st.status, "seconds": st.seconds, "error": st.error, "key": st.cell.key,
+                        "cpu_seconds": cache.entry(st.cell.key).get("timing", {}).get("cpu_seconds")
+                        if st.status == "done" else None}
                   for cid, st in run.state.cells.items()},
     }
     if run.failed:

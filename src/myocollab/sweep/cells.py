@@ -420,7 +420,7 @@ def execute_cell(cell: Cell, upstream: Mapping[str, CellOutput | str]) -> CellOu
         raise ValueError(f"unknown cell kind {cell.kind!r}")
     from threadpoolctl import threadpool_limits
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     # BLAS/OpenMP pools at one thread too: a pool sized at import (2 threads in a forked worker, 1 in
     # a Ray worker) would change the summation order of e.g. FOS's least squares in the last bits.
     with threadpool_limits(limits=1), tempfile.TemporaryDirectory(prefix="myocollab-cell-") as tmp:
@@ -428,6 +428,8 @@ def execute_cell(cell: Cell, upstream: Mapping[str, CellOutput | str]) -> CellOu
         (scratch / "out").mkdir()
         result, timing = _KINDS[cell.kind](cell, scratch, upstream)
         files = _read_dir(scratch / "out")
-    timing = _json_ready({**timing, "cell_seconds": time.perf_counter() - t0, "pid": os.getpid(),
+    # cpu_seconds: this process's CPU time in the cell, which a shared machine's load does not inflate
+    timing = _json_ready({**timing, "cell_seconds": time.perf_counter() - t0,
+                          "cpu_seconds": time.process_time() - c0, "pid": os.getpid(),
                           "host": os.uname().nodename})
     return CellOutput(_json_ready(result), timing, files)
