@@ -79,7 +79,7 @@ def _numpy_lstm_cell(w, b, x, h, c, h_out, c_out) -> None:  # type: ignore[no-un
 
 
 def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classify: bool = True,  # type: ignore[no-untyped-def]
-             reference: bool = False) -> dict[str, object]:
+             reference: bool = False, realtime_gc: bool = True) -> dict[str, object]:
     from myocollab.force.streaming import StreamingForceEstimator
 
     clock = PerfClock()
@@ -114,14 +114,15 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
     for src in loop.streams.values():  # start the paced sources now
         if isinstance(src, ArraySource):
             src.t0_s = t_start
-    stats = loop.run(duration_s=seconds, on_cycle=on_cycle)
+    stats = loop.run(duration_s=seconds, on_cycle=on_cycle, realtime_gc=realtime_gc)
     if reference and model is not None and hasattr(model, "stepper"):
         model._stepper = None  # a fresh (compiled) stepper for later cases
     c = np.array(comp[1:]) * 1e3  # the first cycle carries start-up effects
     st = np.array(stage[1:]) * 1e3
     label = force_kind if classify else f"{force_kind} (no fuzzy classifier)"
     return {
-        "force": label + (" [plain-numpy stages: reference]" if reference else ""),
+        "force": label + (" [plain-numpy stages: reference]" if reference else "")
+        + ("" if realtime_gc else " [automatic GC: reference]"),
         "cycle_ms": cycle_s * 1e3,
         "cycles": stats.cycles,
         "deadline_misses": stats.deadline_misses,
@@ -142,8 +143,9 @@ def main() -> None:
     ap.add_argument("--seconds-50ms", type=float, default=30.0)
     ap.add_argument("--seconds-1ms", type=float, default=10.0)
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results" / "runtime_bench")
-    ap.add_argument("--cases", default="stream,fos,aga-tgnn,stream-noclf,aga-tgnn-reference",
-                    help="Comma-separated subset of stream, fos, aga-tgnn, stream-noclf, aga-tgnn-reference.")
+    ap.add_argument("--cases", default="stream,fos,aga-tgnn,stream-noclf,aga-tgnn-reference,aga-tgnn-autogc",
+                    help="Comma-separated subset of stream, fos, aga-tgnn, stream-noclf, aga-tgnn-reference, "
+                    "aga-tgnn-autogc (the loop with Python's automatic garbage collection, as before issue 14).")
     ap.add_argument("--cycles", default="50,1", help="Cycle lengths to run, ms (comma-separated, of 50 and 1).")
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -161,15 +163,17 @@ def main() -> None:
         fit_s[name] = time.perf_counter() - t
     cases = []
     wanted = args.cases.split(",")
-    plan = [(kind, model, True, False) for kind, model in models.items() if kind in wanted]
+    plan = [(kind, model, True, False, True) for kind, model in models.items() if kind in wanted]
     if "stream-noclf" in wanted:
-        plan.append(("stream", None, False, False))
+        plan.append(("stream", None, False, False, True))
     if "aga-tgnn-reference" in wanted:
-        plan.append(("aga-tgnn", models["aga-tgnn"], True, True))
+        plan.append(("aga-tgnn", models["aga-tgnn"], True, True, True))
+    if "aga-tgnn-autogc" in wanted:
+        plan.append(("aga-tgnn", models["aga-tgnn"], True, False, False))
     cycles = [(c, s) for c, s in ((0.05, args.seconds_50ms), (0.001, args.seconds_1ms)) if f"{c * 1e3:g}" in args.cycles.split(",")]
-    for kind, model, classify, ref in plan:
+    for kind, model, classify, ref, rt_gc in plan:
         for cycle_s, seconds in cycles:
-            res = run_case(test, kind, model, cycle_s, seconds, classify, ref)
+            res = run_case(test, kind, model, cycle_s, seconds, classify, ref, rt_gc)
             cases.append(res)
             comp = res["compute_ms"]
             assert isinstance(comp, dict)
@@ -196,7 +200,9 @@ def main() -> None:
         "In-process sources (no LSL). Target (issue 14): p99 <= 0.25 ms at both cycles with AGA-TGNN, "
         "zero deadline misses in 60 s at 1 ms. The `[plain-numpy stages: reference]` row runs the same loop "
         "in the same process with the fuzzy classifier, ADC and the model's LSTM step in plain numpy (the "
-        "implementations before the compiled kernels), for a ratio measured under the same load.",
+        "implementations before the compiled kernels), for a ratio measured under the same load; the "
+        "`[automatic GC: reference]` row runs the loop with Python's automatic garbage collection (`realtime_gc=False`, "
+        "as before issue 14) instead of collecting in the cycles' slack.",
         f"Load average at the start {load0[0]:.1f}/{load0[1]:.1f}/{load0[2]:.1f}.",
         "",
         "| force source | cycle | cycles | p50 ms | p99 ms | max ms | deadline misses | stage p50 ms: inputs / force / fuzzy / control / safety / send |",
@@ -212,6 +218,12 @@ def main() -> None:
         )
     lines.append("")
     by = {(r["force"], r["cycle_ms"]): r["compute_ms"] for r in cases}
+    misses = {(r["force"], r["cycle_ms"]): (r["deadline_misses"], r["cycles"]) for r in cases}
+    for cyc in (50.0, 1.0):
+        a, g = misses.get(("aga-tgnn", cyc)), misses.get(("aga-tgnn [automatic GC: reference]", cyc))
+        if a and g:
+            lines.append(f"AGA-TGNN at {cyc:g} ms: deadline misses {a[0]} / {a[1]} with the GC in the slack, "
+                         f"{g[0]} / {g[1]} with automatic GC.")
     for cyc in (50.0, 1.0):
         new_c, ref_c = by.get(("aga-tgnn", cyc)), by.get(("aga-tgnn [plain-numpy stages: reference]", cyc))
         if isinstance(new_c, dict) and isinstance(ref_c, dict):

@@ -1,6 +1,7 @@
 """Regenerate the issue-14 rows of the README's "Measured speed" table from the results files.
 
-Reads ``docs/results/{bench_features,bench_kernels,bench_compare,runtime_bench,runtime_bench_1ms_60s}.json``
+Reads ``docs/results/{bench_features,bench_kernels,bench_compare,runtime_bench,runtime_bench_1ms_60s,bench_env,
+bench_env_model}.json``
 and replaces, in ``README.md``, the table rows whose first cell starts with one of the row labels
 below (rows of other benchmarks are left alone). Prints the rows.
 
@@ -81,13 +82,36 @@ def rows() -> dict[str, str]:
     ok50 = "" if a50["p99"] <= 0.25 else " — **not met**"
     out["online loop compute at a 1 ms cycle"] = (
         f"| online loop compute at a 1 ms cycle (AGA-TGNN) | p99 ≤ 0.25 ms, 0 misses in 60 s | p50 {a1['p50']:.2f} / "
-        f"p99 {a1['p99']:.2f} ms{ok1}; 60 s run: p99 {x60['compute_ms']['p99']:.2f} ms, {x60['deadline_misses']} misses "
+        f"p99 {a1['p99']:.2f} ms{ok1}; 60 s run ({r60['date_utc'][:16]}Z): p99 {x60['compute_ms']['p99']:.2f} ms, "
+        f"{x60['deadline_misses']} misses "
         f"in {x60['cycles']} (load {lr:.1f} / {r60['load_avg_start'][0]:.1f}) | `runtime_bench.md` |"
     )
     out["online loop compute at a 50 ms cycle"] = (
         f"| online loop compute at a 50 ms cycle (AGA-TGNN) | p99 ≤ 0.25 ms | p50 {a50['p50']:.2f} / p99 {a50['p99']:.2f} ms"
         f"{ok50} (load {lr:.1f}) | `runtime_bench.md` |"
     )
+    e = _load("bench_env.json")
+    em = _load("bench_env_model.json")
+    ratio = e.get("env_with_reward_vs_physics_only")
+    le = (e.get("load_average_1min_start", e["load_average_1min"]), e["load_average_1min"])
+    if ratio is not None:
+        r = e["results"]
+        ok = "" if ratio >= 0.8 else " — **not met**"
+        out["assembly env with the expert reward vs a physics-only loop"] = (
+            f"| assembly env with the expert reward vs a physics-only loop (same run) | ≥ 0.8× | {ratio:.2f}×{ok} "
+            f"({r['true+expert_reward']['steps_per_s']:.0f} vs {e['physics_only_reference']['steps_per_s']:.0f} steps/s CPU; "
+            f"without the reward {r['true']['steps_per_s']:.0f}; load {le[0]:.1f}-{le[1]:.1f}) | `bench_env.md` |"
+        )
+    if "cpu_us_per_step" in em:
+        parts = em["cpu_us_per_step"]
+        ok = "" if em["steps_per_s_cpu"] >= 2000 else " — **not met** (issue 14)"
+        est_us = next(v for k, v in parts.items() if k.startswith("force estimator"))
+        syn_us = next(v for k, v in parts.items() if k.startswith("EMG/angle synthesis"))
+        out["assembly env, EMG path with a trained AGA-TGNN"] = (
+            f"| assembly env, EMG path with a trained AGA-TGNN | ≥ 500 (issue 14: ≥ 2000) | {em['steps_per_s_cpu']:.0f}{ok}; "
+            f"per step {est_us:.0f} µs estimator, {syn_us:.0f} µs EMG synthesis (load {em['load_average_start']:.1f}) | "
+            f"`bench_env_model.md` |"
+        )
     return out
 
 

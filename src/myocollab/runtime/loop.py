@@ -517,11 +517,12 @@ class OnlineLoop:
         Garbage collection (``realtime_gc``): a pass of Python's cyclic collector over the
         objects of a process that imported torch takes milliseconds (generation 1) to hundreds
         of milliseconds (generation 2), whenever an allocation count triggers it, i.e. inside
-        some cycle: at a 1 ms cycle these pauses were most of the deadline misses. With
-        ``realtime_gc`` the objects alive at the start are frozen (``gc.freeze``: never scanned
-        again), automatic collection is off during the run, and the young generations are
-        collected by :class:`SlackCollector` in a cycle's slack (after its work, only when
-        enough time remains before the next slot); the previous state is restored at the end.
+        some cycle. Passes are rare (the loop frees almost everything it allocates by reference
+        counting) but a generation-2 one misses any deadline. With ``realtime_gc`` the objects
+        alive at the start are frozen (``gc.freeze``: never scanned again), automatic collection
+        is off during the run, and the young generations are collected by
+        :class:`SlackCollector` in a cycle's slack (after its work, only when enough time remains
+        before the next slot); the previous state is restored at the end.
 
         The robot is always stopped when this method returns, whatever the reason (end of
         run, operator, exception).
@@ -535,19 +536,24 @@ class OnlineLoop:
             limit = min(limit, max(1, int(round(duration_s / self.cycle_s))))
         stats = self.stats
         clock = self.clock
-        if discard_backlog:
-            for key, src in self.streams.items():
-                drop = getattr(src, "discard_backlog", None)
-                if drop is not None:
-                    try:
-                        n = int(drop())
-                    except StreamLostError:
-                        n = 0  # the first cycle sees it again and latches the fault
-                    if n:
-                        log.info("%s: discarded %d sample(s) buffered before the start", key, n)
         collector = SlackCollector(clock) if realtime_gc else None
         if collector is not None:
-            collector.start()
+            collector.start()  # the one full collection (~0.1-0.5 s) before the backlog is dropped
+        try:
+            if discard_backlog:
+                for key, src in self.streams.items():
+                    drop = getattr(src, "discard_backlog", None)
+                    if drop is not None:
+                        try:
+                            n = int(drop())
+                        except StreamLostError:
+                            n = 0  # the first cycle sees it again and latches the fault
+                        if n:
+                            log.info("%s: discarded %d sample(s) buffered before the start", key, n)
+        except BaseException:
+            if collector is not None:
+                collector.stop()
+            raise
         t0 = clock.now()
         slot = 0
         t_next = t0
