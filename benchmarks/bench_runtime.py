@@ -19,6 +19,7 @@ Writes ``docs/results/runtime_bench.json`` and ``docs/results/runtime_bench.md``
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import platform
@@ -110,11 +111,15 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         stage.append(np.diff(result.record.t_stage_s))
 
     clock.sleep_until(t0 + 0.05)  # after the kernels' warm-up in the loop's constructor
+    if realtime_gc:  # run() collects and freezes once more: ~0.1 ms after this, not ~0.1-0.5 s
+        gc.collect()
+        gc.freeze()
     t_start = clock.now()
     for src in loop.streams.values():  # start the paced sources now
         if isinstance(src, ArraySource):
             src.t0_s = t_start
     stats = loop.run(duration_s=seconds, on_cycle=on_cycle, realtime_gc=realtime_gc)
+    gc.unfreeze()
     if reference and model is not None and hasattr(model, "stepper"):
         model._stepper = None  # a fresh (compiled) stepper for later cases
     c = np.array(comp[1:]) * 1e3  # the first cycle carries start-up effects
