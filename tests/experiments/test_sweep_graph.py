@@ -87,3 +87,14 @@ def test_ready_cells_run_highest_priority_first_and_upstream_first(tmp_path: Pat
     ex2 = _Recorder(workers=1)
     again = run_cells(g.cells, CellCache(tmp_path / "cache"), ex2, poll_s=0.01)
     assert ex2.order == [] and again.state.count("cached") == 4
+
+
+def test_wall_times_leave_the_result_for_the_timing() -> None:
+    from myocollab.sweep.cells import _split_timing
+
+    timing: dict[str, Any] = {}
+    info = {"curves": {"reward": [1.0, 2.0], "wall_s": {"task": 3.5}}, "train_seconds": 2.0, "epochs": 4,
+            "trials": [{"time_s": 21.0, "eval_seconds": 1.0}]}
+    out = _split_timing(info, timing)
+    assert out == {"curves": {"reward": [1.0, 2.0]}, "epochs": 4, "trials": [{"time_s": 21.0}]}
+    assert timing == {"curves.wall_s": {"task": 3.5}, "train_seconds": 2.0, "trials[0].eval_seconds": 1.0}

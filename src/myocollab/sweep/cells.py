@@ -54,7 +54,7 @@ from myocollab.sweep.config import CALIBRATION_SESSION, TEST_SESSION, Participan
 __all__ = ["CELL_VERSION", "FAULTS_ENV", "Cell", "CellGraph", "CellOutput", "execute_cell", "expand_cells"]
 
 #: Bump when a cell's computation or output layout changes: every cached cell is then redone.
-CELL_VERSION = 2
+CELL_VERSION = 3
 #: Test hook: a folder where a file ``<cell id with / as __>.exit`` makes that cell's worker die
 #: (``os._exit``) and ``.raise`` makes it raise, once each (the file is consumed). Used by the tests
 #: to simulate a lost worker and a failing cell; unset in normal use.
@@ -230,12 +230,13 @@ def _json_ready(obj: Any) -> Any:
 
 
 def _split_timing(obj: Any, timing: dict[str, Any], path: str = "") -> Any:
-    """``obj`` without keys ending in ``seconds`` (wall times); those go to ``timing`` by dotted path."""
+    """``obj`` without wall times (keys ending in ``seconds`` or starting with ``wall``, e.g. the
+    training curves' ``wall_s``); those go to ``timing`` by dotted path."""
     if isinstance(obj, dict):
         out = {}
         for k, v in obj.items():
             where = f"{path}.{k}" if path else str(k)
-            if str(k).endswith("seconds"):
+            if str(k).endswith("seconds") or str(k).startswith("wall"):
                 timing[where] = v
             else:
                 out[k] = _split_timing(v, timing, where)
