@@ -80,10 +80,10 @@ def _numpy_lstm_cell(w, b, x, h, c, h_out, c_out) -> None:  # type: ignore[no-un
 
 
 def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classify: bool = True,  # type: ignore[no-untyped-def]
-             reference: bool = False, realtime_gc: bool = True) -> dict[str, object]:
+             reference: bool = False, realtime_gc: bool = True, spin_whole: bool = True) -> dict[str, object]:
     from myocollab.force.streaming import StreamingForceEstimator
 
-    clock = PerfClock()
+    clock = PerfClock.for_cycle(cycle_s) if spin_whole else PerfClock()
     t0 = clock.now() + 0.01
     ctrl, classifier = build_controller(ControllerConfig(), cycle_s, 0.02)
     if reference:  # the same loop with the fuzzy classifier, ADC and the model step in plain numpy
@@ -127,7 +127,8 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
     label = force_kind if classify else f"{force_kind} (no fuzzy classifier)"
     return {
         "force": label + (" [plain-numpy stages: reference]" if reference else "")
-        + ("" if realtime_gc else " [automatic GC: reference]"),
+        + ("" if realtime_gc else " [automatic GC: reference]")
+        + ("" if spin_whole or cycle_s > PerfClock.SPIN_WHOLE_CYCLE_S else " [sleeping clock: reference]"),
         "cycle_ms": cycle_s * 1e3,
         "cycles": stats.cycles,
         "deadline_misses": stats.deadline_misses,
@@ -148,9 +149,11 @@ def main() -> None:
     ap.add_argument("--seconds-50ms", type=float, default=30.0)
     ap.add_argument("--seconds-1ms", type=float, default=10.0)
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results" / "runtime_bench")
-    ap.add_argument("--cases", default="stream,fos,aga-tgnn,stream-noclf,aga-tgnn-reference,aga-tgnn-autogc",
+    ap.add_argument("--cases", default="stream,fos,aga-tgnn,stream-noclf,aga-tgnn-reference,aga-tgnn-autogc,aga-tgnn-sleep",
                     help="Comma-separated subset of stream, fos, aga-tgnn, stream-noclf, aga-tgnn-reference, "
-                    "aga-tgnn-autogc (the loop with Python's automatic garbage collection, as before issue 14).")
+                    "aga-tgnn-autogc (the loop with Python's automatic garbage collection, as before issue 14), "
+                    "aga-tgnn-sleep (1 ms cycles on the sleeping clock, PerfClock() with a 0.2 ms final spin, as "
+                    "before issue 14; at 50 ms the same as aga-tgnn).")
     ap.add_argument("--cycles", default="50,1", help="Cycle lengths to run, ms (comma-separated, of 50 and 1).")
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -168,17 +171,21 @@ def main() -> None:
         fit_s[name] = time.perf_counter() - t
     cases = []
     wanted = args.cases.split(",")
-    plan = [(kind, model, True, False, True) for kind, model in models.items() if kind in wanted]
+    plan = [(kind, model, True, False, True, True) for kind, model in models.items() if kind in wanted]
     if "stream-noclf" in wanted:
-        plan.append(("stream", None, False, False, True))
+        plan.append(("stream", None, False, False, True, True))
     if "aga-tgnn-reference" in wanted:
-        plan.append(("aga-tgnn", models["aga-tgnn"], True, True, True))
+        plan.append(("aga-tgnn", models["aga-tgnn"], True, True, True, True))
     if "aga-tgnn-autogc" in wanted:
-        plan.append(("aga-tgnn", models["aga-tgnn"], True, False, False))
+        plan.append(("aga-tgnn", models["aga-tgnn"], True, False, False, True))
+    if "aga-tgnn-sleep" in wanted:
+        plan.append(("aga-tgnn", models["aga-tgnn"], True, False, True, False))
     cycles = [(c, s) for c, s in ((0.05, args.seconds_50ms), (0.001, args.seconds_1ms)) if f"{c * 1e3:g}" in args.cycles.split(",")]
-    for kind, model, classify, ref, rt_gc in plan:
+    for kind, model, classify, ref, rt_gc, spin in plan:
         for cycle_s, seconds in cycles:
-            res = run_case(test, kind, model, cycle_s, seconds, classify, ref, rt_gc)
+            if not spin and cycle_s > PerfClock.SPIN_WHOLE_CYCLE_S:
+                continue  # the same clock as the aga-tgnn row
+            res = run_case(test, kind, model, cycle_s, seconds, classify, ref, rt_gc, spin)
             cases.append(res)
             comp = res["compute_ms"]
             assert isinstance(comp, dict)
@@ -207,7 +214,9 @@ def main() -> None:
         "in the same process with the fuzzy classifier, ADC and the model's LSTM step in plain numpy (the "
         "implementations before the compiled kernels), for a ratio measured under the same load; the "
         "`[automatic GC: reference]` row runs the loop with Python's automatic garbage collection (`realtime_gc=False`, "
-        "as before issue 14) instead of collecting in the cycles' slack.",
+        "as before issue 14) instead of collecting in the cycles' slack; the `[sleeping clock: reference]` row "
+        "runs 1 ms cycles on `PerfClock()` (sleep, then spin the last 0.2 ms, as before issue 14) instead of "
+        "`PerfClock.for_cycle`, which spins through the whole slack of cycles <= 2 ms.",
         f"Load average at the start {load0[0]:.1f}/{load0[1]:.1f}/{load0[2]:.1f}.",
         "",
         "| force source | cycle | cycles | p50 ms | p99 ms | max ms | deadline misses | stage p50 ms: inputs / force / fuzzy / control / safety / send |",
@@ -224,6 +233,10 @@ def main() -> None:
     lines.append("")
     by = {(r["force"], r["cycle_ms"]): r["compute_ms"] for r in cases}
     misses = {(r["force"], r["cycle_ms"]): (r["deadline_misses"], r["cycles"]) for r in cases}
+    a, g = misses.get(("aga-tgnn", 1.0)), misses.get(("aga-tgnn [sleeping clock: reference]", 1.0))
+    if a and g:
+        lines.append(f"AGA-TGNN at 1 ms: deadline misses {a[0]} / {a[1]} spinning through the slack, "
+                     f"{g[0]} / {g[1]} on the sleeping clock.")
     for cyc in (50.0, 1.0):
         a, g = misses.get(("aga-tgnn", cyc)), misses.get(("aga-tgnn [automatic GC: reference]", cyc))
         if a and g:

@@ -165,3 +165,17 @@ def test_histogram_bin_equals_searchsorted() -> None:
                            [0.0, -0.0, 11.0, np.inf, np.nan]])
     for v in vals.tolist():
         assert h._bin(v) == int(np.searchsorted(e, v, side="left")), v
+
+
+def test_perf_clock_for_cycle_spins_short_cycles_and_sleeps_long_ones() -> None:
+    import time
+
+    from myocollab.runtime.clock import PerfClock
+
+    assert PerfClock.for_cycle(0.001).spin_s == 0.001  # never sleeps within a 1 ms slot
+    assert PerfClock.for_cycle(0.002).spin_s == 0.002
+    assert PerfClock.for_cycle(0.05).spin_s == 2e-4  # sleeps, then spins the last 0.2 ms
+    c = PerfClock.for_cycle(0.001)
+    t = c.now() + 5e-4
+    c.sleep_until(t)
+    assert time.perf_counter() >= t

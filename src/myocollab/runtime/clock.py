@@ -35,6 +35,18 @@ class PerfClock:
     def __init__(self, spin_s: float = 2e-4) -> None:
         self.spin_s = float(spin_s)
 
+    #: Cycles up to this length spin through their whole slack (:meth:`for_cycle`), s.
+    SPIN_WHOLE_CYCLE_S = 2e-3
+
+    @classmethod
+    def for_cycle(cls, cycle_s: float) -> PerfClock:
+        """The clock for a loop of period ``cycle_s``: cycles of at most :attr:`SPIN_WHOLE_CYCLE_S`
+        never sleep (the whole slack is spent polling, one core busy: a sleeping process gives
+        its core away and comes back milliseconds late, or to cold caches, whenever other jobs
+        run; at 1 ms and load ~2 this turned 49-73 deadline misses in 3000 cycles into 5-6,
+        ``docs/runtime.md``); longer cycles sleep and spin the last 0.2 ms."""
+        return cls(spin_s=float(cycle_s) if cycle_s <= cls.SPIN_WHOLE_CYCLE_S else 2e-4)
+
     def now(self) -> float:
         return time.perf_counter()
 
