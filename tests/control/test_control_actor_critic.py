@@ -122,6 +122,29 @@ def test_controller_is_deterministic_clamped_and_refuses_nan() -> None:
     assert agent.nonfinite_actions_ == 3
 
 
+def test_controller_numpy_mean_equals_torch_policy_and_follows_updates() -> None:
+    agent = ImitationActorCritic(SMALL, seed=2)
+    ctl = ImitationACController(agent)
+    rng = np.random.default_rng(4)
+    with torch.no_grad():
+        for p in agent.actor.parameters():
+            p.add_(torch.randn(p.shape, dtype=p.dtype, generator=torch.Generator().manual_seed(p.numel())))
+    for _ in range(200):  # inside and beyond the state clip
+        f, df = rng.normal(0, 30, 3), rng.normal(0, 200, 3)
+        ref = agent.policy(agent.normalise(f, df))[0]
+        np.testing.assert_allclose(ctl.mean_np(f, df), ref, rtol=0, atol=1e-12)
+    f, df = np.array([1.0, -2.0, 3.0]), np.array([0.5, 0.0, -4.0])
+    ctl.act(f, df)
+    with torch.no_grad():  # an in-place update (as the optimiser does) is seen
+        agent.actor.body[2].weight.mul_(-1.5)
+    np.testing.assert_allclose(ctl.mean_np(f, df), agent.policy(agent.normalise(f, df))[0], rtol=0, atol=1e-12)
+    agent.actor = type(agent.actor)(SMALL.hidden_units, SMALL.init_sigma, SMALL.sigma_min, SMALL.sigma_max).double()  # a new actor
+    np.testing.assert_allclose(ctl.mean_np(f, df), agent.policy(agent.normalise(f, df))[0], rtol=0, atol=1e-12)
+    with torch.no_grad():
+        agent.actor.body[0].bias.fill_(float("nan"))
+    assert np.all(np.isnan(ctl.mean_np(f, df)))
+
+
 def test_same_seed_same_agent_other_seed_other_agent() -> None:
     s = np.random.default_rng(0).normal(size=(6, 2))
     a, b, c = (ImitationActorCritic(SMALL, seed=k) for k in (5, 5, 6))

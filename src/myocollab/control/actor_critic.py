@@ -70,6 +70,7 @@ from myocollab.atomic import atomic_path, write_text_atomic
 from myocollab.config import CONTROL_CYCLE_S, PHYSICS_STEP_S, V_MAX_M_S, SafetyLimits
 from myocollab.control.fuzzy import FuzzySubMotionClassifier, SubMotion
 from myocollab.control.replay import Batch, PartitionedReplay, ReplayBuffer
+from myocollab.jit import kernel
 from myocollab.rig import Rig, RigMismatch, Timing, stored_rig
 from myocollab.safety import sanitize_velocity
 from myocollab.skill.reward import PAPER_READING, RewardReading
@@ -819,6 +820,46 @@ def check_world(
         raise ValueError(f"{source} was trained for another world ({'; '.join(bad)}); refusing to use it")
 
 
+@kernel
+def _actor_mean(
+    f: np.ndarray, df: np.ndarray, force_max: float, dforce_max: float, clip: float,
+    w1: np.ndarray, b1: np.ndarray, w2: np.ndarray, b2: np.ndarray, wm: np.ndarray, bm: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """``out[i] = mu(clip([f_i / force_max, df_i / dforce_max]))`` per axis (Eq. 19's mean).
+
+    ``w1`` (H, 2), ``b1`` (H,), ``w2`` (H, H), ``b2`` (H,), ``wm`` (1, H), ``bm`` (1,): the
+    :class:`Actor`'s ``body`` and ``mu`` parameters. NaN states propagate (as ``np.clip``).
+    """
+    hid = w1.shape[0]
+    h1 = np.empty(hid)
+    for i in range(f.shape[0]):
+        s0 = f[i] / force_max
+        s1 = df[i] / dforce_max
+        if s0 > clip:
+            s0 = clip
+        elif s0 < -clip:
+            s0 = -clip
+        if s1 > clip:
+            s1 = clip
+        elif s1 < -clip:
+            s1 = -clip
+        for j in range(hid):
+            a = s0 * w1[j, 0] + s1 * w1[j, 1] + b1[j]
+            h1[j] = a if (a > 0.0 or a != a) else 0.0  # ReLU; NaN propagates as in torch
+        acc = 0.0
+        for j in range(hid):
+            a = 0.0
+            for m in range(hid):
+                a += h1[m] * w2[j, m]
+            a += b2[j]
+            if a != a:
+                acc += a
+            elif a > 0.0:
+                acc += a * wm[0, j]
+        out[i] = acc + bm[0]
+
+
 class ImitationACController:
     """The trained actor as a :class:`myocollab.interfaces.Controller` (deterministic ``mu``).
 
@@ -834,14 +875,50 @@ class ImitationACController:
         self.agent = agent
         self.name = name
         self.nonfinite_commands_ = 0
+        self._weights: tuple[np.ndarray, ...] = ()
+        self._weights_actor: Actor | None = None
+        self._kernel: Any = None
 
     def reset(self) -> None:
         """Stateless between cycles; nothing to reset."""
 
+    def _mean_weights(self) -> tuple[np.ndarray, ...]:
+        """Numpy views (no copy) of the actor's body and mean-head parameters.
+
+        The views share memory with the torch parameters, so optimiser steps and
+        ``load_state_dict`` (both in place) are seen; another actor object re-fetches them.
+        """
+        actor = self.agent.actor
+        if actor is not self._weights_actor:
+            names = ("body.0.weight", "body.0.bias", "body.2.weight", "body.2.bias", "mu.weight", "mu.bias")
+            params = [actor.get_parameter(n) for n in names]
+            self._weights = tuple(p.detach().numpy() for p in params)
+            self._weights_actor = actor
+        return self._weights
+
+    def mean_np(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        """The actor's mean ``mu`` (pre-squash) of the normalised states of ``force_n``, ``dforce_n`` (3,).
+
+        :meth:`ImitationActorCritic.normalise` then :meth:`Actor.forward`'s mean (two ReLU
+        layers, linear head) in one compiled kernel, without torch-eager call overhead
+        (~0.4 ms per call at batch 3); equal to ``policy(normalise(...))[0]`` to
+        floating-point rounding (tested to 1e-12). Shape (3,).
+        """
+        cfg = self.agent.config
+        w1, b1, w2, b2, wm, bm = self._mean_weights()
+        f = np.asarray(force_n, dtype=np.float64).reshape(-1)
+        df = np.asarray(dforce_n, dtype=np.float64).reshape(-1)
+        if self._kernel is None:
+            self._kernel = _actor_mean.compiled()
+        out = np.empty(f.shape[0])
+        self._kernel(f, df, float(cfg.force_max_n), float(cfg.dforce_max_n), float(cfg.state_clip),
+                     w1, b1, w2, b2, wm, bm, out)
+        return out
+
     def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
         """``v = squash(mu(S_d)) * v_max`` per axis, through ``sanitize_velocity``; shape (3,), m/s."""
         cfg = self.agent.config
-        mu, _ = self.agent.policy(self.agent.normalise(force_n, dforce_n))
+        mu = self.mean_np(force_n, dforce_n)
         out = sanitize_velocity(squash_np(mu, cfg.squash) * cfg.v_max_m_s, cfg.v_max_m_s)
         if out.nonfinite:
             self.nonfinite_commands_ += 1
