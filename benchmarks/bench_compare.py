@@ -2,14 +2,15 @@
 
 1. ``run_assembly_compare`` with GPRIL, ADC, proposed and ablation at the ``quick`` budget
    (training included, as ``myocollab assembly compare`` runs it): evaluation seconds per
-   controller and in total (issue 14 target: <= 30 s on 2 cores);
+   controller and in total (issue 14 target: <= 30 s on 2 cores), the trials evaluated by
+   ``--workers`` processes (default 2; the results are the serial ones);
 2. GPRIL once more on the same 30 trials with its per-cycle prediction through scikit-learn's
    ``GaussianProcessRegressor.predict`` (``predict_sklearn``, the reference the kernel-weight
    product replaced): its evaluation seconds in the same run, and the largest difference of
    every per-trial metric between the two (the comparison's results must not change beyond
    floating-point noise).
 
-Run: ``nice -n 5 .venv/bin/python benchmarks/bench_compare.py [--trials 30]``.
+Run: ``nice -n 5 .venv/bin/python benchmarks/bench_compare.py [--trials 30] [--workers 2]``.
 Writes ``docs/results/bench_compare.{json,md}``; the comparison's own tables go to
 ``runs/bench_compare/``.
 """
@@ -62,6 +63,7 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=30)
     ap.add_argument("--budget", default="quick")
     ap.add_argument("--out", type=Path, default=REPO / "runs" / "bench_compare")
+    ap.add_argument("--workers", type=int, default=2, help="processes per controller's evaluation (1 = serial)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     from myocollab.experiments.assembly_compare import (
@@ -75,7 +77,8 @@ def main() -> None:
     load0 = os.getloadavg()
     t0 = time.perf_counter()
     include = ["GPRIL", "ADC", "proposed", "ablation"]
-    out = run_assembly_compare(args.out, trials=args.trials, budget=args.budget, include=include)
+    out = run_assembly_compare(args.out, trials=args.trials, budget=args.budget, include=include,
+                               eval_workers=args.workers)
     wall = time.perf_counter() - t0
     p1 = out["participants"]["1"]
     load1 = os.getloadavg()
@@ -84,7 +87,7 @@ def main() -> None:
     ctrls, _ = build_controllers(setup, BUDGETS[args.budget], 0, None, ["GPRIL"])
     ref = SklearnGPRIL(ctrls["GPRIL"])
     t1 = time.perf_counter()
-    ref_res, _ = evaluate_controller("GPRIL", ref, setup.env_factory, setup.criteria, args.trials)
+    ref_res, _ = evaluate_controller("GPRIL", ref, setup.env_factory, setup.criteria, args.trials, workers=args.workers)
     ref_s = time.perf_counter() - t1
     load2 = os.getloadavg()
     new_trials = p1["controllers"]["GPRIL"]["trials"]
@@ -104,6 +107,7 @@ def main() -> None:
         "loadavg_end": list(load2),
         "trials": args.trials,
         "budget": args.budget,
+        "eval_workers": args.workers,
         "eval_s_total": p1["eval_seconds"],
         "eval_s_per_controller": per,
         "wall_s_with_training": wall,
@@ -119,7 +123,8 @@ def main() -> None:
         "",
         f"Command: `{res['command']}` ({res['date_utc']}; 2 cores shared with other agents' jobs, load average "
         f"{load0[0]:.1f} at the start, {load1[0]:.1f} after the comparison, {load2[0]:.1f} at the end). "
-        f"True-force path, participant 1, {args.budget} budget, one process.",
+        f"True-force path, participant 1, {args.budget} budget, evaluation in {args.workers} process(es) per controller "
+        "(`evaluate_controller(workers=...)`; training in one).",
         "",
         "| quantity | seconds |",
         "| --- | ---: |",

@@ -54,3 +54,19 @@ def test_evaluation_is_seeded() -> None:
     b, _ = evaluate_controller("p", P(), factory, crit, trials=2)
     assert [r.comfort for r in a] == [r.comfort for r in b]  # same seeds, same trials
     assert a[0].comfort != a[1].comfort  # trial i has its own seed
+
+
+def test_parallel_trials_equal_serial_in_trial_order() -> None:
+    from dataclasses import asdict
+
+    from myocollab.control.baselines import AdaptiveAdmittanceController
+
+    def factory(mode: str) -> CollabAssemblyEnv:
+        return CollabAssemblyEnv(participant_seed=2, config=AssemblyConfig(time_limit_s=2.0), mode=mode)
+
+    crit = default_criteria(SHORT)
+    serial, tr_s = evaluate_controller("adc", AdaptiveAdmittanceController(0.5, 1.5, 0.0, 10.0, cycle_s=0.05), factory, crit, trials=5)
+    par, tr_p = evaluate_controller("adc", AdaptiveAdmittanceController(0.5, 1.5, 0.0, 10.0, cycle_s=0.05), factory, crit, trials=5, workers=2)
+    assert [asdict(r) for r in par] == [asdict(r) for r in serial]  # exactly, in trial order
+    assert [r.trial for r in par] == list(range(5))
+    assert asdict(tr_p) == asdict(tr_s) and len(tr_s.t_s) > 0  # the trace of trial 0

@@ -147,6 +147,28 @@ def summarise(results: Sequence[TrialResult]) -> dict[str, Any]:
     return out
 
 
+#: The work of the evaluation pool's processes (set before the pool forks; inherited, not pickled).
+_POOL_JOB: tuple[Any, EnvFactory, Any, str] | None = None
+_POOL_ENV: Any = None
+
+
+def _pool_trial(i: int) -> tuple[TrialResult, Trace | None]:
+    """Trial ``i`` in a pool process: one environment per process, reused as the serial loop does."""
+    global _POOL_ENV
+    assert _POOL_JOB is not None
+    controller, env_factory, criteria, name = _POOL_JOB
+    if _POOL_ENV is None:
+        _POOL_ENV = env_factory("assembly")
+    r, tr = run_trial(_POOL_ENV, controller, EVAL_SEED_BASE + i, criteria, trial=i, name=name)
+    return r, (tr if i == 0 else None)
+
+
+def _can_fork_pool() -> bool:
+    import multiprocessing
+
+    return "fork" in multiprocessing.get_all_start_methods() and not multiprocessing.current_process().daemon
+
+
 def evaluate_controller(
     name: str,
     controller: Any,
@@ -154,11 +176,39 @@ def evaluate_controller(
     criteria: Any,
     trials: int,
     progress: Any | None = None,
+    workers: int = 1,
 ) -> tuple[list[TrialResult], Trace]:
-    """All trials of one controller; returns the results and the trace of trial 0."""
-    env = env_factory("assembly")
+    """All trials of one controller; returns the results (in trial order) and the trace of trial 0.
+
+    With ``workers > 1`` the trials run in a pool of that many forked processes (each with its
+    own environment from ``env_factory`` and its own copy of ``controller``; nothing needs to
+    be picklable but the results). Every trial starts from ``env.reset(seed=EVAL_SEED_BASE + i)``
+    and ``controller.reset()``, so the results are the serial ones (tested); state a controller
+    keeps across trials outside ``reset`` (counters such as ``nonfinite_commands_``) stays in
+    the workers. Falls back to the serial loop where ``fork`` is unavailable or inside a
+    daemonic process.
+    """
+    global _POOL_JOB, _POOL_ENV
     bar = progress.add_task(f"evaluate {name}", total=trials) if progress is not None else None
     results, first = [], Trace()
+    n_workers = min(int(workers), trials)
+    if n_workers > 1 and _can_fork_pool():
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        _POOL_JOB, _POOL_ENV = (controller, env_factory, criteria, name), None
+        try:
+            with ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("fork")) as pool:
+                for i, (r, tr) in enumerate(pool.map(_pool_trial, range(trials))):
+                    results.append(r)
+                    if i == 0 and tr is not None:
+                        first = tr
+                    if progress is not None and bar is not None:
+                        progress.advance(bar)
+        finally:
+            _POOL_JOB = None
+        return results, first
+    env = env_factory("assembly")
     for i in range(trials):
         r, tr = run_trial(env, controller, EVAL_SEED_BASE + i, criteria, trial=i, name=name)
         results.append(r)

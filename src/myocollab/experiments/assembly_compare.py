@@ -185,6 +185,7 @@ def run_assembly_compare(
     demos: Sequence[Any] | None = None,
     criteria: Any = None,
     rig: Rig | None = None,
+    eval_workers: int = 1,
 ) -> dict[str, Any]:
     """Train every controller and evaluate them on the same seeded trials (Table 4 / Table 5).
 
@@ -222,6 +223,9 @@ def run_assembly_compare(
     rig : Rig, optional
         The run's rig (timing, safety limits, arm); participant ``p`` runs on
         ``rig.with_participant(seed=p)``. Stored in the result (``protocol.rig``).
+    eval_workers : int
+        Processes evaluating each controller's trials (:func:`evaluate_controller`'s
+        ``workers``; the results are the serial ones, only ``eval_seconds`` changes).
 
     Returns
     -------
@@ -288,7 +292,8 @@ def run_assembly_compare(
         per: dict[str, Any] = {}
         for name in names:
             t0 = time.perf_counter()
-            res, trace = evaluate_controller(name, controllers[name], setup.env_factory, setup.criteria, trials, progress)
+            res, trace = evaluate_controller(name, controllers[name], setup.env_factory, setup.criteria, trials, progress,
+                                             workers=eval_workers)
             per[name] = {
                 "summary": summarise(res),
                 "trials": [asdict(r) for r in res],
