@@ -102,7 +102,7 @@ def test_quick_demo_report_and_bit_identical_summary_with_one_and_two_workers(tm
     cfg = replace(DemoConfig.quick_config(), trials=2, force_epochs=2, train_s=40.0, test_s=20.0,
                   controllers=("ADC", "proposed"), estimated_controllers=("ADC",))
     two = run_demo(cfg, tmp_path / "w2", LocalExecutor(2))
-    assert not two.failed
+    assert not two.failed, two.failed
     page = two.report.read_text()
     for needle in ("Table 4 (estimated force)", "Table 4 (true force)", "Table 2", "Table 3", "Figure C1",
                    "Figure 3", "Figure 6", "Figure 12", "Figure 13", "Calibration coverage"):
