@@ -119,3 +119,20 @@ def test_sharing_rejects_bad_floor() -> None:
         MuscleSharing(M, np.full(M, 1.5))
     with pytest.raises(ValueError, match="a_min"):
         MuscleSharing(M, np.zeros(3))
+
+
+def test_psi_kernel_equals_the_numpy_expression_bit_for_bit() -> None:
+    from myocollab.sim.participant.sharing import _psi
+
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        n = int(rng.integers(1, 40))
+        s = rng.normal(0, 2, n) * 10.0 ** rng.uniform(-6, 6, n)
+        lb = rng.uniform(-1, 0.5, n)
+        ub = lb + rng.uniform(0, 1, n)
+        s[rng.random(n) < 0.05] = np.nan
+        s[rng.random(n) < 0.05] = lb[0]  # on a bound
+        ref = np.where(s < lb, s * lb - 0.5 * lb * lb, np.where(s > ub, s * ub - 0.5 * ub * ub, 0.5 * s * s))
+        out = np.empty(n)
+        _psi(s, lb, ub, out)
+        np.testing.assert_array_equal(out, ref)  # equal bits (NaN where NaN)

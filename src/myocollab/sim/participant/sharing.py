@@ -25,6 +25,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
+from myocollab.jit import kernel
+
 #: Penalty weight on the normalised torque balance.
 TORQUE_PENALTY: float = 1.0e5
 
@@ -35,6 +37,25 @@ def _solve_pd(m: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     if info != 0:
         return np.linalg.lstsq(m, rhs, rcond=None)[0]
     return np.asarray(x)
+
+
+@kernel
+def _psi(s: np.ndarray, lb: np.ndarray, ub: np.ndarray, out: np.ndarray) -> None:
+    """``out[i] = Psi_i(s_i)`` of :func:`solve_sharing_dual`'s dual, each as numpy computes it.
+
+    ``Psi_i(s) = s lb_i - lb_i^2 / 2`` below ``lb_i``, ``s ub_i - ub_i^2 / 2`` above ``ub_i``,
+    ``s^2 / 2`` between (NaN gives NaN), in numpy's operation order (IEEE, no contraction), so
+    ``out`` equals the ``np.where`` expression it replaces bit for bit (tested) and the solver's
+    line-search decisions, hence the synthesised EMG, are unchanged. All shape (M,).
+    """
+    for i in range(s.shape[0]):
+        si = s[i]
+        if si < lb[i]:
+            out[i] = si * lb[i] - 0.5 * lb[i] * lb[i]
+        elif si > ub[i]:
+            out[i] = si * ub[i] - 0.5 * ub[i] * ub[i]
+        else:
+            out[i] = 0.5 * si * si
 
 
 _REG: dict[tuple[int, float], np.ndarray] = {}
@@ -98,10 +119,13 @@ def solve_sharing_dual(
     inv_rho = 1.0 / rho
     at = a_mat.T
 
+    psi_kernel = _psi.compiled()
+    psi = np.empty(lb.shape[0])
+    add_reduce = np.add.reduce  # what psi.sum() calls, without its Python wrapper
+
     def phi(m: np.ndarray) -> float:
-        s = at @ m
-        psi = np.where(s < lb, s * lb - 0.5 * lb * lb, np.where(s > ub, s * ub - 0.5 * ub * ub, 0.5 * s * s))
-        return 0.5 * inv_rho * float(m @ m) - float(b @ m) + float(psi.sum())
+        psi_kernel(at @ m, lb, ub, psi)
+        return 0.5 * inv_rho * float(m @ m) - float(b @ m) + float(add_reduce(psi))
 
     s = at @ mu
     x = np.minimum(np.maximum(s, lb), ub)
