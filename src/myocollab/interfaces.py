@@ -188,7 +188,12 @@ class ObsLayout:
             if position is None or velocity is None:
                 raise ValueError("ObsLayout(extra=True).pack needs position and velocity")
             parts += [position, velocity]
-        return np.clip(np.concatenate(parts), -self.limit, self.limit)
+        obs = np.concatenate(parts)
+        if obs.dtype.kind != "f":
+            obs = obs.astype(np.float64)
+        # = np.clip(obs, -limit, limit) (NaN propagates the same), without np.clip's call overhead
+        np.maximum(obs, -self.limit, out=obs)
+        return np.minimum(obs, self.limit, out=obs)
 
 
 #: The default observation layout (``[F, dF]``).

@@ -44,6 +44,9 @@ from myocollab.sim.assembly.operator import OperatorParams, SimulatedOperator
 from myocollab.sim.assembly.physics import AssemblyPhysics
 from myocollab.sim.assembly.task import TrialRecord, assembly_error_mm
 
+# plain ints for the step (IntFlag arithmetic costs microseconds per operation)
+_FORCE, _NONFINITE_VELOCITY, _CLAMPED = int(Stop.FORCE), int(Stop.NONFINITE_VELOCITY), int(Stop.CLAMPED)
+
 __all__ = ["CollabAssemblyEnv", "NullReward", "RewardModel", "default_criteria", "DEFAULT_CRITERIA_SEED", "DEFAULT_CRITERIA_N"]
 
 #: Seed and number of the simulated demonstrations the default skill criteria come from.
@@ -407,7 +410,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         df = f_obs - self._f_obs
         self._f_obs, self._f_true, self._phase = f_obs, f_true, out.phase
-        if not self._safety and not self._success and self.safety_rule.latched & Stop.FORCE:
+        if not self._safety and not self._success and self.safety_rule.latched & _FORCE:
             # as the runtime safety layer does: an implausible force estimate stops the robot
             self._safety = True
             self._safety_reason = "estimated_force"
@@ -441,8 +444,8 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             "success": self._success,
             "safety_stop": self._safety,
             "safety_reason": self._safety_reason,
-            "action_nonfinite": bool(flags & Stop.NONFINITE_VELOCITY),
-            "action_clamped": bool(flags & Stop.CLAMPED),
+            "action_nonfinite": bool(flags & _NONFINITE_VELOCITY),
+            "action_clamped": bool(flags & _CLAMPED),
             "safety_flags": flags,
             "t_s": self._t,
             "hand_in_reach": self._hand_in_reach,
