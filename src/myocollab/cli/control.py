@@ -163,6 +163,10 @@ def compare(
     ),
     arm: str | None = typer.Option(None, "--arm", help="Participant arm backend: light or myoarm (default: the rig's, light)."),
     calibration_s: float = typer.Option(600.0, "--calibration-s", help="Length of each calibration session, s."),
+    eval_workers: int = typer.Option(
+        1, "--eval-workers", min=1,
+        help="Processes evaluating each controller's trials (results equal the serial ones; 2 on a 2-core machine).",
+    ),
     rig_file: Path | None = typer.Option(None, "--rig", help=RIG_HELP),
     criteria_file: Path | None = typer.Option(
         None, "--criteria", help="Skill criteria JSON (`skill extract`) to reward and score with; needs --demos."),
@@ -254,7 +258,7 @@ def compare(
             result = run_assembly_compare(out, trials=trials, participants=participants, budget=train_budget,
                                           seed=seed, include=names, progress=progress,
                                           force_source_factories=factories, reward=reading, arm=arm, rig=rig,
-                                          demos=demos, criteria=criteria)
+                                          demos=demos, criteria=criteria, eval_workers=eval_workers)
         except RigMismatch as exc:
             fail(str(exc))
     from rich.markdown import Markdown

@@ -163,6 +163,15 @@ def _pool_trial(i: int) -> tuple[TrialResult, Trace | None]:
     return r, (tr if i == 0 else None)
 
 
+def _pool_init() -> None:
+    """Pool processes run torch single-threaded (no OpenMP region after the fork; a one-process share of the cores)."""
+    import sys
+
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(1)
+
+
 def _can_fork_pool() -> bool:
     import multiprocessing
 
@@ -198,7 +207,7 @@ def evaluate_controller(
 
         _POOL_JOB, _POOL_ENV = (controller, env_factory, criteria, name), None
         try:
-            with ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("fork")) as pool:
+            with ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("fork"), initializer=_pool_init) as pool:
                 for i, (r, tr) in enumerate(pool.map(_pool_trial, range(trials))):
                     results.append(r)
                     if i == 0 and tr is not None:
