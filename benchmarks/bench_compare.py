@@ -3,7 +3,8 @@
 1. ``run_assembly_compare`` with GPRIL, ADC, proposed and ablation at the ``quick`` budget
    (training included, as ``myocollab assembly compare`` runs it): evaluation seconds per
    controller and in total (issue 14 target: <= 30 s on 2 cores), the trials evaluated by
-   ``--workers`` processes (default 2; the results are the serial ones);
+   ``--workers`` processes (default 1; the results equal the serial ones; ``bench_compare_workers.py``
+   measured no gain from 2 on this shared 2-core machine);
 2. GPRIL once more on the same 30 trials with its per-cycle prediction through scikit-learn's
    ``GaussianProcessRegressor.predict`` (``predict_sklearn``, the reference the kernel-weight
    product replaced): its evaluation seconds in the same run, and the largest difference of
@@ -63,7 +64,7 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=30)
     ap.add_argument("--budget", default="quick")
     ap.add_argument("--out", type=Path, default=REPO / "runs" / "bench_compare")
-    ap.add_argument("--workers", type=int, default=2, help="processes per controller's evaluation (1 = serial)")
+    ap.add_argument("--workers", type=int, default=1, help="processes per controller's evaluation (1 = serial)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     from myocollab.experiments.assembly_compare import (

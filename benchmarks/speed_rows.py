@@ -71,7 +71,7 @@ def rows() -> dict[str, str]:
     ok = "" if c["eval_s_total"] <= 30.0 else " — **not met**"
     out["comparison, 4 controllers"] = (
         f"| comparison, 4 controllers × 30 trials (evaluation) | ≤ 30 s | {c['eval_s_total']:.0f} s{ok} "
-        f"(GPRIL {c['eval_s_per_controller']['GPRIL']:.0f} s, {c['gpril_sklearn_eval_s']:.0f} s with sklearn's predict "
+        f"({c.get('eval_workers', 1)} process(es) per controller; GPRIL {c['eval_s_per_controller']['GPRIL']:.0f} s, {c['gpril_sklearn_eval_s']:.0f} s with sklearn's predict "
         f"in the same run; load {c['loadavg_start'][0]:.1f}-{c['loadavg_end'][0]:.1f}) | `bench_compare.md` |"
     )
     a1 = _case(rb, "aga-tgnn", 1.0)["compute_ms"]
