@@ -92,3 +92,36 @@ def drop_or_refuse_flat(rec: Any, drop: list[str], source: str) -> Any:
             f"use it. Fix the electrode, or train without it: {options}"
         )
     return rec
+
+
+def cell_progress(description: str, min_interval_s: float = 0.2) -> tuple[Any, Any]:
+    """A live bar of sweep cells (done / cached / running / failed, the slowest running named).
+
+    Returns ``(progress, on_update)``: use ``with progress:`` around the run and pass
+    ``on_update`` (called with a :class:`myocollab.sweep.runner.SweepState`) to the runner;
+    updates closer than ``min_interval_s`` are dropped until the last cell finishes.
+    """
+    import time
+
+    from rich.markup import escape
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                        TimeElapsedColumn(), TextColumn("{task.fields[info]}"), console=console, transient=False)
+    task = progress.add_task(description, total=None, info="")
+    last = {"t": 0.0}
+
+    def on_update(state: Any) -> None:
+        now = time.monotonic()
+        finished = state.count("done", "cached", "failed", "blocked")
+        if now - last["t"] < min_interval_s and finished < len(state.cells):
+            return
+        last["t"] = now
+        slow = ", ".join(f"{cid} {s:.0f}s" for cid, s in state.slowest_running(2))
+        info = (f"done {state.count('done')} · cached {state.count('cached')} · running {state.count('running')}"
+                + (f" · other sweep {state.count('elsewhere')}" if state.count("elsewhere") else "")
+                + (f" · [red]failed {state.count('failed', 'blocked')}[/]" if state.count("failed", "blocked") else "")
+                + (f" · slowest: {escape(slow)}" if slow else ""))
+        progress.update(task, total=len(state.cells), completed=finished, info=info)
+
+    return progress, on_update

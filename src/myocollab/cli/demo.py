@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from myocollab.cli._common import console, err_console, fail, seed_everything
+from myocollab.cli._common import cell_progress, console, err_console, fail, seed_everything
 
 
 def demo(
@@ -51,11 +51,9 @@ def demo(
     from dataclasses import replace
 
     from rich.markup import escape
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from myocollab.experiments.demo import ALL_ROWS, FORCE_PATHS, DemoConfig, cell_counts, run_demo
     from myocollab.sweep.executors import ExecutorError, make_executor
-    from myocollab.sweep.runner import SweepState
 
     seed_everything(seed)
     paths = {"both": FORCE_PATHS, "estimated": ("estimated",), "true": ("true",)}.get(force_path)
@@ -86,22 +84,7 @@ def demo(
                   + ", ".join(f"{n} {k}" for k, n in counts.items()) + f" cells on {engine.name} executor, "
                   f"{engine.workers} worker(s); cache {escape(str(out / 'cache'))}")
     console.print("  " + ", ".join(f"{k}={v}" for k, v in cfg.to_dict().items()), highlight=False, soft_wrap=True)
-    progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                        TimeElapsedColumn(), TextColumn("{task.fields[info]}"), console=console, transient=False)
-    task = progress.add_task("demo cells", total=None, info="")
-    last = {"t": 0.0}
-
-    def on_update(state: SweepState) -> None:
-        now = time.monotonic()
-        finished = state.count("done", "cached", "failed", "blocked")
-        if now - last["t"] < 0.5 and finished < len(state.cells):
-            return
-        last["t"] = now
-        slow = ", ".join(f"{cid} {s:.0f}s" for cid, s in state.slowest_running(2))
-        info = (f"done {state.count('done')} · cached {state.count('cached')} · running {state.count('running')}"
-                + (f" · [red]failed {state.count('failed', 'blocked')}[/]" if state.count("failed", "blocked") else "")
-                + (f" · {escape(slow)}" if slow else ""))
-        progress.update(task, total=len(state.cells), completed=finished, info=info)
+    progress, on_update = cell_progress("demo cells", min_interval_s=0.5)
 
     command = "myocollab demo" + (" --quick" if quick else "") + f" --out {out}"
     t0 = time.perf_counter()

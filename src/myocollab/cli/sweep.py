@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from myocollab.cli._common import console, err_console, fail
+from myocollab.cli._common import cell_progress, console, err_console, fail
 
 
 def sweep(
@@ -31,11 +31,10 @@ def sweep(
     failed (they are listed and left for a re-run), 2 for a bad config or executor option.
     """
     from rich.markup import escape
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from myocollab.sweep.config import SweepConfigError, load_sweep_config
     from myocollab.sweep.executors import ExecutorError, make_executor
-    from myocollab.sweep.runner import SweepState, run_sweep
+    from myocollab.sweep.runner import run_sweep
 
     try:
         spec = load_sweep_config(config)
@@ -46,23 +45,7 @@ def sweep(
     except ExecutorError as exc:
         fail(escape(str(exc)))
 
-    progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                        TimeElapsedColumn(), TextColumn("{task.fields[info]}"), console=console, transient=False)
-    task = progress.add_task(f"sweep {spec.name}", total=None, info="")
-    last = {"t": 0.0}
-
-    def on_update(state: SweepState) -> None:
-        now = time.monotonic()
-        finished = state.count("done", "cached", "failed", "blocked")
-        if now - last["t"] < 0.2 and finished < len(state.cells):
-            return
-        last["t"] = now
-        slow = ", ".join(f"{cid} {s:.0f}s" for cid, s in state.slowest_running(2))
-        info = (f"done {state.count('done')} · cached {state.count('cached')} · running {state.count('running')}"
-                + (f" · other sweep {state.count('elsewhere')}" if state.count("elsewhere") else "")
-                + (f" · [red]failed {state.count('failed', 'blocked')}[/]" if state.count("failed", "blocked") else "")
-                + (f" · slowest: {escape(slow)}" if slow else ""))
-        progress.update(task, total=len(state.cells), completed=finished, info=info)
+    progress, on_update = cell_progress(f"sweep {spec.name}")
 
     t0 = time.perf_counter()
     try:
