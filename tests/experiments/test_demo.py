@@ -132,3 +132,54 @@ def test_cli_refuses_bad_options_before_any_cell(tmp_path: Path, args: list[str]
     assert res.exit_code == 2
     assert match in " ".join(res.output.split())
     assert not (tmp_path / "o" / "cache").exists()
+
+
+def test_a_run_rig_goes_into_every_cell_and_the_default_rig_into_none() -> None:
+    from myocollab.rig import Rig
+
+    base = build_cells(DemoConfig.quick_config())
+    assert all("rig" not in c.config for c in base)
+    assert "rig" not in DemoConfig.quick_config().to_dict()  # default runs keep their summary
+    slow = Rig.build(v_max_m_s=0.01).to_dict()
+    cfg = replace(DemoConfig.quick_config(), rig=slow)
+    cells = build_cells(cfg)
+    assert all(c.config["rig"]["limits"]["v_max_m_s"] == 0.01 for c in cells)
+    keys = {c.id: c.key for c in base}
+    assert all(keys[c.id] != c.key for c in cells)  # another rig never reuses a cached cell
+    assert cfg.to_dict()["rig"]["limits"]["v_max_m_s"] == 0.01
+
+
+def test_a_bad_run_rig_is_refused_naming_the_field() -> None:
+    from myocollab.rig import Rig
+
+    bad = Rig().to_dict()
+    bad["timing"] = {**bad["timing"], "emg_fs_hz": 999.0}  # not a whole multiple of the 100 Hz model rate
+    with pytest.raises(ValueError, match="emg_fs_hz"):
+        DemoConfig(rig=bad)
+
+
+def test_cells_take_the_run_rig_with_their_own_participant(tmp_path: Path) -> None:
+    from myocollab.rig import Rig
+    from myocollab.skill.criteria import SkillCriteria
+    from myocollab.sweep.cells import _cell_rig, _run_skill
+    from myocollab.sweep.config import ParticipantSpec
+
+    slow = Rig.build(participant_seed=7, v_max_m_s=0.015).to_dict()
+    rig = _cell_rig({"rig": slow}, ParticipantSpec(2, "myoarm", "workstation"))
+    assert (rig.participant.seed, rig.participant.arm, rig.limits.v_max_m_s) == (2, "myoarm", 0.015)
+    assert _cell_rig({}) == Rig()
+    skill = next(c for c in build_cells(replace(DemoConfig.quick_config(), n_demos=1, rig=slow)) if c.kind == "skill")
+    result, _ = _run_skill(skill, tmp_path, {})
+    criteria = SkillCriteria.from_dict(result["criteria"])
+    assert criteria.rig is not None and criteria.rig.limits.v_max_m_s == 0.015  # the skill artifact carries the rig
+
+
+def test_cli_refuses_a_missing_rig_file_before_any_cell(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from myocollab.cli import app
+
+    res = CliRunner().invoke(app, ["demo", "--quick", "--out", str(tmp_path / "o"), "--rig", str(tmp_path / "nope.json")])
+    assert res.exit_code == 2
+    assert "nope.json" in " ".join(res.output.split())
+    assert not (tmp_path / "o" / "cache").exists()

@@ -7,7 +7,15 @@ from pathlib import Path
 
 import typer
 
-from myocollab.cli._common import cell_progress, console, err_console, fail, seed_everything
+from myocollab.cli._common import (
+    RIG_HELP,
+    cell_progress,
+    console,
+    err_console,
+    fail,
+    load_rig,
+    seed_everything,
+)
 
 
 def demo(
@@ -33,6 +41,9 @@ def demo(
              "ablation) on both paths; quick: GPRIL,ADC,proposed,ablation on the true force, ADC,proposed on the "
              "estimated force.",
     ),
+    rig: Path | None = typer.Option(
+        None, "--rig", help=RIG_HELP + " Its timing and limits apply to every cell; its participant part is "
+                                       "replaced by each simulated participant (seed k, --arm)."),
     executor: str = typer.Option("local", "--executor", help="local (process pool) or ray."),
     workers: int | None = typer.Option(
         None, "--workers", help="Local processes, or the CPUs of a local Ray instance (default: cores available). "
@@ -66,6 +77,8 @@ def demo(
             changes["trials"] = trials
         if calibration_s is not None:
             changes["train_s"] = calibration_s
+        if rig is not None:
+            changes["rig"] = load_rig(rig).to_dict()
         if controllers is not None:
             rows = ALL_ROWS if controllers.strip() == "all" else tuple(
                 c.strip() for c in controllers.split(",") if c.strip())

@@ -104,9 +104,14 @@ class DemoConfig:
     controllers: tuple[str, ...] = PAPER_ROWS
     estimated_controllers: tuple[str, ...] | None = None
     table5_controllers: tuple[str, ...] = ("proposed", "ADC")
+    rig: Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
         from myocollab.control.registry import BUDGETS, CONTROLLER_ORDER
+        from myocollab.rig import Rig
+
+        if self.rig is not None:  # validated once here; each cell then takes it with its own participant
+            object.__setattr__(self, "rig", Rig.from_dict(dict(self.rig)).to_dict())
 
         for fname in ("controllers", "estimated_controllers", "table5_controllers"):
             rows = getattr(self, fname)
@@ -147,6 +152,8 @@ class DemoConfig:
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
+        if d["rig"] is None:  # the built-in rig: not listed, so default runs keep their summary
+            del d["rig"]
         return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
 
@@ -188,10 +195,15 @@ def build_cells(cfg: DemoConfig) -> list[Cell]:
     from myocollab.sweep.config import CALIBRATION_SESSION, TEST_SESSION, ParticipantSpec
 
     g = CellGraph()
+
+    def add(cid: str, kind: str, config: dict[str, Any], upstream: tuple[tuple[str, str], ...] = ()) -> str:
+        """``g.add``; the run's rig (timing, limits) goes into every cell's config (absent: the built-in rig)."""
+        return g.add(cid, kind, config if cfg.rig is None else {**config, "rig": dict(cfg.rig)}, upstream)
+
     people = [ParticipantSpec(k, cfg.arm, "workstation") for k in range(1, cfg.participants + 1)]
-    g.add("skill/demos", "skill", {"n_demos": cfg.n_demos, "demo_seed": cfg.seed + 1000})
+    add("skill/demos", "skill", {"n_demos": cfg.n_demos, "demo_seed": cfg.seed + 1000})
     for p in people:
-        rec = g.add(f"rec/{p.label}", "recordings", {
+        rec = add(f"rec/{p.label}", "recordings", {
             "participant": p.to_dict(), "calibration_s": cfg.train_s, "test_s": cfg.test_s,
             "calibration_session": CALIBRATION_SESSION, "test_session": TEST_SESSION})
         first = p.seed == 1
@@ -200,7 +212,7 @@ def build_cells(cfg: DemoConfig) -> list[Cell]:
             seeds: list[int | None] = [None] if model in DETERMINISTIC else list(
                 cfg.force_seed_list if first else cfg.force_seed_list[:1])
             for seed in seeds:
-                g.add(f"force/{p.label}/{model}" + ("" if seed is None else f"/s{seed}"), "force",
+                add(f"force/{p.label}/{model}" + ("" if seed is None else f"/s{seed}"), "force",
                       {"participant": p.to_dict(), "model": model, "seed": seed,
                        "epochs": None if model in DETERMINISTIC else cfg.force_epochs, "hyperparameters": {}},
                       (("recordings", rec),))
@@ -213,7 +225,7 @@ def build_cells(cfg: DemoConfig) -> list[Cell]:
                 if path == "estimated":
                     config["force_model"] = "aga-tgnn"
                     upstream += (("force_model", f"force/{p.label}/aga-tgnn/s{cfg.seed}"),)
-                g.add(f"ctrl/{p.label}/{name}/{path}/s{cfg.seed}", "controller", config, upstream)
+                add(f"ctrl/{p.label}/{name}/{path}/s{cfg.seed}", "controller", config, upstream)
     return _with_priorities(g.cells)
 
 

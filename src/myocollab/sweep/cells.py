@@ -49,6 +49,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from myocollab.rig import Rig
 from myocollab.sweep.config import CALIBRATION_SESSION, TEST_SESSION, ParticipantSpec, SweepSpec
 
 __all__ = ["CELL_VERSION", "FAULTS_ENV", "Cell", "CellGraph", "CellOutput", "execute_cell", "expand_cells"]
@@ -246,6 +247,13 @@ def _split_timing(obj: Any, timing: dict[str, Any], path: str = "") -> Any:
     return obj
 
 
+def _cell_rig(cfg: Mapping[str, Any], p: ParticipantSpec | None = None) -> Rig:
+    """The run's rig of a cell: ``cfg["rig"]`` (a :meth:`Rig.to_dict`; absent: the built-in rig)
+    with the cell's participant ``p`` (seed and arm) when given."""
+    rig = Rig.from_dict(dict(cfg["rig"])) if cfg.get("rig") is not None else Rig()
+    return rig if p is None else rig.with_participant(seed=p.seed, arm=p.arm)
+
+
 def _run_recordings(cell: Cell, scratch: Path, upstream: Mapping[str, CellOutput | str]) -> tuple[dict[str, Any], dict[str, Any]]:
     from myocollab.data.coverage import posture_coverage
     from myocollab.data.io import write_recording
@@ -256,8 +264,10 @@ def _run_recordings(cell: Cell, scratch: Path, upstream: Mapping[str, CellOutput
     p = _participant(cfg)
     person = Participant(p.seed, arm=p.arm)
     t0 = time.perf_counter()
-    calib = person.simulate_session(float(cfg["calibration_s"]), int(cfg["calibration_session"]), protocol=p.protocol)
-    test = person.simulate_session(float(cfg["test_s"]), int(cfg["test_session"]), protocol=p.protocol)
+    rig = _cell_rig(cfg, p)
+    calib = person.simulate_session(float(cfg["calibration_s"]), int(cfg["calibration_session"]), protocol=p.protocol,
+                                    rig=rig)
+    test = person.simulate_session(float(cfg["test_s"]), int(cfg["test_session"]), protocol=p.protocol, rig=rig)
     sim_s = time.perf_counter() - t0
     out = scratch / "out"
     write_recording(calib, out / "calibration.npz")
@@ -308,10 +318,11 @@ def _run_skill(cell: Cell, scratch: Path, upstream: Mapping[str, CellOutput | st
     from myocollab.skill.criteria import extract_skill
 
     cfg = cell.config
-    acfg = AssemblyConfig()
+    rig = _cell_rig(cfg)
+    acfg = AssemblyConfig.from_rig(rig)
     t0 = time.perf_counter()
     demos = simulate_demos(int(cfg["n_demos"]), seed=int(cfg["demo_seed"]), config=acfg)
-    criteria = extract_skill(demos, acfg.control_cycle_s)
+    criteria = extract_skill(demos, rig=rig)
     write_demos(demos, scratch / "out" / "demos.h5")
     result = {"n_demos": len(demos), "demo_seed": int(cfg["demo_seed"]),
               "successes": sum(bool(d.meta.get("success")) for d in demos), "criteria": criteria.to_dict()}
@@ -342,9 +353,10 @@ def _run_controller(cell: Cell, scratch: Path, upstream: Mapping[str, CellOutput
         factory = streaming_factory(_upstream_dir(upstream["force_model"], scratch, "force_model") / "model")
     if "skill" in upstream:
         demos, criteria = _skill_inputs(upstream["skill"], scratch)
-        setup = prepare_participant(p.seed, force_source_factory=factory, arm=p.arm, demos=demos, criteria=criteria)
+        setup = prepare_participant(p.seed, force_source_factory=factory, arm=p.arm, demos=demos, criteria=criteria,
+                                    rig=_cell_rig(cfg, p))
     else:
-        setup = prepare_participant(p.seed, force_source_factory=factory, arm=p.arm)
+        setup = prepare_participant(p.seed, force_source_factory=factory, arm=p.arm, rig=_cell_rig(cfg, p))
     name = str(cfg["controller"])
     out = scratch / "out"
     ctx = BuildContext(setup.samples, setup.env_factory, BUDGETS[str(cfg["budget"])], int(cfg["seed"]), out, None,
