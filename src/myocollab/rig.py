@@ -99,27 +99,21 @@ class Timing:
         for f in fields(self):
             _positive("Timing", f.name, getattr(self, f.name))
             object.__setattr__(self, f.name, float(getattr(self, f.name)))
-        if not _nest(self.emg_fs_hz, self.model_rate_hz):
-            raise ValueError(
-                f"Timing: emg_fs_hz ({self.emg_fs_hz:g} Hz) must be a whole multiple of model_rate_hz "
-                f"({self.model_rate_hz:g} Hz)"
-            )
-        if not _nest(self.emg_fs_hz, self.angle_fs_hz):
-            raise ValueError(
-                f"Timing: emg_fs_hz ({self.emg_fs_hz:g} Hz) must be a whole multiple of angle_fs_hz "
-                f"({self.angle_fs_hz:g} Hz)"
-            )
+        for big, small in (("emg_fs_hz", "model_rate_hz"), ("emg_fs_hz", "angle_fs_hz")):
+            self._require_multiple(big, small, "Hz")
         n_emg = self.emg_fs_hz * self.control_cycle_s
         if n_emg < 1 - 1e-9 or abs(n_emg - round(n_emg)) > 1e-6:
             raise ValueError(
                 f"Timing: control_cycle_s ({self.control_cycle_s:g} s) must be a whole number of EMG samples "
                 f"at emg_fs_hz={self.emg_fs_hz:g} Hz (got {n_emg:g})"
             )
-        if not _nest(self.control_cycle_s, self.physics_step_s):
-            raise ValueError(
-                f"Timing: control_cycle_s ({self.control_cycle_s:g} s) must be a whole multiple of "
-                f"physics_step_s ({self.physics_step_s:g} s)"
-            )
+        self._require_multiple("control_cycle_s", "physics_step_s", "s")
+
+    def _require_multiple(self, big: str, small: str, unit: str) -> None:
+        """Refuse a field ``big`` that is not a whole multiple of the field ``small`` (both named)."""
+        b, m = getattr(self, big), getattr(self, small)
+        if not _nest(b, m):
+            raise ValueError(f"Timing: {big} ({b:g} {unit}) must be a whole multiple of {small} ({m:g} {unit})")
 
     @staticmethod
     def nests(big: float, small: float) -> bool:
