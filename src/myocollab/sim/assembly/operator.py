@@ -31,30 +31,83 @@ the same planner and no assembly.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from myocollab.jit import kernel
 from myocollab.sim.assembly.config import AssemblyConfig
 
-__all__ = ["PHASES", "OperatorOutput", "OperatorParams", "SimulatedOperator", "min_jerk_profile"]
+__all__ = ["PHASES", "STAGES", "OperatorOutput", "OperatorParams", "SimulatedOperator", "min_jerk_profile"]
 
 #: The sub-motion labels of Figure 6, in order (T1..T4).
 PHASES: tuple[str, ...] = ("accel", "rapid", "decel", "fine")
 
+#: The operator's finer internal stages (:attr:`OperatorOutput.stage`), by code.
+STAGES: tuple[str, ...] = ("transfer", "align", "descend", "contact", "lift", "stroke", "pause")
+_ACCEL, _RAPID, _DECEL, _FINE = 0, 1, 2, 3
+_TRANSFER, _ALIGN, _DESCEND, _CONTACT, _LIFT, _STROKE, _PAUSE = 0, 1, 2, 3, 4, 5, 6
+#: Events of :func:`_plan_kernel` that need a draw from the operator's generator (pre-training).
+_EV_PAUSE, _EV_STROKE = 1, 2
 
+# Layout of the operator's state vector (float64): 3-vectors, then scalars.
+_HOLE, _NOISE, _FINT, _XPLAN, _VPLAN, _SEG0, _SEG1, _X0 = 0, 3, 6, 9, 12, 15, 18, 21
+_TAU, _T, _STAGE_T0, _SIGN, _STROKE_VC, _PAUSE_S, _STAGE, _HEAD = 24, 25, 26, 27, 28, 29, 30, 31
+_STATE_N = 32
+# Layout of the parameter vector (float64).
+(_P_DT, _P_VIS, _P_CRUISE, _P_TA, _P_TD, _P_DRIVE, _P_K, _P_B, _P_KI, _P_FLOOR, _P_REL, _P_FMAX, _P_HOVER,
+ _P_DESCEND, _P_CTARGET, _P_CGAIN, _P_ALIGN, _P_SUCCESS) = range(18)
+_PARAM_N = 18
+
+
+@kernel
 def _smooth(u: float) -> float:
     """Minimum-jerk blend 10u^3 - 15u^4 + 6u^5 on [0, 1]."""
     u = min(max(u, 0.0), 1.0)
     return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
 
 
+@kernel
 def _smooth_int(u: float) -> float:
     """Integral of :func:`_smooth` from 0 to u (u in [0, 1])."""
     u = min(max(u, 0.0), 1.0)
-    return u**4 * (2.5 + u * (-3.0 + u))
+    return u**4.0 * (2.5 + u * (-3.0 + u))
+
+
+@kernel
+def _min_jerk(
+    tau_s: float, length_m: float, v_cruise_m_s: float, t_accel_s: float, t_decel_s: float, out: np.ndarray
+) -> int:  # pragma: no cover - compiled by numba (tested through min_jerk_profile)
+    """:func:`min_jerk_profile` with the phase as its index in :data:`PHASES`; ``out`` (2,) receives (s, v)."""
+    ta, td = t_accel_s, t_decel_s
+    vc = v_cruise_m_s
+    tc = length_m / vc - 0.5 * (ta + td)
+    if tc < 0.0:
+        vc = length_m / (0.5 * (ta + td))
+        tc = 0.0
+    if tau_s <= 0.0:
+        out[0] = 0.0
+        out[1] = 0.0
+        return _ACCEL
+    if tau_s < ta:
+        out[0] = vc * ta * _smooth_int(tau_s / ta)
+        out[1] = vc * _smooth(tau_s / ta)
+        return _ACCEL
+    s_a = 0.5 * vc * ta
+    if tau_s < ta + tc:
+        out[0] = s_a + vc * (tau_s - ta)
+        out[1] = vc
+        return _RAPID
+    t_end = ta + tc + td
+    if tau_s < t_end:
+        u = (t_end - tau_s) / td
+        out[0] = length_m - vc * td * _smooth_int(u)
+        out[1] = vc * _smooth(u)
+        return _DECEL
+    out[0] = length_m
+    out[1] = 0.0
+    return _FINE
 
 
 def min_jerk_profile(
@@ -83,24 +136,203 @@ def min_jerk_profile(
     phase : str
         ``"accel"``, ``"rapid"``, ``"decel"`` or ``"fine"`` (after the end).
     """
-    ta, td = t_accel_s, t_decel_s
-    vc = v_cruise_m_s
-    tc = length_m / vc - 0.5 * (ta + td)
-    if tc < 0.0:
-        vc = length_m / (0.5 * (ta + td))
-        tc = 0.0
-    if tau_s <= 0.0:
-        return 0.0, 0.0, "accel"
-    if tau_s < ta:
-        return vc * ta * _smooth_int(tau_s / ta), vc * _smooth(tau_s / ta), "accel"
-    s_a = 0.5 * vc * ta
-    if tau_s < ta + tc:
-        return s_a + vc * (tau_s - ta), vc, "rapid"
-    t_end = ta + tc + td
-    if tau_s < t_end:
-        u = (t_end - tau_s) / td
-        return length_m - vc * td * _smooth_int(u), vc * _smooth(u), "decel"
-    return length_m, 0.0, "fine"
+    out = np.empty(2)
+    ph = _min_jerk.compiled()(float(tau_s), float(length_m), float(v_cruise_m_s), float(t_accel_s), float(t_decel_s), out)
+    return float(out[0]), float(out[1]), PHASES[ph]
+
+
+@kernel
+def _segment(s: np.ndarray, prm: np.ndarray, v_axis_max: float) -> int:  # pragma: no cover - numba
+    """Plan point along the straight segment ``s[_SEG0] -> s[_SEG1]`` at plan time ``s[_TAU]``:
+    writes the planned position (m) and velocity (m/s) into ``s[_XPLAN]``, ``s[_VPLAN]``; returns the phase."""
+    dx = s[_SEG1] - s[_SEG0]
+    dy = s[_SEG1 + 1] - s[_SEG0 + 1]
+    dz = s[_SEG1 + 2] - s[_SEG0 + 2]
+    length = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if length < 1e-9:
+        for i in range(3):
+            s[_XPLAN + i] = s[_SEG1 + i]
+            s[_VPLAN + i] = 0.0
+        return _FINE
+    ux, uy, uz = dx / length, dy / length, dz / length
+    vc = v_axis_max / max(abs(ux), abs(uy), abs(uz))
+    sv = np.empty(2)
+    phase = _min_jerk(s[_TAU], length, vc, prm[_P_TA], prm[_P_TD], sv)
+    d, v = sv[0], sv[1]
+    s[_XPLAN] = s[_SEG0] + d * ux
+    s[_XPLAN + 1] = s[_SEG0 + 1] + d * uy
+    s[_XPLAN + 2] = s[_SEG0 + 2] + d * uz
+    s[_VPLAN] = v * ux
+    s[_VPLAN + 1] = v * uy
+    s[_VPLAN + 2] = v * uz
+    return phase
+
+
+@kernel
+def _track(s: np.ndarray, prm: np.ndarray, tx: float, ty: float, tz: float, v_max: float, slow: float) -> None:  # pragma: no cover - numba
+    """Move the plan point towards the target (m) smoothly (critically damped, speed-capped at ``v_max`` m/s)."""
+    dt = prm[_P_DT]
+    w = 2.0
+    k = min(1.0, dt * 4.0)
+    for i in range(3):
+        t = tx if i == 0 else (ty if i == 1 else tz)
+        err = t - s[_XPLAN + i]
+        v_des = min(max(w * err, -v_max), v_max) * slow
+        # first-order smoothing of the planned velocity keeps the plan C1
+        vp = s[_VPLAN + i] + (v_des - s[_VPLAN + i]) * k
+        s[_VPLAN + i] = vp
+        s[_XPLAN + i] = s[_XPLAN + i] + vp * dt
+
+
+@kernel
+def _plan_kernel(
+    s: np.ndarray, hist: np.ndarray, prm: np.ndarray, pos: np.ndarray, vel: np.ndarray, frc: np.ndarray,
+    pretrain: bool, seen: np.ndarray,
+) -> int:  # pragma: no cover - compiled by numba (tested through SimulatedOperator)
+    """Perceive the robot with the reaction delay and advance the plan by one cycle.
+
+    ``hist`` (3, L, 3) is the ring of the last ``L = delay + 1`` positions (m), velocities
+    (m/s) and contact forces (N); the oldest (slot ``s[_HEAD]``) is what the operator perceives
+    now, and ``pos``/``vel``/``frc`` (3,) replace it. ``seen`` (3, 3) receives the perceived
+    triple. Returns ``phase + 4 * stage + 64 * event`` (:data:`PHASES`, :data:`STAGES`,
+    ``_EV_*``: a pre-training pause or new stroke whose draws the caller makes).
+    """
+    h = int(s[_HEAD])
+    for i in range(3):
+        seen[0, i] = hist[0, h, i]
+        seen[1, i] = hist[1, h, i]
+        seen[2, i] = hist[2, h, i]
+        hist[0, h, i] = pos[i]
+        hist[1, h, i] = vel[i]
+        hist[2, h, i] = frc[i]
+    s[_HEAD] = (h + 1) % hist.shape[1]
+    x0, x1, x2 = seen[0, 0], seen[0, 1], seen[0, 2]
+    dt = prm[_P_DT]
+    stage = int(s[_STAGE])
+    # The plan waits for a robot that lags far behind (a person does not pull a target away).
+    ex, ey, ez = s[_XPLAN] - x0, s[_XPLAN + 1] - x1, s[_XPLAN + 2] - x2
+    if stage == _TRANSFER or stage == _STROKE:
+        # only a robot *behind* the plan along the path makes the operator wait
+        dx = s[_SEG1] - s[_SEG0]
+        dy = s[_SEG1 + 1] - s[_SEG0 + 1]
+        dz = s[_SEG1 + 2] - s[_SEG0 + 2]
+        nd = math.sqrt(dx * dx + dy * dy + dz * dz)
+        lag = max(0.0, (ex * dx + ey * dy + ez * dz) / nd) if nd > 1e-9 else 0.0
+    else:
+        lag = math.sqrt(ex * ex + ey * ey + ez * ez)
+    slow = 1.0 / (1.0 + (lag / 0.015) ** 2)
+    if pretrain:
+        if stage == _STROKE:
+            s[_TAU] += dt * slow
+            phase = _segment(s, prm, s[_STROKE_VC])
+            if phase == _FINE:
+                s[_STAGE] = _PAUSE
+                s[_STAGE_T0] = s[_T]
+                return _FINE + 4 * _PAUSE + 64 * _EV_PAUSE
+            return phase + 4 * _STROKE
+        for i in range(3):
+            s[_VPLAN + i] = 0.0
+        if s[_T] - s[_STAGE_T0] > s[_PAUSE_S]:
+            s[_SIGN] = -s[_SIGN]
+            return _FINE + 4 * _PAUSE + 64 * _EV_STROKE
+        return _FINE + 4 * _PAUSE
+    f0, f1, f2 = seen[2, 0], seen[2, 1], seen[2, 2]
+    f_c = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+    in_contact = f_c > 1.0
+    # Close-range vision: within a few cm of the hole the perceived hole converges to
+    # the true one (time constant 0.7 s), up to the operator's visual residual.
+    if math.hypot(x0 - s[_HOLE], x1 - s[_HOLE + 1]) < 0.03:
+        n = math.hypot(s[_HOLE], s[_HOLE + 1])
+        if n > prm[_P_VIS]:
+            k = max(prm[_P_VIS] / n, math.exp(-dt / 0.7))
+            s[_HOLE] = s[_HOLE] * k
+            s[_HOLE + 1] = s[_HOLE + 1] * k
+    # Contact cue: over the hole the rim pushes the peg towards the hole axis.
+    if in_contact and x2 > -0.002:
+        n_lat = math.hypot(f0, f1)
+        if n_lat > 0.15 * f_c:
+            s[_HOLE] = x0 + 0.002 * f0 / n_lat
+            s[_HOLE + 1] = x1 + 0.002 * f1 / n_lat
+        # a flat (vertical) contact says only "not over the hole"; vision keeps refining
+    hover = prm[_P_HOVER]
+    if stage == _TRANSFER:
+        s[_TAU] += dt * slow
+        s[_SEG1] = s[_HOLE]
+        s[_SEG1 + 1] = s[_HOLE + 1]
+        s[_SEG1 + 2] = hover
+        phase = _segment(s, prm, prm[_P_CRUISE])
+        if phase == _FINE:
+            s[_STAGE] = _ALIGN
+            s[_STAGE_T0] = s[_T]
+            return _DECEL + 4 * _TRANSFER
+        return phase + 4 * _TRANSFER
+    if stage == _ALIGN:
+        _track(s, prm, s[_HOLE], s[_HOLE + 1], hover, 0.006, slow)
+        lat = math.hypot(x0 - s[_HOLE], x1 - s[_HOLE + 1])
+        v0, v1, v2 = seen[1, 0], seen[1, 1], seen[1, 2]
+        if lat < prm[_P_ALIGN] and math.sqrt(v0 * v0 + v1 * v1 + v2 * v2) < 0.002 and s[_T] - s[_STAGE_T0] > 0.5:
+            s[_STAGE] = _DESCEND
+            s[_STAGE_T0] = s[_T]
+        return _FINE + 4 * _ALIGN
+    if stage == _DESCEND or stage == _CONTACT:
+        gx, gy, gz = s[_HOLE], s[_HOLE + 1], -(prm[_P_SUCCESS] + 0.005)
+        if x2 < -0.001:
+            gx, gy = x0, x1  # below the fixture top it can only be in the hole: push down
+        if in_contact and f_c > prm[_P_CTARGET] and x2 > -0.002:
+            stage = _CONTACT
+            # Stop descending; hold where the robot is and regulate the press.
+            s[_XPLAN + 2] = x2
+            s[_VPLAN + 2] = 0.0
+            _track(s, prm, gx, gy, x2, 0.004, slow)
+            if s[_T] - s[_STAGE_T0] > 3.0:
+                stage = _LIFT
+                s[_STAGE_T0] = s[_T]
+        else:
+            stage = _DESCEND
+            _track(s, prm, gx, gy, gz, prm[_P_DESCEND], slow)
+        s[_STAGE] = stage
+        return _FINE + 4 * stage
+    # lift: back to the hover point, then align again
+    _track(s, prm, s[_HOLE], s[_HOLE + 1], hover, 0.006, slow)
+    if abs(x2 - hover) < 0.001:
+        s[_STAGE] = _ALIGN
+        s[_STAGE_T0] = s[_T]
+    return _FINE + 4 * _LIFT
+
+
+@kernel
+def _force_kernel(
+    s: np.ndarray, prm: np.ndarray, seen: np.ndarray, contact: bool, draw: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover - compiled by numba (tested through SimulatedOperator)
+    """Hand force (3,) N into ``out`` from the plan in ``s`` and the perceived state ``seen``
+    (3, 3), with ``draw`` (3,) standard normal numbers driving the motor noise (module docstring)."""
+    dt = prm[_P_DT]
+    s[_T] += dt
+    decay = math.exp(-dt / 1.0)
+    a = math.exp(-dt / 0.1)
+    c = math.sqrt(1.0 - a * a)
+    for i in range(3):
+        err = s[_XPLAN + i] - seen[0, i]
+        # Leaky integral: a persistent lag makes the operator push harder, slowly.
+        s[_FINT + i] = s[_FINT + i] * decay + prm[_P_KI] * err * dt
+        vp = s[_VPLAN + i]
+        out[i] = prm[_P_DRIVE] * vp + prm[_P_K] * err + prm[_P_B] * (vp - seen[1, i]) + s[_FINT + i]
+    if contact:
+        # Regulate the press on the fixture: pull back when pressing harder than intended.
+        out[2] = prm[_P_CGAIN] * (seen[2, 2] - prm[_P_CTARGET])
+        s[_FINT + 2] = 0.0
+    # signal-dependent, low-pass motor noise
+    for i in range(3):
+        sigma = prm[_P_FLOOR] + prm[_P_REL] * abs(out[i])
+        nz = a * s[_NOISE + i] + c * sigma * draw[i]
+        s[_NOISE + i] = nz
+        out[i] = out[i] + nz
+    n = math.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2])
+    if n > prm[_P_FMAX]:
+        k = prm[_P_FMAX] / n
+        out[0] *= k
+        out[1] *= k
+        out[2] *= k
 
 
 @dataclass(frozen=True)
@@ -193,8 +425,7 @@ class OperatorParams:
         return d
 
 
-@dataclass(frozen=True)
-class OperatorOutput:
+class OperatorOutput(NamedTuple):
     """The operator's hand force for one control cycle and what it was planning.
 
     Attributes
@@ -206,7 +437,8 @@ class OperatorOutput:
     x_plan_m, v_plan_m_s : ndarray, shape (3,)
         Planned hand position (m) and velocity (m/s).
     stage : str
-        Finer internal stage (``transfer``, ``align``, ``descend``, ``contact``, ``lift``, ``stroke``, ``pause``).
+        Finer internal stage, one of :data:`STAGES` (``transfer``, ``align``, ``descend``,
+        ``contact``, ``lift``, ``stroke``, ``pause``).
     """
 
     force_n: np.ndarray
@@ -218,6 +450,11 @@ class OperatorOutput:
 
 class SimulatedOperator:
     """A person guiding the robot through the assembly (or the X-axis pre-training strokes).
+
+    The planner and the force law run as two compiled kernels per cycle (:func:`_plan_kernel`,
+    :func:`_force_kernel`) on a state vector (layout ``_HOLE`` ... ``_HEAD``) and a ring of the
+    perceived robot states; the generator's draws (motor noise, the pre-training strokes and
+    pauses) are made here, in the order of the model.
 
     Parameters
     ----------
@@ -235,8 +472,25 @@ class SimulatedOperator:
         self.params = params
         self.config = config
         self.mode = mode
+        self._pretrain = mode == "pretrain"
         self.dt_s = config.control_cycle_s
         self.delay_cycles = max(0, int(round(params.reaction_delay_s / self.dt_s)))
+        p = params
+        prm = np.empty(_PARAM_N)
+        prm[_P_DT], prm[_P_VIS], prm[_P_CRUISE] = self.dt_s, p.visual_residual_m, p.cruise_fraction * config.v_max_m_s
+        prm[_P_TA], prm[_P_TD] = p.t_accel_s, p.t_decel_s
+        prm[_P_DRIVE], prm[_P_K], prm[_P_B], prm[_P_KI] = p.drive_gain_n_s_m, p.stiffness_n_m, p.damping_n_s_m, p.integral_gain_n_m_s
+        prm[_P_FLOOR], prm[_P_REL], prm[_P_FMAX] = p.noise_floor_n, p.noise_rel, p.max_force_n
+        prm[_P_HOVER], prm[_P_DESCEND] = p.hover_m, p.descend_m_s
+        prm[_P_CTARGET], prm[_P_CGAIN], prm[_P_ALIGN] = p.contact_target_n, p.contact_gain, p.align_tol_m
+        prm[_P_SUCCESS] = config.success_depth_m
+        self._prm = prm
+        self._s = np.zeros(_STATE_N)
+        self._hist = np.zeros((3, self.delay_cycles + 1, 3))  # position, velocity, contact force
+        self._seen = np.zeros((3, 3))
+        self._zero3 = np.zeros(3)
+        self._plan_fn = _plan_kernel.compiled()
+        self._force_fn = _force_kernel.compiled()
         self.rng = np.random.default_rng(0)
         self.reset(np.array([-config.start_offset_m[0], -config.start_offset_m[1], config.start_offset_m[2]]))
 
@@ -245,155 +499,34 @@ class SimulatedOperator:
         """Start a trial with the robot at rest at ``position_m`` (3,), m; ``rng`` drives the noise."""
         if rng is not None:
             self.rng = rng
-        p = self.params
-        x0 = np.asarray(position_m, dtype=np.float64).copy()
-        n = self.delay_cycles + 1
-        self._hist_x: deque[np.ndarray] = deque([x0.copy() for _ in range(n)], maxlen=n + 1)
-        self._hist_v: deque[np.ndarray] = deque([np.zeros(3) for _ in range(n)], maxlen=n + 1)
-        self._hist_f: deque[np.ndarray] = deque([np.zeros(3) for _ in range(n)], maxlen=n + 1)
-        self._hole_est = np.array([p.perception_error_m[0], p.perception_error_m[1], 0.0])
-        self._noise = np.zeros(3)
-        self._f_int = np.zeros(3)
-        self._x_plan = x0.copy()
-        self._v_plan = np.zeros(3)
-        self._tau = 0.0
-        self._t = 0.0
-        self._stage_t0 = 0.0
+        p, s = self.params, self._s
+        x0 = np.array(position_m, dtype=np.float64).reshape(3)
+        s[:] = 0.0
+        self._hist[:] = 0.0
+        self._hist[0] = x0
+        s[_HOLE : _HOLE + 3] = (p.perception_error_m[0], p.perception_error_m[1], 0.0)
+        s[_XPLAN : _XPLAN + 3] = x0
+        s[_X0 : _X0 + 3] = x0
         self._x0 = x0
+        s[_SEG0 : _SEG0 + 3] = x0
         if self.mode == "assembly":
-            self._stage = "transfer"
-            self._seg_start = x0.copy()
-            self._seg_end = self._hover_point()
+            s[_STAGE] = _TRANSFER
+            s[_SEG1 : _SEG1 + 3] = (s[_HOLE], s[_HOLE + 1], p.hover_m)
         else:
-            self._stage = "stroke"
-            self._stroke_sign = 1.0
-            self._new_stroke(x0)
+            s[_STAGE] = _STROKE
+            s[_SIGN] = 1.0
+            self._new_stroke()
         self._last_phase = "accel"
 
-    def _hover_point(self) -> np.ndarray:
-        return np.array([self._hole_est[0], self._hole_est[1], self.params.hover_m])
-
-    def _new_stroke(self, x_from: np.ndarray) -> None:
+    def _new_stroke(self) -> None:
+        """A stroke from the plan point (pre-training): amplitude and speed drawn, plan time 0."""
+        s = self._s
         amp = float(self.rng.uniform(0.06, 0.12))
-        self._seg_start = x_from.copy()
-        self._seg_end = x_from.copy()
-        self._seg_end[0] = self._x0[0] + (amp if self._stroke_sign > 0 else 0.0)
-        self._stroke_vc = float(self.rng.uniform(0.5, 1.0)) * self.params.cruise_fraction * self.config.v_max_m_s
-        self._tau = 0.0
-
-    # ------------------------------------------------------------------ planning
-    def _segment(self, v_axis_max: float) -> tuple[np.ndarray, np.ndarray, str]:
-        """Plan point along the current straight segment at plan time ``self._tau``."""
-        p = self.params
-        delta = self._seg_end - self._seg_start
-        length = math.sqrt(float(delta @ delta))
-        if length < 1e-9:
-            return self._seg_end.copy(), np.zeros(3), "fine"
-        u = delta / length
-        vc = v_axis_max / max(abs(float(u[0])), abs(float(u[1])), abs(float(u[2])))
-        s, v, phase = min_jerk_profile(self._tau, length, vc, p.t_accel_s, p.t_decel_s)
-        return self._seg_start + s * u, v * u, phase
-
-    def _plan(self, x_seen: np.ndarray, v_seen: np.ndarray, f_seen: np.ndarray) -> tuple[str, str]:
-        """Advance the plan by one cycle; returns (phase, stage)."""
-        p, dt = self.params, self.dt_s
-        # The plan waits for a robot that lags far behind (a person does not pull a target away).
-        e = self._x_plan - x_seen
-        if self._stage in ("transfer", "stroke"):
-            # only a robot *behind* the plan along the path makes the operator wait
-            d = self._seg_end - self._seg_start
-            nd = math.sqrt(float(d @ d))
-            lag = max(0.0, float(e @ d) / nd) if nd > 1e-9 else 0.0
-        else:
-            lag = math.sqrt(float(e @ e))
-        slow = 1.0 / (1.0 + (lag / 0.015) ** 2)
-        if self.mode == "pretrain":
-            return self._plan_pretrain(slow)
-        f_c = math.sqrt(float(f_seen @ f_seen))
-        in_contact = f_c > 1.0
-        # Close-range vision: within a few cm of the hole the perceived hole converges to
-        # the true one (time constant 0.7 s), up to the operator's visual residual.
-        if math.hypot(x_seen[0] - self._hole_est[0], x_seen[1] - self._hole_est[1]) < 0.03:
-            err = self._hole_est[:2]
-            n = math.hypot(float(err[0]), float(err[1]))
-            if n > p.visual_residual_m:
-                self._hole_est[:2] = err * max(p.visual_residual_m / n, math.exp(-dt / 0.7))
-        # Contact cue: over the hole the rim pushes the peg towards the hole axis.
-        if in_contact and x_seen[2] > -0.002:
-            f_lat = f_seen[:2]
-            n_lat = math.hypot(float(f_lat[0]), float(f_lat[1]))
-            if n_lat > 0.15 * f_c:
-                self._hole_est[:2] = x_seen[:2] + 0.002 * f_lat / n_lat
-            # a flat (vertical) contact says only "not over the hole"; vision keeps refining
-        if self._stage == "transfer":
-            self._tau += dt * slow
-            self._seg_end = self._hover_point()
-            x, v, phase = self._segment(p.cruise_fraction * self.config.v_max_m_s)
-            self._x_plan, self._v_plan = x, v
-            if phase == "fine":
-                self._go("align")
-            return (phase if phase != "fine" else "decel"), "transfer"
-        target = self._hover_point()
-        if self._stage == "align":
-            self._track(target, 0.006, slow)
-            lat = math.hypot(float(x_seen[0] - self._hole_est[0]), float(x_seen[1] - self._hole_est[1]))
-            if lat < p.align_tol_m and math.sqrt(float(v_seen @ v_seen)) < 0.002 and self._t - self._stage_t0 > 0.5:
-                self._go("descend")
-            return "fine", "align"
-        if self._stage in ("descend", "contact"):
-            depth_goal = -(self.config.success_depth_m + 0.005)
-            goal = np.array([self._hole_est[0], self._hole_est[1], depth_goal])
-            if x_seen[2] < -0.001:
-                goal[:2] = x_seen[:2]  # below the fixture top it can only be in the hole: push down
-            if in_contact and f_c > p.contact_target_n and x_seen[2] > -0.002:
-                self._stage = "contact"
-                # Stop descending; hold where the robot is and regulate the press.
-                self._x_plan[2] = x_seen[2]
-                self._v_plan[2] = 0.0
-                self._track(np.array([goal[0], goal[1], x_seen[2]]), 0.004, slow)
-                if self._t - self._stage_t0 > 3.0:
-                    self._go("lift")
-            else:
-                if self._stage == "contact":
-                    self._stage = "descend"
-                self._track(goal, p.descend_m_s, slow)
-            return "fine", self._stage
-        # lift: back to the hover point, then align again
-        self._track(target, 0.006, slow)
-        if abs(x_seen[2] - target[2]) < 0.001:
-            self._go("align")
-        return "fine", "lift"
-
-    def _plan_pretrain(self, slow: float) -> tuple[str, str]:
-        if self._stage == "stroke":
-            self._tau += self.dt_s * slow
-            x, v, phase = self._segment(self._stroke_vc)
-            self._x_plan, self._v_plan = x, v
-            if phase == "fine":
-                self._go("pause")
-                self._pause_s = float(self.rng.uniform(0.3, 1.0))
-                return "fine", "pause"
-            return phase, "stroke"
-        self._v_plan = np.zeros(3)
-        if self._t - self._stage_t0 > self._pause_s:
-            self._stroke_sign = -self._stroke_sign
-            self._new_stroke(self._x_plan)
-            self._go("stroke")
-        return "fine", "pause"
-
-    def _go(self, stage: str) -> None:
-        self._stage = stage
-        self._stage_t0 = self._t
-
-    def _track(self, target: np.ndarray, v_max: float, slow: float) -> None:
-        """Move the plan point towards ``target`` smoothly (critically damped, speed-capped)."""
-        dt = self.dt_s
-        w = 2.0
-        err = target - self._x_plan
-        v_des = np.minimum(np.maximum(w * err, -v_max), v_max) * slow
-        # first-order smoothing of the planned velocity keeps the plan C1
-        self._v_plan = self._v_plan + (v_des - self._v_plan) * min(1.0, dt * 4.0)
-        self._x_plan = self._x_plan + self._v_plan * dt
+        s[_SEG0 : _SEG0 + 3] = s[_XPLAN : _XPLAN + 3]
+        s[_SEG1 : _SEG1 + 3] = s[_XPLAN : _XPLAN + 3]
+        s[_SEG1] = s[_X0] + (amp if s[_SIGN] > 0 else 0.0)
+        s[_STROKE_VC] = float(self.rng.uniform(0.5, 1.0)) * self.params.cruise_fraction * self.config.v_max_m_s
+        s[_TAU] = 0.0
 
     # ------------------------------------------------------------------ acting
     def step(
@@ -413,35 +546,32 @@ class SimulatedOperator:
         contact_force_n : ndarray, shape (3,), N, optional
             Net peg-fixture contact force on the peg now.
         """
-        p, dt = self.params, self.dt_s
-        self._hist_x.append(np.asarray(position_m, dtype=np.float64).copy())
-        self._hist_v.append(np.asarray(velocity_m_s, dtype=np.float64).copy())
-        self._hist_f.append(np.zeros(3) if contact_force_n is None else np.asarray(contact_force_n, dtype=np.float64).copy())
-        x_seen = self._hist_x.popleft()
-        v_seen = self._hist_v.popleft()
-        f_seen = self._hist_f.popleft()
-        phase, stage = self._plan(x_seen, v_seen, f_seen)
-        self._t += dt
-        err = self._x_plan - x_seen
-        # Leaky integral: a persistent lag makes the operator push harder, slowly.
-        self._f_int = self._f_int * math.exp(-dt / 1.0) + p.integral_gain_n_m_s * err * dt
-        f = p.drive_gain_n_s_m * self._v_plan + p.stiffness_n_m * err + p.damping_n_s_m * (self._v_plan - v_seen) + self._f_int
-        if stage == "contact":
-            # Regulate the press on the fixture: pull back when pressing harder than intended.
-            f[2] = p.contact_gain * (float(f_seen[2]) - p.contact_target_n)
-            self._f_int[2] = 0.0
-        # signal-dependent, low-pass motor noise
-        sigma = p.noise_floor_n + p.noise_rel * np.abs(f)
-        a = math.exp(-dt / 0.1)
-        self._noise = a * self._noise + math.sqrt(1.0 - a * a) * sigma * self.rng.standard_normal(3)
-        f = f + self._noise
-        n = math.sqrt(float(f @ f))
-        if n > p.max_force_n:
-            f *= p.max_force_n / n
+        s = self._s
+        code = self._plan_fn(
+            s, self._hist, self._prm, _f64_3(position_m), _f64_3(velocity_m_s),
+            self._zero3 if contact_force_n is None else _f64_3(contact_force_n), self._pretrain, self._seen,
+        )
+        event, stage = code >> 6, (code >> 2) & 15
+        if event == _EV_PAUSE:
+            s[_PAUSE_S] = float(self.rng.uniform(0.3, 1.0))
+        elif event == _EV_STROKE:
+            self._new_stroke()
+            s[_STAGE] = _STROKE
+            s[_STAGE_T0] = s[_T]
+        f = np.empty(3)
+        self._force_fn(s, self._prm, self._seen, stage == _CONTACT, self.rng.standard_normal(3), f)
+        phase = PHASES[code & 3]
         self._last_phase = phase
-        return OperatorOutput(f, phase, self._x_plan.copy(), self._v_plan.copy(), stage)
+        return OperatorOutput(f, phase, s[_XPLAN : _XPLAN + 3].copy(), s[_VPLAN : _VPLAN + 3].copy(), STAGES[stage])
 
     @property
     def perceived_hole_m(self) -> np.ndarray:
         """Where the operator currently believes the hole is, shape (3,), m."""
-        return self._hole_est.copy()
+        return self._s[_HOLE : _HOLE + 3].copy()
+
+
+def _f64_3(x: np.ndarray) -> np.ndarray:
+    """``x`` as a (3,) float64 array (itself when it already is one)."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (3,):
+        return x
+    return np.asarray(x, dtype=np.float64).reshape(3)
