@@ -163,13 +163,14 @@ def test_compiled_graph_encoder_equals_numpy_encoder(arch: str, act: str, n_angl
         np.testing.assert_array_equal(np.isnan(st._encode_compiled(lag, ang)), np.isnan(st.encode(lag, ang)))
 
 
-@pytest.mark.parametrize("arch", ["aga-tgnn", "aga-tgnn-literal", "fixed-tgnn"])
-@pytest.mark.parametrize("n_angles", [0, 3])
-def test_fused_graph_step_equals_the_two_call_step_bit_for_bit(arch: str, n_angles: int) -> None:
-    """Issue 14: a one-layer graph network's step runs encoder + LSTM cell in one compiled call
-    (``_graph_lstm_step``, the same two kernels composed); outputs and carried state are those of
-    the two-call path exactly, over a sequence of random steps."""
-    cfg = NetConfig(lag_d1=3, hidden_size=7, graph_dim=2, aga_hidden=5, num_layers=1)
+@pytest.mark.parametrize("arch", sorted(NETS))
+@pytest.mark.parametrize("n_angles,layers", [(0, 1), (3, 1), (3, 2)])
+def test_whole_step_kernel_equals_the_separate_calls_bit_for_bit(arch: str, n_angles: int, layers: int) -> None:
+    """Issue 14: the whole step (encoder, every LSTM layer, head) is one compiled call
+    (``_net_step``, the encoder and cell kernels composed, the head by BLAS as numpy's); outputs
+    and carried state are those of the separate-call path (compiled encoder or numpy ``encode``,
+    one ``lstm_cell`` call per layer, numpy head) exactly, over a sequence of random steps."""
+    cfg = NetConfig(lag_d1=3, hidden_size=7, graph_dim=2, aga_hidden=5, num_layers=layers)
     torch.manual_seed(4)
     net = build_net(arch, 4, n_angles, 3, cfg).double().eval()
     fused, split = NumpyStep(net), NumpyStep(net)
@@ -181,5 +182,60 @@ def test_fused_graph_step_equals_the_two_call_step_bit_for_bit(arch: str, n_angl
         y_f, s_f = fused.step(lag, ang, s_f)
         y_s, s_s = split.step(lag, ang, s_s)
         np.testing.assert_array_equal(y_f, y_s)
-        np.testing.assert_array_equal(s_f[0][0], s_s[0][0])
-        np.testing.assert_array_equal(s_f[0][1], s_s[0][1])
+        for (h_f, c_f), (h_s, c_s) in zip(s_f, s_s, strict=True):
+            np.testing.assert_array_equal(h_f, h_s)
+            np.testing.assert_array_equal(c_f, c_s)
+
+
+def test_whole_step_leaves_the_given_state_untouched() -> None:
+    """``NumpyStep.step`` returns a new state; the one passed in (e.g. kept by a caller) is unchanged."""
+    torch.manual_seed(5)
+    net = build_net("aga-tgnn", 4, 2, 3, NetConfig(lag_d1=3, hidden_size=6, graph_dim=2, aga_hidden=4, num_layers=2))
+    st = NumpyStep(net)
+    rng = np.random.default_rng(0)
+    s0 = [(rng.standard_normal(6), rng.standard_normal(6)) for _ in range(2)]
+    keep = [(h.copy(), c.copy()) for h, c in s0]
+    y1, _ = st.step(rng.standard_normal((4, 3)), rng.standard_normal(2), s0)
+    for (h, c), (h0, c0) in zip(s0, keep, strict=True):
+        np.testing.assert_array_equal(h, h0)
+        np.testing.assert_array_equal(c, c0)
+
+
+@pytest.mark.parametrize("arch", ["lstm-only", "lstm", "deep-lstm"])
+@pytest.mark.parametrize("n_angles", [0, 3])
+def test_compiled_plain_encoder_equals_numpy_encoder(arch: str, n_angles: int) -> None:
+    from myocollab.force.nets import _plain_encode
+
+    torch.manual_seed(6)
+    net = build_net(arch, 4, n_angles, 2, NetConfig(lag_d1=5, hidden_size=3, num_layers=1))
+    st = NumpyStep(net)
+    enc = st.kernel_params()[0]
+    rng = np.random.default_rng(2)
+    lag, ang = rng.standard_normal((4, 5)), rng.standard_normal(n_angles)
+    ref = st.encode(lag, ang)
+    out = np.full(ref.shape[0], np.nan)
+    _plain_encode(enc, lag, ang, out)
+    np.testing.assert_array_equal(out, ref)
+
+
+@pytest.mark.parametrize("arch", ["aga-tgnn", "lstm", "deep-lstm"])
+def test_compiled_step_equals_float32_torch_module_on_random_inputs(arch: str) -> None:
+    """Issue 14: the compiled step built from a float32 network equals that network's own torch
+    forward (``nn.LSTM``, float32) to 1e-5 over 100 random steps, and its float64 copy to 1e-12."""
+    cfg = NetConfig(lag_d1=6, hidden_size=64, graph_dim=8, aga_hidden=32, num_layers=3 if arch == "deep-lstm" else 1)
+    torch.manual_seed(7)
+    net = build_net(arch, 6, 4, 3, cfg).eval()
+    st = NumpyStep(net)
+    rng = np.random.default_rng(8)
+    feats, ang = rng.standard_normal((100, 6)) * 2, rng.standard_normal((100, 4)) * 2
+    lag = lag_stack(feats, 6)
+    with torch.no_grad():
+        y32, _ = net(torch.from_numpy(lag[None]).float(), torch.from_numpy(ang[None]).float())
+        y64, _ = net.double()(torch.from_numpy(lag[None]), torch.from_numpy(ang[None]))
+    state, out = st.init_state(), []
+    for t in range(100):
+        y, state = st.step(lag[t], ang[t], state)
+        out.append(y)
+    got = np.array(out)
+    np.testing.assert_allclose(got, y32[0].numpy(), rtol=0, atol=1e-5)
+    np.testing.assert_allclose(got, y64[0].numpy(), rtol=0, atol=1e-12)

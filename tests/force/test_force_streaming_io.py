@@ -201,3 +201,72 @@ def test_axis_metrics_by_hand() -> None:
         axis_metrics(np.zeros((3, 2)), np.zeros((3, 3)))
     with pytest.raises(ValueError, match="finite"):
         axis_metrics(np.array([np.nan]), np.array([0.0]))
+
+
+def _stage_by_stage(est: ForceEstimator) -> StreamingForceEstimator:
+    """An estimator forced onto the Python stage-by-stage path (the one FOS and ONNX models take)."""
+    s = StreamingForceEstimator(est)
+    s._net = None
+    s.reset()
+    return s
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    name=st.sampled_from(["aga-tgnn", "fixed-tgnn", "lstm-only", "lstm", "deep-lstm"]),
+    cuts=st.lists(st.integers(min_value=0, max_value=1000), max_size=12),
+)
+def test_compiled_chunk_equals_the_stage_by_stage_path_bit_for_bit(name: str, cuts: list[int]) -> None:
+    """Issue 14: a neural model's chunk runs in one compiled call (features, decimation,
+    normalisers, history, step, de-normalisation); for any chunking it gives the numbers of the
+    stage-by-stage path exactly, and the same newest estimate through ``update``."""
+    est, rec = _fitted(name)
+    fused = StreamingForceEstimator(est)
+    assert fused._net is not None
+    ref = _stage_by_stage(est)
+    bounds = [0, *sorted(set(c for c in cuts if 0 < c < rec.n_samples)), rec.n_samples]
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        np.testing.assert_array_equal(fused.update_all(rec.emg[a:b], rec.angles[a:b]), ref.update_all(rec.emg[a:b], rec.angles[a:b]))
+        np.testing.assert_array_equal(fused.update(rec.emg[:0], rec.angles[:0]), ref.update(rec.emg[:0], rec.angles[:0]))
+    assert fused.steps == ref.steps
+
+
+def test_compiled_chunk_refuses_overflowing_emg_and_keeps_its_state() -> None:
+    """A finite chunk whose features overflow (1e200 mV squared is inf) is refused with the
+    features' message; the stream then continues as if the chunk never came."""
+    est, rec = _fitted("aga-tgnn")
+    a, b = StreamingForceEstimator(est), StreamingForceEstimator(est)
+    huge = np.full((15, 6), 1e200)
+    got, want = [a.update_all(rec.emg[:95], rec.angles[:95])], [b.update_all(rec.emg[:95], rec.angles[:95])]
+    with pytest.raises(ValueError, match="non-finite EMG value; it was discarded"):
+        a.update_all(huge, rec.angles[:15])
+    got.append(a.update_all(rec.emg[95:400], rec.angles[95:400]))
+    want.append(b.update_all(rec.emg[95:400], rec.angles[95:400]))
+    np.testing.assert_array_equal(np.concatenate(got), np.concatenate(want))
+    assert a.steps == b.steps == 400 // est.spec_.decimation
+
+
+def test_warm_up_compiles_the_chunk_kernel_once_for_every_input_kind() -> None:
+    """After ``warm_up`` the first cycles compile nothing: float64 C-order chunks, Fortran-order,
+    read-only and list inputs all reach the one compiled signature; the warm-up leaves no trace."""
+    est, rec = _fitted("aga-tgnn")
+    s = StreamingForceEstimator(est)
+    s.warm_up()
+    kernel = s._chunk
+    assert len(kernel.signatures) == 1
+    fresh = StreamingForceEstimator(est).update_all(rec.emg[:300], rec.angles[:300])
+    ro_e, ro_a = rec.emg[:100].copy(), rec.angles[:100].copy()
+    ro_e.setflags(write=False)
+    ro_a.setflags(write=False)
+    parts = [
+        s.update_all(ro_e, ro_a),
+        s.update_all(np.asfortranarray(rec.emg[100:200]), np.asfortranarray(rec.angles[100:200])),
+        s.update_all(rec.emg[200:300].tolist(), rec.angles[200:300].tolist()),
+    ]
+    np.testing.assert_array_equal(np.concatenate(parts), fresh)
+    assert len(kernel.signatures) == 1
+    est0, rec0 = _fitted("aga-tgnn", n_angles=0)
+    s0 = StreamingForceEstimator(est0)
+    s0.warm_up()
+    s0.update_all(rec0.emg[:50], None)
+    assert len(s0._chunk.signatures) == 1

@@ -237,6 +237,17 @@ def test_streaming_decimator_equals_batch(sizes: list[int], factor: int) -> None
     np.testing.assert_array_equal(np.concatenate(out), decimate(x, factor))
     dec.reset()
     np.testing.assert_array_equal(dec.process(x), decimate(x, factor))
+    # start()/advance(): the rows a compiled caller selects itself (the streaming force kernel)
+    dec.reset()
+    out, i, k = [], 0, 0
+    while i < x.shape[0]:
+        m = sizes[k % len(sizes)]
+        k += 1
+        chunk = x[i : i + m]
+        out.append(chunk[dec.start() :: factor])
+        dec.advance(chunk.shape[0])
+        i += m
+    np.testing.assert_array_equal(np.concatenate(out), decimate(x, factor))
 
 
 def test_extract_decimated_rate_check() -> None:

@@ -341,9 +341,8 @@ class NumpyStep:
         self._with_ang = self.arch != "aga-tgnn-literal"
         self._act_code = ("relu", "tanh", "elu", "identity").index(self.cfg.graph_activation)
         self._graph_kernel: Any = _graph_encode
-        self._fused_kernel: Any = _graph_lstm_step
-        self._x_buf: np.ndarray | None = None  # the fused step's LSTM input vector (internal, reused)
-        self._fuse = True  # one-layer graph networks: encoder + cell in one call (False: two calls)
+        self._x_buf: np.ndarray | None = None  # the whole step's LSTM input vector (internal, reused)
+        self._fuse = True  # the whole step in one compiled call (False: encoder, cells, head separately)
         self._empty1, self._empty2 = np.zeros(0), np.zeros((0, 0))
         self._no_adj = np.zeros((0, 0))
         if self.static is not None:
@@ -352,6 +351,8 @@ class NumpyStep:
             self.mlp = [(np.ascontiguousarray(w), np.ascontiguousarray(b)) for w, b in self.mlp]
         if self.w_g is not None:
             self.w_g = np.ascontiguousarray(self.w_g)
+        self._net_kernel: Any = _net_step
+        self._params: tuple[Any, ...] | None = None
 
     def adjacency(self, ang: np.ndarray) -> np.ndarray:
         if self.static is not None:
@@ -389,10 +390,13 @@ class NumpyStep:
         """One step: lag (C, d1), ang (A,), state -> (force (K,) normalised, new state).
 
         The LSTM layers run in the compiled :func:`lstm_cell` (equal to ``nn.LSTM`` to ~1e-15 in
-        float64; tested), whatever the encoder puts into the LSTM input vector.
+        float64; tested), whatever the encoder puts into the LSTM input vector. By default the
+        whole step (encoder, every layer, head) is one compiled call, :func:`_net_step`, the
+        kernel the streaming estimator's chunk kernel also calls; ``_fuse = False`` runs the
+        encoder, the cells and the head as separate calls (the reference it is tested against).
         """
-        if self._fuse and self._graph and len(self.layers) == 1:
-            return self._step_fused(lag, ang, state)
+        if self._fuse:
+            return self._step_whole(lag, ang, state)
         x = self._encode_compiled(lag, ang) if self._graph else np.ascontiguousarray(self.encode(lag, ang), dtype=np.float64)
         cell = self._cell
         new = []
@@ -420,35 +424,62 @@ class NumpyStep:
                                self.cfg.logit_relu, ang, lag, self.w_g, self._act_code, self._with_ang, out)
         return out
 
-    def _step_fused(
+    def kernel_params(self) -> tuple[Any, ...]:
+        """The network's arrays and flags in the argument order of :func:`_net_step` (after
+        ``lag, ang`` and before the buffers): ``(enc, use_mlp, w1, b1, w2, b2, w3, b3, static,
+        logit_relu, w_g, act, with_ang, w0, b0, wr, br, w_f, b_f)``, built once.
+
+        ``enc``: 0 graph encoder (:func:`_graph_encode`), 1 the flattened lag stack, 2 the current
+        amplitudes and the angles (:func:`_plain_encode`); ``w0, b0`` the first layer's
+        ``[W_ih | W_hh]`` (4H, I + H) and bias, ``wr, br`` the other layers' stacked, shapes
+        (L - 1, 4H, 2H) and (L - 1, 4H); unused arrays are empty.
+        """
+        if self._params is None:
+            e1, e2 = self._empty1, self._empty2
+            mlp = self.mlp if self.mlp is not None else [(e2, e1)] * 3
+            (w1, b1), (w2, b2), (w3, b3) = mlp
+            hsz = self.hidden
+            (w0, b0), rest = self.layers[0], self.layers[1:]
+            wr = np.ascontiguousarray(np.stack([w for w, _ in rest]) if rest else np.zeros((0, 4 * hsz, 2 * hsz)))
+            br = np.ascontiguousarray(np.stack([b for _, b in rest]) if rest else np.zeros((0, 4 * hsz)))
+            enc = 0 if self._graph else (1 if self.arch == "lstm-only" else 2)
+            if enc and self.arch not in ("lstm-only", "lstm", "deep-lstm"):
+                raise ValueError(f"unknown architecture {self.arch!r}")
+            self._params = (
+                enc, self.mlp is not None, w1, b1, w2, b2, w3, b3,
+                self.static if self.static is not None else e2, bool(self.cfg.logit_relu),
+                self.w_g if self.w_g is not None else e2, self._act_code, self._with_ang,
+                np.ascontiguousarray(w0), np.ascontiguousarray(b0), wr, br,
+                np.ascontiguousarray(self.w_f), np.ascontiguousarray(self.b_f),
+            )
+        return self._params
+
+    @property
+    def n_lstm_in(self) -> int:
+        """I, the width of the first LSTM layer's input vector."""
+        return int(self.layers[0][0].shape[1] - self.hidden)
+
+    def _step_whole(
         self, lag: np.ndarray, ang: np.ndarray, state: list[tuple[np.ndarray, np.ndarray]]
     ) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
-        """:meth:`step` of a one-layer graph network with the encoder and the LSTM cell in one
-        compiled call (:func:`_graph_lstm_step`: the same two kernels on the same inputs, so the
-        result is the unfused one bit for bit; tested), the head in numpy as before."""
-        (w, b), = self.layers
-        (h, c), = state
-        h_new, c_new = np.empty(self.hidden), np.empty(self.hidden)
+        """:meth:`step` in one compiled call (:func:`_net_step`: the encoder, cell and head
+        kernels composed; equal to the separate calls bit for bit, tested)."""
+        hs = np.array([h for h, _ in state], dtype=np.float64)  # (L, H) copies: the step is not in place
+        cs = np.array([c for _, c in state], dtype=np.float64)
+        x = self._x_buf
+        if x is None:
+            x = self._x_buf = np.empty(self.n_lstm_in)
+        y = np.empty(self.w_f.shape[0])
         lag = np.ascontiguousarray(lag, dtype=np.float64)
         ang = np.ascontiguousarray(ang, dtype=np.float64)
-        x = self._x_buf
-        if x is None or x.shape[0] != w.shape[1] - self.hidden:
-            x = self._x_buf = np.empty(w.shape[1] - self.hidden)
-        if self.mlp is not None:
-            (w1, b1), (w2, b2), (w3, b3) = self.mlp
-            self._fused_kernel(True, w1, b1, w2, b2, w3, b3, self._no_adj, self.cfg.logit_relu, ang, lag, self.w_g,
-                               self._act_code, self._with_ang, x, w, b, h, c, h_new, c_new)
-        else:
-            e = self._empty2
-            self._fused_kernel(False, e, self._empty1, e, self._empty1, e, self._empty1, self.static, self.cfg.logit_relu,
-                               ang, lag, self.w_g, self._act_code, self._with_ang, x, w, b, h, c, h_new, c_new)
-        return self.w_f @ h_new + self.b_f, [(h_new, c_new)]
+        self._net_kernel(lag, ang, *self.kernel_params(), x, hs, cs, np.empty(self.hidden), np.empty(self.hidden), y)
+        return y, [(hs[i], cs[i]) for i in range(hs.shape[0])]
 
     def warm_up(self) -> None:
         """Compile (or load from the on-disk cache) the kernels now, not in the first step."""
         self._cell = lstm_cell.compiled()
         self._graph_kernel = _graph_encode.compiled()
-        self._fused_kernel = _graph_lstm_step.compiled()
+        self._net_kernel = _net_step.compiled()
 
 
 @kernel
@@ -544,7 +575,27 @@ def lstm_cell(
 
 
 @kernel
-def _graph_lstm_step(
+def _plain_encode(enc: int, lag: np.ndarray, ang: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - numba
+    """LSTM input of the networks without a graph, :meth:`NumpyStep.encode` in one call:
+    ``enc`` 1 (lstm-only) the lag stack (C, d1) flattened row-major; 2 (lstm, deep-lstm) the
+    current amplitudes ``lag[:, -1]`` then the angles."""
+    c, d1 = lag.shape
+    if enc == 1:
+        for r in range(c):
+            for k in range(d1):
+                out[r * d1 + k] = lag[r, k]
+    else:
+        for r in range(c):
+            out[r] = lag[r, d1 - 1]
+        for k in range(ang.shape[0]):
+            out[c + k] = ang[k]
+
+
+@kernel
+def _net_step(
+    lag: np.ndarray,
+    ang: np.ndarray,
+    enc: int,
     use_mlp: bool,
     w1: np.ndarray,
     b1: np.ndarray,
@@ -554,23 +605,48 @@ def _graph_lstm_step(
     b3: np.ndarray,
     static: np.ndarray,
     logit_relu: bool,
-    ang: np.ndarray,
-    lag: np.ndarray,
     w_g: np.ndarray,
     act: int,
     with_ang: bool,
+    w0: np.ndarray,
+    b0: np.ndarray,
+    wr: np.ndarray,
+    br: np.ndarray,
+    w_f: np.ndarray,
+    b_f: np.ndarray,
     x: np.ndarray,
-    w: np.ndarray,
-    b: np.ndarray,
-    h: np.ndarray,
-    c: np.ndarray,
-    h_out: np.ndarray,
-    c_out: np.ndarray,
-) -> None:  # pragma: no cover - compiled by numba (tested equal to the unfused step)
-    """:func:`_graph_encode` into ``x``, then :func:`lstm_cell` on it: a one-layer graph
-    network's step up to the head in a single call (the kernels are called, not copied)."""
-    _graph_encode(use_mlp, w1, b1, w2, b2, w3, b3, static, logit_relu, ang, lag, w_g, act, with_ang, x)
-    lstm_cell(w, b, x, h, c, h_out, c_out)
+    hs: np.ndarray,
+    cs: np.ndarray,
+    h_tmp: np.ndarray,
+    c_tmp: np.ndarray,
+    y: np.ndarray,
+) -> None:  # pragma: no cover - compiled by numba (tested against the separate calls and torch)
+    """One whole step of any :class:`ForceNet`: encoder -> every LSTM layer -> head, in place.
+
+    ``lag`` (C, d1) and ``ang`` (A,) normalised; the network's arrays as
+    :meth:`NumpyStep.kernel_params` gives them; ``x`` (I,) receives the LSTM input, ``hs``/``cs``
+    (L, H) hold the state and are overwritten with the new one (``h_tmp``/``c_tmp`` (H,) are
+    scratch), ``y`` (K,) receives ``W_f h + b_f`` (normalised force). The encoder
+    (:func:`_graph_encode` or :func:`_plain_encode`) and :func:`lstm_cell` are called, not
+    copied; the head is numpy's ``w_f @ h + b_f`` (BLAS gemv, then the bias).
+    """
+    if enc == 0:
+        _graph_encode(use_mlp, w1, b1, w2, b2, w3, b3, static, logit_relu, ang, lag, w_g, act, with_ang, x)
+    else:
+        _plain_encode(enc, lag, ang, x)
+    hsz = hs.shape[1]
+    lstm_cell(w0, b0, x, hs[0], cs[0], h_tmp, c_tmp)
+    for k in range(hsz):
+        hs[0, k] = h_tmp[k]
+        cs[0, k] = c_tmp[k]
+    for layer in range(1, hs.shape[0]):
+        lstm_cell(wr[layer - 1], br[layer - 1], hs[layer - 1], hs[layer], cs[layer], h_tmp, c_tmp)
+        for k in range(hsz):
+            hs[layer, k] = h_tmp[k]
+            cs[layer, k] = c_tmp[k]
+    z = np.dot(w_f, hs[hs.shape[0] - 1])
+    for k in range(y.shape[0]):
+        y[k] = z[k] + b_f[k]
 
 
 def _row_softmax(z: np.ndarray) -> np.ndarray:

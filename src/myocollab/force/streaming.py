@@ -4,6 +4,10 @@ raw EMG chunk -> ``StreamingFeatures`` (Eq. 1-2 with carried filter state) -> ``
 to the model rate (angles decimated by the same rule) -> training-set normalisers -> a rolling,
 edge-padded history of ``history_len`` steps -> the estimator's streaming step -> newtons.
 
+For the neural models (their step is a :class:`~myocollab.force.nets.NumpyStep`) the whole chain
+of a chunk runs in one compiled call, :func:`_chunk_update`, which calls the kernels of each
+stage (features, history, network step); other models (FOS, ONNX) run the stages from Python.
+
 Fed a whole recording in any chunking, the sequence of model-step outputs equals
 ``estimator.predict(recording).force`` (tested to 1e-5 N; in float64 the agreement is ~1e-12).
 """
@@ -17,7 +21,9 @@ from typing import Any
 import numpy as np
 
 from myocollab.force.base import ForceEstimator
+from myocollab.force.nets import NumpyStep, _net_step
 from myocollab.jit import kernel
+from myocollab.signals.features import _fused_chain
 
 _F64 = np.dtype(np.float64)
 
@@ -69,6 +75,17 @@ class StreamingForceEstimator:
         self._ahist = np.zeros((self._hist_len, a))
         self._no_steps = np.zeros((0, k))
         self._no_steps.setflags(write=False)
+        # the neural models: the whole chunk in one compiled call (_chunk_update) on the stepper's
+        # arrays, with the recurrent state in place in (L, H) arrays and preallocated scratch
+        stepper = getattr(model, "stepper", None)
+        self._net: NumpyStep | None = stepper if isinstance(stepper, NumpyStep) else None
+        self._chunk: Any = _chunk_update  # compiled on first use; warm_up() binds the compiled one
+        if self._net is not None:
+            net, hsz = self._net, self._net.hidden
+            self._params = net.kernel_params()
+            self._hs, self._cs = np.zeros((len(net.layers), hsz)), np.zeros((len(net.layers), hsz))
+            self._scratch = (np.empty(net.n_lstm_in), np.empty(hsz), np.empty(hsz), np.empty(k))
+            self._fbuf = np.empty((64, c))  # the chunk's features; grown to the largest chunk seen
         self.reset()
 
     @property
@@ -82,7 +99,12 @@ class StreamingForceEstimator:
             if hasattr(dec, "reset"):
                 dec.reset()
         self._filled = False  # the first model step edge-pads the histories with its own row
-        self._state: Any = self.model.init_state()
+        if self._net is not None:
+            self._hs.fill(0.0)
+            self._cs.fill(0.0)
+            self._state: Any = None
+        else:
+            self._state = self.model.init_state()
         self._last = np.zeros(self.spec.n_forces)
         self.steps = 0
 
@@ -96,6 +118,8 @@ class StreamingForceEstimator:
         self._features.warm_up()
         self._push = _push_history.compiled()
         self._finite = _all_finite.compiled()
+        if self._net is not None:
+            self._chunk = _chunk_update.compiled()
         q = self.spec.decimation
         self.update_all(np.zeros((q, self.spec.n_channels)), np.zeros((q, self.spec.n_angles)) if self.spec.n_angles else None)
         self.reset()
@@ -137,8 +161,13 @@ class StreamingForceEstimator:
         the rolling histories by one compiled call (:func:`_push_history`: the normalisers'
         ``(x - mean) / scale`` and the shift, the same arithmetic as the numpy form), then the
         model's ``step_normalised`` runs; the outputs are de-normalised with the force
-        normaliser's ``z * scale + mean``. Nothing else is allocated per call.
+        normaliser's ``z * scale + mean``. Nothing else is allocated per call. For the neural
+        models all of this, the features and the decimation included, is one compiled call
+        (:func:`_chunk_update`; the same kernels in the same order, so the numbers are those of
+        the stage-by-stage path).
         """
+        if self._net is not None:
+            return self._update_compiled(emg, angles)
         e, a = self._check(emg, angles)
         m = e.shape[0]
         if m == 0:
@@ -164,6 +193,51 @@ class StreamingForceEstimator:
         self._last = forces[-1].copy()
         self.steps += j
         return forces
+
+    def _update_compiled(self, emg: Any, angles: Any) -> np.ndarray:
+        """:meth:`update_all` of a neural model: validation of shapes here, everything else in
+        :func:`_chunk_update` (which checks finiteness first and leaves every state untouched
+        when a value is not; ``check_chunk`` then raises its message)."""
+        if type(emg) is np.ndarray and emg.dtype == _F64 and emg.ndim == 2 and emg.shape[1] == self._c and (
+            not self._a
+            or (type(angles) is np.ndarray and angles.dtype == _F64 and angles.shape == (emg.shape[0], self._a))
+        ):
+            e, a = emg, (angles if self._a else np.empty((emg.shape[0], 0)))
+        else:
+            e, a = self.spec.check_chunk(emg, angles)  # converts, or raises naming the problem
+        m = e.shape[0]
+        if m == 0:
+            return self._no_steps
+        # the kernel is compiled for writable C-contiguous float64 arrays: anything else is copied
+        if not (e.flags.c_contiguous and e.flags.writeable):
+            e = np.array(e, order="C")
+        if not (a.flags.c_contiguous and a.flags.writeable):
+            a = np.array(a, order="C")
+        q = self._dec_e.factor
+        start = self._dec_e.start()
+        j = (m - start + q - 1) // q if m > start else 0
+        out = np.empty((j, self._k))
+        if self._fbuf.shape[0] < m:
+            self._fbuf = np.empty((max(m, 2 * self._fbuf.shape[0]), self._c))
+        fe = self._features
+        x_buf, h_tmp, c_tmp, y = self._scratch
+        pos = self._chunk(
+            e, a, *fe.kernel_args(e), self._fbuf, start, q,
+            self._lag, self._ahist, self._mu_e, self._sd_e, self._mu_a, self._sd_a, not self._filled,
+            *self._params, x_buf, self._hs, self._cs, h_tmp, c_tmp, y, self._sd_f, self._mu_f, out,
+        )
+        if pos == -2:  # a NaN/inf in the chunk: nothing was changed
+            self.spec.check_chunk(emg, angles)  # raises, naming the sample and column
+            raise ValueError("chunk holds a non-finite value; it was discarded and the state kept")
+        fe.commit(pos)  # raises (state kept) when a feature overflowed to inf
+        self._dec_e.advance(m)
+        self._dec_a.advance(m)
+        if j:
+            self._filled = True
+            self._last = out[-1].copy()
+            self.steps += j
+            return out
+        return self._no_steps
 
     def update(self, emg: np.ndarray, angles: np.ndarray | None = None) -> np.ndarray:
         """ForceSource protocol: consume a chunk and return the newest estimate, shape (K,), N."""
@@ -224,6 +298,86 @@ def _push_history(
             for t in range(n - 1):
                 ahist[t, k] = ahist[t + 1, k]
             ahist[n - 1, k] = v
+
+
+@kernel
+def _chunk_update(
+    e: np.ndarray,
+    a: np.ndarray,
+    sos: np.ndarray,
+    st_in: np.ndarray,
+    st_out: np.ndarray,
+    pos: int,
+    period: int,
+    b0: float,
+    keep: float,
+    feats: np.ndarray,
+    start: int,
+    q: int,
+    lag: np.ndarray,
+    ahist: np.ndarray,
+    mu_e: np.ndarray,
+    sd_e: np.ndarray,
+    mu_a: np.ndarray,
+    sd_a: np.ndarray,
+    fill: bool,
+    enc: int,
+    use_mlp: bool,
+    w1: np.ndarray,
+    b1: np.ndarray,
+    w2: np.ndarray,
+    b2: np.ndarray,
+    w3: np.ndarray,
+    b3: np.ndarray,
+    static: np.ndarray,
+    logit_relu: bool,
+    w_g: np.ndarray,
+    act: int,
+    with_ang: bool,
+    w0: np.ndarray,
+    bias0: np.ndarray,
+    wr: np.ndarray,
+    br: np.ndarray,
+    w_f: np.ndarray,
+    b_f: np.ndarray,
+    x: np.ndarray,
+    hs: np.ndarray,
+    cs: np.ndarray,
+    h_tmp: np.ndarray,
+    c_tmp: np.ndarray,
+    y: np.ndarray,
+    sd_f: np.ndarray,
+    mu_f: np.ndarray,
+    out: np.ndarray,
+) -> int:  # pragma: no cover - compiled by numba (tested through streaming == batch)
+    """A whole raw chunk of a neural model, in place: the stage kernels called in sequence.
+
+    1. :func:`_all_finite` on ``e`` (m, C) and ``a`` (m, A): if a value is not finite, return -2
+       before anything is written.
+    2. ``_fused_chain`` (features, Eq. 1-2) from ``st_in`` into ``st_out`` and ``feats[:m]``; its
+       return value (the new stream position, or -1 for a non-finite feature, then nothing
+       else is written) is returned, for ``StreamingFeatures.commit``.
+    3. For the decimated rows ``start, start + q, ... < m`` (``StreamingDecimator``'s rule):
+       :func:`_push_history` (normalise, shift; ``fill`` edge-pads at the first step of a
+       stream), :func:`~myocollab.force.nets._net_step` on ``lag`` (C, L) and the newest
+       normalised angles ``ahist[-1]`` with the state ``hs``/``cs`` (L, H) updated in place,
+       then row ``i`` of ``out`` (j, K) = ``y * sd_f + mu_f`` (the force normaliser's inverse).
+    """
+    if not _all_finite(e, a):
+        return -2
+    pos = _fused_chain(e, sos, st_in, st_out, pos, period, b0, keep, feats)
+    if pos < 0:
+        return pos
+    n = ahist.shape[0]
+    i = 0
+    for r in range(start, e.shape[0], q):
+        _push_history(lag, ahist, feats[r], a[r], mu_e, sd_e, mu_a, sd_a, fill and i == 0)
+        _net_step(lag, ahist[n - 1], enc, use_mlp, w1, b1, w2, b2, w3, b3, static, logit_relu, w_g, act, with_ang,
+                  w0, bias0, wr, br, w_f, b_f, x, hs, cs, h_tmp, c_tmp, y)
+        for k in range(y.shape[0]):
+            out[i, k] = y[k] * sd_f[k] + mu_f[k]
+        i += 1
+    return pos
 
 
 def streaming_factory(

@@ -567,11 +567,20 @@ class StreamingDecimator:
         """Start a new stream (the next sample is sample 0)."""
         self._seen = 0
 
+    def start(self) -> int:
+        """Index, within the next chunk, of its first row that the batch :func:`decimate` keeps
+        (the kept rows are ``start, start + factor, ...``)."""
+        return (self.factor - 1 - self._seen) % self.factor
+
+    def advance(self, m: int) -> None:
+        """Count ``m`` consumed samples (what :meth:`process` does after selecting its rows)."""
+        self._seen += int(m)
+
     def process(self, chunk: np.ndarray) -> np.ndarray:
         """Rows of ``chunk`` (shape (m, ...)) that the batch :func:`decimate` keeps."""
         arr = np.asarray(chunk)
-        start = (self.factor - 1 - self._seen) % self.factor
-        self._seen += arr.shape[0]
+        start = self.start()
+        self.advance(arr.shape[0])
         return arr[start :: self.factor]
 
 
@@ -801,15 +810,31 @@ class StreamingFeatures:
         m = x.shape[0]
         if m == 0:
             return np.zeros((0, self.n_channels))
+        out = np.empty((m, self.n_channels))
+        pos = self._chain(x, *self.kernel_args(x), out)
+        self.commit(pos)
+        return out
+
+    def kernel_args(self, x: np.ndarray) -> tuple[Any, ...]:
+        """Arguments of ``_fused_chain`` between the chunk ``x`` (m, C), C-contiguous float64, and
+        the output: ``(sos, state_in, state_out, pos, period, b0, keep)``.
+
+        For a caller that runs the kernel inside a larger compiled one (the streaming force
+        estimator); it passes the kernel's return value to :meth:`commit` afterwards. Before the
+        first chunk of a stream the state handed out is a copy carrying the denoiser's steady
+        state for ``x[0]``; the estimator's own state changes only in :meth:`commit`.
+        """
         st = self._st
         if not self._started and self.denoiser is not None and self._sos.shape[0]:
             st = st.copy()
             st[:, : 2 * self._sos.shape[0]] = self.denoiser._initial_state(x[0]).reshape(self.n_channels, -1)
-        out = np.empty((m, self.n_channels))
-        pos = self._chain(x, self._sos, st, self._st_next, self._pos, self._period, self._b0, self._keep, out)
+        return self._sos, st, self._st_next, self._pos, self._period, self._b0, self._keep
+
+    def commit(self, pos: int) -> None:
+        """Adopt the state ``_fused_chain`` wrote (its return value ``pos``), or raise when it
+        returned -1 (a non-finite output: the chunk is discarded and the old state kept)."""
         if pos < 0:  # the new state went to the spare buffer only: the old one is kept
             raise ValueError("chunk holds a non-finite EMG value; it was discarded and the state kept")
         self._st, self._st_next = self._st_next, self._st
         self._pos = pos
         self._started = True
-        return out
