@@ -31,7 +31,7 @@ import numpy as np
 import torch
 
 from myocollab.runtime.clock import PerfClock
-from myocollab.runtime.config import ControllerConfig
+from myocollab.runtime.config import ControllerConfig, RealtimeConfig
 from myocollab.runtime.factory import NullForceSource, build_controller
 from myocollab.runtime.loop import STAGES, OnlineLoop
 from myocollab.runtime.robot import KinematicRobot
@@ -79,11 +79,25 @@ def _numpy_lstm_cell(w, b, x, h, c, h_out, c_out) -> None:  # type: ignore[no-un
     h_out[:] = sig[3 * hsz :] * np.tanh(c_out)
 
 
+def _steal_ms() -> float:
+    """CPU time the hypervisor gave to others while this VM's CPUs wanted to run (the ``steal``
+    column of ``/proc/stat``, all CPUs), ms; -1 where unavailable. A guest cannot schedule around
+    it: a cycle during which the host runs something else is late whatever the loop does."""
+    try:
+        with open("/proc/stat") as fh:
+            fields = fh.readline().split()
+        return float(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return -1.0
+
+
 def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classify: bool = True,  # type: ignore[no-untyped-def]
-             reference: bool = False, realtime_gc: bool = True, spin_whole: bool = True) -> dict[str, object]:
+             reference: bool = False, realtime_gc: bool = True, spin_whole: bool = True,
+             rt_priority: int = 0, rt_cpu: int = -1, scheduler_reference: bool = False) -> dict[str, object]:
     from myocollab.force.streaming import StreamingForceEstimator
 
-    clock = PerfClock.for_cycle(cycle_s) if spin_whole else PerfClock()
+    rt = RealtimeConfig(priority=rt_priority, cpu=rt_cpu)
+    clock = PerfClock.for_cycle(cycle_s, realtime=rt.enabled) if spin_whole else PerfClock()
     t0 = clock.now() + 0.01
     ctrl, classifier = build_controller(ControllerConfig(), cycle_s, 0.02)
     if reference:  # the same loop with the fuzzy classifier, ADC and the model step in plain numpy
@@ -118,7 +132,9 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
     for src in loop.streams.values():  # start the paced sources now
         if isinstance(src, ArraySource):
             src.t0_s = t_start
-    stats = loop.run(duration_s=seconds, on_cycle=on_cycle, realtime_gc=realtime_gc)
+    steal0 = _steal_ms()
+    stats = loop.run(duration_s=seconds, on_cycle=on_cycle, realtime_gc=realtime_gc, realtime=rt)
+    steal1 = _steal_ms()
     gc.unfreeze()
     if reference and model is not None and hasattr(model, "stepper"):
         model._stepper = None  # a fresh (compiled) stepper for later cases
@@ -128,7 +144,12 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
     return {
         "force": label + (" [plain-numpy stages: reference]" if reference else "")
         + ("" if realtime_gc else " [automatic GC: reference]")
-        + ("" if spin_whole or cycle_s > PerfClock.SPIN_WHOLE_CYCLE_S else " [sleeping clock: reference]"),
+        + ("" if spin_whole or cycle_s > PerfClock.SPIN_WHOLE_CYCLE_S else " [sleeping clock: reference]")
+        + (" [normal scheduler: reference]" if scheduler_reference else ""),
+        "realtime": stats.realtime,
+        "wake_jitter_ms": stats.wake_jitter.summary_ms(),
+        "steal_ms": steal1 - steal0 if steal0 >= 0 and steal1 >= 0 else None,
+        "cycle_work_ms": stats.cycle_work.summary_ms(),
         "cycle_ms": cycle_s * 1e3,
         "cycles": stats.cycles,
         "deadline_misses": stats.deadline_misses,
@@ -149,12 +170,17 @@ def main() -> None:
     ap.add_argument("--seconds-50ms", type=float, default=30.0)
     ap.add_argument("--seconds-1ms", type=float, default=10.0)
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results" / "runtime_bench")
-    ap.add_argument("--cases", default="stream,fos,aga-tgnn,stream-noclf,aga-tgnn-reference,aga-tgnn-autogc,aga-tgnn-sleep",
+    ap.add_argument("--cases", default="stream,fos,aga-tgnn,stream-noclf,aga-tgnn-reference,aga-tgnn-autogc,aga-tgnn-normal,aga-tgnn-sleep",
                     help="Comma-separated subset of stream, fos, aga-tgnn, stream-noclf, aga-tgnn-reference, "
                     "aga-tgnn-autogc (the loop with Python's automatic garbage collection, as before issue 14), "
                     "aga-tgnn-sleep (1 ms cycles on the sleeping clock, PerfClock() with a 0.2 ms final spin, as "
-                    "before issue 14; at 50 ms the same as aga-tgnn).")
+                    "before issue 14; at 50 ms the same as aga-tgnn), aga-tgnn-normal (the normal scheduler, "
+                    "when --realtime-priority > 0).")
     ap.add_argument("--cycles", default="50,1", help="Cycle lengths to run, ms (comma-separated, of 50 and 1).")
+    ap.add_argument("--realtime-priority", type=int, default=0,
+                    help="SCHED_FIFO priority of the loop's thread for the main rows (0: normal scheduler; "
+                    "runtime.realtime); with > 0 the aga-tgnn-normal case adds the normal-scheduler reference row.")
+    ap.add_argument("--realtime-cpu", type=int, default=-1, help="Pin the loop's thread to this CPU (-1: no pinning).")
     args = ap.parse_args()
     torch.set_num_threads(1)
     load0 = os.getloadavg()
@@ -171,21 +197,28 @@ def main() -> None:
         fit_s[name] = time.perf_counter() - t
     cases = []
     wanted = args.cases.split(",")
-    plan = [(kind, model, True, False, True, True) for kind, model in models.items() if kind in wanted]
+    rt, cpu = args.realtime_priority, args.realtime_cpu
+    aga = models["aga-tgnn"]
+    # keyword arguments of run_case per row (the main rows on the chosen scheduler)
+    plan: list[dict[str, object]] = [
+        {"force_kind": kind, "model": model, "rt_priority": rt, "rt_cpu": cpu} for kind, model in models.items() if kind in wanted
+    ]
     if "stream-noclf" in wanted:
-        plan.append(("stream", None, False, False, True, True))
+        plan.append({"force_kind": "stream", "model": None, "classify": False, "rt_priority": rt, "rt_cpu": cpu})
     if "aga-tgnn-reference" in wanted:
-        plan.append(("aga-tgnn", models["aga-tgnn"], True, True, True, True))
+        plan.append({"force_kind": "aga-tgnn", "model": aga, "reference": True, "rt_priority": rt, "rt_cpu": cpu})
     if "aga-tgnn-autogc" in wanted:
-        plan.append(("aga-tgnn", models["aga-tgnn"], True, False, False, True))
+        plan.append({"force_kind": "aga-tgnn", "model": aga, "realtime_gc": False, "rt_priority": rt, "rt_cpu": cpu})
+    if "aga-tgnn-normal" in wanted and rt > 0:
+        plan.append({"force_kind": "aga-tgnn", "model": aga, "scheduler_reference": True})
     if "aga-tgnn-sleep" in wanted:
-        plan.append(("aga-tgnn", models["aga-tgnn"], True, False, True, False))
+        plan.append({"force_kind": "aga-tgnn", "model": aga, "spin_whole": False})
     cycles = [(c, s) for c, s in ((0.05, args.seconds_50ms), (0.001, args.seconds_1ms)) if f"{c * 1e3:g}" in args.cycles.split(",")]
-    for kind, model, classify, ref, rt_gc, spin in plan:
+    for kw in plan:
         for cycle_s, seconds in cycles:
-            if not spin and cycle_s > PerfClock.SPIN_WHOLE_CYCLE_S:
+            if kw.get("spin_whole") is False and cycle_s > PerfClock.SPIN_WHOLE_CYCLE_S:
                 continue  # the same clock as the aga-tgnn row
-            res = run_case(test, kind, model, cycle_s, seconds, classify, ref, rt_gc, spin)
+            res = run_case(test, cycle_s=cycle_s, seconds=seconds, **kw)  # type: ignore[arg-type]
             cases.append(res)
             comp = res["compute_ms"]
             assert isinstance(comp, dict)
@@ -219,8 +252,19 @@ def main() -> None:
         "`PerfClock.for_cycle`, which spins through the whole slack of cycles <= 2 ms.",
         f"Load average at the start {load0[0]:.1f}/{load0[1]:.1f}/{load0[2]:.1f}.",
         "",
-        "| force source | cycle | cycles | p50 ms | p99 ms | max ms | deadline misses | stage p50 ms: inputs / force / fuzzy / control / safety / send |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        (f"Scheduling of the main rows: the loop's thread on SCHED_FIFO priority {args.realtime_priority}"
+         + (f", pinned to CPU {args.realtime_cpu}" if args.realtime_cpu >= 0 else "")
+         + " (`OnlineLoop.run(realtime=RealtimeConfig(...))`, `runtime.realtime`; the clock sleeps and spins the last 0.2 ms, "
+         "`PerfClock.for_cycle(cycle_s, realtime=True)`); the `[normal scheduler: reference]` row runs the same loop on "
+         "Linux's normal scheduler with `PerfClock.for_cycle(cycle_s)`."
+         if args.realtime_priority > 0 else "Scheduling: Linux's normal scheduler (no `--realtime-priority`)."),
+        "Applied per row (`LoopStats.realtime`): "
+        + "; ".join(sorted({f"{r['realtime'].get('policy', '?')} {r['realtime'].get('priority', 0)}"  # type: ignore[union-attr]
+                             + (f" refused: {r['realtime'].get('refused')}" if r["realtime"].get("refused") else "")  # type: ignore[union-attr]
+                             for r in cases})) + ".",
+        "",
+        "| force source | cycle | cycles | p50 ms | p99 ms | max ms | deadline misses | hypervisor steal during the row, ms | stage p50 ms: inputs / force / fuzzy / control / safety / send |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in cases:
         c = r["compute_ms"]
@@ -228,11 +272,17 @@ def main() -> None:
         assert isinstance(c, dict) and isinstance(s50, dict) and isinstance(s99, dict)
         lines.append(
             f"| {r['force']} | {r['cycle_ms']:g} ms | {r['cycles']} | {c['p50']:.3f} | {c['p99']:.3f} | {c['max']:.3f} | "
-            f"{r['deadline_misses']} | " + " / ".join(f"{s50[k]:.3f}" for k in ("inputs", "force", "classify", "control", "safety", "sent")) + " |"
+            f"{r['deadline_misses']} | {'n/a' if r.get('steal_ms') is None else format(r['steal_ms'], '.0f')} | " + " / ".join(f"{s50[k]:.3f}" for k in ("inputs", "force", "classify", "control", "safety", "sent")) + " |"
         )
     lines.append("")
     by = {(r["force"], r["cycle_ms"]): r["compute_ms"] for r in cases}
     misses = {(r["force"], r["cycle_ms"]): (r["deadline_misses"], r["cycles"]) for r in cases}
+    for cyc in (50.0, 1.0):
+        a, g = misses.get(("aga-tgnn", cyc)), misses.get(("aga-tgnn [normal scheduler: reference]", cyc))
+        ca, cg = by.get(("aga-tgnn", cyc)), by.get(("aga-tgnn [normal scheduler: reference]", cyc))
+        if a and g and isinstance(ca, dict) and isinstance(cg, dict):
+            lines.append(f"AGA-TGNN at {cyc:g} ms: deadline misses {a[0]} / {a[1]} on SCHED_FIFO, {g[0]} / {g[1]} on the "
+                         f"normal scheduler; compute p99 {ca['p99']:.3f} vs {cg['p99']:.3f} ms.")
     a, g = misses.get(("aga-tgnn", 1.0)), misses.get(("aga-tgnn [sleeping clock: reference]", 1.0))
     if a and g:
         lines.append(f"AGA-TGNN at 1 ms: deadline misses {a[0]} / {a[1]} spinning through the slack, "

@@ -65,6 +65,10 @@ def run(
     verbose: bool = typer.Option(False, "--verbose", "-v"),
     rig_file: Path = typer.Option(
         None, "--rig", help=RIG_HELP + " Must agree with the config, the model and the checkpoint; stored in the session."),
+    realtime_priority: int = typer.Option(
+        None, "--realtime-priority",
+        help="SCHED_FIFO priority 1..99 for the loop's thread (overrides realtime.priority; 0 = normal scheduler; "
+        "needs root or CAP_SYS_NICE, see docs/runtime.md)."),
 ) -> None:
     """Run the online loop against LSL streams (Ctrl-C, q or space stops the robot)."""
     from dataclasses import replace
@@ -72,6 +76,7 @@ def run(
     from rich.live import Live
 
     from myocollab.runtime.lsl import StreamNotFoundError
+    from myocollab.runtime.realtime import RealtimeUnavailable
     from myocollab.runtime.safety import OperatorStop
     from myocollab.runtime.session import KeyStop, install_signal_stop, open_live_session, resolve_record_path
     from myocollab.runtime.view import render
@@ -80,6 +85,11 @@ def run(
     cfg = _load_cfg(config)
     if model is not None:
         cfg = replace(cfg, force=replace(cfg.force, kind="model", model_path=str(model)))
+    if realtime_priority is not None:
+        try:
+            cfg = replace(cfg, realtime=replace(cfg.realtime, priority=realtime_priority))
+        except ValueError as exc:
+            fail(f"--realtime-priority: {exc}")
     if duration is not None and duration <= 0:
         fail(f"--duration must be > 0, got {duration}")
     record_path = resolve_record_path(cfg.record.path if record is None else record)
@@ -105,11 +115,15 @@ def run(
                 if live is not None and n["k"] % cfg.view_every_cycles == 0:
                     live.update(render(result.record, session.loop.stats, cfg.cycle_s))
 
-            stats = session.loop.run(
-                n_cycles=None if duration is not None else 2**62,
-                duration_s=duration,
-                on_cycle=on_cycle,
-            )
+            try:
+                stats = session.loop.run(
+                    n_cycles=None if duration is not None else 2**62,
+                    duration_s=duration,
+                    on_cycle=on_cycle,
+                    realtime=cfg.realtime,
+                )
+            except RealtimeUnavailable as exc:
+                fail(f"realtime.required is set and the system refused real-time scheduling: {exc}")
             if live is not None:
                 live.update(render(session.loop.last, stats, cfg.cycle_s))
         finally:

@@ -39,12 +39,21 @@ class PerfClock:
     SPIN_WHOLE_CYCLE_S = 2e-3
 
     @classmethod
-    def for_cycle(cls, cycle_s: float) -> PerfClock:
-        """The clock for a loop of period ``cycle_s``: cycles of at most :attr:`SPIN_WHOLE_CYCLE_S`
-        never sleep (the whole slack is spent polling, one core busy: a sleeping process gives
-        its core away and comes back milliseconds late, or to cold caches, whenever other jobs
-        run; at 1 ms and load ~2 this turned 49-73 deadline misses in 3000 cycles into 5-6,
-        ``docs/runtime.md``); longer cycles sleep and spin the last 0.2 ms."""
+    def for_cycle(cls, cycle_s: float, realtime: bool = False) -> PerfClock:
+        """The clock for a loop of period ``cycle_s``.
+
+        On the normal scheduler, cycles of at most :attr:`SPIN_WHOLE_CYCLE_S` never sleep (the
+        whole slack is spent polling, one core busy: a sleeping process gives its core away and
+        comes back milliseconds late, or to cold caches, whenever other jobs run; at 1 ms and
+        load ~2 this turned 49-73 deadline misses in 3000 cycles into 5-6, ``docs/runtime.md``);
+        longer cycles sleep and spin the last 0.2 ms.
+
+        With ``realtime`` (the loop's thread on ``SCHED_FIFO``, ``runtime.realtime``) every cycle
+        sleeps and spins the last 0.2 ms: a real-time thread is woken on time anyway, and one
+        that never sleeps is throttled by the kernel (~50 ms stalls per second, measured).
+        """
+        if realtime:
+            return cls(spin_s=2e-4)
         return cls(spin_s=float(cycle_s) if cycle_s <= cls.SPIN_WHOLE_CYCLE_S else 2e-4)
 
     def now(self) -> float:

@@ -268,6 +268,40 @@ class RobotConfig:
 
 
 @dataclass(frozen=True)
+class RealtimeConfig:
+    """How the loop's thread is scheduled (``[realtime]`` in the runtime configuration; applied by
+    :class:`myocollab.runtime.realtime.realtime_scheduling`).
+
+    Attributes
+    ----------
+    priority : int
+        ``SCHED_FIFO`` priority, 1-99; 0 keeps the normal scheduler (the default).
+    cpu : int
+        Pin the loop's thread to this CPU (0-based); -1 does not pin.
+    lock_memory : bool
+        ``mlockall(MCL_CURRENT | MCL_FUTURE)`` while real-time (only when ``priority > 0``).
+    required : bool
+        Fail (:class:`~myocollab.runtime.realtime.RealtimeUnavailable`) instead of warning and running on the normal
+        scheduler when the system refuses the priority, the CPU or the memory lock.
+    """
+
+    priority: int = 0
+    cpu: int = -1
+    lock_memory: bool = True
+    required: bool = False
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.priority <= 99:
+            raise ValueError(f"RealtimeConfig.priority must be in 0..99 (0 = normal scheduler), got {self.priority}")
+        if self.cpu < -1:
+            raise ValueError(f"RealtimeConfig.cpu must be -1 (no pinning) or a CPU index >= 0, got {self.cpu}")
+
+    @property
+    def enabled(self) -> bool:
+        return self.priority > 0
+
+
+@dataclass(frozen=True)
 class RuntimeConfig:
     """The whole online loop.
 
@@ -277,7 +311,7 @@ class RuntimeConfig:
         Control cycle, s (paper: 0.05; down to 0.001).
     emg_fs_hz : float
         Nominal EMG rate, Hz (the force model's rate).
-    lsl, force, controller, safety, record, robot
+    lsl, force, controller, safety, record, robot, realtime
         Sub-configurations.
     view_every_cycles : int
         Refresh period of the live terminal view, cycles.
@@ -291,6 +325,7 @@ class RuntimeConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     record: RecordConfig = field(default_factory=RecordConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
+    realtime: RealtimeConfig = field(default_factory=RealtimeConfig)
     view_every_cycles: int = 5
 
     def __post_init__(self) -> None:
@@ -348,6 +383,7 @@ _SUBTABLES: dict[tuple[str, str], type] = {
     ("RuntimeConfig", "safety"): SafetyConfig,
     ("RuntimeConfig", "record"): RecordConfig,
     ("RuntimeConfig", "robot"): RobotConfig,
+    ("RuntimeConfig", "realtime"): RealtimeConfig,
     ("LSLConfig", "emg"): StreamConfig,
     ("LSLConfig", "angles"): StreamConfig,
     ("LSLConfig", "force_sensor"): StreamConfig,

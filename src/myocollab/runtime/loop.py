@@ -31,7 +31,9 @@ import numpy as np
 
 from myocollab.config import CONTROL_CYCLE_S
 from myocollab.interfaces import Controller, ForceSource, Robot
-from myocollab.runtime.clock import Clock
+from myocollab.runtime.clock import Clock, PerfClock
+from myocollab.runtime.config import RealtimeConfig
+from myocollab.runtime.realtime import realtime_scheduling
 from myocollab.runtime.safety import OperatorStop, SafetyDecision, SafetyLayer, Stop
 from myocollab.runtime.sources import (
     ChannelCountError,
@@ -174,6 +176,7 @@ class LoopStats:
     max_late_streak: int = 0
     stopped_cycles: int = 0
     flag_counts: dict[str, int] = field(default_factory=dict)
+    realtime: dict[str, object] = field(default_factory=dict)
     compute: LatencyHistogram = field(default_factory=LatencyHistogram)
     cycle_work: LatencyHistogram = field(default_factory=LatencyHistogram)
     wake_jitter: LatencyHistogram = field(default_factory=LatencyHistogram)
@@ -205,6 +208,7 @@ class LoopStats:
             "max_late_streak": self.max_late_streak,
             "stopped_cycles": self.stopped_cycles,
             "flag_counts": dict(self.flag_counts),
+            "realtime": dict(self.realtime),
             "compute_ms": self.compute.summary_ms(),
             "cycle_work_ms": self.cycle_work.summary_ms(),
             "wake_jitter_ms": self.wake_jitter.summary_ms(),
@@ -501,6 +505,7 @@ class OnlineLoop:
         stop_on_operator: bool = True,
         discard_backlog: bool = True,
         realtime_gc: bool = True,
+        realtime: RealtimeConfig | None = None,
     ) -> LoopStats:
         """Run cycles on the clock's grid until ``n_cycles``/``duration_s`` or the operator stops.
 
@@ -524,6 +529,14 @@ class OnlineLoop:
         :class:`SlackCollector` in a cycle's slack (after its work, only when enough time remains
         before the next slot); the previous state is restored at the end.
 
+        Scheduling (``realtime``): with a :class:`~myocollab.runtime.config.RealtimeConfig` of
+        nonzero priority the calling thread runs the cycles on ``SCHED_FIFO`` (pinned and with
+        locked memory as configured; :class:`~myocollab.runtime.realtime.realtime_scheduling`)
+        and returns to its previous scheduling at the end; what was applied is in
+        :attr:`LoopStats.realtime`. A :class:`~myocollab.runtime.clock.PerfClock` that spins
+        through more than half of each cycle is refused then (a real-time thread that hardly
+        sleeps is throttled by the kernel): use ``PerfClock.for_cycle(cycle_s, realtime=True)``.
+
         The robot is always stopped when this method returns, whatever the reason (end of
         run, operator, exception).
         """
@@ -534,6 +547,26 @@ class OnlineLoop:
         limit = n_cycles if n_cycles is not None else math.inf
         if duration_s is not None:
             limit = min(limit, max(1, int(round(duration_s / self.cycle_s))))
+        rt = realtime if realtime is not None else RealtimeConfig()
+        if rt.enabled and isinstance(self.clock, PerfClock) and self.clock.spin_s > 0.5 * self.cycle_s:
+            raise ValueError(
+                f"real-time scheduling with a clock that spins {self.clock.spin_s * 1e3:g} ms of each "
+                f"{self.cycle_s * 1e3:g} ms cycle: a SCHED_FIFO thread that hardly sleeps is throttled by the kernel; "
+                "use PerfClock.for_cycle(cycle_s, realtime=True)"
+            )
+        with realtime_scheduling(rt) as status:
+            self.stats.realtime = status.to_dict()
+            return self._run_cycles(limit, on_cycle, stop_on_operator, discard_backlog, realtime_gc)
+
+    def _run_cycles(
+        self,
+        limit: float,
+        on_cycle: Callable[[CycleResult], None] | None,
+        stop_on_operator: bool,
+        discard_backlog: bool,
+        realtime_gc: bool,
+    ) -> LoopStats:
+        """The scheduling loop of :meth:`run` (after its checks, inside its scheduling)."""
         stats = self.stats
         clock = self.clock
         collector = SlackCollector(clock) if realtime_gc else None

@@ -85,7 +85,7 @@ def open_live_session(
     myocollab.rig.RigMismatch
         When the rig, the config, the force model or the checkpoint disagree (both values named).
     """
-    clock = clock or PerfClock.for_cycle(cfg.cycle_s)
+    clock = clock or PerfClock.for_cycle(cfg.cycle_s, realtime=cfg.realtime.enabled)
     rig = check_config_rig(cfg, rig)
     pipeline = build_pipeline(cfg)
     check_pipeline_rig(pipeline, rig)
