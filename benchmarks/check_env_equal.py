@@ -1,6 +1,6 @@
 """Equality check for speed work on the simulated world: same draws, same numbers.
 
-Runs the assembly environment on its paths (true force with the expert reward, with the
+Runs the assembly environment (and the leader-follower demonstrations) on its paths (true force with the expert reward, with the
 participant's signals recorded, extra observations and the achieved-velocity reward; the
 pre-training mode; the EMG path with a stand-in ``ForceSource``; optionally the EMG path with a
 saved force model) and a short simulated calibration session, and pickles everything they
@@ -80,6 +80,9 @@ def dump(path: Path, model: Path | None) -> None:
         env = CollabAssemblyEnv(force_source=StreamingForceEstimator(load_model(model)), participant_seed=1,
                                 record_signals=True)
         out["emg_model_p1"] = [_episode(env, s, f()) for s in (0, 1)]
+    from myocollab.sim.assembly.demos import simulate_demos
+
+    out["demos"] = [{"t": d.t, "force": d.force, "velocity": d.velocity, "meta": d.meta} for d in simulate_demos(3, seed=1)]
     rec = Participant(1).simulate_session(20.0, session_seed=2)
     out["session_p1"] = {"emg": rec.emg, "angles": rec.angles, "force": rec.force}
     rec = Participant(3).simulate_session(10.0, session_seed=0, protocol="free_guiding")
@@ -125,7 +128,7 @@ def compare(before: Path, after: Path, tol: float) -> int:
     bad: list[str] = []
     worst = [0.0]
     _diff(a, b, "", tol, bad, worst)
-    steps = sum(len(ep["steps"]) for v in a.values() if isinstance(v, list) for ep in v)
+    steps = sum(len(ep.get("steps", ())) for v in a.values() if isinstance(v, list) for ep in v)
     print(f"cases {sorted(a)}; {steps} env steps compared; largest float difference {worst[0]:.3e} (tol {tol:g})")
     for line in bad[:40]:
         print("  DIFF", line)

@@ -79,11 +79,12 @@ class HumanFollower:
         self.params = params if params is not None else FollowerParams()
         self.dt_s = dt_s
         self._alpha = 1.0 if self.params.tau_s == 0 else 1.0 - math.exp(-dt_s / self.params.tau_s)
-        self._v = np.zeros(3)
+        self._v = (0.0, 0.0, 0.0)  # smoothed velocity, m/s
+        self._arg = np.zeros(3)  # tanh argument buffer
 
     def reset(self) -> None:
         """Start at rest."""
-        self._v = np.zeros(3)
+        self._v = (0.0, 0.0, 0.0)
 
     def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
         """Velocity for the felt force.
@@ -101,10 +102,23 @@ class HumanFollower:
             Velocity, within +-v_max per axis.
         """
         p = self.params
-        f = np.asarray(force_n, dtype=np.float64)
-        if not math.isfinite(float(f.sum())):
-            f = np.zeros(3)
-        f_dz = np.sign(f) * np.maximum(np.abs(f) - p.deadzone_n, 0.0)
-        v_star = p.v_max_m_s * np.tanh(f_dz / (p.damping_n_s_m * p.v_max_m_s))
-        self._v = self._v + self._alpha * (v_star - self._v)
-        return np.minimum(np.maximum(self._v, -p.v_max_m_s), p.v_max_m_s)
+        # plain floats for the 3-vector (numpy's per-call overhead dominates); numpy's tanh
+        # is kept (its SIMD loop differs from libm's tanh in the last bit)
+        x, y, z = np.asarray(force_n, dtype=np.float64).reshape(3).tolist()
+        if not math.isfinite(x + y + z):
+            x = y = z = 0.0
+        dz, vm = p.deadzone_n, p.v_max_m_s
+        scale = p.damping_n_s_m * vm
+        arg = self._arg
+        # sign(f) * max(|f| - dead zone, 0) / (D v_max), per axis
+        arg[0] = math.copysign(max(abs(x) - dz, 0.0), x) / scale if x != 0.0 else 0.0
+        arg[1] = math.copysign(max(abs(y) - dz, 0.0), y) / scale if y != 0.0 else 0.0
+        arg[2] = math.copysign(max(abs(z) - dz, 0.0), z) / scale if z != 0.0 else 0.0
+        tx, ty, tz = np.tanh(arg).tolist()
+        a = self._alpha
+        vx, vy, vz = self._v
+        vx = vx + a * (vm * tx - vx)
+        vy = vy + a * (vm * ty - vy)
+        vz = vz + a * (vm * tz - vz)
+        self._v = (vx, vy, vz)
+        return np.array((min(max(vx, -vm), vm), min(max(vy, -vm), vm), min(max(vz, -vm), vm)))
