@@ -163,6 +163,16 @@ def compare(
     ),
     arm: str | None = typer.Option(None, "--arm", help="Participant arm backend: light or myoarm (default: the rig's, light)."),
     calibration_s: float = typer.Option(600.0, "--calibration-s", help="Length of each calibration session, s."),
+    calibration_protocol: str = typer.Option(
+        "workstation", "--calibration-protocol",
+        help="workstation (issue 12), workstation-insertion (plus insertion pushes at the hole; docs/force.md) "
+             "or free_guiding.",
+    ),
+    descent_deadband: float = typer.Option(
+        0.0, "--descent-deadband",
+        help="A deviation (docs/assembly.md): evaluate every controller seeing the force through a soft lateral "
+             "deadband of this radius, N, during downward pushes (control.deadband). 0: off (the paper).",
+    ),
     eval_workers: int = typer.Option(
         1, "--eval-workers", min=1,
         help="Processes evaluating each controller's trials (results equal the serial ones; 2 on a 2-core machine).",
@@ -204,6 +214,18 @@ def compare(
         fail(f"--force-path must be 'true' or 'estimated', got {force_path!r}")
     if path == "true" and force_models:
         fail("--force-model puts a force model in the loop: it needs --force-path estimated (or no --force-path)")
+    from myocollab.experiments.calibration import CALIBRATION_PROTOCOLS
+
+    if calibration_protocol not in CALIBRATION_PROTOCOLS:
+        fail(f"--calibration-protocol must be one of {list(CALIBRATION_PROTOCOLS)}, got {calibration_protocol!r}")
+    from myocollab.control.deadband import DescentDeadband
+
+    deadband = None
+    if descent_deadband != 0:
+        try:
+            deadband = DescentDeadband(descent_deadband)
+        except ValueError as exc:
+            fail(f"--descent-deadband: {exc}")
     from myocollab.rig import Rig, RigMismatch
     from myocollab.sim.participant import available_arms
 
@@ -243,10 +265,11 @@ def compare(
             fail(f"--calibration-s must be > 0, got {calibration_s}")
         factories = []
         for p in range(1, participants + 1):
-            with console.status(f"calibrating participant {p} ({arm}): {calibration_s:g} s workstation session, AGA-TGNN"):
+            with console.status(f"calibrating participant {p} ({arm}): {calibration_s:g} s {calibration_protocol} session, AGA-TGNN"):
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
-                    cal = calibrate_participant(p, out / "calibration" / f"participant_{p}", arm=arm, seconds=calibration_s)
+                    cal = calibrate_participant(p, out / "calibration" / f"participant_{p}", arm=arm, seconds=calibration_s,
+                                                protocol=calibration_protocol)
             for w in caught:
                 console.print(f"[yellow]warning:[/] {w.message}", highlight=False, soft_wrap=True)
             cov = cal.coverage["angles"]["outside_any"]
@@ -258,7 +281,8 @@ def compare(
             result = run_assembly_compare(out, trials=trials, participants=participants, budget=train_budget,
                                           seed=seed, include=names, progress=progress,
                                           force_source_factories=factories, reward=reading, arm=arm, rig=rig,
-                                          demos=demos, criteria=criteria, eval_workers=eval_workers)
+                                          demos=demos, criteria=criteria, eval_workers=eval_workers,
+                                          descent_deadband=deadband)
         except RigMismatch as exc:
             fail(str(exc))
     from rich.markdown import Markdown

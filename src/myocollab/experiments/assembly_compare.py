@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from myocollab.atomic import write_text_atomic
+from myocollab.control.deadband import DeadbandController, DescentDeadband
 from myocollab.control.demo_data import DemoSamples, resample_demos
 from myocollab.control.evaluation import (
     EVAL_SEED_BASE,
@@ -186,6 +187,7 @@ def run_assembly_compare(
     criteria: Any = None,
     rig: Rig | None = None,
     eval_workers: int = 1,
+    descent_deadband: DescentDeadband | None = None,
 ) -> dict[str, Any]:
     """Train every controller and evaluate them on the same seeded trials (Table 4 / Table 5).
 
@@ -226,6 +228,10 @@ def run_assembly_compare(
     eval_workers : int
         Processes evaluating each controller's trials (:func:`evaluate_controller`'s
         ``workers``; the results are the serial ones, only ``eval_seconds`` changes).
+    descent_deadband : DescentDeadband, optional
+        A documented deviation (:mod:`myocollab.control.deadband`): every controller is
+        evaluated seeing the force through this lateral deadband during downward pushes (training
+        is unchanged). Default: none (the paper's controllers). Stored in ``protocol``.
 
     Returns
     -------
@@ -280,6 +286,8 @@ def run_assembly_compare(
         "paper_table5": PAPER_TABLE5,
         "participants": {},
     }
+    if descent_deadband is not None:  # only then: default results keep their exact JSON
+        result["protocol"]["descent_deadband"] = descent_deadband.to_dict()
     traces: dict[str, Trace] = {}
     for p in range(1, participants + 1):
         fsf = force_source_factories[p - 1] if force_source_factories is not None else None
@@ -292,7 +300,8 @@ def run_assembly_compare(
         per: dict[str, Any] = {}
         for name in names:
             t0 = time.perf_counter()
-            res, trace = evaluate_controller(name, controllers[name], setup.env_factory, setup.criteria, trials, progress,
+            ctl = controllers[name] if descent_deadband is None else DeadbandController(controllers[name], descent_deadband)
+            res, trace = evaluate_controller(name, ctl, setup.env_factory, setup.criteria, trials, progress,
                                              workers=eval_workers)
             per[name] = {
                 "summary": summarise(res),

@@ -32,6 +32,26 @@ CALIBRATION_SESSION = 1
 CALIBRATION_S = 600.0
 #: Warn when more than this fraction of the task's postures lies outside the calibrated range.
 MAX_OUTSIDE = 0.2
+#: Probability of an insertion push per hold push at the hole / insertion height in the
+#: ``workstation-insertion`` protocol (chosen on participants 4-6, not on the test participants 1-3:
+#: ``benchmarks/issue12/select_protocol.py``, docs/results/force_estimated_path.md).
+INSERTION_PUSH_P = 0.5
+#: Calibration protocols: the simulator's two, and the workstation with insertion pushes (a deviation).
+CALIBRATION_PROTOCOLS = ("workstation", "workstation-insertion", "free_guiding")
+
+
+def calibration_workstation(person: Any, protocol: str) -> Any:
+    """The :class:`~myocollab.sim.participant.protocol.Workstation` of ``protocol`` for ``person``
+    (``None`` for free guiding). ``workstation-insertion``: the default workstation with
+    ``insertion_push_p = INSERTION_PUSH_P``. Unknown protocols raise ``ValueError`` naming them."""
+    from dataclasses import replace
+
+    if protocol not in CALIBRATION_PROTOCOLS:
+        raise ValueError(f"calibration protocol must be one of {CALIBRATION_PROTOCOLS}, got {protocol!r}")
+    if protocol == "free_guiding":
+        return None
+    ws = person.workstation()
+    return replace(ws, insertion_push_p=INSERTION_PUSH_P) if protocol == "workstation-insertion" else ws
 
 
 def record_task_trials(
@@ -119,6 +139,9 @@ def calibrate_participant(
 ) -> Calibration:
     """Simulate the calibration session, check its coverage of the task, fit and save ``model``.
 
+    ``protocol``: one of :data:`CALIBRATION_PROTOCOLS` (``workstation``: the issue-12 protocol;
+    ``workstation-insertion``: plus insertion pushes at the hole, see :func:`calibration_workstation`).
+
     The model goes to ``out_dir/model``, the session to ``out_dir/calibration.npz``, the coverage
     (against the task's postures by inverse kinematics over the task box) to the result. A
     calibration that leaves more than ``max_outside`` of the task's postures outside the
@@ -130,11 +153,13 @@ def calibrate_participant(
     from myocollab.force.base import spec_rig
     from myocollab.sim.participant import Participant
 
+    person = Participant(participant_seed, arm=arm)
+    ws = calibration_workstation(person, protocol)  # checks the protocol before anything is written
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    person = Participant(participant_seed, arm=arm)
     t0 = time.perf_counter()
-    rec = person.simulate_session(seconds, session, protocol=protocol)
+    rec = person.simulate_session(seconds, session, protocol="free_guiding" if ws is None else "workstation",
+                                  workstation=ws)
     sim_s = time.perf_counter() - t0
     write_recording(rec, out / "calibration.npz")
     task, names = person.task_postures()

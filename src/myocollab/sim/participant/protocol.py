@@ -191,6 +191,17 @@ class Workstation:
         ``force_max_n`` (the task's fine alignment is done with pushes of a few newtons, so these
         must be well represented); sweep strengths are uniform in ``force_min_n``-``force_max_n``
         (moving the handle takes 10-20 N in the task).
+    insertion_push_p : float
+        Probability that a push of a hold reached at the hole or the insertion height is an
+        **insertion push** (default 0: the protocol as issue 12 specified it, every hold push in
+        a random direction). An insertion push presses down as the task's insertion does: z force
+        log-uniform in ``insertion_push_n``, plus independent lateral corrections of s.d.
+        ``insertion_lateral_n`` on x and y. A documented deviation (``docs/force.md``): the random
+        directions almost never include a straight-down push at the insertion posture.
+    insertion_push_n : tuple of 2 float
+        Range of the downward force of an insertion push, N (the task: ~1.5 N aligning, ~10 N inserting).
+    insertion_lateral_n : float
+        Standard deviation of the lateral (x, y) force of an insertion push, N.
     """
 
     start_m: tuple[float, float, float]
@@ -203,6 +214,9 @@ class Workstation:
     roam_probability: float = 0.3
     sweep_timeout_s: float = 25.0
     gentle_push_n: float = 0.5
+    insertion_push_p: float = 0.0
+    insertion_push_n: tuple[float, float] = (1.0, 15.0)
+    insertion_lateral_n: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("start_m", "hole_m"):
@@ -225,6 +239,13 @@ class Workstation:
             raise ValueError(f"Workstation.sweep_timeout_s must be > 0, got {self.sweep_timeout_s}")
         if not self.gentle_push_n > 0:
             raise ValueError(f"Workstation.gentle_push_n must be > 0, got {self.gentle_push_n}")
+        if not 0 <= self.insertion_push_p <= 1:
+            raise ValueError(f"Workstation.insertion_push_p must be in [0, 1], got {self.insertion_push_p}")
+        lo, hi = self.insertion_push_n
+        if not 0 < lo <= hi:
+            raise ValueError(f"Workstation.insertion_push_n must satisfy 0 < low <= high, got {(lo, hi)}")
+        if not self.insertion_lateral_n >= 0:
+            raise ValueError(f"Workstation.insertion_lateral_n must be >= 0, got {self.insertion_lateral_n}")
 
     @classmethod
     def peg_in_hole(
@@ -261,8 +282,13 @@ class Workstation:
         return low - self.margin_m, high + self.margin_m
 
     def to_dict(self) -> dict[str, object]:
-        """JSON-friendly fields (recording metadata)."""
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+        """JSON-friendly fields (recording metadata; the insertion-push fields only when used,
+        so that recordings of the default protocol keep their metadata)."""
+        d = asdict(self)
+        if self.insertion_push_p == 0:
+            for k in ("insertion_push_p", "insertion_push_n", "insertion_lateral_n"):
+                d.pop(k)
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
 
 class WorkstationProtocol:
@@ -324,9 +350,13 @@ class WorkstationProtocol:
         self._activity_end = float(rng.uniform(*workstation.hold_s))
         self._waypoint = self.start.copy()
         self._waypoint_kind = 0
+        #: The current hold was reached by a sweep to the hole or the insertion height.
+        self._at_insertion = False
         self.holding = True
         #: Seconds spent in each activity (for the recording's metadata).
         self.time_in: dict[str, float] = {"sweep": 0.0, "hold": 0.0, "roam": 0.0}
+        #: Planned seconds of insertion pushes (segments started; 0 unless ``insertion_push_p`` > 0).
+        self.insertion_push_s = 0.0
 
     # -- helpers
     def _base(self, t: float) -> np.ndarray:
@@ -370,6 +400,8 @@ class WorkstationProtocol:
     def _next_activity(self, t: float, hand_pos_m: np.ndarray) -> None:
         rng, ws = self.rng, self.ws
         if self.activity in ("sweep", "roam"):
+            self._at_insertion = (self.activity == "sweep" and self._waypoint_kind in (1, 2)
+                                  and float(np.linalg.norm(self._waypoint - hand_pos_m)) < 0.02)
             self.activity = "hold"
             self._activity_end = t + float(rng.uniform(*ws.hold_s))
         elif rng.random() < ws.roam_probability:
@@ -387,7 +419,15 @@ class WorkstationProtocol:
 
     def _segment(self, t: float, hand_pos_m: np.ndarray) -> None:
         rng = self.rng
-        if self.activity == "hold":
+        ws = self.ws
+        if self.activity == "hold" and self._at_insertion and ws.insertion_push_p > 0 and rng.random() < ws.insertion_push_p:
+            lo, hi = ws.insertion_push_n
+            down = float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+            f = np.append(rng.normal(0.0, ws.insertion_lateral_n, 2), -down)
+            mag = float(np.linalg.norm(f))
+            self._new_force(t, f / mag, mag)
+            self.insertion_push_s += self._seg_end - t
+        elif self.activity == "hold":
             d = rng.standard_normal(3)
             self._new_force(t, d / np.linalg.norm(d), self._magnitude(self.ws.gentle_push_n))
         else:  # sweep: towards the waypoint, the direction wandering around the way to go
