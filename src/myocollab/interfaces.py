@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -72,9 +72,9 @@ class Controller(Protocol):
         ...
 
 
-@dataclass(frozen=True)
-class RobotState:
-    """What a robot reports each cycle.
+class RobotState(NamedTuple):
+    """What a robot reports each cycle (a named tuple: one is built every cycle, and a tuple
+    costs a fraction of a frozen dataclass).
 
     Attributes
     ----------

@@ -39,40 +39,56 @@ class KinematicRobot:
         contact_force_fn: Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> None:
         self.clock = clock
-        self.position_m = np.zeros(3) if position_m is None else np.asarray(position_m, dtype=np.float64).copy()
-        self.velocity_m_s = np.zeros(3)
+        p = [0.0, 0.0, 0.0] if position_m is None else np.asarray(position_m, dtype=np.float64).reshape(3).tolist()
+        self._p = p  # position and velocity as Python floats: 3-vector arithmetic without numpy calls
+        self._v = [0.0, 0.0, 0.0]
         self.stopped = False
         self.contact_force_fn = contact_force_fn
         self.n_commands = 0
         self.n_stops = 0
         self._t_last = clock.now()
 
+    @property
+    def position_m(self) -> np.ndarray:
+        """Position now, shape (3,), m (a new array)."""
+        return np.array(self._p)
+
+    @property
+    def velocity_m_s(self) -> np.ndarray:
+        """Commanded velocity, shape (3,), m/s (a new array)."""
+        return np.array(self._v)
+
     def _integrate(self) -> None:
         t = self.clock.now()
-        self.position_m = self.position_m + self.velocity_m_s * (t - self._t_last)
+        dt = t - self._t_last
+        p, v = self._p, self._v
+        p[0] += v[0] * dt
+        p[1] += v[1] * dt
+        p[2] += v[2] * dt
         self._t_last = t
 
     def send_velocity(self, velocity_m_s: np.ndarray) -> None:
-        v = np.asarray(velocity_m_s, dtype=np.float64).reshape(3)
+        if type(velocity_m_s) is np.ndarray and velocity_m_s.shape == (3,):
+            v = velocity_m_s.tolist()
+        else:
+            v = np.asarray(velocity_m_s, dtype=np.float64).reshape(3).tolist()
         self._integrate()
-        self.velocity_m_s = v.copy()
+        self._v = v
         self.stopped = False
         self.n_commands += 1
 
     def read_state(self) -> RobotState:
         self._integrate()
-        contact = np.zeros(3) if self.contact_force_fn is None else np.asarray(self.contact_force_fn(self.position_m))
-        return RobotState(
-            t_s=self._t_last,
-            position_m=self.position_m.copy(),
-            velocity_m_s=self.velocity_m_s.copy(),
-            contact_force_n=np.asarray(contact, dtype=np.float64).reshape(3),
-            stopped=self.stopped,
-        )
+        position = np.array(self._p)
+        if self.contact_force_fn is None:
+            contact = np.zeros(3)
+        else:
+            contact = np.asarray(self.contact_force_fn(position), dtype=np.float64).reshape(3)
+        return RobotState(self._t_last, position, np.array(self._v), contact, self.stopped)
 
     def stop(self) -> None:
         self._integrate()
-        self.velocity_m_s = np.zeros(3)
+        self._v = [0.0, 0.0, 0.0]
         self.stopped = True
         self.n_stops += 1
 

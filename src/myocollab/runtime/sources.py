@@ -22,6 +22,8 @@ from myocollab.runtime.clock import Clock
 
 log = logging.getLogger("myocollab.runtime")
 
+_F64 = np.dtype(np.float64)
+
 
 class StreamLostError(RuntimeError):
     """The publisher of a stream is gone (its outlet closed or the connection broke)."""
@@ -273,8 +275,11 @@ class InputGuard:
         ChannelCountError
             When the chunk's width differs from :attr:`n_channels`.
         """
-        x = np.asarray(chunk.samples, dtype=np.float64)
-        ts = np.asarray(chunk.timestamps, dtype=np.float64).reshape(-1)
+        x, ts = chunk.samples, chunk.timestamps
+        if type(x) is not np.ndarray or x.dtype != _F64:
+            x = np.asarray(x, dtype=np.float64)
+        if type(ts) is not np.ndarray or ts.dtype != _F64 or ts.ndim != 1:
+            ts = np.asarray(ts, dtype=np.float64).reshape(-1)
         if x.ndim != 2 or x.shape[1] != self.n_channels:
             width = x.shape[1] if x.ndim == 2 else x.shape
             raise ChannelCountError(
