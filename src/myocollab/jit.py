@@ -19,10 +19,12 @@ dispatcher.
 from __future__ import annotations
 
 import types
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
-__all__ = ["Kernel", "kernel"]
+import numpy as np
+
+__all__ = ["Kernel", "kernel", "pack_arrays", "unpack"]
 
 
 class Kernel:
@@ -71,3 +73,39 @@ class Kernel:
 def kernel(fn: Callable[..., Any]) -> Kernel:
     """Decorator: ``@kernel`` makes ``fn`` a lazily compiled :class:`Kernel`."""
     return Kernel(fn)
+
+
+def pack_arrays(arrays: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """One flat float64 copy of ``arrays`` (each of 1 to 3 dimensions, any may be empty) and its layout.
+
+    Calling a compiled kernel unboxes every array argument (~0.1 us each on this class of CPU);
+    a kernel that reads twenty constant arrays per call takes them as these two instead and
+    views them with :func:`unpack` (no copy).
+
+    Returns
+    -------
+    flat : ndarray, shape (n,)
+        The arrays' values, C order, one after the other.
+    layout : ndarray, shape (len(arrays), 4), int64
+        Row ``i``: the offset of array ``i`` in ``flat`` and its shape left-padded with 1s to 3
+        dimensions.
+    """
+    rows, parts, off = [], [], 0
+    for arr in arrays:
+        x = np.asarray(arr, dtype=np.float64)
+        if not 1 <= x.ndim <= 3:
+            raise ValueError(f"pack_arrays takes arrays of 1 to 3 dimensions, got shape {x.shape}")
+        shape = (1,) * (3 - x.ndim) + x.shape
+        rows.append((off, *shape))
+        parts.append(x.reshape(-1))
+        off += x.size
+    flat = np.concatenate(parts) if parts else np.zeros(0)
+    return np.ascontiguousarray(flat), np.array(rows, dtype=np.int64).reshape(-1, 4)
+
+
+@kernel
+def unpack(flat: np.ndarray, layout: np.ndarray, i: int) -> np.ndarray:  # pragma: no cover - numba
+    """Entry ``i`` of a :func:`pack_arrays` buffer as a (d0, d1, d2) view of ``flat`` (index it
+    with ``[0]`` or ``[0, 0]`` for an entry of 2 or 1 dimensions)."""
+    o, d0, d1, d2 = layout[i, 0], layout[i, 1], layout[i, 2], layout[i, 3]
+    return flat[o : o + d0 * d1 * d2].reshape((d0, d1, d2))

@@ -209,7 +209,7 @@ def test_compiled_plain_encoder_equals_numpy_encoder(arch: str, n_angles: int) -
     torch.manual_seed(6)
     net = build_net(arch, 4, n_angles, 2, NetConfig(lag_d1=5, hidden_size=3, num_layers=1))
     st = NumpyStep(net)
-    enc = st.kernel_params()[0]
+    enc = st.kernel_params()[0][0]
     rng = np.random.default_rng(2)
     lag, ang = rng.standard_normal((4, 5)), rng.standard_normal(n_angles)
     ref = st.encode(lag, ang)

@@ -270,3 +270,24 @@ def test_warm_up_compiles_the_chunk_kernel_once_for_every_input_kind() -> None:
     s0.warm_up()
     s0.update_all(rec0.emg[:50], None)
     assert len(s0._chunk.signatures) == 1
+
+
+def test_pack_arrays_round_trips_and_refuses_other_ranks() -> None:
+    """The constant arrays of the chunk kernel travel as one buffer: every entry comes back as a
+    view with its values and shape (1-3 dimensions, empty ones included)."""
+    from myocollab.jit import pack_arrays, unpack
+
+    rng = np.random.default_rng(0)
+    arrays = [rng.standard_normal(5), rng.standard_normal((3, 4)), np.zeros((0, 0)), rng.standard_normal((2, 3, 4)),
+              np.asfortranarray(rng.standard_normal((4, 2))), np.zeros(0)]
+    flat, layout = pack_arrays(arrays)
+    assert flat.shape == (sum(a.size for a in arrays),) and layout.shape == (6, 4)
+    for i, arr in enumerate(arrays):
+        v = unpack(flat, layout, i)
+        got = v.reshape(arr.shape)
+        np.testing.assert_array_equal(got, arr)
+        assert v.shape == (1,) * (3 - arr.ndim) + arr.shape
+    with pytest.raises(ValueError, match="1 to 3 dimensions, got shape \\(\\)"):
+        pack_arrays([np.float64(1.0)])
+    with pytest.raises(ValueError, match="1 to 3 dimensions"):
+        pack_arrays([np.zeros((1, 1, 1, 1))])

@@ -40,7 +40,7 @@ import torch
 from torch import nn
 
 from myocollab.force.config import NetConfig
-from myocollab.jit import kernel
+from myocollab.jit import kernel, unpack
 
 #: One (h, c) pair per LSTM layer, each of shape (hidden,).
 State = list[tuple[torch.Tensor, torch.Tensor]]
@@ -352,7 +352,7 @@ class NumpyStep:
         if self.w_g is not None:
             self.w_g = np.ascontiguousarray(self.w_g)
         self._net_kernel: Any = _net_step
-        self._params: tuple[Any, ...] | None = None
+        self._params: tuple[tuple[Any, ...], tuple[np.ndarray, ...]] | None = None
 
     def adjacency(self, ang: np.ndarray) -> np.ndarray:
         if self.static is not None:
@@ -424,15 +424,16 @@ class NumpyStep:
                                self.cfg.logit_relu, ang, lag, self.w_g, self._act_code, self._with_ang, out)
         return out
 
-    def kernel_params(self) -> tuple[Any, ...]:
-        """The network's arrays and flags in the argument order of :func:`_net_step` (after
-        ``lag, ang`` and before the buffers): ``(enc, use_mlp, w1, b1, w2, b2, w3, b3, static,
-        logit_relu, w_g, act, with_ang, w0, b0, wr, br, w_f, b_f)``, built once.
+    def kernel_params(self) -> tuple[tuple[Any, ...], tuple[np.ndarray, ...]]:
+        """The network for :func:`_net_step`, built once: ``(flags, arrays)`` with flags
+        ``(enc, use_mlp, logit_relu, act, with_ang)`` and arrays ``(w1, b1, w2, b2, w3, b3,
+        static, w_g, w0, b0, wr, br, w_f, b_f)`` (C-contiguous float64; unused ones empty; the
+        order :func:`_unpack_net` reads from a ``pack_arrays`` buffer).
 
         ``enc``: 0 graph encoder (:func:`_graph_encode`), 1 the flattened lag stack, 2 the current
         amplitudes and the angles (:func:`_plain_encode`); ``w0, b0`` the first layer's
         ``[W_ih | W_hh]`` (4H, I + H) and bias, ``wr, br`` the other layers' stacked, shapes
-        (L - 1, 4H, 2H) and (L - 1, 4H); unused arrays are empty.
+        (L - 1, 4H, 2H) and (L - 1, 4H).
         """
         if self._params is None:
             e1, e2 = self._empty1, self._empty2
@@ -440,18 +441,15 @@ class NumpyStep:
             (w1, b1), (w2, b2), (w3, b3) = mlp
             hsz = self.hidden
             (w0, b0), rest = self.layers[0], self.layers[1:]
-            wr = np.ascontiguousarray(np.stack([w for w, _ in rest]) if rest else np.zeros((0, 4 * hsz, 2 * hsz)))
-            br = np.ascontiguousarray(np.stack([b for _, b in rest]) if rest else np.zeros((0, 4 * hsz)))
+            wr = np.stack([w for w, _ in rest]) if rest else np.zeros((0, 4 * hsz, 2 * hsz))
+            br = np.stack([b for _, b in rest]) if rest else np.zeros((0, 4 * hsz))
             enc = 0 if self._graph else (1 if self.arch == "lstm-only" else 2)
             if enc and self.arch not in ("lstm-only", "lstm", "deep-lstm"):
                 raise ValueError(f"unknown architecture {self.arch!r}")
-            self._params = (
-                enc, self.mlp is not None, w1, b1, w2, b2, w3, b3,
-                self.static if self.static is not None else e2, bool(self.cfg.logit_relu),
-                self.w_g if self.w_g is not None else e2, self._act_code, self._with_ang,
-                np.ascontiguousarray(w0), np.ascontiguousarray(b0), wr, br,
-                np.ascontiguousarray(self.w_f), np.ascontiguousarray(self.b_f),
-            )
+            flags = (enc, self.mlp is not None, bool(self.cfg.logit_relu), self._act_code, self._with_ang)
+            arrays = (w1, b1, w2, b2, w3, b3, self.static if self.static is not None else e2,
+                      self.w_g if self.w_g is not None else e2, w0, b0, wr, br, self.w_f, self.b_f)
+            self._params = flags, tuple(np.ascontiguousarray(v, dtype=np.float64) for v in arrays)
         return self._params
 
     @property
@@ -472,7 +470,8 @@ class NumpyStep:
         y = np.empty(self.w_f.shape[0])
         lag = np.ascontiguousarray(lag, dtype=np.float64)
         ang = np.ascontiguousarray(ang, dtype=np.float64)
-        self._net_kernel(lag, ang, *self.kernel_params(), x, hs, cs, np.empty(self.hidden), np.empty(self.hidden), y)
+        flags, arrays = self.kernel_params()
+        self._net_kernel(lag, ang, *flags, *arrays, x, hs, cs, np.empty(self.hidden), np.empty(self.hidden), y)
         return y, [(hs[i], cs[i]) for i in range(hs.shape[0])]
 
     def warm_up(self) -> None:
@@ -597,6 +596,9 @@ def _net_step(
     ang: np.ndarray,
     enc: int,
     use_mlp: bool,
+    logit_relu: bool,
+    act: int,
+    with_ang: bool,
     w1: np.ndarray,
     b1: np.ndarray,
     w2: np.ndarray,
@@ -604,10 +606,7 @@ def _net_step(
     w3: np.ndarray,
     b3: np.ndarray,
     static: np.ndarray,
-    logit_relu: bool,
     w_g: np.ndarray,
-    act: int,
-    with_ang: bool,
     w0: np.ndarray,
     b0: np.ndarray,
     wr: np.ndarray,
@@ -647,6 +646,21 @@ def _net_step(
     z = np.dot(w_f, hs[hs.shape[0] - 1])
     for k in range(y.shape[0]):
         y[k] = z[k] + b_f[k]
+
+
+@kernel
+def _unpack_net(flat: np.ndarray, layout: np.ndarray, k: int) -> Any:  # pragma: no cover - compiled by numba
+    """The arrays of :meth:`NumpyStep.kernel_params` from entries ``k, k + 1, ...`` of a
+    :func:`myocollab.jit.pack_arrays` buffer (views), as a tuple in the same order."""
+    return (
+        unpack(flat, layout, k)[0], unpack(flat, layout, k + 1)[0, 0],  # w1, b1
+        unpack(flat, layout, k + 2)[0], unpack(flat, layout, k + 3)[0, 0],  # w2, b2
+        unpack(flat, layout, k + 4)[0], unpack(flat, layout, k + 5)[0, 0],  # w3, b3
+        unpack(flat, layout, k + 6)[0], unpack(flat, layout, k + 7)[0],  # static, w_g
+        unpack(flat, layout, k + 8)[0], unpack(flat, layout, k + 9)[0, 0],  # w0, b0
+        unpack(flat, layout, k + 10), unpack(flat, layout, k + 11)[0],  # wr, br
+        unpack(flat, layout, k + 12)[0], unpack(flat, layout, k + 13)[0, 0],  # w_f, b_f
+    )
 
 
 def _row_softmax(z: np.ndarray) -> np.ndarray:

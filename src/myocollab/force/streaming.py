@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from myocollab.force.base import ForceEstimator
-from myocollab.force.nets import NumpyStep, _net_step
-from myocollab.jit import kernel
+from myocollab.force.nets import NumpyStep, _net_step, _unpack_net
+from myocollab.jit import kernel, pack_arrays, unpack
 from myocollab.signals.features import _fused_chain
 
 _F64 = np.dtype(np.float64)
@@ -82,10 +82,17 @@ class StreamingForceEstimator:
         self._chunk: Any = _chunk_update  # compiled on first use; warm_up() binds the compiled one
         if self._net is not None:
             net, hsz = self._net, self._net.hidden
-            self._params = net.kernel_params()
+            flags, arrays = net.kernel_params()
+            sos, period, b0, keep = self._features.kernel_constants
+            # the constant arrays as one buffer (each array argument costs ~0.1 us to pass)
+            flat, layout = pack_arrays(
+                (sos, self._mu_e, self._sd_e, self._mu_a, self._sd_a, self._mu_f, self._sd_f, *arrays)
+            )
+            self._consts = (flat, layout, period, self.spec.decimation, b0, keep, *flags)
             self._hs, self._cs = np.zeros((len(net.layers), hsz)), np.zeros((len(net.layers), hsz))
-            self._scratch = (np.empty(net.n_lstm_in), np.empty(hsz), np.empty(hsz), np.empty(k))
+            self._work = np.empty(net.n_lstm_in + 2 * hsz + k)  # LSTM input, cell scratch, head output
             self._fbuf = np.empty((64, c))  # the chunk's features; grown to the largest chunk seen
+            self._obuf = np.empty((8, k))  # the estimates of update()'s chunks (and of step-less ones)
         self.reset()
 
     @property
@@ -167,7 +174,7 @@ class StreamingForceEstimator:
         the stage-by-stage path).
         """
         if self._net is not None:
-            return self._update_compiled(emg, angles)
+            return self._update_compiled(emg, angles, True)
         e, a = self._check(emg, angles)
         m = e.shape[0]
         if m == 0:
@@ -194,54 +201,74 @@ class StreamingForceEstimator:
         self.steps += j
         return forces
 
-    def _update_compiled(self, emg: Any, angles: Any) -> np.ndarray:
-        """:meth:`update_all` of a neural model: validation of shapes here, everything else in
-        :func:`_chunk_update` (which checks finiteness first and leaves every state untouched
-        when a value is not; ``check_chunk`` then raises its message)."""
-        if type(emg) is np.ndarray and emg.dtype == _F64 and emg.ndim == 2 and emg.shape[1] == self._c and (
-            not self._a
-            or (type(angles) is np.ndarray and angles.dtype == _F64 and angles.shape == (emg.shape[0], self._a))
+    def _update_compiled(self, emg: Any, angles: Any, fresh: bool) -> np.ndarray:
+        """:meth:`update_all` of a neural model: shapes are checked here, everything else happens
+        in one :func:`_chunk_update` call (which checks finiteness first and leaves every state
+        untouched when a value is not; ``check_chunk`` then raises its message).
+
+        The kernel is compiled (by :meth:`warm_up`) for aligned, writable, C-contiguous float64
+        arrays; a chunk of another kind goes through ``check_chunk``'s conversion and is copied,
+        so no input compiles a second version in the loop. ``fresh``: return the chunk's
+        estimates in a new array (:meth:`update_all`); otherwise they go to a reused buffer and
+        only ``_last`` is meant to be read (:meth:`update`), which saves an allocation per call.
+        """
+        if (
+            type(emg) is np.ndarray and emg.dtype == _F64 and emg.ndim == 2 and emg.shape[1] == self._c
+            and emg.flags.carray
         ):
-            e, a = emg, (angles if self._a else np.empty((emg.shape[0], 0)))
+            e = emg
+            if not self._a:
+                a = np.empty((e.shape[0], 0))
+            elif (
+                type(angles) is np.ndarray and angles.dtype == _F64 and angles.shape == (e.shape[0], self._a)
+                and angles.flags.carray
+            ):
+                a = angles
+            else:
+                e, a = self._converted(emg, angles)
         else:
-            e, a = self.spec.check_chunk(emg, angles)  # converts, or raises naming the problem
+            e, a = self._converted(emg, angles)
         m = e.shape[0]
         if m == 0:
             return self._no_steps
-        # the kernel is compiled for writable C-contiguous float64 arrays: anything else is copied
-        if not (e.flags.c_contiguous and e.flags.writeable):
-            e = np.array(e, order="C")
-        if not (a.flags.c_contiguous and a.flags.writeable):
-            a = np.array(a, order="C")
-        q = self._dec_e.factor
-        start = self._dec_e.start()
-        j = (m - start + q - 1) // q if m > start else 0
-        out = np.empty((j, self._k))
+        dec = self._dec_e  # the angles follow the same rule (one counter suffices here)
+        start = dec.start()
+        j = len(range(start, m, dec.factor))
+        if fresh and j:
+            out = np.empty((j, self._k))
+        else:
+            out = self._obuf
+            if out.shape[0] < j:
+                out = self._obuf = np.empty((max(j, 2 * out.shape[0]), self._k))
         if self._fbuf.shape[0] < m:
             self._fbuf = np.empty((max(m, 2 * self._fbuf.shape[0]), self._c))
         fe = self._features
-        x_buf, h_tmp, c_tmp, y = self._scratch
         pos = self._chunk(
-            e, a, *fe.kernel_args(e), self._fbuf, start, q,
-            self._lag, self._ahist, self._mu_e, self._sd_e, self._mu_a, self._sd_a, not self._filled,
-            *self._params, x_buf, self._hs, self._cs, h_tmp, c_tmp, y, self._sd_f, self._mu_f, out,
+            e, a, *fe.kernel_state(e), self._fbuf, start, self._lag, self._ahist, not self._filled,
+            self._hs, self._cs, self._work, out, self._last, *self._consts,
         )
         if pos == -2:  # a NaN/inf in the chunk: nothing was changed
             self.spec.check_chunk(emg, angles)  # raises, naming the sample and column
             raise ValueError("chunk holds a non-finite value; it was discarded and the state kept")
         fe.commit(pos)  # raises (state kept) when a feature overflowed to inf
-        self._dec_e.advance(m)
-        self._dec_a.advance(m)
+        dec.advance(m)
         if j:
             self._filled = True
-            self._last = out[-1].copy()
             self.steps += j
-            return out
+            return out if fresh else out[:j]
         return self._no_steps
+
+    def _converted(self, emg: Any, angles: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``check_chunk`` (converts, or raises naming the problem), then C-contiguous copies."""
+        e, a = self.spec.check_chunk(emg, angles)
+        return np.require(e, _F64, ["C", "A", "W"]), np.require(a, _F64, ["C", "A", "W"])
 
     def update(self, emg: np.ndarray, angles: np.ndarray | None = None) -> np.ndarray:
         """ForceSource protocol: consume a chunk and return the newest estimate, shape (K,), N."""
-        self.update_all(emg, angles)
+        if self._net is not None:
+            self._update_compiled(emg, angles, False)
+        else:
+            self.update_all(emg, angles)
         return self._last.copy()
 
 
@@ -304,53 +331,36 @@ def _push_history(
 def _chunk_update(
     e: np.ndarray,
     a: np.ndarray,
-    sos: np.ndarray,
     st_in: np.ndarray,
     st_out: np.ndarray,
     pos: int,
-    period: int,
-    b0: float,
-    keep: float,
     feats: np.ndarray,
     start: int,
-    q: int,
     lag: np.ndarray,
     ahist: np.ndarray,
-    mu_e: np.ndarray,
-    sd_e: np.ndarray,
-    mu_a: np.ndarray,
-    sd_a: np.ndarray,
     fill: bool,
-    enc: int,
-    use_mlp: bool,
-    w1: np.ndarray,
-    b1: np.ndarray,
-    w2: np.ndarray,
-    b2: np.ndarray,
-    w3: np.ndarray,
-    b3: np.ndarray,
-    static: np.ndarray,
-    logit_relu: bool,
-    w_g: np.ndarray,
-    act: int,
-    with_ang: bool,
-    w0: np.ndarray,
-    bias0: np.ndarray,
-    wr: np.ndarray,
-    br: np.ndarray,
-    w_f: np.ndarray,
-    b_f: np.ndarray,
-    x: np.ndarray,
     hs: np.ndarray,
     cs: np.ndarray,
-    h_tmp: np.ndarray,
-    c_tmp: np.ndarray,
-    y: np.ndarray,
-    sd_f: np.ndarray,
-    mu_f: np.ndarray,
+    work: np.ndarray,
     out: np.ndarray,
+    last: np.ndarray,
+    flat: np.ndarray,
+    layout: np.ndarray,
+    period: int,
+    q: int,
+    b0: float,
+    keep: float,
+    enc: int,
+    use_mlp: bool,
+    logit_relu: bool,
+    act: int,
+    with_ang: bool,
 ) -> int:  # pragma: no cover - compiled by numba (tested through streaming == batch)
     """A whole raw chunk of a neural model, in place: the stage kernels called in sequence.
+
+    ``flat``/``layout`` (:func:`~myocollab.jit.pack_arrays`) hold the denoiser's ``sos``, the
+    normalisers ``mu_e, sd_e, mu_a, sd_a, mu_f, sd_f`` and then the network's arrays
+    (:meth:`NumpyStep.kernel_params`); ``enc ... with_ang`` are its flags.
 
     1. :func:`_all_finite` on ``e`` (m, C) and ``a`` (m, A): if a value is not finite, return -2
        before anything is written.
@@ -360,22 +370,33 @@ def _chunk_update(
     3. For the decimated rows ``start, start + q, ... < m`` (``StreamingDecimator``'s rule):
        :func:`_push_history` (normalise, shift; ``fill`` edge-pads at the first step of a
        stream), :func:`~myocollab.force.nets._net_step` on ``lag`` (C, L) and the newest
-       normalised angles ``ahist[-1]`` with the state ``hs``/``cs`` (L, H) updated in place,
-       then row ``i`` of ``out`` (j, K) = ``y * sd_f + mu_f`` (the force normaliser's inverse).
+       normalised angles ``ahist[-1]`` with the state ``hs``/``cs`` (L, H) updated in place
+       (``work``: its LSTM input, cell scratch and output), then row ``i`` of ``out`` (j, K)
+       = ``y * sd_f + mu_f`` (the force normaliser's inverse); ``last`` (K,) receives the last
+       row when there is one.
     """
     if not _all_finite(e, a):
         return -2
+    sos = unpack(flat, layout, 0)[0]
     pos = _fused_chain(e, sos, st_in, st_out, pos, period, b0, keep, feats)
     if pos < 0:
         return pos
+    mu_e, sd_e = unpack(flat, layout, 1)[0, 0], unpack(flat, layout, 2)[0, 0]
+    mu_a, sd_a = unpack(flat, layout, 3)[0, 0], unpack(flat, layout, 4)[0, 0]
+    mu_f, sd_f = unpack(flat, layout, 5)[0, 0], unpack(flat, layout, 6)[0, 0]
+    net = _unpack_net(flat, layout, 7)
+    hsz, k_out = hs.shape[1], out.shape[1]
+    n_in = work.shape[0] - 2 * hsz - k_out
+    x, h_tmp = work[:n_in], work[n_in : n_in + hsz]
+    c_tmp, y = work[n_in + hsz : n_in + 2 * hsz], work[n_in + 2 * hsz :]
     n = ahist.shape[0]
     i = 0
     for r in range(start, e.shape[0], q):
         _push_history(lag, ahist, feats[r], a[r], mu_e, sd_e, mu_a, sd_a, fill and i == 0)
-        _net_step(lag, ahist[n - 1], enc, use_mlp, w1, b1, w2, b2, w3, b3, static, logit_relu, w_g, act, with_ang,
-                  w0, bias0, wr, br, w_f, b_f, x, hs, cs, h_tmp, c_tmp, y)
-        for k in range(y.shape[0]):
+        _net_step(lag, ahist[n - 1], enc, use_mlp, logit_relu, act, with_ang, *net, x, hs, cs, h_tmp, c_tmp, y)
+        for k in range(k_out):
             out[i, k] = y[k] * sd_f[k] + mu_f[k]
+            last[k] = out[i, k]
         i += 1
     return pos
 

@@ -811,24 +811,30 @@ class StreamingFeatures:
         if m == 0:
             return np.zeros((0, self.n_channels))
         out = np.empty((m, self.n_channels))
-        pos = self._chain(x, *self.kernel_args(x), out)
+        st_in, st_out, pos = self.kernel_state(x)
+        pos = self._chain(x, self._sos, st_in, st_out, pos, self._period, self._b0, self._keep, out)
         self.commit(pos)
         return out
 
-    def kernel_args(self, x: np.ndarray) -> tuple[Any, ...]:
-        """Arguments of ``_fused_chain`` between the chunk ``x`` (m, C), C-contiguous float64, and
-        the output: ``(sos, state_in, state_out, pos, period, b0, keep)``.
+    @property
+    def kernel_constants(self) -> tuple[np.ndarray, int, float, float]:
+        """``_fused_chain``'s fixed arguments ``(sos, period, b0, keep)`` (see :meth:`kernel_state`)."""
+        return self._sos, self._period, self._b0, self._keep
+
+    def kernel_state(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """``_fused_chain``'s per-chunk arguments ``(state_in, state_out, pos)`` for the chunk
+        ``x`` (m, C), C-contiguous float64.
 
         For a caller that runs the kernel inside a larger compiled one (the streaming force
         estimator); it passes the kernel's return value to :meth:`commit` afterwards. Before the
         first chunk of a stream the state handed out is a copy carrying the denoiser's steady
-        state for ``x[0]``; the estimator's own state changes only in :meth:`commit`.
+        state for ``x[0]``; this object's own state changes only in :meth:`commit`.
         """
         st = self._st
         if not self._started and self.denoiser is not None and self._sos.shape[0]:
             st = st.copy()
             st[:, : 2 * self._sos.shape[0]] = self.denoiser._initial_state(x[0]).reshape(self.n_channels, -1)
-        return self._sos, st, self._st_next, self._pos, self._period, self._b0, self._keep
+        return st, self._st_next, self._pos
 
     def commit(self, pos: int) -> None:
         """Adopt the state ``_fused_chain`` wrote (its return value ``pos``), or raise when it
