@@ -22,8 +22,9 @@ pseudo-inverse of ``J^T`` (4 joints, 3 force axes).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
-from scipy.linalg import lapack
 
 from myocollab.jit import kernel
 
@@ -31,12 +32,120 @@ from myocollab.jit import kernel
 TORQUE_PENALTY: float = 1.0e5
 
 
-def _solve_pd(m: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Solve ``m x = rhs`` for a small symmetric positive-definite ``m`` (LAPACK posv)."""
-    _, x, info = lapack.dposv(m, rhs)
-    if info != 0:
-        return np.linalg.lstsq(m, rhs, rcond=None)[0]
-    return np.asarray(x)
+
+# ---------------------------------------------------------------------------- LAPACK in kernels
+# The kernels solve their small SPD systems with LAPACK's dposv, the very routine that
+# ``scipy.linalg.lapack.dposv`` calls (scipy's ``cython_lapack``), so the solutions are the same
+# bits as the numpy code they replaced. Its address is passed to the kernels as an integer and
+# called through a numba intrinsic (a ctypes pointer would make the kernels uncachable).
+
+#: The intrinsic ``_lapack_call(addr, p1, ..., p8)`` (installed by :func:`_dposv_address`).
+_lapack_call: Any = None
+_DPOSV: list[int] = []
+
+
+def _dposv_address() -> int:
+    """Address of LAPACK ``dposv`` (scipy's); installs :data:`_lapack_call` on first use."""
+    global _lapack_call
+    if not _DPOSV:
+        from llvmlite import ir
+        from numba import types
+        from numba.extending import get_cython_function_address, intrinsic
+
+        @intrinsic
+        def call8(typingctx: Any, addr: Any, p1: Any, p2: Any, p3: Any, p4: Any, p5: Any, p6: Any, p7: Any, p8: Any) -> Any:
+            sig = types.void(types.uintp, *([types.uintp] * 8))
+
+            def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+                i8p = ir.IntType(8).as_pointer()
+                fnty = ir.FunctionType(ir.VoidType(), [i8p] * 8)
+                fptr = builder.inttoptr(args[0], fnty.as_pointer())
+                builder.call(fptr, [builder.inttoptr(a, i8p) for a in args[1:]])
+                return context.get_dummy_value()
+
+            return sig, codegen
+
+        _lapack_call = call8
+        _DPOSV.append(int(get_cython_function_address("scipy.linalg.cython_lapack", "dposv")))
+    return _DPOSV[0]
+
+
+@kernel
+def _solve_pd(m: np.ndarray, rhs: np.ndarray, addr: int) -> np.ndarray:  # pragma: no cover - numba
+    """Solve ``m x = rhs`` for a small symmetric positive-definite ``m`` (k, k) with LAPACK
+    ``dposv`` at ``addr`` (upper triangle, as ``scipy.linalg.lapack.dposv``); ``rhs`` (k,) or
+    (k, nrhs). Falls back to least squares (``np.linalg.lstsq``, numpy's rcond) when ``m`` is
+    not positive definite. Returns a new array, Fortran-ordered for a 2-D ``rhs``."""
+    k = m.shape[0]
+    a = m.copy()  # symmetric: its C layout is its Fortran layout
+    b = np.asfortranarray(rhs.copy())  # a Fortran-ordered copy (k, nrhs) (LAPACK overwrites it)
+    ints = np.empty(4, dtype=np.int32)
+    ints[0] = k
+    ints[1] = 1 if rhs.ndim == 1 else rhs.shape[rhs.ndim - 1]
+    ints[2] = 0
+    uplo = np.empty(1, dtype=np.uint8)
+    uplo[0] = 85  # "U"
+    p = ints.ctypes.data
+    _lapack_call(addr, uplo.ctypes.data, p, p + 4, a.ctypes.data, p, b.ctypes.data, p, p + 8)
+    if ints[2] != 0:
+        return np.linalg.lstsq(np.ascontiguousarray(m), np.ascontiguousarray(rhs), 2.220446049250313e-16 * k)[0]
+    return b
+
+
+@kernel
+def _pairwise_block(x: np.ndarray, lo: int, n: int) -> float:  # pragma: no cover - numba
+    """numpy's pairwise sum of ``x[lo:lo+n]`` for ``n <= 128`` (8 accumulators)."""
+    if n < 8:
+        res = -0.0
+        for i in range(lo, lo + n):
+            res += x[i]
+        return res
+    r0, r1, r2, r3 = x[lo], x[lo + 1], x[lo + 2], x[lo + 3]
+    r4, r5, r6, r7 = x[lo + 4], x[lo + 5], x[lo + 6], x[lo + 7]
+    i = 8
+    while i < n - (n % 8):
+        j = lo + i
+        r0 += x[j]
+        r1 += x[j + 1]
+        r2 += x[j + 2]
+        r3 += x[j + 3]
+        r4 += x[j + 4]
+        r5 += x[j + 5]
+        r6 += x[j + 6]
+        r7 += x[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += x[lo + i]
+        i += 1
+    return res
+
+
+@kernel
+def _pairwise_2(x: np.ndarray, lo: int, n: int) -> float:  # pragma: no cover - numba
+    """numpy's pairwise sum for ``n <= 256`` (one halving above 128)."""
+    if n <= 128:
+        return _pairwise_block(x, lo, n)
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pairwise_block(x, lo, n2) + _pairwise_block(x, lo + n2, n - n2)
+
+
+@kernel
+def _pairwise_sum(x: np.ndarray, lo: int, n: int) -> float:  # pragma: no cover - numba
+    """``x[lo:lo+n].sum()`` (1-D, ``n <= 512``) in numpy's pairwise order (8 accumulators in
+    blocks of up to 128, halves above), so a kernel's sum equals numpy's ``sum`` bit for bit."""
+    if n <= 256:
+        return _pairwise_2(x, lo, n)
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pairwise_2(x, lo, n2) + _pairwise_2(x, lo + n2, n - n2)
+
+
+@kernel
+def _np_sum(x: np.ndarray) -> float:  # pragma: no cover - numba
+    """``float(np.sum(x))`` of a contiguous 1-D array, in numpy's order."""
+    return 0.0 + _pairwise_sum(x, 0, x.shape[0])
 
 
 @kernel
@@ -58,18 +167,96 @@ def _psi(s: np.ndarray, lb: np.ndarray, ub: np.ndarray, out: np.ndarray) -> None
             out[i] = 0.5 * si * si
 
 
-_REG: dict[tuple[int, float], np.ndarray] = {}
 
 
-def _regulariser(k: int, rho: float) -> np.ndarray:
-    """``I / rho`` (cached, read-only)."""
-    reg = _REG.get((k, rho))
-    if reg is None:
-        reg = np.eye(k) / rho
-        reg.setflags(write=False)
-        if len(_REG) < 64:
-            _REG[(k, rho)] = reg
-    return reg
+@kernel
+def _phi(m: np.ndarray, at: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray, inv_rho: float, psi: np.ndarray) -> float:  # pragma: no cover - numba
+    """The dual objective ``phi(m)`` of :func:`solve_sharing_dual` (``psi`` (M,) is scratch)."""
+    _psi(np.dot(at, m), lb, ub, psi)
+    return 0.5 * inv_rho * np.dot(m, m) - np.dot(b, m) + _np_sum(psi)
+
+
+@kernel
+def _dual_kernel(
+    a_mat: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray, rho: float, mu: np.ndarray,
+    max_iter: int, tol: float, addr: int, x_out: np.ndarray,
+) -> int:  # pragma: no cover - compiled by numba (tested through solve_sharing_dual)
+    """:func:`solve_sharing_dual` in one compiled call: ``mu`` (K,) is the warm start and
+    receives the dual variable, ``x_out`` (M,) the solution; returns the iterations. The same
+    operations in the same order as the numpy iteration it replaced (BLAS products through
+    ``np.dot``, numpy's pairwise sum, LAPACK ``dposv`` at ``addr``), hence the same bits."""
+    k = b.shape[0]
+    nm = lb.shape[0]
+    inv_rho = 1.0 / rho
+    reg_d = 1.0 / rho  # the diagonal of I / rho
+    at = a_mat.T
+    psi = np.empty(nm)
+    s = np.dot(at, mu)
+    x = np.minimum(np.maximum(s, lb), ub)
+    below = s <= lb
+    above = s >= ub
+    free = ~(below | above)
+    grad = mu * inv_rho + np.dot(a_mat, x) - b
+    val = 0.0
+    have_val = False
+    for it in range(1, max_iter + 1):
+        if np.dot(grad, grad) < tol:
+            x_out[:] = x
+            return it - 1
+        nf = 0
+        for i in range(nm):
+            if free[i]:
+                nf += 1
+        af = np.empty((k, nf))
+        c = 0
+        for i in range(nm):
+            if free[i]:
+                af[:, c] = a_mat[:, i]
+                c += 1
+        mat = np.dot(af, af.T)
+        for i in range(k):
+            for j in range(k):
+                mat[i, j] = (reg_d if i == j else 0.0) + mat[i, j]
+        step = _solve_pd(mat, -grad, addr)
+        t = 1.0
+        new_mu = mu + step
+        s = np.dot(at, new_mu)
+        new_below = s <= lb
+        new_above = s >= ub
+        same_piece = True
+        for i in range(nm):
+            if new_below[i] != below[i] or new_above[i] != above[i]:
+                same_piece = False
+                break
+        new_val = 0.0
+        if not same_piece:
+            # The step crosses a kink of phi: backtrack (Armijo) on the convex dual.
+            if not have_val:
+                val = _phi(mu, at, b, lb, ub, inv_rho, psi)
+            slope = np.dot(grad, step)
+            for _ in range(40):
+                new_val = _phi(new_mu, at, b, lb, ub, inv_rho, psi)
+                if new_val <= val + 1e-4 * t * slope:
+                    break
+                t *= 0.5
+                new_mu = mu + t * step
+            if t != 1.0:
+                s = np.dot(at, new_mu)
+                new_below = s <= lb
+                new_above = s >= ub
+        mu[:] = new_mu
+        val = new_val
+        have_val = not same_piece
+        x = np.minimum(np.maximum(s, lb), ub)
+        grad = mu * inv_rho + np.dot(a_mat, x) - b
+        if same_piece:
+            x_out[:] = x
+            return it  # same quadratic piece: the Newton step was exact
+        below = new_below
+        above = new_above
+        free = ~(new_below | new_above)
+    x_out[:] = x
+    return max_iter
 
 
 def solve_sharing_dual(
@@ -113,63 +300,15 @@ def solve_sharing_dual(
         The dual variable (pass it back as ``mu0`` next time).
     iterations : int
     """
-    k = b.shape[0]
-    mu = np.zeros(k) if mu0 is None else np.array(mu0, dtype=np.float64)
-    reg = _regulariser(k, rho)
-    inv_rho = 1.0 / rho
-    at = a_mat.T
-
-    psi_kernel = _psi.compiled()
-    psi = np.empty(lb.shape[0])
-    add_reduce = np.add.reduce  # what psi.sum() calls, without its Python wrapper
-
-    def phi(m: np.ndarray) -> float:
-        psi_kernel(at @ m, lb, ub, psi)
-        return 0.5 * inv_rho * float(m @ m) - float(b @ m) + float(add_reduce(psi))
-
-    s = at @ mu
-    x = np.minimum(np.maximum(s, lb), ub)
-    below, above = s <= lb, s >= ub
-    key = below.tobytes() + above.tobytes()
-    free = ~(below | above)
-    grad = mu * inv_rho + a_mat @ x - b
-    val: float | None = None  # phi(mu), computed only when a line search needs it
-    for it in range(1, max_iter + 1):
-        if float(grad @ grad) < tol:
-            return x, mu, it - 1
-        af = a_mat[:, free]
-        step = _solve_pd(reg + af @ af.T, -grad)
-        t = 1.0
-        new_mu = mu + step
-        s = at @ new_mu
-        new_below, new_above = s <= lb, s >= ub
-        new_key = new_below.tobytes() + new_above.tobytes()
-        same_piece = new_key == key
-        new_val: float | None = None
-        if not same_piece:
-            # The step crosses a kink of phi: backtrack (Armijo) on the convex dual.
-            if val is None:
-                val = phi(mu)
-            slope = float(grad @ step)
-            for _ in range(40):
-                new_val = phi(new_mu)
-                if new_val <= val + 1e-4 * t * slope:
-                    break
-                t *= 0.5
-                new_mu = mu + t * step
-            if t != 1.0:
-                s = at @ new_mu
-                new_below, new_above = s <= lb, s >= ub
-                new_key = new_below.tobytes() + new_above.tobytes()
-        mu = new_mu
-        val = new_val
-        x = np.minimum(np.maximum(s, lb), ub)
-        grad = mu * inv_rho + a_mat @ x - b
-        if same_piece:
-            return x, mu, it  # same quadratic piece: the Newton step was exact
-        key = new_key
-        free = ~(new_below | new_above)
-    return x, mu, max_iter
+    a = np.ascontiguousarray(a_mat, dtype=np.float64)
+    mu = np.zeros(b.shape[0]) if mu0 is None else np.array(mu0, dtype=np.float64)
+    x = np.empty(lb.shape[0])
+    addr = _dposv_address()  # before compiling: installs the LAPACK intrinsic
+    it = _dual_kernel.compiled()(
+        a, np.ascontiguousarray(b, dtype=np.float64), np.ascontiguousarray(lb, dtype=np.float64),
+        np.ascontiguousarray(ub, dtype=np.float64), float(rho), mu, int(max_iter), float(tol), addr, x,
+    )
+    return x, mu, int(it)
 
 
 def produced_force(
@@ -197,7 +336,42 @@ def produced_force(
 
 def force_map(jac: np.ndarray) -> np.ndarray:
     """``J^{-T}`` as the pseudo-inverse of ``J^T``: shape (3, 4), ``(J J^T)^{-1} J``."""
-    return _solve_pd(jac @ jac.T, jac)
+    j = np.asarray(jac, dtype=np.float64)
+    addr = _dposv_address()  # before compiling: installs the LAPACK intrinsic
+    return _solve_pd.compiled()(j @ j.T, j, addr)  # type: ignore[no-any-return]
+
+
+@kernel
+def _sharing_kernel(
+    jac: np.ndarray, r: np.ndarray, fa: np.ndarray, fp: np.ndarray, tg: np.ndarray, force: np.ndarray,
+    cocontraction: float, a_min: np.ndarray, ones: np.ndarray, rho: float, mu: np.ndarray, addr: int,
+    a_out: np.ndarray,
+) -> float:  # pragma: no cover - compiled by numba (tested through MuscleSharing.solve)
+    """:meth:`MuscleSharing.solve` in one compiled call: activations into ``a_out`` (M,), the
+    warm-start dual ``mu`` (K,) updated in place; returns the effort (same operations and order)."""
+    a_mat = r * fa  # (4, M): torque per unit activation
+    demand = np.dot(jac.T, force) + tg - np.dot(r, fp)
+    k, nm = a_mat.shape
+    cap_abs = np.empty(k)
+    cap = np.empty(k)
+    row_abs = np.empty(nm)
+    for i in range(k):
+        for j in range(nm):
+            row_abs[j] = abs(a_mat[i, j])
+        cap_abs[i] = _np_sum(row_abs) + 1e-9  # cap_pos + cap_neg
+        d = demand[i]
+        sg = 1.0 if d > 0.0 else (-1.0 if d < 0.0 else (0.0 if d == 0.0 else d))
+        cap[i] = 0.5 * (cap_abs[i] + sg * _np_sum(a_mat[i]))  # capacity in the demanded direction
+    scale = 2.0 / cap_abs
+    effort = np.max(np.abs(demand) / (cap + 1e-9))
+    kappa = min(max(cocontraction, 0.0), 0.5)
+    floor = np.minimum(a_min + kappa * min(effort, 1.0), 0.6)
+    scaled = np.empty((k, nm))
+    for i in range(k):
+        for j in range(nm):
+            scaled[i, j] = a_mat[i, j] * scale[i]
+    _dual_kernel(scaled, demand * scale, floor, ones, rho, mu, 50, 1e-12, addr, a_out)
+    return effort
 
 
 class MuscleSharing:
@@ -220,11 +394,15 @@ class MuscleSharing:
             raise ValueError(f"a_min must have shape ({n_muscles},) with values in [0, 1), got {self.a_min}")
         self.torque_penalty = float(torque_penalty)
         self._ones = np.ones(n_muscles)
+        self._mu = np.zeros(0)
+        self._addr = _dposv_address()
+        self._kernel = _sharing_kernel.compiled()
         self.reset()
 
     def reset(self) -> None:
-        """Forget the warm start."""
-        self._mu: np.ndarray | None = None
+        """Forget the warm start (the dual variable restarts at zero)."""
+        self._mu = np.zeros(0)
+
     def solve(
         self,
         jac: np.ndarray,
@@ -256,15 +434,19 @@ class MuscleSharing:
             Demanded torque over the capacity of the most loaded joint, in [0, inf)
             (> 1 means infeasible: the least-squares compromise is returned).
         """
-        a_mat = moment_arms * f_active_max  # (4, M): torque per unit activation
-        demand = jac.T @ hand_force_n + tau_gravity - moment_arms @ f_passive
-        cap_abs = np.abs(a_mat).sum(axis=1) + 1e-9  # cap_pos + cap_neg
-        cap = 0.5 * (cap_abs + np.sign(demand) * a_mat.sum(axis=1))  # capacity in the demanded direction
-        scale = 2.0 / cap_abs
-        effort = float(np.max(np.abs(demand) / (cap + 1e-9)))
-        kappa = min(max(cocontraction, 0.0), 0.5)
-        floor = np.minimum(self.a_min + kappa * min(effort, 1.0), 0.6)
-        a, self._mu, _ = solve_sharing_dual(
-            a_mat * scale[:, None], demand * scale, floor, self._ones, self.torque_penalty, self._mu
+        a = np.empty(self.n_muscles)
+        if self._mu.shape[0] != moment_arms.shape[0]:
+            self._mu = np.zeros(moment_arms.shape[0])
+        effort = self._kernel(
+            _f64(jac), _f64(moment_arms), _f64(f_active_max), _f64(f_passive), _f64(tau_gravity),
+            _f64(hand_force_n), float(cocontraction), self.a_min, self._ones, self.torque_penalty, self._mu,
+            self._addr, a,
         )
-        return a, effort
+        return a, float(effort)
+
+
+def _f64(x: np.ndarray) -> np.ndarray:
+    """``x`` as a C-contiguous float64 array (itself when it already is one)."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous:
+        return x
+    return np.ascontiguousarray(x, dtype=np.float64)
