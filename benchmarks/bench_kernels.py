@@ -5,8 +5,11 @@
 * fuzzy sub-motion classification of a 3-vector: compiled ``classify_into`` / ``classify`` vs
   the numpy definition ``argmax(sub_motion_scores)``;
 * ADC ``act`` vs the numpy form of Eq. 28 (gains, speed) + ``sanitize_velocity``;
-* the batch-1 AGA-TGNN streaming step (``StreamingForceEstimator`` one model step) — see
-  ``bench_force.py`` for the model step against torch eager.
+* the batch-1 AGA-TGNN streaming step against torch eager ``ForceNet.step``, and
+  ``StreamingForceEstimator.update`` (one compiled call per chunk: features, decimation,
+  normalisers, history, step) for one model step (10 raw samples), one 50 ms cycle (50 samples,
+  5 model steps) and one 1 ms cycle (1 sample), beside the stage-by-stage path (the previous
+  one, still taken by FOS and ONNX models) on the same chunks.
 
 Times are best-of-repeats and medians of per-call means (CPU time of this process beside wall
 time); the machine load is recorded. Writes ``docs/results/bench_kernels.{json,md}``.
@@ -121,17 +124,43 @@ def bench_force_step(n: int) -> dict[str, object]:
         om = OnnxForceModel.load(sub)
         so = om.init_state()
         rows["ONNX Runtime step"] = _pct(lambda: om.step_normalised(e_hist, a_hist, so), n)
+    load0 = os.getloadavg()
     sfe = StreamingForceEstimator(est)
     sfe.warm_up()
+    ref = StreamingForceEstimator(est)  # the stage-by-stage path (FOS / ONNX models take it)
+    ref._net = None
+    ref.reset()
+    ref.warm_up()
     q = sfe.spec.decimation
-    k = [0]
+    # both paths give the same estimates (bit for bit) on the benchmark's chunks
+    same = np.array_equal(sfe.update_all(rec.emg, rec.angles), ref.update_all(rec.emg, rec.angles))
+    sfe.reset()
+    ref.reset()
 
-    def update() -> object:
-        i = k[0] % (rec.n_samples // q - 1)
-        k[0] += 1
-        return sfe.update(rec.emg[i * q : (i + 1) * q], rec.angles[i * q : (i + 1) * q])
+    def updater(s: StreamingForceEstimator, m: int) -> Callable[[], object]:
+        k = [0]
+        n_chunks = rec.n_samples // m - 1
 
-    rows["StreamingForceEstimator.update (one model step)"] = _pct(update, n)
+        def update() -> object:
+            i = k[0] % n_chunks
+            k[0] += 1
+            return s.update(rec.emg[i * m : (i + 1) * m], rec.angles[i * m : (i + 1) * m])
+
+        return update
+
+    chunk_rows = {
+        f"StreamingForceEstimator.update (one model step, {q} samples)": (q, 1),
+        f"StreamingForceEstimator.update (one 50 ms cycle, {5 * q} samples = 5 model steps)": (5 * q, 5),
+        f"StreamingForceEstimator.update (one 1 ms cycle, 1 sample; a model step every {q}th call)": (1, 1 / q),
+    }
+    steps_per_call: dict[str, float] = {}
+    for name, (m, steps) in chunk_rows.items():
+        rows[name] = _pct(updater(sfe, m), n)
+        steps_per_call[name] = steps
+        prev = name.replace("StreamingForceEstimator.update", "stage-by-stage update (previous path)")
+        rows[prev] = _pct(updater(ref, m), max(n // 3, 200))
+        steps_per_call[prev] = steps
+    load1 = os.getloadavg()
     return {
         "model": f"aga-tgnn, hidden {st.hidden}, LSTM input {st.layers[0][0].shape[1] - st.hidden}, "
         f"{len(st.layers)} layer(s), lag {lag.shape[1]}",
@@ -140,6 +169,9 @@ def bench_force_step(n: int) -> dict[str, object]:
         "check_steps": check,
         "max_abs_diff_vs_torch64": d64,
         "max_abs_diff_vs_torch32": d32,
+        "model_steps_per_call": steps_per_call,
+        "compiled_equals_stage_by_stage": same,
+        "loadavg_update_rows": [list(load0), list(load1)],
     }
 
 
@@ -242,17 +274,30 @@ def main() -> None:
         f"## AGA-TGNN batch-1 streaming step ({force['model']})",
         "",
         "Per-call latency percentiles over consecutive calls (wall time, us). `model step` = one "
-        "`step_normalised` (encoder + LSTM + head); `update` = `StreamingForceEstimator.update` with the "
-        f"{force['decimation']} raw EMG samples of one model step (features, decimation, normalisers, step). "
-        "Target: update p99 <= 30 us.",
+        "`step_normalised` (encoder + LSTM + head); `update` = `StreamingForceEstimator.update` with raw EMG "
+        "chunks (features, decimation, normalisers, history, step, de-normalisation): for the neural models one "
+        "compiled call per chunk (`_chunk_update`); the `stage-by-stage` rows run the same stages from Python "
+        f"(the previous path, still the one of FOS and ONNX models) on the same chunks. {force['decimation']} "
+        "raw samples make one model step. Target: update p99 <= 30 us per model step.",
+        "",
+        f"Load average (1 / 5 / 15 min) around the update rows: "
+        f"{' / '.join(f'{v:.2f}' for v in force['loadavg_update_rows'][0])} before, "
+        f"{' / '.join(f'{v:.2f}' for v in force['loadavg_update_rows'][1])} after. "
+        f"Compiled and stage-by-stage estimates over the whole benchmark recording bit-identical: "
+        f"{force['compiled_equals_stage_by_stage']}.",
         "",
         "| implementation | p50 us | p99 us | ratio to torch eager (p50) |",
         "| --- | ---: | ---: | ---: |",
     ]
     t50 = force["rows"]["torch eager ForceNet.step (float32)"]["p50_us"]
     for name, r in force["rows"].items():
-        md.append(f"| {name} | {r['p50_us']:.1f} | {r['p99_us']:.1f} | {t50 / r['p50_us']:.1f}x |")
+        steps = force["model_steps_per_call"].get(name, 1)
+        md.append(f"| {name} | {r['p50_us']:.1f} | {r['p99_us']:.1f} | {steps * t50 / r['p50_us']:.1f}x |")
     md += [
+        "",
+        "Ratio: the torch eager step's p50 times the model steps the call makes (5 for the 50 ms cycle, "
+        "1/10 on average for a 1-sample call), over the row's p50; the torch reference is the network step "
+        "alone (no features, normalisers or history).",
         "",
         f"Largest difference of the compiled step from torch (float64 net) over {force['check_steps']} random "
         f"steps: {force['max_abs_diff_vs_torch64']:.1e}; from the float32 torch module: "

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Kernel", "kernel", "pack_arrays", "unpack"]
+__all__ = ["Kernel", "kernel", "pack_arrays", "view1", "view2", "view3"]
 
 
 class Kernel:
@@ -80,7 +80,7 @@ def pack_arrays(arrays: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
 
     Calling a compiled kernel unboxes every array argument (~0.1 us each on this class of CPU);
     a kernel that reads twenty constant arrays per call takes them as these two instead and
-    views them with :func:`unpack` (no copy).
+    views them with :func:`view1`, :func:`view2` or :func:`view3` by their dimensions (no copy).
 
     Returns
     -------
@@ -104,8 +104,20 @@ def pack_arrays(arrays: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
 
 
 @kernel
-def unpack(flat: np.ndarray, layout: np.ndarray, i: int) -> np.ndarray:  # pragma: no cover - numba
-    """Entry ``i`` of a :func:`pack_arrays` buffer as a (d0, d1, d2) view of ``flat`` (index it
-    with ``[0]`` or ``[0, 0]`` for an entry of 2 or 1 dimensions)."""
+def view1(flat: np.ndarray, layout: np.ndarray, i: int) -> np.ndarray:  # pragma: no cover - numba
+    """Entry ``i`` (1-D) of a :func:`pack_arrays` buffer, a view of ``flat`` (a slice: ~free)."""
+    return flat[layout[i, 0] : layout[i, 0] + layout[i, 3]]
+
+
+@kernel
+def view2(flat: np.ndarray, layout: np.ndarray, i: int) -> np.ndarray:  # pragma: no cover - numba
+    """Entry ``i`` (2-D) of a :func:`pack_arrays` buffer, a (d1, d2) view of ``flat`` (~35 ns: the reshape)."""
+    o, d1, d2 = layout[i, 0], layout[i, 2], layout[i, 3]
+    return flat[o : o + d1 * d2].reshape((d1, d2))
+
+
+@kernel
+def view3(flat: np.ndarray, layout: np.ndarray, i: int) -> np.ndarray:  # pragma: no cover - numba
+    """Entry ``i`` (3-D) of a :func:`pack_arrays` buffer, a (d0, d1, d2) view of ``flat``."""
     o, d0, d1, d2 = layout[i, 0], layout[i, 1], layout[i, 2], layout[i, 3]
     return flat[o : o + d0 * d1 * d2].reshape((d0, d1, d2))

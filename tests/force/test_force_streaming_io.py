@@ -275,7 +275,7 @@ def test_warm_up_compiles_the_chunk_kernel_once_for_every_input_kind() -> None:
 def test_pack_arrays_round_trips_and_refuses_other_ranks() -> None:
     """The constant arrays of the chunk kernel travel as one buffer: every entry comes back as a
     view with its values and shape (1-3 dimensions, empty ones included)."""
-    from myocollab.jit import pack_arrays, unpack
+    from myocollab.jit import pack_arrays, view1, view2, view3
 
     rng = np.random.default_rng(0)
     arrays = [rng.standard_normal(5), rng.standard_normal((3, 4)), np.zeros((0, 0)), rng.standard_normal((2, 3, 4)),
@@ -283,10 +283,10 @@ def test_pack_arrays_round_trips_and_refuses_other_ranks() -> None:
     flat, layout = pack_arrays(arrays)
     assert flat.shape == (sum(a.size for a in arrays),) and layout.shape == (6, 4)
     for i, arr in enumerate(arrays):
-        v = unpack(flat, layout, i)
-        got = v.reshape(arr.shape)
-        np.testing.assert_array_equal(got, arr)
-        assert v.shape == (1,) * (3 - arr.ndim) + arr.shape
+        v = (view1, view2, view3)[arr.ndim - 1](flat, layout, i)
+        assert v.shape == arr.shape
+        np.testing.assert_array_equal(v, arr)
+        assert tuple(layout[i, 1:]) == (1,) * (3 - arr.ndim) + arr.shape
     with pytest.raises(ValueError, match="1 to 3 dimensions, got shape \\(\\)"):
         pack_arrays([np.float64(1.0)])
     with pytest.raises(ValueError, match="1 to 3 dimensions"):

@@ -40,7 +40,7 @@ import torch
 from torch import nn
 
 from myocollab.force.config import NetConfig
-from myocollab.jit import kernel, unpack
+from myocollab.jit import kernel, view1, view2, view3
 
 #: One (h, c) pair per LSTM layer, each of shape (hidden,).
 State = list[tuple[torch.Tensor, torch.Tensor]]
@@ -653,13 +653,13 @@ def _unpack_net(flat: np.ndarray, layout: np.ndarray, k: int) -> Any:  # pragma:
     """The arrays of :meth:`NumpyStep.kernel_params` from entries ``k, k + 1, ...`` of a
     :func:`myocollab.jit.pack_arrays` buffer (views), as a tuple in the same order."""
     return (
-        unpack(flat, layout, k)[0], unpack(flat, layout, k + 1)[0, 0],  # w1, b1
-        unpack(flat, layout, k + 2)[0], unpack(flat, layout, k + 3)[0, 0],  # w2, b2
-        unpack(flat, layout, k + 4)[0], unpack(flat, layout, k + 5)[0, 0],  # w3, b3
-        unpack(flat, layout, k + 6)[0], unpack(flat, layout, k + 7)[0],  # static, w_g
-        unpack(flat, layout, k + 8)[0], unpack(flat, layout, k + 9)[0, 0],  # w0, b0
-        unpack(flat, layout, k + 10), unpack(flat, layout, k + 11)[0],  # wr, br
-        unpack(flat, layout, k + 12)[0], unpack(flat, layout, k + 13)[0, 0],  # w_f, b_f
+        view2(flat, layout, k), view1(flat, layout, k + 1),  # w1, b1
+        view2(flat, layout, k + 2), view1(flat, layout, k + 3),  # w2, b2
+        view2(flat, layout, k + 4), view1(flat, layout, k + 5),  # w3, b3
+        view2(flat, layout, k + 6), view2(flat, layout, k + 7),  # static, w_g
+        view2(flat, layout, k + 8), view1(flat, layout, k + 9),  # w0, b0
+        view3(flat, layout, k + 10), view2(flat, layout, k + 11),  # wr, br
+        view2(flat, layout, k + 12), view1(flat, layout, k + 13),  # w_f, b_f
     )
 
 

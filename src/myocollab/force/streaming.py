@@ -22,7 +22,7 @@ import numpy as np
 
 from myocollab.force.base import ForceEstimator
 from myocollab.force.nets import NumpyStep, _net_step, _unpack_net
-from myocollab.jit import kernel, pack_arrays, unpack
+from myocollab.jit import kernel, pack_arrays, view1, view2
 from myocollab.signals.features import _fused_chain
 
 _F64 = np.dtype(np.float64)
@@ -377,13 +377,12 @@ def _chunk_update(
     """
     if not _all_finite(e, a):
         return -2
-    sos = unpack(flat, layout, 0)[0]
-    pos = _fused_chain(e, sos, st_in, st_out, pos, period, b0, keep, feats)
+    pos = _fused_chain(e, view2(flat, layout, 0), st_in, st_out, pos, period, b0, keep, feats)
     if pos < 0:
         return pos
-    mu_e, sd_e = unpack(flat, layout, 1)[0, 0], unpack(flat, layout, 2)[0, 0]
-    mu_a, sd_a = unpack(flat, layout, 3)[0, 0], unpack(flat, layout, 4)[0, 0]
-    mu_f, sd_f = unpack(flat, layout, 5)[0, 0], unpack(flat, layout, 6)[0, 0]
+    mu_e, sd_e = view1(flat, layout, 1), view1(flat, layout, 2)
+    mu_a, sd_a = view1(flat, layout, 3), view1(flat, layout, 4)
+    mu_f, sd_f = view1(flat, layout, 5), view1(flat, layout, 6)
     net = _unpack_net(flat, layout, 7)
     hsz, k_out = hs.shape[1], out.shape[1]
     n_in = work.shape[0] - 2 * hsz - k_out
