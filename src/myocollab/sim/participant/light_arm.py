@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from myocollab.config import MUSCLE_NAMES
+from myocollab.jit import kernel
 from myocollab.sim.participant.base import R_BASE_FROM_THORAX, SHOULDER_IN_BASE_M
 
 G_M_S2: float = 9.81
@@ -341,45 +342,157 @@ def _nominal_crosstalk() -> np.ndarray:
     return x
 
 
-def _kinematics(q: np.ndarray, lu: float, lf: float) -> tuple[tuple[float, ...], ...]:
-    """Thorax-frame kinematics in plain floats (numpy is slow for 3-vectors).
-
-    Returns ``(elbow, hand, ax_elbow, ax_abd, ax_flex, ax_rot)``, each a 3-tuple: the elbow and
-    grip positions relative to the shoulder, m, and the four joint axes (unit vectors).
-    """
-    th, qx, qy, qz = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+@kernel
+def _kinematics(q: np.ndarray, lu: float, lf: float, kin: np.ndarray) -> None:  # pragma: no cover - numba
+    """Thorax-frame kinematics of ``q`` (4,) rad into ``kin`` (6, 3): the elbow and grip
+    positions relative to the shoulder (m), then the four joint axes (elbow, abduction,
+    flexion, rotation; unit vectors)."""
+    th, qx, qy, qz = q[0], q[1], q[2], q[3]
     ca, sa = math.cos(-qy), math.sin(-qy)
     cb, sb = math.cos(-qx), math.sin(-qx)
     cg, sg = math.cos(qz), math.sin(qz)
     # AB = Ry(-qy) @ Rx(-qx): columns
-    ab0 = (ca, 0.0, -sa)
-    ab1 = (sa * sb, cb, ca * sb)
-    ab2 = (sa * cb, -sb, ca * cb)
-    col0 = (ab0[0] * cg + ab1[0] * sg, ab0[1] * cg + ab1[1] * sg, ab0[2] * cg + ab1[2] * sg)
-    col1 = (-ab0[0] * sg + ab1[0] * cg, -ab0[1] * sg + ab1[1] * cg, -ab0[2] * sg + ab1[2] * cg)
+    ab00, ab01, ab02 = ca, 0.0, -sa
+    ab10, ab11, ab12 = sa * sb, cb, ca * sb
+    ab20, ab21, ab22 = sa * cb, -sb, ca * cb
+    c00, c01, c02 = ab00 * cg + ab10 * sg, ab01 * cg + ab11 * sg, ab02 * cg + ab12 * sg
+    c10, c11, c12 = -ab00 * sg + ab10 * cg, -ab01 * sg + ab11 * cg, -ab02 * sg + ab12 * cg
     ce, se = math.cos(th), math.sin(th)
-    elbow = (-lu * ab2[0], -lu * ab2[1], -lu * ab2[2])
-    hand = (
-        elbow[0] + lf * (se * col0[0] - ce * ab2[0]),
-        elbow[1] + lf * (se * col0[1] - ce * ab2[1]),
-        elbow[2] + lf * (se * col0[2] - ce * ab2[2]),
-    )
-    return elbow, hand, (-col1[0], -col1[1], -col1[2]), (-ca, 0.0, sa), (0.0, -1.0, 0.0), ab2
+    e0, e1, e2 = -lu * ab20, -lu * ab21, -lu * ab22
+    kin[0, 0], kin[0, 1], kin[0, 2] = e0, e1, e2
+    kin[1, 0] = e0 + lf * (se * c00 - ce * ab20)
+    kin[1, 1] = e1 + lf * (se * c01 - ce * ab21)
+    kin[1, 2] = e2 + lf * (se * c02 - ce * ab22)
+    kin[2, 0], kin[2, 1], kin[2, 2] = -c10, -c11, -c12
+    kin[3, 0], kin[3, 1], kin[3, 2] = -ca, 0.0, sa
+    kin[4, 0], kin[4, 1], kin[4, 2] = 0.0, -1.0, 0.0
+    kin[5, 0], kin[5, 1], kin[5, 2] = ab20, ab21, ab22
 
 
-def _cross(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float, float]:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _point_jacobian(kin: tuple[tuple[float, ...], ...], point: tuple[float, ...], distal: bool) -> list[list[float]]:
-    """Thorax-frame Jacobian columns (4 x 3 nested list) of a point on the arm."""
-    elbow, _, ax_e, ax_x, ax_y, ax_z = kin
+@kernel
+def _point_jacobian(kin: np.ndarray, px: float, py: float, pz: float, distal: bool, out: np.ndarray) -> None:  # pragma: no cover - numba
+    """Thorax-frame Jacobian rows (4, 3) into ``out`` of the point ``(px, py, pz)`` on the arm
+    (row k: axis_k x (point - joint centre_k); the elbow row is zero for a proximal point)."""
     if distal:
-        rel = (point[0] - elbow[0], point[1] - elbow[1], point[2] - elbow[2])
-        col_e = list(_cross(ax_e, rel))
+        r0, r1, r2 = px - kin[0, 0], py - kin[0, 1], pz - kin[0, 2]
+        out[0, 0] = kin[2, 1] * r2 - kin[2, 2] * r1
+        out[0, 1] = kin[2, 2] * r0 - kin[2, 0] * r2
+        out[0, 2] = kin[2, 0] * r1 - kin[2, 1] * r0
     else:
-        col_e = [0.0, 0.0, 0.0]
-    return [col_e, list(_cross(ax_x, point)), list(_cross(ax_y, point)), list(_cross(ax_z, point))]
+        out[0, 0], out[0, 1], out[0, 2] = 0.0, 0.0, 0.0
+    for k in range(1, 4):
+        a0, a1, a2 = kin[k + 2, 0], kin[k + 2, 1], kin[k + 2, 2]
+        out[k, 0] = a1 * pz - a2 * py
+        out[k, 1] = a2 * px - a0 * pz
+        out[k, 2] = a0 * py - a1 * px
+
+
+@kernel
+def _gravity(kin: np.ndarray, ku: float, kf: float, mu_g: float, mf_g: float, out: np.ndarray) -> None:  # pragma: no cover - numba
+    """Gravity torque (4,) N m into ``out``: upper-arm and forearm+hand weights (``mu_g``,
+    ``mf_g``, N) at their centres of mass (fractions ``ku``, ``kf`` along the segments)."""
+    e0, e1, e2 = kin[0, 0], kin[0, 1], kin[0, 2]
+    j_u = np.empty((4, 3))
+    j_f = np.empty((4, 3))
+    _point_jacobian(kin, e0 * ku, e1 * ku, e2 * ku, False, j_u)
+    _point_jacobian(kin, e0 + (kin[1, 0] - e0) * kf, e1 + (kin[1, 1] - e1) * kf, e2 + (kin[1, 2] - e2) * kf, True, j_f)
+    # z of T equals z of the base frame: the vertical component of each column.
+    for k in range(4):
+        out[k] = mu_g * j_u[k, 2] + mf_g * j_f[k, 2]
+
+
+@kernel
+def _moment_arms(q: np.ndarray, pk: np.ndarray, drop: np.ndarray, th: np.ndarray, inv_th: np.ndarray, mask: np.ndarray,
+                 sh_arm: np.ndarray, sh_slope: np.ndarray, q_neutral: np.ndarray, r: np.ndarray) -> None:  # pragma: no cover - numba
+    """Moment arms R(q) (4, M) into ``r`` (see :meth:`LightArm.moment_arms`)."""
+    for j in range(r.shape[1]):
+        x = (q[0] - th[j]) * inv_th[j]
+        r[0, j] = (pk[j] - drop[j] * (x * x)) * mask[j]
+    for i in range(1, 4):
+        dq = q[i] - q_neutral[i]
+        for j in range(r.shape[1]):
+            r[i, j] = sh_arm[i - 1, j] + sh_slope[i - 1, j] * dq
+
+
+@kernel
+def _posture_kernel(
+    q: np.ndarray, lu: float, lf: float, flip: np.ndarray, length_offset: np.ndarray, dl_dq: np.ndarray,
+    q_neutral: np.ndarray, fmax: np.ndarray, fmax_pe: np.ndarray, fl_k: float, pe_k: float,
+    pk: np.ndarray, drop: np.ndarray, th: np.ndarray, inv_th: np.ndarray, mask: np.ndarray, sh_arm: np.ndarray,
+    sh_slope: np.ndarray, grav: np.ndarray, jac: np.ndarray, r: np.ndarray, fa: np.ndarray, fp: np.ndarray, tg: np.ndarray,
+) -> None:  # pragma: no cover - compiled by numba (tested through LightArm.posture_terms)
+    """:meth:`LightArm.posture_terms` into ``jac`` (3, 4), ``r`` (4, M), ``fa``, ``fp`` (M,), ``tg`` (4,);
+    ``grav`` = (ku, kf, upper-arm weight, forearm+hand weight). Same operations as the methods."""
+    kin = np.empty((6, 3))
+    _kinematics(q, lu, lf, kin)
+    pj = np.empty((4, 3))
+    _point_jacobian(kin, kin[1, 0], kin[1, 1], kin[1, 2], True, pj)
+    jac[:, :] = np.dot(flip, pj.T)
+    dq = q - q_neutral
+    dl = length_offset + np.dot(dl_dq, dq)  # normalised fibre length - 1
+    for j in range(fa.shape[0]):
+        fa[j] = fmax[j] * math.exp(dl[j] * dl[j] * fl_k)
+        fp[j] = fmax_pe[j] * math.expm1(max(dl[j], 0.0) * pe_k)
+    _moment_arms(q, pk, drop, th, inv_th, mask, sh_arm, sh_slope, q_neutral, r)
+    _gravity(kin, grav[0], grav[1], grav[2], grav[3], tg)
+
+
+@kernel
+def _ik_kernel(
+    target: np.ndarray, q0: np.ndarray, has_q0: bool, shoulder: np.ndarray, lu: float, lf: float, d_min: float,
+    d_max: float, swivel: float, q_lo: np.ndarray, q_hi: np.ndarray, q: np.ndarray,
+) -> None:  # pragma: no cover - compiled by numba (tested through LightArm.inverse_kinematics)
+    """:meth:`LightArm.inverse_kinematics` into ``q`` (4,) rad (same operations, same order)."""
+    # base -> thorax (R_BASE_FROM_THORAX = diag(-1, -1, 1) is its own inverse)
+    vx, vy, vz = shoulder[0] - target[0], shoulder[1] - target[1], target[2] - shoulder[2]
+    d = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if d < 1e-9:
+        vx, vy, vz, d = 1.0, 0.0, 0.0, 1.0
+    nx, ny, nz = vx / d, vy / d, vz / d
+    d = min(max(d, d_min), d_max)
+    cos_e = (d * d - lu * lu - lf * lf) / (2 * lu * lf)
+    elbow_angle = math.acos(min(max(cos_e, -1.0), 1.0))
+    # Elbow on the circle about n: centre c*n, radius rad.
+    c = (lu * lu - lf * lf + d * d) / (2 * d)
+    rad = math.sqrt(max(lu * lu - c * c, 0.0))
+    # lowest point of the circle: -z projected orthogonal to n
+    dx, dy, dz = nx * nz, ny * nz, -1.0 + nz * nz
+    nd = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if nd > 1e-6:
+        dx, dy, dz = dx / nd, dy / nd, dz / nd
+    else:
+        dx, dy, dz = -1.0, 0.0, 0.0
+    # outward (lateral) direction: down x n; points to the person's right for a forward reach
+    lx, ly, lz = dy * nz - dz * ny, dz * nx - dx * nz, dx * ny - dy * nx
+    cs, sn = math.cos(swivel), math.sin(swivel)
+    ex = c * nx + rad * (cs * dx + sn * lx)
+    ey = c * ny + rad * (cs * dy + sn * ly)
+    ez = c * nz + rad * (cs * dz + sn * lz)
+    # humerus frame: z_l from elbow to shoulder, x_l the forearm direction orthogonal to it
+    zx, zy, zz = -ex / lu, -ey / lu, -ez / lu
+    fx, fy, fz = nx * d - ex, ny * d - ey, nz * d - ez
+    fz_dot = fx * zx + fy * zy + fz * zz
+    xx, xy, xz = fx - fz_dot * zx, fy - fz_dot * zy, fz - fz_dot * zz
+    xn = math.sqrt(xx * xx + xy * xy + xz * xz)
+    if xn > 1e-9:
+        xx, xy, xz = xx / xn, xy / xn, xz / xn
+    else:  # straight arm: any x_l orthogonal to z_l; take y_T x z_l
+        xx, xy, xz = zz, 0.0, -zx
+        xn = math.sqrt(xx * xx + xz * xz)
+        if xn == 0.0:
+            xn = 1.0
+        xx, xz = xx / xn, xz / xn
+    yy_ = zz * xx - zx * xz  # y component of y_l = z_l x x_l (needed only for gamma)
+    # R = Ry(a) Rx(b) Rz(g): R[:, 2] = (sa cb, -sb, ca cb), R[1, :2] = (cb sg, cb cg)
+    beta = math.asin(min(max(-zy, -1.0), 1.0))
+    alpha = math.atan2(zx, zz)
+    gamma = math.atan2(xy, yy_)
+    q[0], q[1], q[2], q[3] = elbow_angle, -beta, -alpha, gamma
+    if has_q0:
+        for i in range(1, 4):
+            q[i] = q0[i] + (q[i] - q0[i] + np.pi) % (2 * np.pi) - np.pi
+    for i in range(4):
+        q[i] = min(max(q[i], q_lo[i]), q_hi[i])
 
 
 def _check_q(q: np.ndarray) -> np.ndarray:
@@ -412,6 +525,12 @@ class LightArm:
         self._drop = self._pk - self._ext
         self._sh_arm = np.asarray(params.shoulder_arm_m)
         self._sh_slope = np.asarray(params.shoulder_slope_m)
+        # gravity: centre-of-mass fractions of the upper arm and forearm+hand, their weights (N)
+        self._grav = np.array([
+            params.upper_arm_com_m / params.upper_arm_m, params.forearm_com_m / params.forearm_m,
+            params.upper_arm_kg * G_M_S2, params.forearm_hand_kg * G_M_S2,
+        ])
+        self._posture_fn = _posture_kernel.compiled()
         # Moment arms at the neutral posture (used for the fibre-length integral).
         self._r_neutral = self.moment_arms(Q_NEUTRAL)
         # d(normalised fibre length)/dq at the neutral posture, (M, 4)
@@ -427,18 +546,22 @@ class LightArm:
         """Mixing from muscle activity to electrodes, shape (6, M)."""
         return self.params.crosstalk
 
+    def _kin(self, q: np.ndarray) -> np.ndarray:
+        """:func:`_kinematics` of ``q`` (6, 3)."""
+        kin = np.empty((6, 3))
+        _kinematics.compiled()(_check_q(q), self.params.upper_arm_m, self.params.forearm_m, kin)
+        return kin
+
     def hand_position(self, q: np.ndarray) -> np.ndarray:
         """Hand (grip centre) position, robot base frame, m; ``q`` (4,) rad -> (3,)."""
-        q = _check_q(q)
-        _, hand, *_ = _kinematics(q, self.params.upper_arm_m, self.params.forearm_m)
+        hand = self._kin(q)[1]
         s = self.params.shoulder_pos_m
         # R_BASE_FROM_THORAX = diag(-1, -1, 1)
         return np.array([s[0] - hand[0], s[1] - hand[1], s[2] + hand[2]])
 
     def elbow_position(self, q: np.ndarray) -> np.ndarray:
         """Elbow centre, robot base frame, m; ``q`` (4,) rad -> (3,)."""
-        q = _check_q(q)
-        elbow, *_ = _kinematics(q, self.params.upper_arm_m, self.params.forearm_m)
+        elbow = self._kin(q)[0]
         s = self.params.shoulder_pos_m
         return np.array([s[0] - elbow[0], s[1] - elbow[1], s[2] + elbow[2]])
 
@@ -447,22 +570,10 @@ class LightArm:
 
         Column k is ``axis_k x (hand - joint_centre_k)`` (revolute joints in series).
         """
-        q = _check_q(q)
-        kin = _kinematics(q, self.params.upper_arm_m, self.params.forearm_m)
-        return _FLIP @ np.array(_point_jacobian(kin, kin[1], distal=True)).T
-
-    def _gravity(self, kin: tuple[tuple[float, ...], ...]) -> np.ndarray:
-        p = self.params
-        elbow, hand = kin[0], kin[1]
-        ku = p.upper_arm_com_m / p.upper_arm_m
-        kf = p.forearm_com_m / p.forearm_m
-        c_u = (elbow[0] * ku, elbow[1] * ku, elbow[2] * ku)
-        c_f = tuple(elbow[i] + (hand[i] - elbow[i]) * kf for i in range(3))
-        j_u = _point_jacobian(kin, c_u, distal=False)
-        j_f = _point_jacobian(kin, c_f, distal=True)
-        mu, mf = p.upper_arm_kg * G_M_S2, p.forearm_hand_kg * G_M_S2
-        # z of T equals z of the base frame: the vertical component of each column.
-        return np.array([mu * j_u[k][2] + mf * j_f[k][2] for k in range(4)])
+        kin = self._kin(q)
+        pj = np.empty((4, 3))
+        _point_jacobian.compiled()(kin, kin[1, 0], kin[1, 1], kin[1, 2], True, pj)
+        return _FLIP @ pj.T
 
     def inverse_kinematics(self, hand_pos_m: np.ndarray, q0: np.ndarray | None = None) -> np.ndarray:
         """Joint angles (4,) rad putting the grip at ``hand_pos_m`` (3,) m, base frame.
@@ -477,55 +588,12 @@ class LightArm:
         target = np.asarray(hand_pos_m, dtype=np.float64)
         if target.shape != (3,) or not math.isfinite(float(target[0]) + float(target[1]) + float(target[2])):
             raise ValueError(f"hand_pos_m must be a finite (3,) position in m, got {target!r}")
-        s = p.shoulder_pos_m
-        # base -> thorax (R_BASE_FROM_THORAX = diag(-1, -1, 1) is its own inverse)
-        vx, vy, vz = s[0] - float(target[0]), s[1] - float(target[1]), float(target[2]) - s[2]
-        lu, lf = p.upper_arm_m, p.forearm_m
-        d = math.sqrt(vx * vx + vy * vy + vz * vz)
-        if d < 1e-9:
-            vx, vy, vz, d = 1.0, 0.0, 0.0, 1.0
-        nx, ny, nz = vx / d, vy / d, vz / d
-        d = min(max(d, self._d_min), self._d_max)
-        cos_e = (d * d - lu * lu - lf * lf) / (2 * lu * lf)
-        elbow_angle = math.acos(min(max(cos_e, -1.0), 1.0))
-        # Elbow on the circle about n: centre c*n, radius rad.
-        c = (lu * lu - lf * lf + d * d) / (2 * d)
-        rad = math.sqrt(max(lu * lu - c * c, 0.0))
-        # lowest point of the circle: -z projected orthogonal to n
-        dx, dy, dz = nx * nz, ny * nz, -1.0 + nz * nz
-        nd = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if nd > 1e-6:
-            dx, dy, dz = dx / nd, dy / nd, dz / nd
-        else:
-            dx, dy, dz = -1.0, 0.0, 0.0
-        # outward (lateral) direction: down x n; points to the person's right for a forward reach
-        lx, ly, lz = dy * nz - dz * ny, dz * nx - dx * nz, dx * ny - dy * nx
-        cs, sn = math.cos(p.swivel_rad), math.sin(p.swivel_rad)
-        ex = c * nx + rad * (cs * dx + sn * lx)
-        ey = c * ny + rad * (cs * dy + sn * ly)
-        ez = c * nz + rad * (cs * dz + sn * lz)
-        # humerus frame: z_l from elbow to shoulder, x_l the forearm direction orthogonal to it
-        zx, zy, zz = -ex / lu, -ey / lu, -ez / lu
-        fx, fy, fz = nx * d - ex, ny * d - ey, nz * d - ez
-        fz_dot = fx * zx + fy * zy + fz * zz
-        xx, xy, xz = fx - fz_dot * zx, fy - fz_dot * zy, fz - fz_dot * zz
-        xn = math.sqrt(xx * xx + xy * xy + xz * xz)
-        if xn > 1e-9:
-            xx, xy, xz = xx / xn, xy / xn, xz / xn
-        else:  # straight arm: any x_l orthogonal to z_l; take y_T x z_l
-            xx, xy, xz = zz, 0.0, -zx
-            xn = math.sqrt(xx * xx + xz * xz) or 1.0
-            xx, xz = xx / xn, xz / xn
-        yy_ = zz * xx - zx * xz  # y component of y_l = z_l x x_l (needed only for gamma)
-        # R = Ry(a) Rx(b) Rz(g): R[:, 2] = (sa cb, -sb, ca cb), R[1, :2] = (cb sg, cb cg)
-        beta = math.asin(min(max(-zy, -1.0), 1.0))
-        alpha = math.atan2(zx, zz)
-        gamma = math.atan2(xy, yy_)
-        q = np.array([elbow_angle, -beta, -alpha, gamma])
-        if q0 is not None:
-            q0 = _check_q(q0)
-            q[1:] = q0[1:] + (q[1:] - q0[1:] + np.pi) % (2 * np.pi) - np.pi
-        return np.minimum(np.maximum(q, _Q_LO), _Q_HI)
+        q = np.empty(4)
+        _ik_kernel.compiled()(
+            target, _Q_LO if q0 is None else _check_q(q0), q0 is not None, p.shoulder_pos_m, p.upper_arm_m,
+            p.forearm_m, self._d_min, self._d_max, p.swivel_rad, _Q_LO, _Q_HI, q,
+        )
+        return q
 
     def moment_arms(self, q: np.ndarray) -> np.ndarray:
         """Moment-arm matrix R(q), shape (4, M), m; joint torque = R @ muscle force.
@@ -534,11 +602,11 @@ class LightArm:
         ``angle_peak`` (the shape of Murray et al. 1995). Shoulder rows: the neutral value
         plus ``shoulder_slope`` times the deviation of the row's own coordinate.
         """
-        q = _check_q(q)
         r = np.empty((4, len(MUSCLES)))
-        x = (q[0] - self._th) * self._inv_th
-        r[0] = (self._pk - self._drop * (x * x)) * self._elbow_mask
-        r[1:] = self._sh_arm + self._sh_slope * (q[1:] - Q_NEUTRAL[1:])[:, None]
+        _moment_arms.compiled()(
+            _check_q(q), self._pk, self._drop, self._th, self._inv_th, self._elbow_mask, self._sh_arm,
+            self._sh_slope, Q_NEUTRAL, r,
+        )
         return r
 
     def normalized_fiber_length(self, q: np.ndarray) -> np.ndarray:
@@ -567,21 +635,24 @@ class LightArm:
 
         ``sum_i J_ci(q)^T (0, 0, m_i g)`` over the upper arm and forearm+hand centres of mass.
         """
-        q = _check_q(q)
-        return self._gravity(_kinematics(q, self.params.upper_arm_m, self.params.forearm_m))
+        g = self._grav
+        tg = np.empty(4)
+        _gravity.compiled()(self._kin(q), g[0], g[1], g[2], g[3], tg)
+        return tg
 
     # ----------------------------------------------------------------- fast combined path
     def posture_terms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(J, R, F_active_max, F_passive, tau_gravity)`` at ``q`` in one pass (same values as
-        the individual methods; the participant core calls this once per sub-step)."""
-        q = _check_q(q)
+        """``(J, R, F_active_max, F_passive, tau_gravity)`` at ``q`` in one compiled pass (same
+        values as the individual methods; the participant core calls this once per sub-step)."""
         p = self.params
-        kin = _kinematics(q, p.upper_arm_m, p.forearm_m)
-        jac = _FLIP @ np.array(_point_jacobian(kin, kin[1], distal=True)).T
-        dl = p.length_offset + self._dl_dq @ (q - Q_NEUTRAL)  # normalised fibre length - 1
-        fa = p.fmax_n * np.exp(dl * dl * (-1.0 / _FL_GAMMA))
-        fp = self._fmax_pe * np.expm1(np.maximum(dl, 0.0) * (_PE_K / _PE_STRAIN0))
-        return jac, self.moment_arms(q), fa, fp, self._gravity(kin)
+        n_m = len(MUSCLES)
+        jac, r, fa, fp, tg = np.empty((3, 4)), np.empty((4, n_m)), np.empty(n_m), np.empty(n_m), np.empty(4)
+        self._posture_fn(
+            _check_q(q), p.upper_arm_m, p.forearm_m, _FLIP, p.length_offset, self._dl_dq, Q_NEUTRAL, p.fmax_n,
+            self._fmax_pe, -1.0 / _FL_GAMMA, _PE_K / _PE_STRAIN0, self._pk, self._drop, self._th, self._inv_th,
+            self._elbow_mask, self._sh_arm, self._sh_slope, self._grav, jac, r, fa, fp, tg,
+        )
+        return jac, r, fa, fp, tg
 
 
 def make_light_arm(rng: np.random.Generator) -> LightArm:
