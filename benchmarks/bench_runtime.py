@@ -91,13 +91,38 @@ def _steal_ms() -> float:
         return -1.0
 
 
+class _BackToBackClock:
+    """Runs the cycles back to back (caches warm) while the sources see the paced time.
+
+    ``now()`` = the scheduled (virtual) time of the current slot + the real time elapsed since the
+    loop reached it, so stage stamps and compute latency are real durations, while the sources
+    deliver the samples of one cycle per cycle; ``sleep_until`` jumps (no waiting)."""
+
+    def __init__(self) -> None:
+        self.t_virtual = 0.0
+        self.t_real = time.perf_counter()
+
+    def now(self) -> float:
+        return self.t_virtual + (time.perf_counter() - self.t_real)
+
+    def sleep_until(self, t_s: float) -> None:
+        if t_s > self.t_virtual:
+            self.t_virtual = t_s
+        self.t_real = time.perf_counter()
+
+
 def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classify: bool = True,  # type: ignore[no-untyped-def]
              reference: bool = False, realtime_gc: bool = True, spin_whole: bool = True,
-             rt_priority: int = 0, rt_cpu: int = -1, scheduler_reference: bool = False) -> dict[str, object]:
+             rt_priority: int = 0, rt_cpu: int = -1, scheduler_reference: bool = False,
+             back_to_back: bool = False) -> dict[str, object]:
     from myocollab.force.streaming import StreamingForceEstimator
 
     rt = RealtimeConfig(priority=rt_priority, cpu=rt_cpu)
-    clock = PerfClock.for_cycle(cycle_s, realtime=rt.enabled) if spin_whole else PerfClock()
+    clock: PerfClock | _BackToBackClock
+    if back_to_back:
+        clock = _BackToBackClock()
+    else:
+        clock = PerfClock.for_cycle(cycle_s, realtime=rt.enabled) if spin_whole else PerfClock()
     t0 = clock.now() + 0.01
     ctrl, classifier = build_controller(ControllerConfig(), cycle_s, 0.02)
     if reference:  # the same loop with the fuzzy classifier, ADC and the model step in plain numpy
@@ -145,7 +170,8 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         "force": label + (" [plain-numpy stages: reference]" if reference else "")
         + ("" if realtime_gc else " [automatic GC: reference]")
         + ("" if spin_whole or cycle_s > PerfClock.SPIN_WHOLE_CYCLE_S else " [sleeping clock: reference]")
-        + (" [normal scheduler: reference]" if scheduler_reference else ""),
+        + (" [normal scheduler: reference]" if scheduler_reference else "")
+        + (" [back to back, warm caches: reference]" if back_to_back else ""),
         "realtime": stats.realtime,
         "wake_jitter_ms": stats.wake_jitter.summary_ms(),
         "steal_ms": steal1 - steal0 if steal0 >= 0 and steal1 >= 0 else None,
@@ -170,12 +196,12 @@ def main() -> None:
     ap.add_argument("--seconds-50ms", type=float, default=30.0)
     ap.add_argument("--seconds-1ms", type=float, default=10.0)
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results" / "runtime_bench")
-    ap.add_argument("--cases", default="stream,fos,aga-tgnn,stream-noclf,aga-tgnn-reference,aga-tgnn-autogc,aga-tgnn-normal,aga-tgnn-sleep",
+    ap.add_argument("--cases", default="stream,fos,aga-tgnn,stream-noclf,aga-tgnn-reference,aga-tgnn-autogc,aga-tgnn-normal,aga-tgnn-sleep,aga-tgnn-warm",
                     help="Comma-separated subset of stream, fos, aga-tgnn, stream-noclf, aga-tgnn-reference, "
                     "aga-tgnn-autogc (the loop with Python's automatic garbage collection, as before issue 14), "
                     "aga-tgnn-sleep (1 ms cycles on the sleeping clock, PerfClock() with a 0.2 ms final spin, as "
                     "before issue 14; at 50 ms the same as aga-tgnn), aga-tgnn-normal (the normal scheduler, "
-                    "when --realtime-priority > 0).")
+                    "when --realtime-priority > 0), aga-tgnn-warm (the same cycles run back to back, caches warm).")
     ap.add_argument("--cycles", default="50,1", help="Cycle lengths to run, ms (comma-separated, of 50 and 1).")
     ap.add_argument("--realtime-priority", type=int, default=0,
                     help="SCHED_FIFO priority of the loop's thread for the main rows (0: normal scheduler; "
@@ -213,6 +239,8 @@ def main() -> None:
         plan.append({"force_kind": "aga-tgnn", "model": aga, "scheduler_reference": True})
     if "aga-tgnn-sleep" in wanted:
         plan.append({"force_kind": "aga-tgnn", "model": aga, "spin_whole": False})
+    if "aga-tgnn-warm" in wanted:
+        plan.append({"force_kind": "aga-tgnn", "model": aga, "back_to_back": True, "rt_priority": rt, "rt_cpu": cpu})
     cycles = [(c, s) for c, s in ((0.05, args.seconds_50ms), (0.001, args.seconds_1ms)) if f"{c * 1e3:g}" in args.cycles.split(",")]
     for kw in plan:
         for cycle_s, seconds in cycles:
@@ -249,7 +277,10 @@ def main() -> None:
         "`[automatic GC: reference]` row runs the loop with Python's automatic garbage collection (`realtime_gc=False`, "
         "as before issue 14) instead of collecting in the cycles' slack; the `[sleeping clock: reference]` row "
         "runs 1 ms cycles on `PerfClock()` (sleep, then spin the last 0.2 ms, as before issue 14) instead of "
-        "`PerfClock.for_cycle`, which spins through the whole slack of cycles <= 2 ms.",
+        "`PerfClock.for_cycle`, which spins through the whole slack of cycles <= 2 ms. The "
+        "`[back to back, warm caches: reference]` row runs the same cycles without waiting between them (the sources "
+        "still deliver one cycle's samples per cycle), i.e. what a cycle costs when its code and data are in the caches; "
+        "its deadline-miss count means nothing.",
         f"Load average at the start {load0[0]:.1f}/{load0[1]:.1f}/{load0[2]:.1f}.",
         "",
         (f"Scheduling of the main rows: the loop's thread on SCHED_FIFO priority {args.realtime_priority}"
@@ -283,6 +314,12 @@ def main() -> None:
         if a and g and isinstance(ca, dict) and isinstance(cg, dict):
             lines.append(f"AGA-TGNN at {cyc:g} ms: deadline misses {a[0]} / {a[1]} on SCHED_FIFO, {g[0]} / {g[1]} on the "
                          f"normal scheduler; compute p99 {ca['p99']:.3f} vs {cg['p99']:.3f} ms.")
+    for cyc in (50.0, 1.0):
+        ca, cw = by.get(("aga-tgnn", cyc)), by.get(("aga-tgnn [back to back, warm caches: reference]", cyc))
+        if isinstance(ca, dict) and isinstance(cw, dict):
+            lines.append(f"AGA-TGNN at {cyc:g} ms: compute p50 {ca['p50']:.3f} / p99 {ca['p99']:.3f} ms on the paced clock, "
+                         f"{cw['p50']:.3f} / {cw['p99']:.3f} ms when the same cycles run back to back with warm caches "
+                         f"({ca['p50'] / cw['p50']:.1f}x at p50).")
     a, g = misses.get(("aga-tgnn", 1.0)), misses.get(("aga-tgnn [sleeping clock: reference]", 1.0))
     if a and g:
         lines.append(f"AGA-TGNN at 1 ms: deadline misses {a[0]} / {a[1]} spinning through the slack, "
