@@ -114,3 +114,30 @@ def test_realtime_clock_sleeps_and_loop_refuses_a_spinning_clock(monkeypatch: py
 def test_cli_rejects_a_bad_priority() -> None:
     out = CliRunner().invoke(app, ["runtime", "run", "--duration", "1", "--no-view", "--record", "", "--realtime-priority", "120"])
     assert out.exit_code == 2 and "--realtime-priority" in out.output and "0..99" in out.output
+
+
+class _FakeLibc:
+    def __init__(self, rc: int) -> None:
+        self.rc = rc
+        self.calls: list[str] = []
+
+    def mlockall(self, flags: int) -> int:
+        self.calls.append(f"mlockall {flags}")
+        return self.rc
+
+    def munlockall(self) -> int:
+        self.calls.append("munlockall")
+        return 0
+
+
+@linux
+@pytest.mark.parametrize("rc", [0, -1])
+def test_memory_lock_applied_and_released_or_refused(monkeypatch: pytest.MonkeyPatch, rc: int) -> None:
+    libc = _FakeLibc(rc)
+    monkeypatch.setattr(rtmod, "_libc", lambda: libc)
+    monkeypatch.setattr(rtmod.os, "sched_setscheduler", lambda *a: None)
+    monkeypatch.setattr(rtmod.os, "sched_getscheduler", lambda pid: os.SCHED_OTHER)
+    with realtime_scheduling(RealtimeConfig(priority=10, lock_memory=True)) as st:
+        assert st.memory_locked == (rc == 0)
+        assert (not st.refused) if rc == 0 else ("mlockall refused" in st.refused[0] and "ulimit -l" in st.refused[0])
+    assert libc.calls == (["mlockall 3", "munlockall"] if rc == 0 else ["mlockall 3"])

@@ -279,7 +279,10 @@ class RealtimeConfig:
     cpu : int
         Pin the loop's thread to this CPU (0-based); -1 does not pin.
     lock_memory : bool
-        ``mlockall(MCL_CURRENT | MCL_FUTURE)`` while real-time (only when ``priority > 0``).
+        ``mlockall(MCL_CURRENT | MCL_FUTURE)`` while real-time (only when ``priority > 0``): no page
+        fault mid-cycle, at the price of every mapped page becoming resident (a process with torch
+        and the models loaded went from 289 to 806 MB resident here). Off by default: no effect on
+        the latencies was measurable on this project's machine (``docs/runtime.md``).
     required : bool
         Fail (:class:`~myocollab.runtime.realtime.RealtimeUnavailable`) instead of warning and running on the normal
         scheduler when the system refuses the priority, the CPU or the memory lock.
@@ -287,7 +290,7 @@ class RealtimeConfig:
 
     priority: int = 0
     cpu: int = -1
-    lock_memory: bool = True
+    lock_memory: bool = False
     required: bool = False
 
     def __post_init__(self) -> None:
