@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +31,10 @@ _COLUMNS_HELP = "Column map for a generic CSV, e.g. 't=time,emg=ch1..ch8,angles=
 
 _DROP_HELP = ("EMG channel to leave out (repeatable). A channel flat for the whole recording is refused "
               "unless dropped this way.")
+_REREFERENCE_HELP = ("Session re-reference, s (default 0 = off): the recording is a later session with new electrodes "
+                     "that starts with the same S s standard reference movement as the calibration; rescale each "
+                     "EMG channel so that the median of its amplitude over those S s matches the calibration's "
+                     "(stored with the model; EMG only, no force). Those S s are not scored. See docs/force.md.")
 _THREADS_HELP = "torch CPU threads (1 is fastest for these small recurrent nets on a shared CPU)."
 
 
@@ -111,6 +116,10 @@ def train(
     drop_channel: list[str] = typer.Option([], "--drop-channel", help=_DROP_HELP),
     rig_file: Path | None = typer.Option(
         None, "--rig", help=RIG_HELP + " The recording is checked (or down-sampled) to it; stored in the model."),
+    rereference_s: float = typer.Option(
+        0.0, "--rereference-s", help="Store the amplitude statistic of the recording's first S s (its standard "
+        "reference movement) with the model, for `force evaluate --rereference-s S` on later sessions "
+        "(default 0 = none). See docs/force.md."),
 ) -> None:
     """Calibrate a force model on one participant's recording and save it (with the rig it was trained on)."""
     import warnings
@@ -141,7 +150,11 @@ def train(
         params["epochs"] = epochs
     try:
         est = make_estimator(model, seed=seed, **params)
+        if not (math.isfinite(rereference_s) and rereference_s >= 0):
+            raise ValueError(f"--rereference-s must be >= 0 s, got {rereference_s}")
         est.fit([rec], checkpoint_dir=checkpoint_dir, resume=resume, progress=True)
+        if rereference_s:
+            est.fit_session_reference(rec, rereference_s)
         path = est.save(out, rig=spec_rig(est, rig if rig is not None else rec.rig))  # rates from the model
     except (ValueError, TypeError) as exc:
         fail(escape(str(exc)))
@@ -165,6 +178,7 @@ def evaluate(
     format: str = typer.Option("auto", "--format", "-f", help=_FORMAT_HELP),
     drop_channel: list[str] = typer.Option([], "--drop-channel", help="EMG channel to leave out (repeatable), "
                                            "as the model was trained with --drop-channel."),
+    rereference_s: float = typer.Option(0.0, "--rereference-s", help=_REREFERENCE_HELP),
 ) -> None:
     """Per-axis median/mean/max error, RMSE, R2 and NRMSE of a model on a recording."""
     import numpy as np
@@ -182,14 +196,22 @@ def evaluate(
             rec = rec.drop_emg(drop_channel)
         except ValueError as exc:
             fail(f"--drop-channel: {escape(str(exc))}")
+    if not (math.isfinite(rereference_s) and rereference_s >= 0):
+        fail(f"--rereference-s must be >= 0 s, got {rereference_s}")
     try:
         mi, _, _ = est.normalised_inputs(rec, need_force=True)
-        pred = est.predict(rec)
+        pred = est.predict(rec, rereference_s=rereference_s)
+        gains = est.session_gains(mi, rereference_s, str(data)) if rereference_s else None
     except ValueError as exc:
         fail(escape(str(exc)))
     assert mi.force is not None
     labels = axis_labels(est.spec_.force_names)
-    metrics = axis_metrics(mi.force, pred.force, labels)
+    # the re-reference window is not scored
+    scored = pred.t >= pred.t[0] + rereference_s if rereference_s else np.ones(pred.t.shape[0], dtype=bool)
+    metrics = axis_metrics(mi.force[scored], pred.force[scored], labels)
+    if gains is not None:
+        console.print(f"re-referenced on the first {rereference_s:g} s (not scored): gains "
+                      + ", ".join(f"{n} {g:.3f}" for n, g in zip(est.spec_.emg_names, gains, strict=True)))
     table = Table(title=f"{est.name} on {data.name}")
     for col in ("axis", "median", "mean", "max", "RMSE", "R²", "NRMSE"):
         table.add_column(col)
@@ -213,6 +235,9 @@ def evaluate(
         "data": str(data),
         "model_rate_hz": est.spec_.feature_config.model_rate_hz,
         "n_steps": int(pred.t.shape[0]),
+        "n_scored_steps": int(scored.sum()),
+        "rereference_s": float(rereference_s),
+        "session_gains": None if gains is None else dict(zip(est.spec_.emg_names, map(float, gains), strict=True)),
         "axes": metrics,
         "predictions": {"csv": csv_path.name, "npz": npz_path.name},
     }
@@ -245,6 +270,9 @@ def compare(
         None, "--hp-grid",
         help="JSON list of hyperparameter settings tried for every neural model the same way, chosen by the "
              "validation MSE of --train's tail, e.g. '[{\"learning_rate\": 3e-3}, {\"learning_rate\": 1e-3}]'."),
+    rereference_s: float = typer.Option(0.0, "--rereference-s", help=_REREFERENCE_HELP + " Applies to --test only "
+                                        "(task trials keep the calibration's electrodes); the same fits are also "
+                                        "scored without it (tables *_noreref.*)."),
 ) -> None:
     """Train all models over seeds; write Tables 2-3 (with the paper's values) and Figures 9-11."""
     from myocollab.data.splits import chronological_split
@@ -278,11 +306,11 @@ def compare(
         res = run_force_compare(
             train_rec, test_rec, out, seeds=tuple(range(seeds)), models=names, epochs=epochs,
             feature_config=fcfg, progress=True, label=f"train={train_path} test={test_path or 'tail'}",
-            extra_tests=extra, skip_s=skip_s, hp_grid=grid,
+            extra_tests=extra, skip_s=skip_s, hp_grid=grid, rereference_s=rereference_s,
         )
     except (ValueError, TypeError) as exc:
         fail(escape(str(exc)))
-    for t in ("table2", "table3", "table2_task", "table3_task"):
+    for t in ("table2", "table3", "table2_noreref", "table3_noreref", "table2_task", "table3_task"):
         p = out / f"{t}.md"
         if p.exists():
             console.print(p.read_text())

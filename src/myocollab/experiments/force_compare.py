@@ -89,6 +89,7 @@ def run_force_compare(
     extra_tests: dict[str, Sequence[Recording]] | None = None,
     skip_s: float = 0.0,
     hp_grid: Sequence[dict[str, Any]] | None = None,
+    rereference_s: float = 0.0,
 ) -> dict[str, Any]:
     """Train and evaluate ``models`` over ``seeds``; write tables, predictions and figures.
 
@@ -129,6 +130,16 @@ def run_force_compare(
         trained with the first seed, the one with the lowest validation MSE (the chronological
         tail of ``train``; test data never seen) is kept for all seeds. FOS and ridge choose
         their own term count / penalty on the same validation tail.
+    rereference_s : float
+        0 (default): the test recording is used as it is (the literal protocol). > 0: ``train``
+        and ``test`` both start with the same standard reference movement of ``rereference_s``
+        s; ``test`` is a later session with new electrodes. Every model's features are
+        re-referenced onto the calibration session by comparing the two movements (EMG only,
+        :mod:`myocollab.signals.rereference`, the same gains for every model), and the first
+        ``rereference_s`` s of ``test`` are left out of the scores. The same models are also scored without re-referencing on the
+        same samples (set ``"noreref"``: tables ``table2_noreref.*``, ``table3_noreref.*``).
+        The extra test sets (task trials: the calibration session's electrodes) are not
+        re-referenced.
 
     Returns
     -------
@@ -151,7 +162,13 @@ def run_force_compare(
     preds: dict[str, Any] = {}
     fitted: dict[str, Any] = {}
     extra = {k: list(v) for k, v in (extra_tests or {}).items()}
-    set_metrics: dict[str, dict[str, list[dict[str, dict[str, float]]]]] = {k: {} for k in extra}
+    if not (np.isfinite(rereference_s) and rereference_s >= 0):
+        raise ValueError(f"rereference_s must be >= 0 s, got {rereference_s}")
+    if rereference_s and "noreref" in extra:
+        raise ValueError("the extra test set name 'noreref' is reserved for rereference_s > 0")
+    set_names = list(extra) + (["noreref"] if rereference_s else [])
+    set_metrics: dict[str, dict[str, list[dict[str, dict[str, float]]]]] = {k: {} for k in set_names}
+    rereference: dict[str, Any] = {"reference_s": float(rereference_s), "gains": {}}
     selection: dict[str, Any] = {}
     for name in models:
         hp: dict[str, Any] = dict(hyper.get(name, {}))
@@ -180,11 +197,22 @@ def run_force_compare(
                 t0 = time.perf_counter()
                 est.fit([train], progress=progress)
                 seconds.append(time.perf_counter() - t0)
-            pred = est.predict(test)
-            truth = est.normalised_inputs(test, need_force=True)[0].force
+            if rereference_s:  # the calibration's reference movement: its first rereference_s s (EMG only)
+                est.fit_session_reference(train, rereference_s)
+            pred = est.predict(test, rereference_s=rereference_s)
+            mi_test = est.normalised_inputs(test, need_force=True)[0]
+            truth = mi_test.force
             assert truth is not None
             labels = axis_labels(est.spec_.force_names)
-            per_seed.append(axis_metrics(truth, pred.force, labels))
+            # the re-reference window is never scored (both with and without re-referencing)
+            scored = pred.t >= pred.t[0] + rereference_s if rereference_s else np.ones(pred.t.shape[0], dtype=bool)
+            per_seed.append(axis_metrics(truth[scored], pred.force[scored], labels))
+            if rereference_s:
+                raw = est.predict(test)
+                set_metrics["noreref"].setdefault(name, []).append(
+                    axis_metrics(truth[scored], raw.force[scored], labels))
+                rereference["gains"].setdefault(name, []).append(
+                    [float(g) for g in est.session_gains(mi_test, rereference_s)])
             for set_name, recs in extra.items():
                 set_metrics[set_name].setdefault(name, []).append(_pooled_metrics(est, recs, skip_s))
             infos.append({k: v for k, v in est.fit_info_.items() if k not in ("history", "val_mse_path")})
@@ -193,7 +221,7 @@ def run_force_compare(
                 fitted[name] = est
                 est.save(out / "models" / name, rig=spec_rig(est, train.rig))  # the calibration session's rig
                 with atomic_path(out / f"predictions_{name}.npz") as tmp_npz:
-                    np.savez(tmp_npz, t=pred.t, force_pred=pred.force, force_true=truth)
+                    np.savez(tmp_npz, t=pred.t, force_pred=pred.force, force_true=truth, scored=scored)
         results[name] = {
             "display_name": DISPLAY_NAMES[name],
             "seeds": run_seeds,
@@ -215,22 +243,26 @@ def run_force_compare(
             continue
         rows = _table_rows(present, results, paper)
         tables[tname] = rows
-        md = _markdown(rows, tname, results)
+        md = _markdown(rows, tname, results,
+                       on=f"test, re-referenced on its first {rereference_s:g} s, scored after them" if rereference_s else "")
         write_text_atomic(out / f"{tname}.md", md)
         write_text_atomic(out / f"{tname}.csv", _csv(rows))
         write_json_atomic(out / f"{tname}.json", rows, sort_keys=False, default=None)
         files += [f"{tname}.md", f"{tname}.csv", f"{tname}.json"]
-        for set_name in extra:
+        for set_name in set_names:
             view = {m: {**results[m], "summary": results[m]["sets"][set_name]["summary"]} for m in present}
             srows = _table_rows(present, view, paper)
             tables[f"{tname}_{set_name}"] = srows
             stem = f"{tname}_{set_name}"
-            write_text_atomic(out / f"{stem}.md", _markdown(srows, tname, results, on=set_name))
+            on = (f"test without re-reference, scored after its first {rereference_s:g} s" if set_name == "noreref"
+                  else set_name)
+            write_text_atomic(out / f"{stem}.md", _markdown(srows, tname, results, on=on))
             write_text_atomic(out / f"{stem}.csv", _csv(srows))
             write_json_atomic(out / f"{stem}.json", srows, sort_keys=False, default=None)
             files += [f"{stem}.md", f"{stem}.csv", f"{stem}.json"]
     winner = _winner(results)
-    set_winners = {k: _winner({m: {"summary": r["sets"][k]["summary"]} for m, r in results.items()}) for k in extra}
+    set_winners = {k: _winner({m: {"summary": r["sets"][k]["summary"]} for m, r in results.items()})
+                   for k in set_names}
     fig_files: list[str] = []
     if figures:
         from myocollab.report.force import adjacency_heatmaps, error_boxplots, prediction_curves
@@ -261,6 +293,8 @@ def run_force_compare(
         "winner": winner,
         "sets": {k: {"n_recordings": len(v), "seconds": float(sum(r.duration_s for r in v)), "skip_s": skip_s,
                      "winner": set_winners[k]} for k, v in extra.items()},
+        "rereference": {**rereference, "scored_from_s": float(rereference_s),
+                        "noreref_winner": set_winners.get("noreref")},
         "hp_selection": selection,
         "tables": tables,
         "files": files,

@@ -135,6 +135,7 @@ class ForceEstimator:
         }
         self.spec_ = spec
         self.scalers_ = scalers
+        self.session_reference_: Any = None  # set by fit_session_reference (the calibration's reference block)
         out: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {"train": [], "val": []}
         for kind, p in parts:
             if p.t.shape[0] == 0 or p.force is None:
@@ -184,8 +185,14 @@ class ForceEstimator:
         return self
 
     # ------------------------------------------------------------------ prediction
-    def normalised_inputs(self, rec: Recording, *, need_force: bool = False) -> tuple[ModelInputs, np.ndarray, np.ndarray]:
-        """Checked model-rate inputs of ``rec`` and their normalised features and angles."""
+    def normalised_inputs(
+        self, rec: Recording, *, need_force: bool = False, rereference_s: float = 0.0
+    ) -> tuple[ModelInputs, np.ndarray, np.ndarray]:
+        """Checked model-rate inputs of ``rec`` and their normalised features and angles.
+
+        With ``rereference_s`` > 0 the features are first re-referenced onto the calibration
+        session (:meth:`session_gains`; ``mi.features`` stays the raw amplitudes).
+        """
         self._require_fitted()
         self.spec_.check_recording(rec, need_force=need_force)
         mi = model_rate_inputs(rec, self.spec_)
@@ -194,17 +201,59 @@ class ForceEstimator:
                 f"recording has {rec.n_samples} samples, fewer than one model step "
                 f"({self.spec_.decimation} samples at {self.spec_.fs_hz:g} Hz)"
             )
-        return mi, self.scalers_["features"].transform(mi.features), self.scalers_["angles"].transform(mi.angles)
+        feats = mi.features
+        if rereference_s:
+            from myocollab.signals.rereference import SessionReference
 
-    def predict(self, rec: Recording) -> ForcePrediction:
+            feats = SessionReference.apply(feats, self.session_gains(mi, rereference_s, _label_of(rec)))
+        return mi, self.scalers_["features"].transform(feats), self.scalers_["angles"].transform(mi.angles)
+
+    def fit_session_reference(self, rec: Recording, reference_s: float, **kwargs: Any) -> ForceEstimator:
+        """Store the calibration's amplitude statistic over the first ``reference_s`` s of ``rec``.
+
+        ``rec`` is the calibration (training) recording, which starts with the session's
+        standard reference movement; ``kwargs`` go to
+        :class:`~myocollab.signals.rereference.SessionReference` (e.g. ``percentile``). Saved
+        with the model; :meth:`session_gains` compares a later session's first ``reference_s``
+        s against it. EMG only: the force of ``rec`` is not read.
+        """
+        from myocollab.signals.rereference import SessionReference
+
+        self._require_fitted()
+        self.spec_.check_recording(rec)
+        mi = model_rate_inputs(rec, self.spec_)
+        self.session_reference_ = SessionReference(**kwargs).fit_window(
+            mi.t, mi.features, float(reference_s), self.spec_.emg_names, _label_of(rec))
+        return self
+
+    def session_gains(self, mi: ModelInputs, rereference_s: float, what: str = "recording") -> np.ndarray:
+        """Per-channel electrode gains of a new session against the calibration, shape (C,).
+
+        Estimated by :class:`~myocollab.signals.rereference.SessionReference` (stored with the
+        model by :meth:`fit_session_reference`) from the features of the first ``rereference_s``
+        seconds of ``mi`` (EMG only), which must be as long as the calibration's reference.
+        """
+        ref = getattr(self, "session_reference_", None)
+        if ref is None:
+            raise ValueError(
+                f"{type(self).__name__}: this model has no stored session reference; fit it with "
+                f"fit_session_reference (force train/compare --rereference-s S) to use rereference_s"
+            )
+        return np.asarray(ref.gains_window(mi.t, mi.features, float(rereference_s), what))
+
+    def predict(self, rec: Recording, *, rereference_s: float = 0.0) -> ForcePrediction:
         """Force estimate of ``rec`` at the model rate.
+
+        ``rereference_s`` > 0: re-reference the features on the first ``rereference_s`` s of
+        ``rec`` first (a later session with new electrodes; see :meth:`session_gains`). Those
+        seconds are still predicted; leave them out of any score.
 
         Raises
         ------
         ValueError
             When channels, angles or rate differ from training, or the input holds NaN/inf.
         """
-        mi, e, a = self.normalised_inputs(rec)
+        mi, e, a = self.normalised_inputs(rec, rereference_s=rereference_s)
         y = self._predict_normalised(e, a)
         return ForcePrediction(t=mi.t, force=self.scalers_["force"].inverse(y), force_names=self.spec_.force_names)
 
@@ -340,6 +389,13 @@ def _refuse_disagreement(diff: list[tuple[str, Any, Any]], what: str) -> None:
     if diff:
         detail = "; ".join(f"{k}: {what} {a:g} vs the model's input spec {b:g}" for k, a, b in diff)
         raise RigMismatch(f"{what} disagrees with the model ({detail})")
+
+
+def _label_of(rec: Recording) -> str:
+    for key in ("path", "source", "session"):
+        if rec.meta.get(key):
+            return f"recording {str(rec.meta[key])!r}"
+    return "recording"
 
 
 def _slice_inputs(mi: ModelInputs, sl: slice) -> ModelInputs:

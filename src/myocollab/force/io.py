@@ -4,7 +4,8 @@
     ``config.json``  format tag and version, model name, hyperparameters, input spec (channel,
     angle and force names, EMG rate, model rate, every FeatureConfig field), learned structure
     (e.g. the FOS terms), training summary and software versions.
-    ``normaliser.json``  the training-set normalisers of features, angles and force.
+    ``normaliser.json``  the training-set normalisers of features, angles and force, and the
+    calibration's amplitude statistic ``session_reference`` (:mod:`myocollab.signals.rereference`).
     ``weights.pt``  a ``state_dict`` of tensors only, read with ``torch.load(weights_only=True)``.
 
 Nothing in the directory is executed or unpickled as objects: a corrupted or foreign file gives a
@@ -79,6 +80,9 @@ def save_model(est: ForceEstimator, path: str | os.PathLike[str]) -> Path:
         "software": software_versions(),
     }
     norms = {k: v.to_dict() for k, v in est.scalers_.items()}
+    ref = getattr(est, "session_reference_", None)
+    if ref is not None:  # the calibration's amplitude statistic for --rereference-s (signals.rereference)
+        norms["session_reference"] = ref.to_dict()
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
@@ -172,6 +176,19 @@ def load_model(path: str | os.PathLike[str]) -> ForceEstimator:
         raise ModelFileError(f"{wpath} must hold a dict of tensors (a state_dict)")
     est.spec_ = spec
     est.scalers_ = scalers
+    est.session_reference_ = None  # none stored (or a model from before it existed): re-referencing refused
+    if "session_reference" in norms:
+        from myocollab.signals.rereference import SessionReference
+
+        try:
+            ref = SessionReference.from_dict(norms["session_reference"])
+        except (TypeError, ValueError) as exc:
+            raise ModelFileError(f"{root / NORMALISER_NAME}: invalid session_reference ({exc})") from exc
+        if ref.n_channels_ != spec.n_channels:
+            raise ModelFileError(
+                f"{root / NORMALISER_NAME}: session_reference has {ref.n_channels_} channels, spec has {spec.n_channels}"
+            )
+        est.session_reference_ = ref
     est.fit_info_ = dict(cfg.get("training", {}))
     try:
         est._restore(state, dict(cfg.get("learned", {})))
