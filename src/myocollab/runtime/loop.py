@@ -297,6 +297,8 @@ class OnlineLoop:
         if force_stream is not None:
             self.streams["force"] = force_stream
         self.guards = {k: InputGuard(f"{k}:{s.name}", s.n_channels) for k, s in self.streams.items()}
+        #: (key, source, guard) per stream, in pull order (the cycle's input loop)
+        self._inputs = tuple((k, s, self.guards[k]) for k, s in self.streams.items())
         self.hold = SampleHold(angles.n_channels) if angles is not None else None
         self.stats = LoopStats()
         # A classifier that is a bound ``classify`` of an object with ``classify_into`` (the fuzzy
@@ -335,10 +337,11 @@ class OnlineLoop:
 
     # ------------------------------------------------------------------ one cycle
     def _pull(
-        self, key: str, raw: dict[str, Chunk], events: dict[str, int], bad: dict[str, int]
+        self, key: str, src: SampleSource, guard: InputGuard, raw: dict[str, Chunk], events: dict[str, int],
+        bad: dict[str, int],
     ) -> GuardResult:
-        src = self.streams[key]
-        guard = self.guards[key]
+        """Pull and vet one stream; a lost publisher or a changed channel count latches a fault and
+        yields no samples (``events``/``bad`` record which, ``raw`` what is logged)."""
         events[key], bad[key] = EVENT_OK, 0
         try:
             chunk = src.pull()
@@ -377,7 +380,12 @@ class OnlineLoop:
         raw: dict[str, Chunk] = {}
         events: dict[str, int] = {}
         bad: dict[str, int] = {}
-        results = {key: self._pull(key, raw, events, bad) for key in self.streams}
+        results: dict[str, GuardResult] = {}
+        fresh: dict[str, bool] = {}
+        pull = self._pull
+        for key, src, guard in self._inputs:
+            r = results[key] = pull(key, src, guard, raw, events, bad)
+            fresh[key] = r.samples.shape[0] > 0
         fault_free = not (self.safety.latched & _FAULT)
         ts[1] = clock.now()
 
@@ -445,7 +453,6 @@ class OnlineLoop:
 
         # --- safety and robot
         op = self.operator.triggered if operator_stop is None else bool(operator_stop)
-        fresh = {key: r.fresh for key, r in results.items()}
         decision = self.safety.decide(
             v_req,
             fresh=fresh,
