@@ -1,10 +1,11 @@
 """Descent deadband: a documented control-path deviation for the insertion (issue 12).
 
 Not in the paper. During the insertion the operator pushes straight down; the peg sits in a hole
-with 0.1-0.2 mm of radial clearance, so any lateral command drives it into the wall (a > 50 N
-contact stop within a second). On the estimated-force path the force model's lateral error at
-that posture is of the order of 1-3 N, which the paper's controllers (ADC, Eq. 28, and the
-actor-critic policy) turn into a lateral velocity. The deadband removes small lateral forces
+with about 0.5 mm of radial clearance and the position servo is stiff, so a lateral command of
+~1 mm/s drives it into the wall (a > 50 N contact stop). On the estimated-force path the force
+model's lateral error at that posture is of the order of 1-2 N (bias plus cycle-to-cycle noise),
+which the paper's controllers (ADC, Eq. 28, and the actor-critic policy) turn into a lateral
+velocity. The deadband removes small lateral forces
 *while the force is a clear downward push*:
 
     r      = lateral_n * clip((-F_z - down_n) / down_n, 0, 1)          (deadband radius, N)
