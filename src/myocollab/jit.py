@@ -45,26 +45,51 @@ class Kernel:
     def compiled(self) -> Any:
         """The numba dispatcher (compiled, or loaded from the on-disk cache, on first call).
 
-        A kernel may call other kernels of its module by their global names: those globals are
-        replaced by the callees' dispatchers for the compilation (numba calls them directly,
-        without going back to Python), so a fused kernel reuses the arithmetic of the kernels it
-        composes instead of repeating it.
+        A kernel may call other kernels (of its module or imported into it) by their global names:
+        those globals are replaced by the callees' dispatchers for the compilation (numba calls
+        them directly, without going back to Python), so a fused kernel reuses the arithmetic of
+        the kernels it composes instead of repeating it.
+
+        numba's on-disk cache of a function is invalidated by a change of *its* source file only,
+        while the machine code of a composed kernel contains its callees'; a composed kernel is
+        therefore cached under a name carrying :meth:`source_digest`, so editing any kernel it
+        calls, in any file, compiles it afresh instead of loading stale code.
         """
         if self._compiled is None:
             import numba
 
             fn = self.py_func
-            deps = {
-                name: obj.compiled()
-                for name in fn.__code__.co_names
-                if isinstance(obj := fn.__globals__.get(name), Kernel) and obj is not self
-            }
+            deps = {name: obj.compiled() for name, obj in self._deps().items()}
             if deps:
                 fn = types.FunctionType(fn.__code__, {**fn.__globals__, **deps}, fn.__name__, fn.__defaults__, fn.__closure__)
-                fn.__qualname__ = self.py_func.__qualname__
+                fn.__qualname__ = f"{self.py_func.__qualname__}_{self.source_digest()[:16]}"
                 fn.__module__ = self.py_func.__module__
             self._compiled = numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)(fn)
         return self._compiled
+
+    def _deps(self) -> dict[str, Kernel]:
+        """The kernels this one calls by global name (itself excluded)."""
+        fn = self.py_func
+        return {
+            name: obj
+            for name in fn.__code__.co_names
+            if isinstance(obj := fn.__globals__.get(name), Kernel) and obj is not self
+        }
+
+    def source_digest(self) -> str:
+        """SHA-256 over this kernel's source and, recursively, the digests of the kernels it calls."""
+        import hashlib
+        import inspect
+
+        try:
+            src = inspect.getsource(self.py_func).encode()
+        except (OSError, TypeError):  # pragma: no cover - no source on disk: the bytecode stands in
+            src = self.py_func.__code__.co_code
+        h = hashlib.sha256(src)
+        for name, dep in sorted(self._deps().items()):
+            h.update(name.encode())
+            h.update(dep.source_digest().encode())
+        return h.hexdigest()
 
     def __call__(self, *args: Any) -> Any:
         return self.compiled()(*args)
