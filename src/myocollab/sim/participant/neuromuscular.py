@@ -16,16 +16,58 @@ mains hum at the mains frequency and its third harmonic.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
 from scipy import signal
 
+from myocollab.jit import kernel
+
+#: Degrees per radian (goniometer and IMU readings).
+RAD2DEG = 180.0 / np.pi
+
+
+@kernel
+def _time_constants_k(u_target: np.ndarray, a0: np.ndarray, tau_act_s: float, tau_deact_s: float, out: np.ndarray) -> None:  # pragma: no cover - numba
+    """:func:`time_constants` into ``out`` (M,)."""
+    for j in range(a0.shape[0]):
+        k = 0.5 + 1.5 * a0[j]
+        out[j] = tau_act_s * k if u_target[j] > a0[j] else tau_deact_s / k
+
 
 def time_constants(u_target: np.ndarray, a0: np.ndarray, tau_act_s: float, tau_deact_s: float) -> np.ndarray:
     """``tau(u, a)`` of the activation dynamics, shape (M,), s."""
-    k = 0.5 + 1.5 * a0
-    return np.where(u_target > a0, tau_act_s * k, tau_deact_s / k)
+    a0 = np.ascontiguousarray(a0, dtype=np.float64)
+    out = np.empty(a0.shape[0])
+    _time_constants_k.compiled()(np.ascontiguousarray(u_target, dtype=np.float64), a0, float(tau_act_s), float(tau_deact_s), out)
+    return out
+
+
+@kernel
+def _activation_k(
+    a0: np.ndarray, u_start: np.ndarray, u_end: np.ndarray, tau_s: np.ndarray, n: int, ramp_n: int, dt_s: float,
+    u: np.ndarray, a: np.ndarray,
+) -> None:  # pragma: no cover - compiled by numba (tested through activation_response)
+    """:func:`activation_response` into ``u``, ``a`` (n, M) (the closed form, sample by sample)."""
+    rn = max(ramp_n, 1)
+    m = min(n, rn)
+    for j in range(a0.shape[0]):
+        slope = (u_end[j] - u_start[j]) / (rn * dt_s)  # per second
+        st = slope * tau_s[j]
+        c = -1.0 / tau_s[j]
+        base = a0[j] - u_start[j] + st
+        for i in range(m):
+            t = (i + 1.0) * dt_s
+            uu = u_start[j] + t * slope
+            u[i, j] = uu
+            a[i, j] = (uu - st) + base * math.exp(t * c)
+        if n > rn:
+            u_m = u[m - 1, j]
+            d = a[m - 1, j] - u_m
+            for i in range(n - rn):
+                u[rn + i, j] = u_m
+                a[rn + i, j] = u_m + d * math.exp(((i + 1.0) * dt_s) * c)
 
 
 def activation_response(
@@ -34,7 +76,9 @@ def activation_response(
     """Excitation and activation over ``n`` samples of one sub-step (closed form).
 
     The excitation ramps linearly from ``u_start`` to ``u_end`` over ``ramp_n`` samples and
-    stays at ``u_end`` after that; activation follows the first-order law with ``tau_s``.
+    stays at ``u_end`` after that; activation follows the first-order law with ``tau_s``:
+    ``a(t) = (u(t) - slope tau) + (a0 - u_start + slope tau) exp(-t / tau)`` on the ramp,
+    ``a(t) = u_end + (a_ramp_end - u_end) exp(-t' / tau)`` after it.
 
     Parameters
     ----------
@@ -52,35 +96,20 @@ def activation_response(
     u, a : ndarray, shape (n, M)
         Excitation and activation at the samples.
     """
-    ramp_n = max(int(ramp_n), 1)
-    m = min(n, ramp_n)
-    t = sample_times(m, dt_s)
-    slope = (u_end - u_start) / (ramp_n * dt_s)  # per second
-    u = u_start + t * slope
-    st = slope * tau_s
-    a = (u - st) + (a0 - u_start + st) * np.exp(t * (-1.0 / tau_s))
-    if n > ramp_n:
-        u_m = u[-1]
-        a_m = a[-1]
-        after = u_m + (a_m - u_m) * np.exp(sample_times(n - ramp_n, dt_s) * (-1.0 / tau_s))
-        u = np.concatenate([u, np.broadcast_to(u_m, after.shape)])
-        a = np.concatenate([a, after])
+    f = np.ascontiguousarray
+    a0 = f(a0, dtype=np.float64)
+    u, a = np.empty((int(n), a0.shape[0])), np.empty((int(n), a0.shape[0]))
+    _activation_k.compiled()(a0, f(u_start, dtype=np.float64), f(u_end, dtype=np.float64), f(tau_s, dtype=np.float64),
+                             int(n), int(ramp_n), float(dt_s), u, a)
     return u, a
 
 
-_TIMES: dict[tuple[int, float], np.ndarray] = {}
-
-
-def sample_times(n: int, dt_s: float) -> np.ndarray:
-    """``(1..n) * dt_s`` as a column, cached (read-only)."""
-    key = (n, dt_s)
-    t = _TIMES.get(key)
-    if t is None:
-        t = (np.arange(1, n + 1, dtype=np.float64) * dt_s)[:, None]
-        t.setflags(write=False)
-        if len(_TIMES) < 256:
-            _TIMES[key] = t
-    return t
+@kernel
+def _envelope_k(u: np.ndarray, shape_a: np.ndarray, expm1_a: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - numba
+    """:func:`emg_envelope` of ``u`` (n, M) into ``out`` (n, M)."""
+    for i in range(u.shape[0]):
+        for j in range(u.shape[1]):
+            out[i, j] = math.log1p(min(max(u[i, j], 0.0), 1.0) * expm1_a[j]) / shape_a[j]
 
 
 def emg_envelope(u: np.ndarray, shape_a: np.ndarray, expm1_a: np.ndarray | None = None) -> np.ndarray:
@@ -97,8 +126,13 @@ def emg_envelope(u: np.ndarray, shape_a: np.ndarray, expm1_a: np.ndarray | None 
     -------
     ndarray, shape (..., M), in [0, 1]; equals ``u`` at 0 and 1, below it in between.
     """
-    k = np.expm1(shape_a) if expm1_a is None else expm1_a
-    return np.log1p(np.minimum(np.maximum(u, 0.0), 1.0) * k) / shape_a
+    shape_a = np.ascontiguousarray(shape_a, dtype=np.float64)
+    k = np.expm1(shape_a) if expm1_a is None else np.ascontiguousarray(expm1_a, dtype=np.float64)
+    u = np.asarray(u, dtype=np.float64)
+    u2 = np.ascontiguousarray(u.reshape(-1, u.shape[-1]) if u.ndim else u.reshape(1, 1))
+    out = np.empty(u2.shape)
+    _envelope_k.compiled()(u2, np.broadcast_to(shape_a, (u2.shape[1],)), np.broadcast_to(k, (u2.shape[1],)), out)
+    return out.reshape(u.shape)
 
 
 class NoiseBank:
@@ -239,6 +273,11 @@ class EmgSynth:
         phase = self.omega * np.arange(first, first + rows, dtype=np.float64)[:, None]
         return self.hum_mv * (np.sin(phase + self.hum_phase[0]) + 0.25 * np.sin(3.0 * phase + self.hum_phase[1]))
 
+    def take_noise(self, n: int) -> np.ndarray:
+        """The next ``n`` rows of the synthesiser's noise: unit band-limited muscle signals (M
+        columns), then electrode noise plus hum (C columns), shape (n, M + C) (a view)."""
+        return self._bank.take(n)
+
     def synth(self, envelope: np.ndarray, gain: np.ndarray | None = None) -> np.ndarray:
         """Raw EMG for the next samples.
 
@@ -253,9 +292,99 @@ class EmgSynth:
         -------
         ndarray, shape (n, C), mV
         """
-        noise = self._bank.take(envelope.shape[0])
-        emg = (envelope * noise[:, : self.n_muscles]) @ self.mixing_t
-        if gain is not None:
-            emg *= gain
-        emg += noise[:, self.n_muscles :]  # electrode noise + hum
+        env = np.ascontiguousarray(envelope, dtype=np.float64)
+        emg = np.empty((env.shape[0], self.n_channels))
+        g = np.ones(self.n_channels) if gain is None else np.ascontiguousarray(gain, dtype=np.float64)
+        _mix_k.compiled()(env, self.take_noise(env.shape[0]), self.mixing_t, g, gain is not None, emg)
         return emg
+
+
+@kernel
+def _mix_k(
+    envelope: np.ndarray, noise: np.ndarray, mixing_t: np.ndarray, gain: np.ndarray, has_gain: bool, out: np.ndarray
+) -> None:  # pragma: no cover - compiled by numba (tested through EmgSynth.synth)
+    """Electrode signals (n, C) into ``out``: the muscle signals ``envelope * noise[:, :M]``
+    mixed by ``mixing_t`` (M, C) (BLAS, as numpy's ``@``), times ``gain`` (C,) when
+    ``has_gain``, plus the electrode noise and hum ``noise[:, M:]``."""
+    n, m = envelope.shape
+    sig = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            sig[i, j] = envelope[i, j] * noise[i, j]
+    emg = np.dot(sig, mixing_t)
+    for i in range(n):
+        for c in range(emg.shape[1]):
+            v = emg[i, c] * gain[c] if has_gain else emg[i, c]
+            out[i, c] = v + noise[i, m + c]
+
+
+@kernel
+def synth_chunk_kernel(
+    a_target: np.ndarray, draw: np.ndarray, motor: np.ndarray, rho_m: float, motor_cv: float,
+    u_prev: np.ndarray, a_prev: np.ndarray, tau_act_s: float, tau_deact_s: float, n: int, ramp_n: int, dt_s: float,
+    delay: np.ndarray, pinv_jt: np.ndarray, r: np.ndarray, fa: np.ndarray, fp: np.ndarray, tg: np.ndarray,
+    posture_gain: np.ndarray, q: np.ndarray, q_prev: np.ndarray, q_ref: np.ndarray, emg_shape: np.ndarray,
+    expm1_a: np.ndarray, emg_noise: np.ndarray, mixing_t: np.ndarray, sensor_noise: np.ndarray,
+    angle_bias: np.ndarray, force_bias: np.ndarray,
+    u: np.ndarray, a: np.ndarray, f_true: np.ndarray, emg: np.ndarray, angles: np.ndarray, f_meas: np.ndarray,
+) -> None:  # pragma: no cover - compiled by numba (tested through ParticipantStream.step)
+    """Steps 2-5 of :meth:`~myocollab.sim.participant.stream.ParticipantStream.step` after the
+    sharing solve, for ``n`` samples: excitation noise, activation dynamics, the
+    electromechanical delay, the produced force, EMG and sensor readings.
+
+    State updated in place: ``motor`` (M,) (the motor-noise OU process, driven by
+    ``draw[:M]``), ``u_prev``/``a_prev`` (M,) (excitation and activation at the end of the
+    chunk), ``delay`` (emd, M) (the electromechanical delay line). Outputs (filled): ``u``,
+    ``a`` (n, M); ``f_true`` (n, 3) N by Eq. 3 from the delayed activations with ``pinv_jt`` (3, 4) =
+    ``J^{-T}`` (``sharing.force_map``), ``r`` (4, M) m, ``fa``/``fp`` (M,) N, ``tg`` (4,) N m; ``emg`` (n, C) mV;
+    ``angles`` (n, 4) deg; ``f_meas`` (n, 3) N. ``emg_noise`` (n, M + C) and ``sensor_noise``
+    (n, 10) are the rows of the session's noise banks. Same operations in the same order as
+    the numpy code it replaced (BLAS products through ``np.dot``).
+    """
+    m = a_target.shape[0]
+    c = math.sqrt(1 - rho_m * rho_m)
+    u_target = np.empty(m)
+    for j in range(m):
+        motor[j] = rho_m * motor[j] + c * draw[j]
+        u_target[j] = min(max(a_target[j] * (1.0 + motor_cv * motor[j]), 0.0), 1.0)
+    # Activation dynamics, then the electromechanical delay.
+    tau = np.empty(m)
+    _time_constants_k(u_target, a_prev, tau_act_s, tau_deact_s, tau)
+    _activation_k(a_prev, u_prev, u_target, tau, n, ramp_n, dt_s, u, a)
+    u_prev[:] = u[n - 1]
+    a_prev[:] = a[n - 1]
+    emd = delay.shape[0]
+    a_force = np.empty((n, m))
+    if emd:
+        full = np.empty((emd + n, m))
+        full[:emd] = delay
+        full[emd:] = a
+        a_force[:] = full[:n]
+        delay[:] = full[n:]
+    else:
+        a_force[:] = a
+    # Eq. 3 per sample: F = J^{-T} (R (a * Fmax + Fp) - tau_g).
+    pr = np.dot(pinv_jt, r)
+    msc = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            msc[i, j] = a_force[i, j] * fa[j] + fp[j]
+    ft = np.dot(msc, pr.T)
+    ptg = np.dot(pinv_jt, tg)
+    for i in range(n):
+        for k in range(3):
+            f_true[i, k] = ft[i, k] - ptg[k]
+    # Sensors.
+    gain = np.exp(np.dot(posture_gain, q - q_ref))
+    env = np.empty((n, m))
+    _envelope_k(u, emg_shape, expm1_a, env)
+    _mix_k(env, emg_noise, mixing_t, gain, True, emg)
+    inv_n = 1.0 / n
+    for i in range(n):
+        fr = (i + 1.0) * inv_n
+        for k in range(4):
+            angles[i, k] = (q_prev[k] * RAD2DEG + angle_bias[k]) + fr * ((q[k] - q_prev[k]) * RAD2DEG) + sensor_noise[i, k]
+        for k in range(1, 4):
+            angles[i, k] += sensor_noise[i, 3 + k]  # IMU drift
+        for k in range(3):
+            f_meas[i, k] = f_true[i, k] + force_bias[k] + sensor_noise[i, 7 + k]

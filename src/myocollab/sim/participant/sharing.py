@@ -88,7 +88,7 @@ def _solve_pd(m: np.ndarray, rhs: np.ndarray, addr: int) -> np.ndarray:  # pragm
     p = ints.ctypes.data
     _lapack_call(addr, uplo.ctypes.data, p, p + 4, a.ctypes.data, p, b.ctypes.data, p, p + 8)
     if ints[2] != 0:
-        return np.linalg.lstsq(np.ascontiguousarray(m), np.ascontiguousarray(rhs), 2.220446049250313e-16 * k)[0]
+        return np.asfortranarray(np.linalg.lstsq(np.ascontiguousarray(m), np.ascontiguousarray(rhs), 2.220446049250313e-16 * k)[0])
     return b
 
 

@@ -18,23 +18,15 @@ Both the closed loop (assembly environment, LSL simulator) and the recorded sess
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from myocollab.sim.participant.base import ArmModel
 from myocollab.sim.participant.config import NeuromuscularParams, ParticipantConfig
-from myocollab.sim.participant.neuromuscular import (
-    EmgSynth,
-    NoiseBank,
-    activation_response,
-    emg_envelope,
-    sample_times,
-    time_constants,
-)
+from myocollab.sim.participant.neuromuscular import EmgSynth, NoiseBank, synth_chunk_kernel
 from myocollab.sim.participant.sharing import MuscleSharing, force_map
 
-RAD2DEG = 180.0 / np.pi
 #: Correlation time of the signal-dependent motor noise on the excitation, s.
 MOTOR_NOISE_TAU_S: float = 0.05
 #: Correlation time and relative spread of the slow drift of the co-contraction level.
@@ -42,8 +34,7 @@ COCONTRACTION_TAU_S: float = 3.0
 COCONTRACTION_SPREAD: float = 0.3
 
 
-@dataclass(frozen=True, eq=False)
-class StreamChunk:
+class StreamChunk(NamedTuple):
     """What one :meth:`ParticipantStream.step` produced.
 
     Attributes
@@ -134,7 +125,10 @@ class ParticipantStream:
         self._ik_cache: tuple[np.ndarray, np.ndarray, bool] = ()  # type: ignore[assignment]
         self._sharing = MuscleSharing(self.n_muscles, traits.a_min)
         self._emd_n = int(round(traits.emd_s * self.fs_hz))
-        self._expm1_a = np.expm1(traits.emg_shape)
+        self._emg_shape = np.ascontiguousarray(traits.emg_shape, dtype=np.float64)
+        self._expm1_a = np.expm1(self._emg_shape)
+        self._posture_gain = np.ascontiguousarray(traits.electrode_posture_gain, dtype=np.float64)
+        self._chunk_fn = synth_chunk_kernel.compiled()
         # Session-level properties: electrode placement, hum, sensor biases.
         rng = np.random.default_rng(self._child(0))
         gains = traits.electrode_gain_mv * np.clip(rng.lognormal(0.0, 0.15, self.n_channels), 0.6, 1.6)
@@ -267,43 +261,24 @@ class ParticipantStream:
         cc = traits.cocontraction * min(max(1.0 + COCONTRACTION_SPREAD * self._cc_state, 0.3), 2.0)
         a_target, effort = self._share(q, force, cc)
         jac, r, fa, fp, tg = self._last_terms
-        rho_m = math.exp(-chunk_s / MOTOR_NOISE_TAU_S)
-        self._motor = rho_m * self._motor + math.sqrt(1 - rho_m * rho_m) * draw[:-1]
-        u_target = np.minimum(np.maximum(a_target * (1.0 + traits.motor_noise_cv * self._motor), 0.0), 1.0)
-        # Activation dynamics, then the electromechanical delay.
-        tau = time_constants(u_target, self._a, traits.tau_act_s, traits.tau_deact_s)
-        u, a = activation_response(self._a, self._u, u_target, tau, n, self.ramp_n, self.dt_s)
-        self._u = u[-1].copy()
-        self._a = a[-1].copy()
-        if self._emd_n:
-            full = np.concatenate([self._delay, a])
-            a_force = full[:n]
-            self._delay = full[n:]
-        else:
-            a_force = a
-        # Eq. 3 per sample: F = J^{-T} (R (a * Fmax + Fp) - tau_g).
-        pinv_jt = force_map(jac)
-        f_true = (a_force * fa + fp) @ (pinv_jt @ r).T - pinv_jt @ tg
-        # Sensors.
-        gain = np.exp(traits.electrode_posture_gain @ (q - self._q_ref))
-        emg = self._emg.synth(emg_envelope(u, traits.emg_shape, self._expm1_a), gain)
-        noise = self._sensor_noise.take(n)
-        frac = sample_times(n, 1.0 / n)
-        angles = (q_prev * RAD2DEG + self.angle_bias_deg) + frac * ((q - q_prev) * RAD2DEG) + noise[:, :4]
-        angles[:, 1:] += noise[:, 4:7]  # IMU drift
-        f_meas = f_true + self.force_bias_n + noise[:, 7:]
+        nm, nc = self.n_muscles, self.n_channels
+        u, a = np.empty((n, nm)), np.empty((n, nm))
+        f_true, f_meas = np.empty((n, 3)), np.empty((n, 3))
+        emg, angles = np.empty((n, nc)), np.empty((n, 4))
+        self._chunk_fn(
+            a_target, draw, self._motor, math.exp(-chunk_s / MOTOR_NOISE_TAU_S), traits.motor_noise_cv,
+            self._u, self._a, traits.tau_act_s, traits.tau_deact_s, n, self.ramp_n, self.dt_s, self._delay,
+            force_map(jac), _c64(r), _c64(fa), _c64(fp), _c64(tg), self._posture_gain, q, q_prev, self._q_ref,
+            self._emg_shape, self._expm1_a, self._emg.take_noise(n), self._emg.mixing_t, self._sensor_noise.take(n),
+            self.angle_bias_deg, self.force_bias_n, u, a, f_true, emg, angles, f_meas,
+        )
         self._q = q
         self.samples_done += n
-        return StreamChunk(
-            emg=emg,
-            angles_deg=angles,
-            force_measured_n=f_meas,
-            force_produced_n=f_true[-1].copy(),
-            force_true_n=f_true,
-            activation=a,
-            excitation=u,
-            q_rad=q.copy(),
-            hand_pos_m=reached.copy(),
-            effort=effort,
-            in_reach=in_reach,
-        )
+        return StreamChunk(emg, angles, f_meas, f_true[-1].copy(), f_true, a, u, q.copy(), reached.copy(), effort, in_reach)
+
+
+def _c64(x: np.ndarray) -> np.ndarray:
+    """``x`` as a C-contiguous float64 array (itself when it already is one)."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous:
+        return x
+    return np.ascontiguousarray(x, dtype=np.float64)
