@@ -148,18 +148,19 @@ def bench_force_step(n: int) -> dict[str, object]:
 
         return update
 
+    # (the first key is the one benchmarks/speed_rows.py reads)
     chunk_rows = {
-        f"StreamingForceEstimator.update (one model step, {q} samples)": (q, 1),
-        f"StreamingForceEstimator.update (one 50 ms cycle, {5 * q} samples = 5 model steps)": (5 * q, 5),
-        f"StreamingForceEstimator.update (one 1 ms cycle, 1 sample; a model step every {q}th call)": (1, 1 / q),
+        "one model step": (q, 1.0),
+        "one 50 ms cycle": (5 * q, 5.0),
+        "one 1 ms cycle": (1, 1 / q),
     }
     steps_per_call: dict[str, float] = {}
-    for name, (m, steps) in chunk_rows.items():
-        rows[name] = _pct(updater(sfe, m), n)
-        steps_per_call[name] = steps
-        prev = name.replace("StreamingForceEstimator.update", "stage-by-stage update (previous path)")
-        rows[prev] = _pct(updater(ref, m), max(n // 3, 200))
-        steps_per_call[prev] = steps
+    samples_per_call: dict[str, int] = {}
+    for what, (m, steps) in chunk_rows.items():
+        for label, s, calls in (("StreamingForceEstimator.update", sfe, n), ("stage-by-stage update, previous path", ref, max(n // 3, 200))):
+            name = f"{label} ({what})"
+            rows[name] = _pct(updater(s, m), calls)
+            steps_per_call[name], samples_per_call[name] = steps, m
     load1 = os.getloadavg()
     return {
         "model": f"aga-tgnn, hidden {st.hidden}, LSTM input {st.layers[0][0].shape[1] - st.hidden}, "
@@ -170,6 +171,7 @@ def bench_force_step(n: int) -> dict[str, object]:
         "max_abs_diff_vs_torch64": d64,
         "max_abs_diff_vs_torch32": d32,
         "model_steps_per_call": steps_per_call,
+        "raw_samples_per_call": samples_per_call,
         "compiled_equals_stage_by_stage": same,
         "loadavg_update_rows": [list(load0), list(load1)],
     }
@@ -292,7 +294,9 @@ def main() -> None:
     t50 = force["rows"]["torch eager ForceNet.step (float32)"]["p50_us"]
     for name, r in force["rows"].items():
         steps = force["model_steps_per_call"].get(name, 1)
-        md.append(f"| {name} | {r['p50_us']:.1f} | {r['p99_us']:.1f} | {steps * t50 / r['p50_us']:.1f}x |")
+        m = force["raw_samples_per_call"].get(name)
+        label = name if m is None else f"{name}: {m} sample{'s' if m > 1 else ''}, {steps:g} model step(s) per call"
+        md.append(f"| {label} | {r['p50_us']:.1f} | {r['p99_us']:.1f} | {steps * t50 / r['p50_us']:.1f}x |")
     md += [
         "",
         "Ratio: the torch eager step's p50 times the model steps the call makes (5 for the 50 ms cycle, "
