@@ -34,7 +34,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+# single-threaded BLAS/OpenMP: idle BLAS threads spin and would be counted as this process's CPU time
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "src"))

@@ -8,6 +8,11 @@ human-like follower as the controller. Writes ``docs/results/bench_env_model.{js
 Usage::
 
     .venv/bin/python benchmarks/bench_env_model.py --model runs/demo/force/participant1/models/aga-tgnn
+
+BLAS and OpenMP run single-threaded (``OPENBLAS_NUM_THREADS=1`` etc. unless set): idle BLAS
+threads spin and would be counted as CPU time of the tiny products. ``--profile LABEL`` also
+writes a pyinstrument call tree of the same loop to ``docs/results/profile_env_model_LABEL.txt``
+(a second, profiled run; the timings above come from the unprofiled one).
 """
 
 from __future__ import annotations
@@ -19,6 +24,8 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import torch  # noqa: E402
 
@@ -37,6 +44,7 @@ def main() -> None:
     parser.add_argument("--participant", type=int, default=1, help="simulated participant seed")
     parser.add_argument("--trials", type=int, default=3)
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "bench_env_model")
+    parser.add_argument("--profile", default=None, metavar="LABEL", help="also write a pyinstrument profile of the loop")
     args = parser.parse_args()
     torch.set_num_threads(1)
     est = load_model(args.model)
@@ -92,6 +100,35 @@ def main() -> None:
           f"({'met' if steps / cpu >= 2000 else 'not met'}).\n")
     write_text_atomic(args.out.with_suffix(".md"), md)
     print(json.dumps(result, indent=2))
+    if args.profile:
+        _profile(env, follower, args)
+
+
+def _profile(env: CollabAssemblyEnv, follower: HumanFollower, args: argparse.Namespace) -> None:
+    """pyinstrument call tree of the same trials, to ``docs/results/profile_env_model_<label>.txt``."""
+    from pyinstrument import Profiler
+
+    load0 = os.getloadavg()[0]
+    prof = Profiler(interval=0.0002)
+    prof.start()
+    steps = 0
+    for trial in range(args.trials):
+        obs, _ = env.reset(seed=trial)
+        follower.reset()
+        done = False
+        while not done:
+            obs, _, term, trunc, _ = env.step(follower.act(obs[:3], obs[3:6]))
+            steps += 1
+            done = bool(term or trunc)
+    prof.stop()
+    cmd = f"nice -n 5 .venv/bin/python benchmarks/bench_env_model.py --model {args.model} --profile {args.profile}"
+    head = (f"# profile: env_model_{args.profile}\n# command: {cmd}\n"
+            f"# date: {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}\n"
+            f"# load average before {load0:.2f}, after {os.getloadavg()[0]:.2f} (2 cores shared with other agents)\n"
+            f"# EMG path: participant {args.participant}, {args.model}, human-like follower, expert reward; "
+            f"{steps} env steps (+ the resets' warm-ups)\n\n")
+    text = prof.output_text(unicode=False, color=False, show_all=False)
+    write_text_atomic(ROOT / "docs" / "results" / f"profile_env_model_{args.profile}.txt", head + text)
 
 
 if __name__ == "__main__":

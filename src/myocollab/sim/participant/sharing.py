@@ -345,10 +345,11 @@ def force_map(jac: np.ndarray) -> np.ndarray:
 def _sharing_kernel(
     jac: np.ndarray, r: np.ndarray, fa: np.ndarray, fp: np.ndarray, tg: np.ndarray, force: np.ndarray,
     cocontraction: float, a_min: np.ndarray, ones: np.ndarray, rho: float, mu: np.ndarray, addr: int,
-    a_out: np.ndarray,
+    a_out: np.ndarray, map_out: np.ndarray,
 ) -> float:  # pragma: no cover - compiled by numba (tested through MuscleSharing.solve)
     """:meth:`MuscleSharing.solve` in one compiled call: activations into ``a_out`` (M,), the
-    warm-start dual ``mu`` (K,) updated in place; returns the effort (same operations and order)."""
+    warm-start dual ``mu`` (K,) updated in place; returns the effort (same operations and order).
+    A ``map_out`` of shape (3, K) (Fortran order) also receives :func:`force_map` of ``jac``."""
     a_mat = r * fa  # (4, M): torque per unit activation
     demand = np.dot(jac.T, force) + tg - np.dot(r, fp)
     k, nm = a_mat.shape
@@ -371,6 +372,8 @@ def _sharing_kernel(
         for j in range(nm):
             scaled[i, j] = a_mat[i, j] * scale[i]
     _dual_kernel(scaled, demand * scale, floor, ones, rho, mu, 50, 1e-12, addr, a_out)
+    if map_out.shape[0] == jac.shape[0]:
+        map_out[:, :] = _solve_pd(np.dot(jac, jac.T), jac, addr)
     return effort
 
 
@@ -395,6 +398,7 @@ class MuscleSharing:
         self.torque_penalty = float(torque_penalty)
         self._ones = np.ones(n_muscles)
         self._mu = np.zeros(0)
+        self._no_map = np.zeros((0, 0), order="F")
         self._addr = _dposv_address()
         self._kernel = _sharing_kernel.compiled()
         self.reset()
@@ -412,6 +416,7 @@ class MuscleSharing:
         tau_gravity: np.ndarray,
         hand_force_n: np.ndarray,
         cocontraction: float,
+        force_map_out: np.ndarray | None = None,
     ) -> tuple[np.ndarray, float]:
         """Activations for a demanded hand force.
 
@@ -425,6 +430,8 @@ class MuscleSharing:
             Force the hand should exert on the handle, robot base frame.
         cocontraction : float
             ``kappa``: extra activation floor per unit effort, in [0, 0.5].
+        force_map_out : ndarray, shape (3, K), Fortran order, optional
+            Receives :func:`force_map` of ``jac`` (``J^{-T}``) computed in the same call.
 
         Returns
         -------
@@ -440,7 +447,7 @@ class MuscleSharing:
         effort = self._kernel(
             _f64(jac), _f64(moment_arms), _f64(f_active_max), _f64(f_passive), _f64(tau_gravity),
             _f64(hand_force_n), float(cocontraction), self.a_min, self._ones, self.torque_penalty, self._mu,
-            self._addr, a,
+            self._addr, a, self._no_map if force_map_out is None else force_map_out,
         )
         return a, float(effort)
 

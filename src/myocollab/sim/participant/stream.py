@@ -25,7 +25,7 @@ import numpy as np
 from myocollab.sim.participant.base import ArmModel
 from myocollab.sim.participant.config import NeuromuscularParams, ParticipantConfig
 from myocollab.sim.participant.neuromuscular import EmgSynth, NoiseBank, synth_chunk_kernel
-from myocollab.sim.participant.sharing import MuscleSharing, force_map
+from myocollab.sim.participant.sharing import MuscleSharing
 
 #: Correlation time of the signal-dependent motor noise on the excitation, s.
 MOTOR_NOISE_TAU_S: float = 0.05
@@ -223,7 +223,8 @@ class ParticipantStream:
     def _share(self, q: np.ndarray, force: np.ndarray, cc: float) -> tuple[np.ndarray, float]:
         jac, r, fa, fp, tg = self._terms(q)
         self._last_terms = (jac, r, fa, fp, tg)
-        return self._sharing.solve(jac, r, fa, fp, tg, force, cc)
+        self._pinv_jt = np.empty((3, jac.shape[1]), order="F")  # J^{-T} (sharing.force_map), same call
+        return self._sharing.solve(jac, r, fa, fp, tg, force, cc, self._pinv_jt)
 
     # ------------------------------------------------------------------ stepping
     def step(self, hand_pos_m: np.ndarray, hand_force_n: np.ndarray, n_samples: int) -> StreamChunk:
@@ -268,7 +269,7 @@ class ParticipantStream:
         self._chunk_fn(
             a_target, draw, self._motor, math.exp(-chunk_s / MOTOR_NOISE_TAU_S), traits.motor_noise_cv,
             self._u, self._a, traits.tau_act_s, traits.tau_deact_s, n, self.ramp_n, self.dt_s, self._delay,
-            force_map(jac), _c64(r), _c64(fa), _c64(fp), _c64(tg), self._posture_gain, q, q_prev, self._q_ref,
+            self._pinv_jt, _c64(r), _c64(fa), _c64(fp), _c64(tg), self._posture_gain, q, q_prev, self._q_ref,
             self._emg_shape, self._expm1_a, self._emg.take_noise(n), self._emg.mixing_t, self._sensor_noise.take(n),
             self.angle_bias_deg, self.force_bias_n, u, a, f_true, emg, angles, f_meas,
         )
