@@ -136,3 +136,33 @@ def test_psi_kernel_equals_the_numpy_expression_bit_for_bit() -> None:
         out = np.empty(n)
         _psi(s, lb, ub, out)
         np.testing.assert_array_equal(out, ref)  # equal bits (NaN where NaN)
+
+
+def test_kernel_sum_is_numpys_pairwise_sum_bit_for_bit() -> None:
+    # the kernels' sums (row capacities, the dual objective) must round as numpy's sum does
+    from myocollab.sim.participant.sharing import _np_sum
+
+    rng = np.random.default_rng(7)
+    for n in [*range(1, 40), 127, 128, 129, 200, 256, 257, 300, 512]:
+        x = rng.normal(0, 1, n) * 10.0 ** rng.uniform(-8, 8, n)  # wide range: order matters
+        assert _np_sum(x) == np.sum(x)
+        assert _np_sum(np.abs(x)) == np.abs(x[None, :]).sum(axis=1)[0]
+
+
+def test_kernel_spd_solve_is_scipys_dposv_bit_for_bit() -> None:
+    from scipy.linalg import lapack
+
+    from myocollab.sim.participant.sharing import _dposv_address, _solve_pd
+
+    rng = np.random.default_rng(8)
+    addr = _dposv_address()
+    for _ in range(100):
+        g = rng.normal(0, 1, (4, 9))
+        m = g @ g.T + 1e-5 * np.eye(4)
+        rhs = rng.normal(0, 1, 4)
+        np.testing.assert_array_equal(_solve_pd(m, rhs, addr), lapack.dposv(m, rhs)[1])
+        jac = rng.normal(0, 1, (3, 4))
+        np.testing.assert_array_equal(_solve_pd(jac @ jac.T, jac, addr), lapack.dposv(jac @ jac.T, jac)[1])
+    # not positive definite: the least-squares fallback
+    m = np.diag([1.0, -1.0, 2.0, 3.0])
+    np.testing.assert_allclose(_solve_pd(m, np.ones(4), addr), np.linalg.lstsq(m, np.ones(4), rcond=None)[0])
