@@ -71,26 +71,33 @@ class StreamingForceEstimator:
         self._c, self._a, self._k = c, a, k
         # rolling histories: features channel-major (C, L) (the stepper's lag layout; the model
         # gets its transpose, the (L, C) view of the protocol), angles (L, A)
-        self._lag = np.zeros((c, self._hist_len))
-        self._ahist = np.zeros((self._hist_len, a))
+        self._lag: np.ndarray = np.zeros((c, self._hist_len))
+        self._ahist: np.ndarray = np.zeros((self._hist_len, a))
         self._no_steps = np.zeros((0, k))
         self._no_steps.setflags(write=False)
         # the neural models: the whole chunk in one compiled call (_chunk_update) on the stepper's
-        # arrays, with the recurrent state in place in (L, H) arrays and preallocated scratch
+        # arrays, with the histories, the recurrent state (L, H), the scratch and the newest
+        # estimate in one preallocated buffer, updated in place
         stepper = getattr(model, "stepper", None)
         self._net: NumpyStep | None = stepper if isinstance(stepper, NumpyStep) else None
         self._chunk: Any = _chunk_update  # compiled on first use; warm_up() binds the compiled one
         if self._net is not None:
-            net, hsz = self._net, self._net.hidden
+            net, hsz, n_layers = self._net, self._net.hidden, len(self._net.layers)
             flags, arrays = net.kernel_params()
             sos, period, b0, keep = self._features.kernel_constants
-            # the constant arrays as one buffer (each array argument costs ~0.1 us to pass)
-            flat, layout = pack_arrays(
-                (sos, self._mu_e, self._sd_e, self._mu_a, self._sd_a, self._mu_f, self._sd_f, *arrays)
+            # constant and mutable arrays as one buffer each (each array argument costs ~0.1 us
+            # to pass); one layout table for both, the state's entries after the constants'
+            const = (sos, self._mu_e, self._sd_e, self._mu_a, self._sd_a, self._mu_f, self._sd_f, *arrays)
+            flat, layout = pack_arrays(const)
+            state = (self._lag, self._ahist, np.zeros((n_layers, hsz)), np.zeros((n_layers, hsz)),
+                     np.zeros(net.n_lstm_in + 2 * hsz + k), np.zeros(k))  # work: LSTM input, cell scratch, head
+            self._buf, s_layout = pack_arrays(state)
+            self._lag, self._ahist, self._hs, self._cs, self._work, self._last = (
+                self._buf[o : o + v.size].reshape(v.shape) for o, v in zip(s_layout[:, 0], state, strict=True)
             )
-            self._consts = (flat, layout, period, self.spec.decimation, b0, keep, *flags)
-            self._hs, self._cs = np.zeros((len(net.layers), hsz)), np.zeros((len(net.layers), hsz))
-            self._work = np.empty(net.n_lstm_in + 2 * hsz + k)  # LSTM input, cell scratch, head output
+            self._consts = (np.concatenate([layout, s_layout]), len(const), period, self.spec.decimation, b0, keep,
+                            *flags)
+            self._flat = flat
             self._fbuf = np.empty((64, c))  # the chunk's features; grown to the largest chunk seen
             self._obuf = np.empty((8, k))  # the estimates of update()'s chunks (and of step-less ones)
         self.reset()
@@ -109,10 +116,11 @@ class StreamingForceEstimator:
         if self._net is not None:
             self._hs.fill(0.0)
             self._cs.fill(0.0)
+            self._last.fill(0.0)  # a view into the state buffer, written by the kernel
             self._state: Any = None
         else:
             self._state = self.model.init_state()
-        self._last = np.zeros(self.spec.n_forces)
+            self._last = np.zeros(self.spec.n_forces)
         self.steps = 0
 
     def warm_up(self) -> None:
@@ -243,10 +251,8 @@ class StreamingForceEstimator:
         if self._fbuf.shape[0] < m:
             self._fbuf = np.empty((max(m, 2 * self._fbuf.shape[0]), self._c))
         fe = self._features
-        pos = self._chunk(
-            e, a, *fe.kernel_state(e), self._fbuf, start, self._lag, self._ahist, not self._filled,
-            self._hs, self._cs, self._work, out, self._last, *self._consts,
-        )
+        pos = self._chunk(e, a, *fe.kernel_state(e), self._fbuf, start, not self._filled, out, self._buf, self._flat,
+                          *self._consts)
         if pos == -2:  # a NaN/inf in the chunk: nothing was changed
             self.spec.check_chunk(emg, angles)  # raises, naming the sample and column
             raise ValueError("chunk holds a non-finite value; it was discarded and the state kept")
@@ -336,16 +342,12 @@ def _chunk_update(
     pos: int,
     feats: np.ndarray,
     start: int,
-    lag: np.ndarray,
-    ahist: np.ndarray,
     fill: bool,
-    hs: np.ndarray,
-    cs: np.ndarray,
-    work: np.ndarray,
     out: np.ndarray,
-    last: np.ndarray,
+    buf: np.ndarray,
     flat: np.ndarray,
     layout: np.ndarray,
+    ks: int,
     period: int,
     q: int,
     b0: float,
@@ -358,9 +360,12 @@ def _chunk_update(
 ) -> int:  # pragma: no cover - compiled by numba (tested through streaming == batch)
     """A whole raw chunk of a neural model, in place: the stage kernels called in sequence.
 
-    ``flat``/``layout`` (:func:`~myocollab.jit.pack_arrays`) hold the denoiser's ``sos``, the
-    normalisers ``mu_e, sd_e, mu_a, sd_a, mu_f, sd_f`` and then the network's arrays
-    (:meth:`NumpyStep.kernel_params`); ``enc ... with_ang`` are its flags.
+    ``flat`` and the first ``ks`` rows of ``layout`` (:func:`~myocollab.jit.pack_arrays`) hold
+    the constants: the denoiser's ``sos``, the normalisers ``mu_e, sd_e, mu_a, sd_a, mu_f,
+    sd_f`` and the network's arrays (:meth:`NumpyStep.kernel_params`; ``enc ... with_ang`` are
+    its flags); ``buf`` and the rows from ``ks`` on the mutable state: the histories ``lag``
+    (C, L) and ``ahist`` (L, A), the recurrent state ``hs``/``cs`` (L, H), the scratch ``work``
+    (the LSTM input, the cell's new h and c, the head's output) and ``last`` (K,).
 
     1. :func:`_all_finite` on ``e`` (m, C) and ``a`` (m, A): if a value is not finite, return -2
        before anything is written.
@@ -369,11 +374,10 @@ def _chunk_update(
        else is written) is returned, for ``StreamingFeatures.commit``.
     3. For the decimated rows ``start, start + q, ... < m`` (``StreamingDecimator``'s rule):
        :func:`_push_history` (normalise, shift; ``fill`` edge-pads at the first step of a
-       stream), :func:`~myocollab.force.nets._net_step` on ``lag`` (C, L) and the newest
-       normalised angles ``ahist[-1]`` with the state ``hs``/``cs`` (L, H) updated in place
-       (``work``: its LSTM input, cell scratch and output), then row ``i`` of ``out`` (j, K)
-       = ``y * sd_f + mu_f`` (the force normaliser's inverse); ``last`` (K,) receives the last
-       row when there is one.
+       stream), :func:`~myocollab.force.nets._net_step` on ``lag`` and the newest normalised
+       angles ``ahist[-1]`` with ``hs``/``cs`` updated in place, then row ``i`` of ``out``
+       (j, K) = ``y * sd_f + mu_f`` (the force normaliser's inverse); ``last`` receives the
+       last row when there is one.
     """
     if not _all_finite(e, a):
         return -2
@@ -384,7 +388,10 @@ def _chunk_update(
     mu_a, sd_a = view1(flat, layout, 3), view1(flat, layout, 4)
     mu_f, sd_f = view1(flat, layout, 5), view1(flat, layout, 6)
     net = _unpack_net(flat, layout, 7)
-    hsz, k_out = hs.shape[1], out.shape[1]
+    lag, ahist = view2(buf, layout, ks), view2(buf, layout, ks + 1)
+    hs, cs = view2(buf, layout, ks + 2), view2(buf, layout, ks + 3)
+    work, last = view1(buf, layout, ks + 4), view1(buf, layout, ks + 5)
+    hsz, k_out = hs.shape[1], last.shape[0]
     n_in = work.shape[0] - 2 * hsz - k_out
     x, h_tmp = work[:n_in], work[n_in : n_in + hsz]
     c_tmp, y = work[n_in + hsz : n_in + 2 * hsz], work[n_in + 2 * hsz :]
