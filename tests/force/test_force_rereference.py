@@ -121,3 +121,14 @@ def test_compare_scores_both_ways_on_the_same_samples(tmp_path: Path) -> None:
     assert scored.sum() == scored.size - 100
     with pytest.raises(ValueError, match="rereference_s must be >= 0"):
         run_force_compare(train, test, tmp_path / "d", seeds=(0,), models=["fos"], figures=False, rereference_s=-1.0)
+
+
+def test_cli_compare_rereference(tmp_path: Path) -> None:
+    tr = write_recording(synthetic_recording(6, 0), tmp_path / "train.npz")
+    te = write_recording(_scaled(synthetic_recording(3, 1), GAINS), tmp_path / "test.npz")
+    res = CliRunner().invoke(app, ["force", "compare", "--train", str(tr), "--test", str(te), "--models", "fos",
+                                   "--seeds", "1", "--rereference-s", "1", "--out", str(tmp_path / "c"), *FEAT])
+    assert res.exit_code == 0, res.output
+    assert "test without re-reference, scored after its first 1 s" in res.output
+    doc = json.loads((tmp_path / "c" / "force_compare.json").read_text())
+    assert doc["rereference"]["reference_s"] == 1.0 and len(doc["rereference"]["gains"]["fos"][0]) == 6
