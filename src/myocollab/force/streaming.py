@@ -125,8 +125,8 @@ class StreamingForceEstimator:
 
     def warm_up(self) -> None:
         """Run one model step on zeros, then :meth:`reset`: compiled kernels (features, history,
-        LSTM cell) are compiled or loaded from their cache now, not in the first cycle of an
-        online loop."""
+        LSTM cell, and for the neural models the whole-chunk kernel) are compiled or loaded from
+        their cache now, not in the first cycle of an online loop."""
         stepper = getattr(self.model, "stepper", None)
         if stepper is not None and hasattr(stepper, "warm_up"):
             stepper.warm_up()
