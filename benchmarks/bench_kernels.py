@@ -161,8 +161,23 @@ def bench_force_step(n: int) -> dict[str, object]:
             name = f"{label} ({what})"
             rows[name] = _pct(updater(s, m), calls)
             steps_per_call[name], samples_per_call[name] = steps, m
+    # where the stage-by-stage path's time goes, one model step (10 samples) split into its calls
+    e10, a10 = np.ascontiguousarray(rec.emg[:q]), np.ascontiguousarray(rec.angles[:q])
+    f10 = ref._features.process(e10)
+    st_ref = ref.model.init_state()
+    m_stages: dict[str, Callable[[], object]] = {
+        "input check (_check)": lambda: ref._check(e10, a10),
+        "features (StreamingFeatures.process)": lambda: ref._features.process(e10),
+        "2 decimators (StreamingDecimator.process)": lambda: (ref._dec_e.process(f10), ref._dec_a.process(a10)),
+        "normalise + history (_push_history)": lambda: ref._push(ref._lag, ref._ahist, f10[-1], a10[-1], ref._mu_e,
+                                                                  ref._sd_e, ref._mu_a, ref._sd_a, False),
+        "network step (step_normalised)": lambda: ref.model.step_normalised(ref._lag.T, ref._ahist, st_ref),
+    }
+    stages = {name: _pct(fn, max(n // 3, 200)) for name, fn in m_stages.items()}
+    ref.reset()
     load1 = os.getloadavg()
     return {
+        "stage_split_previous_path": stages,
         "model": f"aga-tgnn, hidden {st.hidden}, LSTM input {st.layers[0][0].shape[1] - st.hidden}, "
         f"{len(st.layers)} layer(s), lag {lag.shape[1]}",
         "decimation": q,
@@ -297,6 +312,17 @@ def main() -> None:
         m = force["raw_samples_per_call"].get(name)
         label = name if m is None else f"{name}: {m} sample{'s' if m > 1 else ''}, {steps:g} model step(s) per call"
         md.append(f"| {label} | {r['p50_us']:.1f} | {r['p99_us']:.1f} | {steps * t50 / r['p50_us']:.1f}x |")
+    split = force["stage_split_previous_path"]
+    md += [
+        "",
+        "Where the stage-by-stage path's time goes (each call of one 10-sample model step timed alone, same "
+        "run; the rest of its update is Python glue: loop, output array, de-normalisation in numpy):",
+        "",
+        "| stage | p50 us | p99 us |",
+        "| --- | ---: | ---: |",
+        *(f"| {k} | {v['p50_us']:.1f} | {v['p99_us']:.1f} |" for k, v in split.items()),
+        f"| sum of the stages | {sum(v['p50_us'] for v in split.values()):.1f} | |",
+    ]
     md += [
         "",
         "Ratio: the torch eager step's p50 times the model steps the call makes (5 for the 50 ms cycle, "
