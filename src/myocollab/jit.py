@@ -52,8 +52,9 @@ class Kernel:
 
         numba's on-disk cache of a function is invalidated by a change of *its* source file only,
         while the machine code of a composed kernel contains its callees'; a composed kernel is
-        therefore cached under a name carrying :meth:`source_digest`, so editing any kernel it
-        calls, in any file, compiles it afresh instead of loading stale code.
+        therefore cached under a name carrying :meth:`source_digest` (a digest of the code
+        actually compiled), so editing any kernel it calls, in any file, compiles it afresh
+        instead of loading stale code.
         """
         if self._compiled is None:
             import numba
@@ -77,15 +78,11 @@ class Kernel:
         }
 
     def source_digest(self) -> str:
-        """SHA-256 over this kernel's source and, recursively, the digests of the kernels it calls."""
+        """SHA-256 over this kernel's code (the bytecode being compiled, with its constants and
+        names) and, recursively, the digests of the kernels it calls."""
         import hashlib
-        import inspect
 
-        try:
-            src = inspect.getsource(self.py_func).encode()
-        except (OSError, TypeError):  # pragma: no cover - no source on disk: the bytecode stands in
-            src = self.py_func.__code__.co_code
-        h = hashlib.sha256(src)
+        h = hashlib.sha256(_code_bytes(self.py_func.__code__))
         for name, dep in sorted(self._deps().items()):
             h.update(name.encode())
             h.update(dep.source_digest().encode())
@@ -93,6 +90,15 @@ class Kernel:
 
     def __call__(self, *args: Any) -> Any:
         return self.compiled()(*args)
+
+
+def _code_bytes(code: types.CodeType) -> bytes:
+    """A deterministic byte string of a code object: bytecode, names and constants (nested code
+    objects recursively; their ``repr`` would hold memory addresses)."""
+    parts = [code.co_code, repr(code.co_names).encode(), repr(code.co_varnames).encode()]
+    for c in code.co_consts:
+        parts.append(_code_bytes(c) if isinstance(c, types.CodeType) else repr(c).encode())
+    return b"\x00".join(parts)
 
 
 def kernel(fn: Callable[..., Any]) -> Kernel:
