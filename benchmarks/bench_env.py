@@ -31,6 +31,7 @@ import os
 import platform
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -49,9 +50,11 @@ from myocollab.sim.assembly import AssemblyConfig, HumanFollower  # noqa: E402
 from myocollab.sim.assembly.env import CollabAssemblyEnv, NullReward  # noqa: E402
 
 
-def run_case(env: CollabAssemblyEnv, trials: int, commands: list[list[np.ndarray]] | None = None) -> dict[str, Any]:
-    """Run ``trials`` episodes with the human follower; ``commands`` (if given) receives, per trial,
-    the sanitised velocity the environment sent to the physics in each cycle."""
+def run_case(env: CollabAssemblyEnv, trials: int, after_trial: Callable[[list[np.ndarray]], None] | None = None) -> dict[str, Any]:
+    """Run ``trials`` episodes with the human follower; ``after_trial`` (if given) is called after
+    each trial, outside its timing, with the sanitised velocities the environment sent to the
+    physics in each cycle (the physics-only reference replays them there, interleaved with the
+    environment's trials so that both see the same load on the shared machine)."""
     ctrl = HumanFollower()
     steps, wall, cpu, trial_walls, sim_s = 0, 0.0, 0.0, [], []
     for i in range(trials):
@@ -67,10 +70,10 @@ def run_case(env: CollabAssemblyEnv, trials: int, commands: list[list[np.ndarray
             sent.append(info["velocity_cmd"])
             if term or trunc:
                 break
-        if commands is not None:
-            commands.append(sent)
         dt = time.perf_counter() - t0
         cpu += time.process_time() - c0
+        if after_trial is not None:
+            after_trial(sent)
         steps += n
         wall += dt
         trial_walls.append(dt)
@@ -87,23 +90,32 @@ def run_case(env: CollabAssemblyEnv, trials: int, commands: list[list[np.ndarray
     }
 
 
-def physics_only(cfg: AssemblyConfig, commands: list[list[np.ndarray]]) -> dict[str, Any]:
+class PhysicsOnly:
     """The reference of issue 14: the same MuJoCo model stepped by ``AssemblyPhysics.step_cycle``
-    with the commands an environment run sent (one call per control cycle, nothing else: no
+    with the commands an environment trial sent (one call per control cycle, nothing else: no
     operator, sensor, observation, reward or safety rule). (A bare ``mujoco.mj_step`` loop of the
-    model is no floor: ``step_cycle`` switches collision detection off in free space.)"""
-    from myocollab.sim.assembly.physics import AssemblyPhysics
+    model is no floor: ``step_cycle`` switches collision detection off in free space.)
+    :meth:`replay` is ``run_case``'s ``after_trial``."""
 
-    phys = AssemblyPhysics(cfg)
-    steps, cpu = 0, 0.0
-    for cmds in commands:
+    def __init__(self, cfg: AssemblyConfig) -> None:
+        from myocollab.sim.assembly.physics import AssemblyPhysics
+
+        self.phys = AssemblyPhysics(cfg)
+        self.steps, self.cpu, self.trials = 0, 0.0, 0
+
+    def replay(self, cmds: list[np.ndarray]) -> None:
+        """One trial's commands from the start pose, timed (CPU)."""
+        phys = self.phys
         phys.reset()
         c0 = time.process_time()
         for v in cmds:
             phys.step_cycle(v)
-        cpu += time.process_time() - c0
-        steps += len(cmds)
-    return {"control_steps": steps, "steps_per_s": steps / cpu}
+        self.cpu += time.process_time() - c0
+        self.steps += len(cmds)
+        self.trials += 1
+
+    def result(self) -> dict[str, Any] | None:
+        return {"control_steps": self.steps, "steps_per_s": self.steps / self.cpu} if self.steps else None
 
 
 class Admittance:
@@ -233,13 +245,13 @@ def main() -> None:
     results: dict[str, Any] = {}
     notes: list[str] = []
     results["true"] = run_case(CollabAssemblyEnv(force_path="true", config=cfg, reward=NullReward()), args.trials)
-    commands: list[list[np.ndarray]] = []
+    ref = PhysicsOnly(cfg)
     try:
         env = CollabAssemblyEnv(force_path="true", config=cfg)
-        results["true+expert_reward"] = run_case(env, args.trials, commands)
+        results["true+expert_reward"] = run_case(env, args.trials, ref.replay)
     except ImportError as exc:
         notes.append(f"expert reward unavailable ({exc}); case skipped")
-    reference = physics_only(cfg, commands) if commands else None
+    reference = ref.result()
     try:
         env = CollabAssemblyEnv(force_source=RmsForceSource(), force_path="estimated", config=cfg, reward=NullReward())
         results["estimated"] = run_case(env, max(1, args.trials // 2))
@@ -296,7 +308,7 @@ def main() -> None:
         ratio = doc["env_with_reward_vs_physics_only"]
         lines.append(
             f"| physics only (reference): `AssemblyPhysics.step_cycle` with the commands of the `true+expert_reward` "
-            f"trials | {reference['steps_per_s']:.0f} | | | {args.trials} | |"
+            f"trials, each replayed right after its trial | {reference['steps_per_s']:.0f} | | | {args.trials} | |"
         )
         lines += [
             "",
