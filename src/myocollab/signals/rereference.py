@@ -21,8 +21,8 @@ Assumptions: (a) the shift is a per-channel gain on the amplitude (placement and
 scale the whole channel; the additive noise floor is small against the reference contraction's
 amplitude); (b) both reference stretches are the same standard movement, so the same activity is
 compared. A stretch of a random protocol is **not** such a reference: on participant 4 the
-amplitude percentiles of the first 10-60 s of a later session estimated the gains worse than no
-correction at all (docs/results/force_compare_task.md). Joint-angle sensor offsets are not
+amplitude percentiles of the first 10-60 s of a later session estimated the gains no better than
+leaving them alone, most candidates far worse (docs/results/force_compare_task.md). Joint-angle sensor offsets are not
 estimated. The default percentile was chosen on participant 4's sessions
 (``benchmarks/issue12/choose_reref.py``), never on the test participant.
 
