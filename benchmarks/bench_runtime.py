@@ -111,6 +111,14 @@ class _BackToBackClock:
         self.t_real = time.perf_counter()
 
 
+def _estimator(est, stage_by_stage: bool):  # type: ignore[no-untyped-def]
+    """``est``, on its stage-by-stage path (the path before the fused chunk kernel) when asked."""
+    if stage_by_stage:
+        est._net = None
+        est.reset()
+    return est
+
+
 def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classify: bool = True,  # type: ignore[no-untyped-def]
              reference: bool = False, realtime_gc: bool = True, spin_whole: bool = True,
              rt_priority: int = 0, rt_cpu: int = -1, scheduler_reference: bool = False,
@@ -125,17 +133,18 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         clock = PerfClock.for_cycle(cycle_s, realtime=rt.enabled) if spin_whole else PerfClock()
     t0 = clock.now() + 0.01
     ctrl, classifier = build_controller(ControllerConfig(), cycle_s, 0.02)
+    force_source = NullForceSource() if model is None else _estimator(StreamingForceEstimator(model), reference)
     if reference:  # the same loop with the fuzzy classifier, ADC and the model step in plain numpy
         cc = ControllerConfig()
         ctrl, classifier = _NumpyADC(ctrl), _numpy_classifier(cc.force_max_n, cc.dforce_max_n)
         if model is not None and hasattr(model, "stepper"):
-            model.stepper._graph, model.stepper._cell = False, _numpy_lstm_cell
+            model.stepper._fuse, model.stepper._graph, model.stepper._cell = False, False, _numpy_lstm_cell
     force_stream = ArraySource(rec.force, rec.fs_hz, clock, t0, "force", loop=True) if force_kind == "stream" else None
     loop = OnlineLoop(
         emg=ArraySource(rec.emg, rec.fs_hz, clock, t0, "emg", loop=True),
         angles=ArraySource(rec.angles, rec.fs_hz, clock, t0, "angles", loop=True),
         force_stream=force_stream,
-        force_source=NullForceSource() if model is None else StreamingForceEstimator(model),
+        force_source=force_source,
         controller=ctrl,
         classifier=classifier if classify else None,
         robot=KinematicRobot(clock),
@@ -272,8 +281,9 @@ def main() -> None:
         "Compute latency = cycle start -> velocity command sent (inputs, force, Delta F, fuzzy, ADC, safety, robot).",
         "In-process sources (no LSL). Target (issue 14): p99 <= 0.25 ms at both cycles with AGA-TGNN, "
         "zero deadline misses in 60 s at 1 ms. The `[plain-numpy stages: reference]` row runs the same loop "
-        "in the same process with the fuzzy classifier, ADC and the model's LSTM step in plain numpy (the "
-        "implementations before the compiled kernels), for a ratio measured under the same load; the "
+        "in the same process with the fuzzy classifier, ADC and the model's LSTM step in plain numpy and the force estimator "
+        "on its stage-by-stage path (the implementations before the compiled kernels and the fused chunk "
+        "kernel), for a ratio measured under the same load; the "
         "`[automatic GC: reference]` row runs the loop with Python's automatic garbage collection (`realtime_gc=False`, "
         "as before issue 14) instead of collecting in the cycles' slack; the `[sleeping clock: reference]` row "
         "runs 1 ms cycles on `PerfClock()` (sleep, then spin the last 0.2 ms, as before issue 14) instead of "
