@@ -216,7 +216,11 @@ def main() -> None:
                     help="SCHED_FIFO priority of the loop's thread for the main rows (0: normal scheduler; "
                     "runtime.realtime); with > 0 the aga-tgnn-normal case adds the normal-scheduler reference row.")
     ap.add_argument("--realtime-cpu", type=int, default=-1, help="Pin the loop's thread to this CPU (-1: no pinning).")
+    ap.add_argument("--md-only", action="store_true", help="Only rewrite OUT.md from an existing OUT.json.")
     args = ap.parse_args()
+    if args.md_only:
+        write_md(json.loads(args.out.with_suffix(".json").read_text()), args.out)
+        return
     torch.set_num_threads(1)
     load0 = os.getloadavg()
     from myocollab.force.registry import make_estimator
@@ -224,7 +228,7 @@ def main() -> None:
 
     train = Participant(0).simulate_session(60.0, 0)
     test = Participant(0).simulate_session(20.0, 1)
-    models = {"stream": None}
+    models: dict[str, object] = {"stream": None}
     fit_s = {}
     for name, hp in (("fos", {}), ("aga-tgnn", {"epochs": 3})):
         t = time.perf_counter()
@@ -268,14 +272,35 @@ def main() -> None:
         "fit_s": fit_s,
         "target_p99_ms": 0.25,
         "load_avg_start": load0,
+        "realtime_priority": args.realtime_priority,
+        "realtime_cpu": args.realtime_cpu,
         "cases": cases,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".json").write_text(json.dumps(out, indent=2))
+    write_md(out, args.out)
+
+
+def write_md(out: dict[str, object], path: Path) -> None:
+    """Write the Markdown report of a results dict (``path.md``) from its JSON content."""
+    cases = out["cases"]
+    assert isinstance(cases, list)
+    machine = out["machine"]
+    assert isinstance(machine, dict)
+    load: list[float] = machine["load_avg_end"]
+    load0: list[float] = out["load_avg_start"]  # type: ignore[assignment]
+    words = str(out["command"]).split()  # results written before these two fields: read the command line
+
+    def _opt(name: str, default: int) -> int:
+        return int(words[words.index(name) + 1]) if name in words else default
+
+    rt = out.get("realtime_priority", _opt("--realtime-priority", 0))
+    rt_cpu = out.get("realtime_cpu", _opt("--realtime-cpu", -1))
+    assert isinstance(rt, int) and isinstance(rt_cpu, int)
     lines = [
         "# Runtime cycle latency",
         "",
-        f"Command: `{out['command']}` (run {out['date_utc']}; {os.cpu_count()} CPUs shared with other jobs, "
+        f"Command: `{out['command']}` (run {out['date_utc']}; {os.cpu_count()} CPUs, "
         f"load average at the end {load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}; torch 1 thread).",
         "",
         "Compute latency = cycle start -> velocity command sent (inputs, force, Delta F, fuzzy, ADC, safety, robot).",
@@ -293,12 +318,12 @@ def main() -> None:
         "its deadline-miss count means nothing.",
         f"Load average at the start {load0[0]:.1f}/{load0[1]:.1f}/{load0[2]:.1f}.",
         "",
-        (f"Scheduling of the main rows: the loop's thread on SCHED_FIFO priority {args.realtime_priority}"
-         + (f", pinned to CPU {args.realtime_cpu}" if args.realtime_cpu >= 0 else "")
+        (f"Scheduling of the main rows: the loop's thread on SCHED_FIFO priority {rt}"
+         + (f", pinned to CPU {rt_cpu}" if rt_cpu >= 0 else "")
          + " (`OnlineLoop.run(realtime=RealtimeConfig(...))`, `runtime.realtime`; the clock sleeps and spins the last 0.2 ms, "
          "`PerfClock.for_cycle(cycle_s, realtime=True)`); the `[normal scheduler: reference]` row runs the same loop on "
          "Linux's normal scheduler with `PerfClock.for_cycle(cycle_s)`."
-         if args.realtime_priority > 0 else "Scheduling: Linux's normal scheduler (no `--realtime-priority`)."),
+         if rt > 0 else "Scheduling: Linux's normal scheduler (no `--realtime-priority`)."),
         "Applied per row (`LoopStats.realtime`): "
         + "; ".join(sorted({f"{r['realtime'].get('policy', '?')} {r['realtime'].get('priority', 0)}"  # type: ignore[union-attr]
                              + (f" refused: {r['realtime'].get('refused')}" if r["realtime"].get("refused") else "")  # type: ignore[union-attr]
@@ -330,10 +355,17 @@ def main() -> None:
             lines.append(f"AGA-TGNN at {cyc:g} ms: compute p50 {ca['p50']:.3f} / p99 {ca['p99']:.3f} ms on the paced clock, "
                          f"{cw['p50']:.3f} / {cw['p99']:.3f} ms when the same cycles run back to back with warm caches "
                          f"({ca['p50'] / cw['p50']:.1f}x at p50).")
-    a, g = misses.get(("aga-tgnn", 1.0)), misses.get(("aga-tgnn [sleeping clock: reference]", 1.0))
+    spin_row = "aga-tgnn [normal scheduler: reference]" if rt > 0 else "aga-tgnn"
+    a, g = misses.get((spin_row, 1.0)), misses.get(("aga-tgnn [sleeping clock: reference]", 1.0))
     if a and g:
-        lines.append(f"AGA-TGNN at 1 ms: deadline misses {a[0]} / {a[1]} spinning through the slack, "
+        lines.append(f"AGA-TGNN at 1 ms on the normal scheduler: deadline misses {a[0]} / {a[1]} spinning through the slack, "
                      f"{g[0]} / {g[1]} on the sleeping clock.")
+    stolen = [(r["steal_ms"], r["deadline_misses"]) for r in cases
+              if r["cycle_ms"] == 1.0 and r.get("steal_ms") is not None and "back to back" not in r["force"]]
+    if len(stolen) >= 3:
+        rho = float(np.corrcoef(np.array(stolen, dtype=float).T)[0, 1])
+        lines.append(f"1 ms rows: correlation of deadline misses with the hypervisor's steal time during the row "
+                     f"r = {rho:.2f} over {len(stolen)} rows.")
     for cyc in (50.0, 1.0):
         a, g = misses.get(("aga-tgnn", cyc)), misses.get(("aga-tgnn [automatic GC: reference]", cyc))
         if a and g:
@@ -348,7 +380,7 @@ def main() -> None:
                 f"({ref_c['p99'] / new_c['p99']:.1f}x)."
             )
     lines.append("")
-    args.out.with_suffix(".md").write_text("\n".join(lines))
+    path.with_suffix(".md").write_text("\n".join(lines))
     print("\n".join(lines))
 
 
