@@ -38,6 +38,20 @@ from myocollab.sim.assembly.follower import HumanFollower  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _run_trials(env, follower, n_trials: int) -> int:  # type: ignore[no-untyped-def]
+    """Run ``n_trials`` seeded trials (seeds 0..n-1) of ``follower`` in ``env``; returns the control steps."""
+    steps = 0
+    for trial in range(n_trials):
+        obs, _ = env.reset(seed=trial)
+        follower.reset()
+        done = False
+        while not done:
+            obs, _, term, trunc, _ = env.step(follower.act(obs[:3], obs[3:6]))
+            steps += 1
+            done = bool(term or trunc)
+    return steps
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--model", type=Path, required=True, help="saved force-model folder")
@@ -71,14 +85,7 @@ def main() -> None:
         spent[k] = 0.0
     load0 = os.getloadavg()[0]
     cpu0, wall0 = time.process_time(), time.perf_counter()
-    for trial in range(args.trials):
-        obs, _ = env.reset(seed=trial)
-        follower.reset()
-        done = False
-        while not done:
-            obs, _, term, trunc, _ = env.step(follower.act(obs[:3], obs[3:6]))
-            steps += 1
-            done = bool(term or trunc)
+    steps += _run_trials(env, follower, args.trials)
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
     per_step_us = {k: v / steps * 1e6 for k, v in spent.items()}
     per_step_us["rest (physics, operator, observation, reward, safety)"] = cpu / steps * 1e6 - sum(per_step_us.values())
@@ -111,15 +118,7 @@ def _profile(env: CollabAssemblyEnv, follower: HumanFollower, args: argparse.Nam
     load0 = os.getloadavg()[0]
     prof = Profiler(interval=0.0002)
     prof.start()
-    steps = 0
-    for trial in range(args.trials):
-        obs, _ = env.reset(seed=trial)
-        follower.reset()
-        done = False
-        while not done:
-            obs, _, term, trunc, _ = env.step(follower.act(obs[:3], obs[3:6]))
-            steps += 1
-            done = bool(term or trunc)
+    steps = _run_trials(env, follower, args.trials)
     prof.stop()
     cmd = f"nice -n 5 .venv/bin/python benchmarks/bench_env_model.py --model {args.model} --profile {args.profile}"
     head = (f"# profile: env_model_{args.profile}\n# command: {cmd}\n"

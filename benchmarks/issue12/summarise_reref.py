@@ -14,20 +14,13 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-
-ORDER = ["aga-tgnn", "aga-tgnn-literal", "fixed-tgnn", "lstm-only", "fos", "lstm", "deep-lstm", "ridge"]
+from summarise_cmp import ORDER  # noqa: E402  (same folder; run as a script)
+from summarise_cmp import table as _table  # noqa: E402
 
 
 def table(models: dict[str, Any], get: Callable[[str], Any], title: str) -> None:
-    print(f"\n{title}\n\n| model | seeds | x | y | z | mean of axes | rank |\n|---|---|---|---|---|---|---|")
-    present = [m for m in ORDER if m in models]
-    score = {m: float(np.mean([get(m)[a]["mean_error"]["mean"] for a in "xyz"])) for m in present}
-    rank = {m: i + 1 for i, m in enumerate(sorted(score, key=score.__getitem__))}
-    for m in present:
-        s = get(m)
-        cells = [f"{s[a]['mean_error']['mean']:.2f} ± {s[a]['mean_error']['std']:.2f}" for a in "xyz"]
-        print(f"| {models[m]['display_name']} | {len(models[m]['seeds'])} | " + " | ".join(cells)
-              + f" | {score[m]:.2f} | {rank[m]} |")
+    """``summarise_cmp.table``, then AGA-TGNN's distance to ridge per axis."""
+    _table(models, get, title)
     if "aga-tgnn" in models and "ridge" in models:
         a, r = get("aga-tgnn"), get("ridge")
         below = [round(100 * (1 - a[x]["mean_error"]["mean"] / r[x]["mean_error"]["mean"]), 1) for x in "xyz"]

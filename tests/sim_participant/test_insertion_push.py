@@ -7,28 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_workstation import _kinematic_run as _run  # the protocol driving the calibration robot directly
 
-from myocollab.sim.participant import Participant, ParticipantConfig
-from myocollab.sim.participant.protocol import AdmittanceRobot, Workstation, WorkstationProtocol
-
-
-def _run(seconds: float, seed: int = 0, **ws_kw: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, WorkstationProtocol]:
-    """The protocol driving the calibration robot directly (no arm model): positions, forces, holds."""
-    cfg = ParticipantConfig()
-    ws = replace(Workstation.peg_in_hole(cfg.workspace_center_m), **ws_kw)  # type: ignore[arg-type]
-    proto = WorkstationProtocol(cfg, np.random.default_rng(seed), ws)
-    low, high = ws.walls_m()
-    robot = AdmittanceRobot(cfg, ws.admittance_damping_n_s_m, low, high)
-    pos = np.asarray(ws.start_m, dtype=np.float64)
-    n = int(seconds * 100)
-    p, f, h = np.empty((n, 3)), np.empty((n, 3)), np.empty(n, dtype=bool)
-    for k in range(n):
-        f[k] = proto.demand(k * 0.01, pos)
-        h[k] = proto.holding
-        if not proto.holding:
-            pos = robot.move(pos, f[k], 0.01)
-        p[k] = pos
-    return p, f, h, proto
+from myocollab.sim.participant import Participant
+from myocollab.sim.participant.protocol import Workstation
 
 
 def _insertion_pushes(p: np.ndarray, f: np.ndarray, h: np.ndarray, ws: Workstation) -> np.ndarray:
