@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -86,4 +90,135 @@ def test_cli_refuses_a_negative_deadband(tmp_path) -> None:  # type: ignore[no-u
 
     res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "a"), "--descent-deadband", "-1"])
     assert res.exit_code == 2 and "--descent-deadband" in res.output and "lateral_n" in res.output
+    assert not (tmp_path / "a").exists()
+
+
+# ----------------------------------------------------------------------------- training through the deadband
+class _Replay(gym.Env):
+    """A stand-in env replaying recorded observations ``[F, dF(, p, v)]`` (one per step)."""
+
+    def __init__(self, obs: np.ndarray, extra: bool = False) -> None:
+        from myocollab.interfaces import ObsLayout
+
+        self.obs = obs
+        self.obs_layout = ObsLayout(extra=extra)
+        self.observation_space = gym.spaces.Box(-200.0, 200.0, shape=(obs.shape[1],), dtype=np.float64)
+        self.action_space = gym.spaces.Box(-0.02, 0.02, shape=(3,), dtype=np.float64)
+        self.t = 0
+
+    def reset(self, *, seed: int | None = None, options: object = None) -> tuple[np.ndarray, dict[str, object]]:
+        self.t = 0
+        return self.obs[0].copy(), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, object]]:
+        self.t += 1
+        return self.obs[self.t].copy(), 0.0, self.t == len(self.obs) - 1, False, {}
+
+    def close(self) -> None:
+        pass
+
+
+_FORCES = np.array([[1.0, 0.0, -1.0], [1.0, 0.5, -10.0], [3.0, 0.0, -10.0], [1.0, 0.0, -2.0]])
+# DescentDeadband(2.0) by hand (see test_hand_computed_cases): the force seen and its per-cycle difference
+_SEEN_F = np.array([[1.0, 0.0, -1.0], [0.0, 0.0, -10.0], [1.0, 0.0, -10.0], [1.0, 0.0, -2.0]])
+_SEEN_DF = np.array([[1.0, 0.0, -1.0], [-1.0, 0.0, -9.0], [1.0, 0.0, 0.0], [0.0, 0.0, 8.0]])
+
+
+def _episode(env: Any) -> tuple[np.ndarray, np.ndarray]:
+    from myocollab.interfaces import OBS_LAYOUT
+
+    obs, _ = env.reset(seed=0)
+    out = [obs]
+    for _ in range(len(_FORCES) - 1):
+        obs, *_ = env.step(np.zeros(3))
+        out.append(obs)
+    arr = np.array(out)
+    return arr[:, OBS_LAYOUT.FORCE], arr[:, OBS_LAYOUT.DFORCE]
+
+
+def test_observation_wrapper_gives_the_policy_what_the_controller_wrapper_gives_its_inner_controller() -> None:
+    from myocollab.control.deadband import DeadbandObservation
+
+    dforces = np.diff(_FORCES, axis=0, prepend=np.zeros((1, 3)))
+    env = DeadbandObservation(_Replay(np.hstack([_FORCES, dforces])), DescentDeadband(2.0))
+    f, df = _episode(env)
+    np.testing.assert_allclose(f, _SEEN_F)
+    np.testing.assert_allclose(df, _SEEN_DF)
+    # the same recorded sequence through DeadbandController: the inner controller sees the same pairs
+    inner = _Echo()
+    ctl = DeadbandController(inner, DescentDeadband(2.0))
+    ctl.reset()
+    for fk, dfk in zip(_FORCES, dforces, strict=True):
+        ctl.act(fk, dfk)
+    np.testing.assert_array_equal(f, np.array([s[0] for s in inner.seen]))
+    np.testing.assert_array_equal(df, np.array([s[1] for s in inner.seen]))
+    # reset clears the filter's memory: a second episode is the first again
+    f2, df2 = _episode(env)
+    np.testing.assert_array_equal(f2, f)
+    np.testing.assert_array_equal(df2, df)
+
+
+def test_observation_wrapper_leaves_the_extra_fields_alone() -> None:
+    from myocollab.control.deadband import DeadbandObservation
+
+    dforces = np.diff(_FORCES, axis=0, prepend=np.zeros((1, 3)))
+    pv = np.arange(len(_FORCES) * 6, dtype=np.float64).reshape(len(_FORCES), 6) / 100.0
+    raw = np.hstack([_FORCES, dforces, pv])
+    env = DeadbandObservation(_Replay(raw, extra=True), DescentDeadband(2.0))
+    obs, _ = env.reset()
+    rows = [obs] + [env.step(np.zeros(3))[0] for _ in range(len(_FORCES) - 1)]
+    arr = np.array(rows)
+    np.testing.assert_allclose(arr[:, 0:3], _SEEN_F)
+    np.testing.assert_allclose(arr[:, 3:6], _SEEN_DF)
+    np.testing.assert_array_equal(arr[:, 6:12], pv)
+    assert arr.dtype == raw.dtype
+
+
+def _wiring(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, **kw: Any) -> tuple[dict[str, Any], list[Any], list[Any]]:
+    """Run a 1-trial ADC compare, recording the env each training / evaluation factory builds."""
+    import myocollab.experiments.assembly_compare as ac
+
+    train_envs: list[Any] = []
+    eval_envs: list[Any] = []
+    real_build, real_eval = ac.build_controllers, ac.evaluate_controller
+
+    def build(setup: Any, *a: Any, **k: Any) -> Any:
+        train_envs.append(setup.env_factory("assembly"))
+        return real_build(setup, *a, **k)
+
+    def evaluate(name: str, ctl: Any, env_factory: Any, *a: Any, **k: Any) -> Any:
+        eval_envs.append(env_factory("assembly"))
+        return real_eval(name, ctl, env_factory, *a, **k)
+
+    monkeypatch.setattr(ac, "build_controllers", build)
+    monkeypatch.setattr(ac, "evaluate_controller", evaluate)
+    res = ac.run_assembly_compare(tmp_path, trials=1, budget="smoke", include=["ADC"], **kw)
+    return res, train_envs, eval_envs
+
+
+def test_deadband_in_training_wraps_only_the_training_envs(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    from myocollab.control.deadband import DeadbandObservation
+
+    d = DescentDeadband(3.0)
+    res, train_envs, eval_envs = _wiring(monkeypatch, tmp_path / "on", descent_deadband=d, deadband_in_training=True)
+    assert isinstance(train_envs[0], DeadbandObservation) and train_envs[0].deadband == d
+    assert not isinstance(eval_envs[0], DeadbandObservation)  # evaluation: DeadbandController, as before
+    assert res["protocol"]["deadband_in_training"] is True
+    # off (the default): nothing wrapped, the protocol as before (no new key)
+    res, train_envs, eval_envs = _wiring(monkeypatch, tmp_path / "off", descent_deadband=d)
+    assert not isinstance(train_envs[0], DeadbandObservation) and not isinstance(eval_envs[0], DeadbandObservation)
+    assert "deadband_in_training" not in res["protocol"] and res["protocol"]["descent_deadband"] == d.to_dict()
+
+
+def test_deadband_in_training_without_a_deadband_is_refused(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from myocollab.cli import app
+    from myocollab.experiments.assembly_compare import run_assembly_compare
+
+    with pytest.raises(ValueError, match="deadband_in_training=True needs a descent_deadband"):
+        run_assembly_compare(tmp_path / "f", trials=1, budget="smoke", include=["ADC"], deadband_in_training=True)
+    assert not (tmp_path / "f").exists()
+    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "a"), "--deadband-in-training"])
+    assert res.exit_code != 0 and "--deadband-in-training" in res.output and "--descent-deadband" in res.output
     assert not (tmp_path / "a").exists()

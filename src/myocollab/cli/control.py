@@ -173,6 +173,11 @@ def compare(
         help="A deviation (docs/assembly.md): evaluate every controller seeing the force through a soft lateral "
              "deadband of this radius, N, during downward pushes (control.deadband). 0: off (the paper).",
     ),
+    deadband_in_training: bool = typer.Option(
+        False, "--deadband-in-training",
+        help="A further deviation (needs --descent-deadband): the learned controllers are also trained seeing "
+             "the force through the deadband, as they see it at evaluation. Default: off (evaluation only).",
+    ),
     eval_workers: int = typer.Option(
         1, "--eval-workers", min=1,
         help="Processes evaluating each controller's trials (results equal the serial ones; 2 on a 2-core machine).",
@@ -226,6 +231,8 @@ def compare(
             deadband = DescentDeadband(descent_deadband)
         except ValueError as exc:
             fail(f"--descent-deadband: {exc}")
+    if deadband_in_training and deadband is None:
+        fail("--deadband-in-training trains through the descent deadband: it needs --descent-deadband N (N > 0)")
     from myocollab.rig import Rig, RigMismatch
     from myocollab.sim.participant import available_arms
 
@@ -282,7 +289,7 @@ def compare(
                                           seed=seed, include=names, progress=progress,
                                           force_source_factories=factories, reward=reading, arm=arm, rig=rig,
                                           demos=demos, criteria=criteria, eval_workers=eval_workers,
-                                          descent_deadband=deadband)
+                                          descent_deadband=deadband, deadband_in_training=deadband_in_training)
         except RigMismatch as exc:
             fail(str(exc))
     from rich.markdown import Markdown

@@ -20,6 +20,9 @@ of the robot's position or the hole; it acts on the force the controller sees, o
 :class:`DeadbandController` wraps any controller (``act(force, dforce)``, ``reset()``): it
 filters the force and shifts ``dforce`` by the change of the filter's correction, so that
 ``dforce`` stays the per-cycle difference of the force the controller sees.
+:class:`DeadbandObservation` applies the same rule (:func:`deadband_step`) to a training
+environment's observation, so a learner can be trained seeing what it sees at evaluation
+(``run_assembly_compare(..., deadband_in_training=True)``; a further deviation, off by default).
 """
 
 from __future__ import annotations
@@ -27,9 +30,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
-__all__ = ["DeadbandController", "DescentDeadband"]
+__all__ = ["DeadbandController", "DeadbandObservation", "DescentDeadband", "deadband_env_factory", "deadband_step"]
 
 
 @dataclass(frozen=True)
@@ -70,6 +74,23 @@ class DescentDeadband:
         return {"lateral_n": float(self.lateral_n), "down_n": float(self.down_n)}
 
 
+def deadband_step(
+    deadband: DescentDeadband, force: np.ndarray, dforce: np.ndarray, last_corr: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One cycle of the filter: ``(force', dforce', corr)``, each (3,) N.
+
+    ``force' = deadband.apply(force)``; ``corr = force' - force`` (zeros for a non-finite force);
+    ``dforce' = dforce + corr - last_corr``, so ``dforce'`` stays the per-cycle difference of the
+    filtered force. ``last_corr`` is the previous cycle's ``corr`` (zeros at the start of a trial).
+    The one definition used by :class:`DeadbandController` and :class:`DeadbandObservation`.
+    """
+    f = np.asarray(force, dtype=np.float64).reshape(3)
+    g = deadband.apply(f)
+    corr = g - f if np.all(np.isfinite(f)) else np.zeros(3)
+    dg = np.asarray(dforce, dtype=np.float64).reshape(3) + corr - np.asarray(last_corr, dtype=np.float64).reshape(3)
+    return g, dg, corr
+
+
 class DeadbandController:
     """``inner`` seeing the force through ``deadband`` (``act(force, dforce)`` -> velocity (3,) m/s).
 
@@ -92,14 +113,57 @@ class DeadbandController:
 
     def act(self, force: np.ndarray, dforce: np.ndarray) -> np.ndarray:
         """Velocity command (3,) m/s of ``inner`` on the filtered force and its difference."""
-        f = np.asarray(force, dtype=np.float64).reshape(3)
-        g = self.deadband.apply(f)
-        corr = g - f if np.all(np.isfinite(f)) else np.zeros(3)
-        dg = np.asarray(dforce, dtype=np.float64).reshape(3) + corr - self._last_corr
-        self._last_corr = corr
+        g, dg, self._last_corr = deadband_step(self.deadband, force, dforce, self._last_corr)
         return np.asarray(self.inner.act(g, dg))
 
     def __getattr__(self, name: str) -> Any:  # counters such as nonfinite_commands_ of the wrapped controller
         if name == "inner":
             raise AttributeError(name)
         return getattr(self.inner, name)
+
+
+class DeadbandObservation(gym.ObservationWrapper):
+    """A Gymnasium env whose observation's force and dforce slices went through ``deadband``.
+
+    The slices are those of the env's ``obs_layout`` (:class:`myocollab.interfaces.ObsLayout`;
+    the default layout when the env has none); every other element passes unchanged. The
+    filter's memory is cleared at ``reset``, so an episode sees exactly the ``(force, dforce)``
+    that :class:`DeadbandController` gives its inner controller on the same trial.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        An env with the ``myocollab/CollabAssembly-v0`` observation contract.
+    deadband : DescentDeadband
+    """
+
+    def __init__(self, env: Any, deadband: DescentDeadband) -> None:
+        from myocollab.interfaces import OBS_LAYOUT
+
+        super().__init__(env)
+        self.deadband = deadband
+        self.layout = getattr(env.unwrapped, "obs_layout", OBS_LAYOUT)
+        self._last_corr = np.zeros(3)
+
+    def reset(self, **kwargs: Any) -> Any:
+        """Reset the env and the filter's memory (start of an episode)."""
+        self._last_corr = np.zeros(3)
+        return super().reset(**kwargs)
+
+    def observation(self, observation: Any) -> np.ndarray:
+        """The observation with ``force`` and ``dforce`` filtered (same shape and dtype)."""
+        obs = np.array(observation, copy=True)
+        f, df = self.layout.split(obs)
+        g, dg, self._last_corr = deadband_step(self.deadband, f, df, self._last_corr)
+        obs[self.layout.FORCE] = g
+        obs[self.layout.DFORCE] = dg
+        return obs
+
+
+def deadband_env_factory(env_factory: Any, deadband: DescentDeadband) -> Any:
+    """An :data:`~myocollab.interfaces.EnvFactory` whose envs are ``env_factory``'s wrapped in :class:`DeadbandObservation`."""
+
+    def make(mode: str) -> Any:
+        return DeadbandObservation(env_factory(mode), deadband)
+
+    return make

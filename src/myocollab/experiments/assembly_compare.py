@@ -25,12 +25,12 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from myocollab.atomic import write_text_atomic
-from myocollab.control.deadband import DeadbandController, DescentDeadband
+from myocollab.control.deadband import DeadbandController, DescentDeadband, deadband_env_factory
 from myocollab.control.demo_data import DemoSamples, resample_demos
 from myocollab.control.evaluation import (
     EVAL_SEED_BASE,
@@ -188,6 +188,7 @@ def run_assembly_compare(
     rig: Rig | None = None,
     eval_workers: int = 1,
     descent_deadband: DescentDeadband | None = None,
+    deadband_in_training: bool = False,
 ) -> dict[str, Any]:
     """Train every controller and evaluate them on the same seeded trials (Table 4 / Table 5).
 
@@ -232,6 +233,13 @@ def run_assembly_compare(
         A documented deviation (:mod:`myocollab.control.deadband`): every controller is
         evaluated seeing the force through this lateral deadband during downward pushes (training
         is unchanged). Default: none (the paper's controllers). Stored in ``protocol``.
+    deadband_in_training : bool
+        A further deviation (needs ``descent_deadband``): the learned controllers are also
+        trained seeing the force through it (their training envs wrapped in
+        :class:`~myocollab.control.deadband.DeadbandObservation`: force and dforce exactly as
+        :class:`~myocollab.control.deadband.DeadbandController` gives them at evaluation; the
+        demonstrations of the warm start are unchanged). Default off; stored in ``protocol``
+        only when on.
 
     Returns
     -------
@@ -251,6 +259,8 @@ def run_assembly_compare(
         raise ValueError(f"{len(force_source_factories)} force-source factories for {participants} participant(s)")
     if (demos is None) != (criteria is None):
         raise ValueError("run_assembly_compare: give demos and criteria together (or neither)")
+    if deadband_in_training and descent_deadband is None:
+        raise ValueError("run_assembly_compare: deadband_in_training=True needs a descent_deadband")
     rig = rig if rig is not None else Rig.build(arm=arm)
     arm = rig.participant.arm
     simulated = demos is None
@@ -288,6 +298,8 @@ def run_assembly_compare(
     }
     if descent_deadband is not None:  # only then: default results keep their exact JSON
         result["protocol"]["descent_deadband"] = descent_deadband.to_dict()
+    if deadband_in_training:
+        result["protocol"]["deadband_in_training"] = True
     traces: dict[str, Trace] = {}
     for p in range(1, participants + 1):
         fsf = force_source_factories[p - 1] if force_source_factories is not None else None
@@ -295,7 +307,10 @@ def run_assembly_compare(
                                     demos=demos, criteria=criteria, rig=rig.with_participant(seed=p))
         names = list(include) if p == 1 else list(table5_controllers)
         pdir = out / f"participant_{p}"
-        controllers, info = build_controllers(setup, b, seed, pdir, names, progress)
+        train_setup = setup
+        if deadband_in_training and descent_deadband is not None:  # evaluation below keeps setup's own envs
+            train_setup = replace(setup, env_factory=deadband_env_factory(setup.env_factory, descent_deadband))
+        controllers, info = build_controllers(train_setup, b, seed, pdir, names, progress)
         eval_t0 = time.perf_counter()
         per: dict[str, Any] = {}
         for name in names:
