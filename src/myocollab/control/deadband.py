@@ -66,7 +66,7 @@ class DescentDeadband:
         out = f.copy()
         lat = float(np.hypot(f[0], f[1]))
         if r > 0:
-            out[:2] = f[:2] * (max(0.0, 1.0 - r / lat) if lat > 0 else 0.0)
+            out[:2] = f[:2] * (1.0 - r / lat if lat > r else 0.0)  # = max(0, 1 - r/lat), no overflow for tiny lat
         return out
 
     def to_dict(self) -> dict[str, float]:
