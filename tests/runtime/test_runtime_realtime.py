@@ -16,7 +16,10 @@ from myocollab.runtime.clock import PerfClock
 from myocollab.runtime.config import RealtimeConfig, config_from_dict, load_config
 from myocollab.runtime.realtime import RealtimeUnavailable, realtime_scheduling
 
-linux = pytest.mark.skipif(not hasattr(os, "sched_setscheduler"), reason="Linux scheduling API")
+linux = pytest.mark.skipif(
+    not hasattr(os, "sched_setscheduler"),
+    reason="real-time scheduling is Linux-only: this platform has no os.sched_setscheduler (the module refuses it there)",
+)
 
 
 @pytest.mark.parametrize(
@@ -85,7 +88,7 @@ def test_real_fifo_is_applied_and_restored() -> None:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
         os.sched_setscheduler(0, before[0], os.sched_param(before[1]))
     except PermissionError:
-        pytest.skip("this process may not use SCHED_FIFO")
+        pytest.skip("this process may not use SCHED_FIFO (needs root or CAP_SYS_NICE); the refusal path is tested above")
     cpu = sorted(before[2])[-1]
     with realtime_scheduling(RealtimeConfig(priority=5, cpu=cpu, lock_memory=False)) as st:
         assert os.sched_getscheduler(0) == os.SCHED_FIFO and os.sched_getparam(0).sched_priority == 5

@@ -139,22 +139,27 @@ class StreamingForceEstimator:
         self.update_all(np.zeros((q, self.spec.n_channels)), np.zeros((q, self.spec.n_angles)) if self.spec.n_angles else None)
         self.reset()
 
+    def _fast_inputs(self, emg: Any, angles: Any) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(emg, angles)`` as they are when both are C-contiguous float64 arrays of the model's
+        shapes (``angles`` an empty (m, 0) array for models without angles), else None: the one
+        test of both paths for skipping ``check_chunk``'s conversion."""
+        if not (type(emg) is np.ndarray and emg.dtype == _F64 and emg.ndim == 2 and emg.shape[1] == self._c
+                and emg.flags.carray):
+            return None
+        if not self._a:
+            return emg, np.empty((emg.shape[0], 0))
+        if (type(angles) is np.ndarray and angles.dtype == _F64 and angles.shape == (emg.shape[0], self._a)
+                and angles.flags.carray):
+            return emg, angles
+        return None
+
     def _check(self, emg: np.ndarray, angles: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """``spec.check_chunk`` with a fast path for float64 arrays of the right shapes (one
         compiled finiteness scan); anything else, or a non-finite value, goes through
         ``check_chunk`` itself, which converts or raises with its message."""
-        if type(emg) is np.ndarray and emg.dtype == _F64 and emg.ndim == 2 and emg.shape[1] == self._c:
-            if not self._a:
-                a = np.empty((emg.shape[0], 0))
-                if self._finite(emg, a):
-                    return emg, a
-            elif (
-                type(angles) is np.ndarray
-                and angles.dtype == _F64
-                and angles.shape == (emg.shape[0], self._a)
-                and self._finite(emg, angles)
-            ):
-                return emg, angles
+        fast = self._fast_inputs(emg, angles)
+        if fast is not None and self._finite(*fast):
+            return fast
         return self.spec.check_chunk(emg, angles)
 
     def update_all(self, emg: np.ndarray, angles: np.ndarray | None = None) -> np.ndarray:
@@ -220,22 +225,8 @@ class StreamingForceEstimator:
         estimates in a new array (:meth:`update_all`); otherwise they go to a reused buffer and
         only ``_last`` is meant to be read (:meth:`update`), which saves an allocation per call.
         """
-        if (
-            type(emg) is np.ndarray and emg.dtype == _F64 and emg.ndim == 2 and emg.shape[1] == self._c
-            and emg.flags.carray
-        ):
-            e = emg
-            if not self._a:
-                a = np.empty((e.shape[0], 0))
-            elif (
-                type(angles) is np.ndarray and angles.dtype == _F64 and angles.shape == (e.shape[0], self._a)
-                and angles.flags.carray
-            ):
-                a = angles
-            else:
-                e, a = self._converted(emg, angles)
-        else:
-            e, a = self._converted(emg, angles)
+        fast = self._fast_inputs(emg, angles)
+        e, a = fast if fast is not None else self._converted(emg, angles)
         m = e.shape[0]
         if m == 0:
             return self._no_steps

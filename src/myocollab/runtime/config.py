@@ -280,8 +280,10 @@ class RealtimeConfig:
         Pin the loop's thread to this CPU (0-based); -1 does not pin.
     lock_memory : bool
         ``mlockall(MCL_CURRENT | MCL_FUTURE)`` while real-time (only when ``priority > 0``): no page
-        fault mid-cycle, at the price of every mapped page becoming resident (a process with torch
-        and the models loaded went from 289 to 806 MB resident here). Off by default: no effect on
+        fault mid-cycle, at the price of every mapped page becoming resident (a process that imported
+        torch, the force registry and the simulator went from 289 to 806 MB resident here: ``VmRSS``
+        of ``/proc/self/status`` before and inside ``realtime_scheduling(RealtimeConfig(priority=10,
+        lock_memory=True))``). Off by default: no effect on
         the latencies was measurable on this project's machine (``docs/runtime.md``).
     required : bool
         Fail (:class:`~myocollab.runtime.realtime.RealtimeUnavailable`) instead of warning and running on the normal

@@ -129,6 +129,7 @@ class ParticipantStream:
         self._expm1_a = np.expm1(self._emg_shape)
         self._posture_gain = np.ascontiguousarray(traits.electrode_posture_gain, dtype=np.float64)
         self._chunk_fn = synth_chunk_kernel.compiled()
+        self._pinv_jt = np.empty((3, 0), order="F")  # sized by the first _share (the arm's joint count)
         # Session-level properties: electrode placement, hum, sensor biases.
         rng = np.random.default_rng(self._child(0))
         gains = traits.electrode_gain_mv * np.clip(rng.lognormal(0.0, 0.15, self.n_channels), 0.6, 1.6)
@@ -223,7 +224,8 @@ class ParticipantStream:
     def _share(self, q: np.ndarray, force: np.ndarray, cc: float) -> tuple[np.ndarray, float]:
         jac, r, fa, fp, tg = self._terms(q)
         self._last_terms = (jac, r, fa, fp, tg)
-        self._pinv_jt = np.empty((3, jac.shape[1]), order="F")  # J^{-T} (sharing.force_map), same call
+        if self._pinv_jt.shape != (3, jac.shape[1]):  # J^{-T} (sharing.force_map), written by the same call
+            self._pinv_jt = np.empty((3, jac.shape[1]), order="F")
         return self._sharing.solve(jac, r, fa, fp, tg, force, cc, self._pinv_jt)
 
     # ------------------------------------------------------------------ stepping
