@@ -127,9 +127,7 @@ def bench_force_step(n: int) -> dict[str, object]:
     load0 = os.getloadavg()
     sfe = StreamingForceEstimator(est)
     sfe.warm_up()
-    ref = StreamingForceEstimator(est)  # the stage-by-stage path (FOS / ONNX models take it)
-    ref._net = None
-    ref.reset()
+    ref = StreamingForceEstimator(est, fused=False)  # the stage-by-stage path (FOS / ONNX models take it)
     ref.warm_up()
     q = sfe.spec.decimation
     # both paths give the same estimates (bit for bit) on the benchmark's chunks

@@ -111,14 +111,6 @@ class _BackToBackClock:
         self.t_real = time.perf_counter()
 
 
-def _estimator(est, stage_by_stage: bool):  # type: ignore[no-untyped-def]
-    """``est``, on its stage-by-stage path (the path before the fused chunk kernel) when asked."""
-    if stage_by_stage:
-        est._net = None
-        est.reset()
-    return est
-
-
 def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classify: bool = True,  # type: ignore[no-untyped-def]
              reference: bool = False, realtime_gc: bool = True, spin_whole: bool = True,
              rt_priority: int = 0, rt_cpu: int = -1, scheduler_reference: bool = False,
@@ -133,7 +125,7 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         clock = PerfClock.for_cycle(cycle_s, realtime=rt.enabled) if spin_whole else PerfClock()
     t0 = clock.now() + 0.01
     ctrl, classifier = build_controller(ControllerConfig(), cycle_s, 0.02)
-    force_source = NullForceSource() if model is None else _estimator(StreamingForceEstimator(model), reference)
+    force_source = NullForceSource() if model is None else StreamingForceEstimator(model, fused=not reference)
     if reference:  # the same loop with the fuzzy classifier, ADC and the model step in plain numpy
         cc = ControllerConfig()
         ctrl, classifier = _NumpyADC(ctrl), _numpy_classifier(cc.force_max_n, cc.dforce_max_n)

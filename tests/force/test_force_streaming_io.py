@@ -205,10 +205,7 @@ def test_axis_metrics_by_hand() -> None:
 
 def _stage_by_stage(est: ForceEstimator) -> StreamingForceEstimator:
     """An estimator forced onto the Python stage-by-stage path (the one FOS and ONNX models take)."""
-    s = StreamingForceEstimator(est)
-    s._net = None
-    s.reset()
-    return s
+    return StreamingForceEstimator(est, fused=False)
 
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])

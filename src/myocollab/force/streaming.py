@@ -38,6 +38,10 @@ class StreamingForceEstimator:
     fs_hz : float, optional
         Sample rate of the EMG that will be streamed, Hz. When given it must equal the rate the
         model was trained at (a ``ValueError`` names both); when omitted the caller vouches for it.
+    fused : bool
+        For the neural models, run each chunk in one compiled call (:func:`_chunk_update`; the
+        default). False keeps the Python stage-by-stage path that FOS and ONNX models take: the
+        same numbers, the reference the fused path is tested and benchmarked against.
 
     Notes
     -----
@@ -45,7 +49,7 @@ class StreamingForceEstimator:
     returns zeros: no force, so a controller reading it does not move.
     """
 
-    def __init__(self, model: ForceEstimator, fs_hz: float | None = None):
+    def __init__(self, model: ForceEstimator, fs_hz: float | None = None, *, fused: bool = True):
         from myocollab.signals.features import StreamingDecimator, StreamingFeatures
 
         model._require_fitted()
@@ -79,7 +83,7 @@ class StreamingForceEstimator:
         # arrays, with the histories, the recurrent state (L, H), the scratch and the newest
         # estimate in one preallocated buffer, updated in place
         stepper = getattr(model, "stepper", None)
-        self._net: NumpyStep | None = stepper if isinstance(stepper, NumpyStep) else None
+        self._net: NumpyStep | None = stepper if fused and isinstance(stepper, NumpyStep) else None
         self._chunk: Any = _chunk_update  # compiled on first use; warm_up() binds the compiled one
         if self._net is not None:
             net, hsz, n_layers = self._net, self._net.hidden, len(self._net.layers)
