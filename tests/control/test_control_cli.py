@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
+import pytest
 from typer.testing import CliRunner
 
 from myocollab.cli import app
@@ -37,3 +39,79 @@ def test_bad_reward_window_and_participants_are_refused(tmp_path: Path) -> None:
     res = CliRunner().invoke(app, ["control", "train", "--out", str(tmp_path / "t"), "--variant", "magic"])
     assert res.exit_code == 2 and "--variant" in res.output
     assert not (tmp_path / "o").exists() and not (tmp_path / "t").exists()  # nothing half-written
+
+
+def _captured_compare(monkeypatch: Any, tmp_path: Path, *args: str) -> tuple[Any, dict[str, Any]]:
+    """Invoke `assembly compare` with run_assembly_compare replaced by a recorder (no training)."""
+    import myocollab.experiments.assembly_compare as ac
+
+    seen: dict[str, Any] = {}
+
+    def fake(out: Path, **kw: Any) -> dict[str, Any]:
+        seen.update(kw)
+        Path(out).mkdir(parents=True, exist_ok=True)
+        (Path(out) / "assembly_compare.md").write_text("ok\n")
+        return {"wall_seconds": 0.0}
+
+    monkeypatch.setattr(ac, "run_assembly_compare", fake)
+    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "o"), *args])
+    return res, seen
+
+
+def test_participants_takes_n_or_a_list(monkeypatch: Any, tmp_path: Path) -> None:
+    from myocollab.experiments.assembly_compare import participant_list
+
+    res, seen = _captured_compare(monkeypatch, tmp_path, "--participants", "3")
+    assert res.exit_code == 0, res.output
+    assert seen["participants"] == 3 and participant_list(3) == [1, 2, 3]
+    res, seen = _captured_compare(monkeypatch, tmp_path, "--participants", "4, 5,6", "--controllers", "ADC")
+    assert res.exit_code == 0, res.output
+    assert seen["participants"] == [4, 5, 6]
+    res, seen = _captured_compare(monkeypatch, tmp_path, "--participants", "5,", "--controllers", "ADC")
+    assert res.exit_code == 0 and seen["participants"] == [5]
+    # a force model per listed participant
+    res, _ = _captured_compare(monkeypatch, tmp_path, "--participants", "4,5", "--force-model", str(tmp_path))
+    assert res.exit_code == 2 and "one model per participant (2: [4, 5])" in res.output
+
+
+@pytest.mark.parametrize(("arg", "msg"), [("a", "expected N or a comma-separated list"), ("4,x", "expected N"),
+                                          ("4,4", "listed twice"), ("0,2", "integer >= 1"), (",", "is empty"),
+                                          ("-2", ">= 1")])
+def test_bad_participants_are_refused(tmp_path: Path, arg: str, msg: str) -> None:
+    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "o"), "--participants", arg])
+    assert res.exit_code == 2 and "--participants" in res.output and msg in res.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_participant_list_validation() -> None:
+    from myocollab.experiments.assembly_compare import participant_list
+
+    assert participant_list([4, 5, 6]) == [4, 5, 6] and participant_list(1) == [1]
+    for bad, msg in ((0, ">= 1"), ([], "empty"), ([2, 2], "twice"), ([1.5], "integer"), (True, "an int")):
+        with pytest.raises(ValueError, match=msg):
+            participant_list(bad)  # type: ignore[arg-type]
+
+
+def test_controllers_are_honoured_for_table5(monkeypatch: Any, tmp_path: Path) -> None:
+    from myocollab.cli.control import TABLE4_DEFAULT
+    from myocollab.experiments.assembly_compare import TABLE5_CONTROLLERS
+
+    res, seen = _captured_compare(monkeypatch, tmp_path, "--participants", "3", "--controllers", "proposed")
+    assert res.exit_code == 0, res.output
+    assert seen["include"] == ["proposed"] and seen["table5_controllers"] == ["proposed"]
+    res, seen = _captured_compare(monkeypatch, tmp_path, "--participants", "3")  # not given: the tables' defaults
+    assert seen["include"] == list(TABLE4_DEFAULT) and seen["table5_controllers"] == list(TABLE5_CONTROLLERS)
+    res, _ = _captured_compare(monkeypatch, tmp_path, "--controllers", " , ")
+    assert res.exit_code == 2 and "no controller named" in res.output
+
+
+def test_table5_of_listed_participants_runs_only_the_named_controllers(tmp_path: Path) -> None:
+    from myocollab.experiments.assembly_compare import run_assembly_compare
+
+    res = run_assembly_compare(tmp_path / "r", trials=1, participants=[2, 3], budget="smoke", include=["ADC"],
+                               table5_controllers=["ADC"])
+    assert list(res["participants"]) == ["2", "3"] and res["protocol"]["participants"] == [2, 3]
+    assert all(list(p["controllers"]) == ["ADC"] for p in res["participants"].values())
+    assert [p["participant_seed"] for p in res["participants"].values()] == [2, 3]
+    md = (tmp_path / "r" / "assembly_compare.md").read_text()
+    assert "Table 4" not in md and "| 2 (seed 2) | ADC |" in md and "| 3 (seed 3) | ADC |" in md

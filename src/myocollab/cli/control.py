@@ -51,6 +51,33 @@ def _force_source_factory(force_model: Path | None, rig: Any = None) -> Any:
         fail(f"--force-model {force_model}: cannot load the force model: {exc}")
 
 
+#: ``assembly compare``'s Table 4 controllers (participant 1) when ``--controllers`` is not given.
+TABLE4_DEFAULT: tuple[str, ...] = ("GPRIL", "ADC", "proposed", "proposed-literal", "ablation", "no-bc", "SAC")
+
+
+def _parse_participants(text: str) -> tuple[list[int], int | list[int]]:
+    """``--participants``: ``N`` -> participants 1..N; ``a,b,c`` (or ``a,``) -> those seeds.
+
+    Returns ``(participant seeds, argument for run_assembly_compare)``; exits with a message naming the
+    option for anything else.
+    """
+    from myocollab.experiments.assembly_compare import participant_list
+
+    raw = text.strip()
+    try:
+        if "," in raw:
+            arg: int | list[int] = [int(t) for t in (x.strip() for x in raw.split(",")) if t]
+        else:
+            arg = int(raw)
+    except ValueError:
+        fail(f"--participants: expected N or a comma-separated list of participant seeds such as 4,5,6, got {text!r}")
+    try:
+        return participant_list(arg), arg
+    except ValueError as exc:
+        fail(f"--participants must be >= 1 (or a list of distinct seeds >= 1): {exc}")
+    raise AssertionError  # unreachable: fail() exits
+
+
 @app.command("train")
 def train(
     out: Path = typer.Option(..., "--out", help="Output folder (checkpoint/, model/, curves.json, figure12.png)."),
@@ -137,11 +164,17 @@ def plot(run: Path = typer.Option(..., "--run", help="A folder written by `myoco
 def compare(
     out: Path = typer.Option(..., "--out", help="Output folder."),
     trials: int = typer.Option(30, "--trials", help="Evaluation trials per controller."),
-    participants: int = typer.Option(1, "--participants", help="1: Table 4; N > 1: also Table 5 for participants 1..N."),
+    participants: str = typer.Option(
+        "1", "--participants",
+        help="1: Table 4; N > 1: also Table 5 for participants 1..N; a comma-separated list of participant seeds "
+             "(e.g. 4,5,6, or 4, for one) runs those (participant 1, if listed, is Table 4).",
+    ),
     train_budget: str = typer.Option("quick", "--train-budget", help="smoke | quick | full."),
-    controllers: str = typer.Option(
-        "GPRIL,ADC,proposed,proposed-literal,ablation,no-bc,SAC", "--controllers",
-        help="Comma-separated subset of GPRIL, ADC, proposed, proposed-literal, ablation, no-bc, SAC, bc-only.",
+    controllers: str | None = typer.Option(
+        None, "--controllers",
+        help="Comma-separated subset of GPRIL, ADC, proposed, proposed-literal, ablation, no-bc, SAC, bc-only, run "
+             "for every participant. Default: GPRIL,ADC,proposed,proposed-literal,ablation,no-bc,SAC for "
+             "participant 1 (Table 4), proposed,ADC for the others (Table 5).",
     ),
     reward_window: str = typer.Option(
         "cumulative", "--reward-window",
@@ -178,6 +211,17 @@ def compare(
         help="A further deviation (needs --descent-deadband): the learned controllers are also trained seeing "
              "the force through the deadband, as they see it at evaluation. Default: off (evaluation only).",
     ),
+    force_lowpass: float = typer.Option(
+        0.0, "--force-lowpass",
+        help="A deviation (docs/assembly.md): evaluate every controller seeing the force through a causal "
+             "first-order low-pass of this time constant, s (control.lowpass; before the deadband). 0: off (the paper).",
+    ),
+    force_lowpass_axes: str = typer.Option("xyz", "--force-lowpass-axes", help="Axes the low-pass filters: xyz or xy."),
+    lowpass_in_training: bool = typer.Option(
+        False, "--lowpass-in-training",
+        help="A further deviation (needs --force-lowpass): the learned controllers are also trained seeing the "
+             "force through the low-pass. Default: off (evaluation only).",
+    ),
     eval_workers: int = typer.Option(
         1, "--eval-workers", min=1,
         help="Processes evaluating each controller's trials (results equal the serial ones; 2 on a 2-core machine).",
@@ -196,16 +240,26 @@ def compare(
     """
     import torch
 
-    from myocollab.experiments.assembly_compare import BUDGETS, CONTROLLER_ORDER, run_assembly_compare
+    from myocollab.experiments.assembly_compare import (
+        BUDGETS,
+        CONTROLLER_ORDER,
+        TABLE5_CONTROLLERS,
+        run_assembly_compare,
+    )
 
-    names = [c.strip() for c in controllers.split(",") if c.strip()]
+    if controllers is None:
+        names, table5_names = list(TABLE4_DEFAULT), list(TABLE5_CONTROLLERS)
+    else:
+        names = [c.strip() for c in controllers.split(",") if c.strip()]
+        table5_names = names
+        if not names:
+            fail("--controllers: no controller named")
     bad = [n for n in names if n not in CONTROLLER_ORDER]
     if bad:
         fail(f"--controllers: unknown {bad}; choose from {list(CONTROLLER_ORDER)}")
     if train_budget not in BUDGETS:
         fail(f"--train-budget must be one of {sorted(BUDGETS)}, got {train_budget!r}")
-    if participants < 1:
-        fail(f"--participants must be >= 1, got {participants}")
+    plist, participants_arg = _parse_participants(participants)
     from myocollab.skill.reward import RewardReading
 
     try:
@@ -233,6 +287,8 @@ def compare(
             fail(f"--descent-deadband: {exc}")
     if deadband_in_training and deadband is None:
         fail("--deadband-in-training trains through the descent deadband: it needs --descent-deadband N (N > 0)")
+    if lowpass_in_training and force_lowpass == 0:
+        fail("--lowpass-in-training trains through the force low-pass: it needs --force-lowpass TAU (TAU > 0)")
     from myocollab.rig import Rig, RigMismatch
     from myocollab.sim.participant import available_arms
 
@@ -243,6 +299,14 @@ def compare(
     rig = rig if rig is not None else Rig.build(arm=arm)
     if arm not in available_arms():
         fail(f"--arm {arm}: unknown backend; available: {', '.join(available_arms())}")
+    from myocollab.control.lowpass import ForceLowPass
+
+    lowpass = None
+    if force_lowpass != 0:
+        try:
+            lowpass = ForceLowPass(force_lowpass, cycle_s=rig.timing.control_cycle_s, axes=force_lowpass_axes)
+        except ValueError as exc:
+            fail(f"--force-lowpass / --force-lowpass-axes: {exc}")
     demos = criteria = None
     if (criteria_file is None) != (demos_file is None):
         fail("--criteria and --demos go together (the criteria of those demonstrations)")
@@ -257,8 +321,8 @@ def compare(
         demos = _read_demos(demos_file)
     factories = None
     if force_models:
-        if len(force_models) != participants:
-            fail(f"--force-model: give one model per participant ({participants}), got {len(force_models)}")
+        if len(force_models) != len(plist):
+            fail(f"--force-model: give one model per participant ({len(plist)}: {plist}), got {len(force_models)}")
         factories = [_force_source_factory(p, rig) for p in force_models]
     seed_everything(seed)
     torch.set_num_threads(1)
@@ -271,7 +335,7 @@ def compare(
         if not calibration_s > 0:
             fail(f"--calibration-s must be > 0, got {calibration_s}")
         factories = []
-        for p in range(1, participants + 1):
+        for p in plist:
             with console.status(f"calibrating participant {p} ({arm}): {calibration_s:g} s {calibration_protocol} session, AGA-TGNN"):
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
@@ -285,11 +349,12 @@ def compare(
             factories.append(streaming_factory(cal.model_dir, fs_hz=rig.timing.emg_fs_hz))
     with _progress() as progress:
         try:
-            result = run_assembly_compare(out, trials=trials, participants=participants, budget=train_budget,
-                                          seed=seed, include=names, progress=progress,
+            result = run_assembly_compare(out, trials=trials, participants=participants_arg, budget=train_budget,
+                                          seed=seed, include=names, table5_controllers=table5_names, progress=progress,
                                           force_source_factories=factories, reward=reading, arm=arm, rig=rig,
                                           demos=demos, criteria=criteria, eval_workers=eval_workers,
-                                          descent_deadband=deadband, deadband_in_training=deadband_in_training)
+                                          descent_deadband=deadband, deadband_in_training=deadband_in_training,
+                                          force_lowpass=lowpass, lowpass_in_training=lowpass_in_training)
         except RigMismatch as exc:
             fail(str(exc))
     from rich.markdown import Markdown

@@ -41,6 +41,7 @@ from myocollab.control.evaluation import (
     run_trial,
     summarise,
 )
+from myocollab.control.lowpass import ForceLowPass, LowPassController, lowpass_env_factory
 from myocollab.control.registry import BUDGETS, CONTROLLER_ORDER, Budget, BuildContext, build_controller
 from myocollab.control.train import assembly_env_factory, write_json_atomic
 from myocollab.experiments.assembly_tables import (
@@ -81,6 +82,7 @@ __all__ = [
     "format_stat",
     "load_result",
     "mean_ci",
+    "participant_list",
     "prepare_participant",
     "run_assembly_compare",
     "run_trial",
@@ -89,6 +91,7 @@ __all__ = [
     "table5_rows",
     "table_csv",
     "table_markdown",
+    "wrap_controller",
 ]
 
 
@@ -171,10 +174,42 @@ def build_controllers(
     return controllers, info
 
 
+def participant_list(participants: int | Sequence[int]) -> list[int]:
+    """The participant seeds of a run: ``N`` -> ``[1, ..., N]``; a sequence -> itself (checked).
+
+    Raises ``ValueError`` for N < 1, an empty sequence, a seed < 1 or not an integer, or a repeat.
+    """
+    if isinstance(participants, bool):
+        raise ValueError(f"participants must be an int >= 1 or a list of participant seeds, got {participants!r}")
+    if isinstance(participants, int):
+        if participants < 1:
+            raise ValueError(f"participants must be >= 1, got {participants}")
+        return list(range(1, participants + 1))
+    plist = list(participants)
+    if not plist:
+        raise ValueError("participants: the list of participant seeds is empty")
+    bad = [p for p in plist if isinstance(p, bool) or not isinstance(p, int) or p < 1]
+    if bad:
+        raise ValueError(f"participants: every participant seed must be an integer >= 1, got {bad}")
+    if len(set(plist)) != len(plist):
+        raise ValueError(f"participants: a participant is listed twice in {plist}")
+    return plist
+
+
+def wrap_controller(ctl: Any, descent_deadband: DescentDeadband | None = None,
+                    force_lowpass: ForceLowPass | None = None) -> Any:
+    """``ctl`` seeing the force through the control-path deviations that are on: low-pass, then deadband."""
+    if descent_deadband is not None:
+        ctl = DeadbandController(ctl, descent_deadband)
+    if force_lowpass is not None:
+        ctl = LowPassController(ctl, force_lowpass)
+    return ctl
+
+
 def run_assembly_compare(
     out_dir: str | Path,
     trials: int = 30,
-    participants: int = 1,
+    participants: int | Sequence[int] = 1,
     budget: str = "quick",
     seed: int = 0,
     include: Sequence[str] = CONTROLLER_ORDER,
@@ -189,6 +224,8 @@ def run_assembly_compare(
     eval_workers: int = 1,
     descent_deadband: DescentDeadband | None = None,
     deadband_in_training: bool = False,
+    force_lowpass: ForceLowPass | None = None,
+    lowpass_in_training: bool = False,
 ) -> dict[str, Any]:
     """Train every controller and evaluate them on the same seeded trials (Table 4 / Table 5).
 
@@ -198,9 +235,11 @@ def run_assembly_compare(
         Results go here: ``assembly_compare.json|csv|md``, ``figure13.png``, training folders.
     trials : int
         Evaluation trials per controller (paper: 30).
-    participants : int
+    participants : int or sequence of int
         1 = Table 4 for participant 1; N > 1 = also Table 5 (``table5_controllers`` for
-        participants 2..N, simulated participants with seeds 2..N).
+        participants 2..N, simulated participants with seeds 2..N). A sequence names the
+        participants (seeds >= 1, no repeats), e.g. ``[4, 5, 6]``: participant 1, if among them,
+        runs ``include`` (Table 4), every other one ``table5_controllers``.
     budget : {"smoke", "quick", "full"}
         Training budget (:data:`BUDGETS`).
     seed : int
@@ -240,6 +279,14 @@ def run_assembly_compare(
         :class:`~myocollab.control.deadband.DeadbandController` gives them at evaluation; the
         demonstrations of the warm start are unchanged). Default off; stored in ``protocol``
         only when on.
+    force_lowpass : ForceLowPass, optional
+        A documented deviation (:mod:`myocollab.control.lowpass`): every controller is evaluated
+        seeing the force through this causal low-pass (before the deadband, when both are given).
+        Default: none (the paper's controllers). Stored in ``protocol`` only when given.
+    lowpass_in_training : bool
+        A further deviation (needs ``force_lowpass``): the learned controllers are also trained
+        seeing the force through it (:class:`~myocollab.control.lowpass.LowPassObservation`, inside
+        the deadband's wrapper when ``deadband_in_training``). Default off.
 
     Returns
     -------
@@ -248,21 +295,25 @@ def run_assembly_compare(
     """
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
-    if participants < 1:
-        raise ValueError(f"participants must be >= 1, got {participants}")
+    plist = participant_list(participants)
     if budget not in BUDGETS:
         raise ValueError(f"budget must be one of {sorted(BUDGETS)}, got {budget!r}")
     unknown = [n for n in [*include, *table5_controllers] if n not in CONTROLLER_ORDER]
     if unknown:
         raise ValueError(f"unknown controller(s) {unknown}; choose from {list(CONTROLLER_ORDER)}")
-    if force_source_factories is not None and len(force_source_factories) != participants:
-        raise ValueError(f"{len(force_source_factories)} force-source factories for {participants} participant(s)")
+    if force_source_factories is not None and len(force_source_factories) != len(plist):
+        raise ValueError(f"{len(force_source_factories)} force-source factories for {len(plist)} participant(s) {plist}")
     if (demos is None) != (criteria is None):
         raise ValueError("run_assembly_compare: give demos and criteria together (or neither)")
     if deadband_in_training and descent_deadband is None:
         raise ValueError("run_assembly_compare: deadband_in_training=True needs a descent_deadband")
+    if lowpass_in_training and force_lowpass is None:
+        raise ValueError("run_assembly_compare: lowpass_in_training=True needs a force_lowpass")
     rig = rig if rig is not None else Rig.build(arm=arm)
     arm = rig.participant.arm
+    if force_lowpass is not None and abs(force_lowpass.cycle_s - rig.timing.control_cycle_s) > 1e-12:
+        raise ValueError(f"force_lowpass.cycle_s {force_lowpass.cycle_s:g} s differs from the rig's control cycle "
+                         f"{rig.timing.control_cycle_s:g} s")
     simulated = demos is None
     if demos is None:
         from myocollab.sim.assembly.config import AssemblyConfig
@@ -278,7 +329,7 @@ def run_assembly_compare(
     result: dict[str, Any] = {
         "protocol": {
             "trials": trials,
-            "participants": participants,
+            "participants": participants if isinstance(participants, int) else plist,
             "budget": budget,
             "budget_detail": asdict(b),
             "seed": seed,
@@ -300,22 +351,28 @@ def run_assembly_compare(
         result["protocol"]["descent_deadband"] = descent_deadband.to_dict()
     if deadband_in_training:
         result["protocol"]["deadband_in_training"] = True
+    if force_lowpass is not None:
+        result["protocol"]["force_lowpass"] = force_lowpass.to_dict()
+    if lowpass_in_training:
+        result["protocol"]["lowpass_in_training"] = True
     traces: dict[str, Trace] = {}
-    for p in range(1, participants + 1):
-        fsf = force_source_factories[p - 1] if force_source_factories is not None else None
+    for k, p in enumerate(plist):
+        fsf = force_source_factories[k] if force_source_factories is not None else None
         setup = prepare_participant(participant_seed=p, force_source_factory=fsf, reward=reward, arm=arm,
                                     demos=demos, criteria=criteria, rig=rig.with_participant(seed=p))
         names = list(include) if p == 1 else list(table5_controllers)
         pdir = out / f"participant_{p}"
-        train_setup = setup
-        if deadband_in_training and descent_deadband is not None:  # evaluation below keeps setup's own envs
-            train_setup = replace(setup, env_factory=deadband_env_factory(setup.env_factory, descent_deadband))
+        train_setup = setup  # evaluation below keeps setup's own envs (the filters wrap the controllers there)
+        if lowpass_in_training and force_lowpass is not None:
+            train_setup = replace(train_setup, env_factory=lowpass_env_factory(train_setup.env_factory, force_lowpass))
+        if deadband_in_training and descent_deadband is not None:
+            train_setup = replace(train_setup, env_factory=deadband_env_factory(train_setup.env_factory, descent_deadband))
         controllers, info = build_controllers(train_setup, b, seed, pdir, names, progress)
         eval_t0 = time.perf_counter()
         per: dict[str, Any] = {}
         for name in names:
             t0 = time.perf_counter()
-            ctl = controllers[name] if descent_deadband is None else DeadbandController(controllers[name], descent_deadband)
+            ctl = wrap_controller(controllers[name], descent_deadband, force_lowpass)
             res, trace = evaluate_controller(name, ctl, setup.env_factory, setup.criteria, trials, progress,
                                              workers=eval_workers)
             per[name] = {

@@ -80,11 +80,11 @@ def table4_rows(result: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
 def table5_rows(result: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
     """Table 5 as (columns, rows): per participant, the controllers named in ``protocol["table5_controllers"]``.
 
-    Empty rows for a single participant.
+    Empty rows for participant 1 alone (that is Table 4).
     """
     rows = []
     names = result["protocol"].get("table5_controllers", ["proposed"])
-    if len(result["participants"]) > 1:
+    if len(result["participants"]) > 1 or "1" not in result["participants"]:
         for key, part in result["participants"].items():
             paper5 = PAPER_TABLE5.get(f"participant {key}", {})
             for name in names:
@@ -97,8 +97,7 @@ def table5_rows(result: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
     return ["Participant", "controller", "force path", *[METRIC_LABELS[m] for m in METRICS]], rows
 
 
-def table_markdown(result: dict[str, Any]) -> str:
-    """Table 4 (and Table 5) as Markdown: ours (mean ± std [95 % CI]) beside the paper's."""
+def _table4_markdown(result: dict[str, Any]) -> list[str]:
     proto = result["protocol"]
     p1 = result["participants"]["1"]
     cols, rows = table4_rows(result)
@@ -110,6 +109,14 @@ def table_markdown(result: dict[str, Any]) -> str:
              "| " + " | ".join(cols) + " |", "|---|" + "---|" * (len(cols) - 1)]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     lines.append("")
+    return lines
+
+
+def table_markdown(result: dict[str, Any]) -> str:
+    """Table 4 (and Table 5) as Markdown: ours (mean ± std [95 % CI]) beside the paper's."""
+    lines: list[str] = []
+    if "1" in result["participants"]:  # a run of other participants only (e.g. 4, 5, 6) has no Table 4
+        lines += _table4_markdown(result)
     cols5, rows5 = table5_rows(result)
     if rows5:
         lines += ["### Table 5 — per simulated participant (paper values for the proposed model)", "",

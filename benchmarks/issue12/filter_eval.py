@@ -1,0 +1,56 @@
+"""ADC through the control-path filters (low-pass, descent deadband) on one participant (issue 12, screening).
+
+Usage: ``.venv/bin/python benchmarks/issue12/filter_eval.py MODEL PSEED SPECS TRIALS OUT.jsonl``.
+MODEL: a calibrated force-model folder (estimated path) or ``true`` (true force + sensor noise).
+SPECS: comma-separated ``TAU:AXES:DEADBAND`` settings, e.g. ``0:xyz:3,0.1:xyz:3,0.2:xy:3``:
+``TAU`` the low-pass time constant, s (0 = no low-pass), ``AXES`` ``xyz`` or ``xy``,
+``DEADBAND`` the descent deadband's ``lateral_n``, N (0 = none). ADC is built as ``assembly
+compare`` builds it (smoke budget; ADC does not train), wrapped as ``assembly compare`` wraps it
+(low-pass first, then the deadband), and evaluated on ``TRIALS`` seeded trials with
+``evaluate_controller``; one JSON line per setting appended to OUT.jsonl.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import torch
+
+from myocollab.control.deadband import DeadbandController, DescentDeadband
+from myocollab.control.evaluation import evaluate_controller, summarise
+from myocollab.control.lowpass import ForceLowPass, LowPassController
+from myocollab.control.registry import BUDGETS, BuildContext, build_controller
+from myocollab.experiments.assembly_compare import prepare_participant
+from myocollab.force.streaming import streaming_factory
+
+
+def main() -> None:
+    torch.set_num_threads(1)
+    model, pseed, specs, trials, out = sys.argv[1], int(sys.argv[2]), sys.argv[3], int(sys.argv[4]), sys.argv[5]
+    fsf = None if model == "true" else streaming_factory(model, fs_hz=1000.0)
+    setup = prepare_participant(pseed, force_source_factory=fsf)
+    ctx = BuildContext(setup.samples, setup.env_factory, BUDGETS["smoke"], 0, None, None, setup.reward)
+    adc, _ = build_controller("ADC", ctx)
+    for spec in specs.split(","):
+        tau_s, axes, lat = spec.split(":")
+        tau, db = float(tau_s), float(lat)
+        ctl = adc if db == 0 else DeadbandController(adc, DescentDeadband(db))
+        ctl = ctl if tau == 0 else LowPassController(ctl, ForceLowPass(tau, axes=axes))
+        t0 = time.perf_counter()
+        res, _ = evaluate_controller("ADC", ctl, setup.env_factory, setup.criteria, trials)
+        s = summarise(res)
+        row = {"model": model, "participant": pseed, "tau_s": tau, "axes": axes, "lateral_n": db,
+               "adc_success": s["n_success"], "trials": trials,
+               "stops": s["n_safety_stop"], "estimate_stops": s["n_stop_estimated_force"],
+               "timeouts": sum((not r.success) and not r.safety_stop for r in res),
+               "time_s": s["time_s"]["mean"], "error_mm": s["error_mm"]["mean"], "comfort": s["comfort"]["mean"],
+               "smoothness": s["smoothness"]["mean"], "wall_s": round(time.perf_counter() - t0, 1)}
+        print(json.dumps(row), flush=True)
+        with open(out, "a") as fh:
+            fh.write(json.dumps(row) + "\n")
+
+
+if __name__ == "__main__":
+    main()
