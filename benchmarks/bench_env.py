@@ -11,6 +11,11 @@ Cases (controller: the human follower; a step = one 50 ms control cycle = 25 phy
    The ForceSource is a trivial linear map of each chunk's EMG RMS (no trained model is needed
    for a speed measurement); a trained StreamingForceEstimator adds its own cost on top.
 
+With ``--profile LABEL`` the script only profiles (pyinstrument, 0.2 ms sampling) the
+``true+expert_reward`` case's timed loop (``--trials`` trials of the human follower, the same loop as
+the throughput measurement) and writes ``docs/results/profile_env_<LABEL>.txt`` with the command and
+the machine load on top.
+
 With ``--estimator NAME`` (e.g. ``fos``, ``lstm``) a third, slow section trains that force model
 (``myocollab.force``) on a simulated free-guiding session of participant 0 whose workspace box
 is widened to cover the task (+-170 x +-120 x +-100 mm), checks it on a second session, and
@@ -231,6 +236,30 @@ def estimated_path_check(name: str, epochs: int | None, seconds: float, episodes
     return out
 
 
+def profile(label: str, trials: int, out: Path) -> None:
+    """Profile the ``true+expert_reward`` case's loop (pyinstrument) into ``out/profile_env_<label>.txt``."""
+    from pyinstrument import Profiler
+
+    env = CollabAssemblyEnv(force_path="true", config=AssemblyConfig())
+    run_case(env, 1)  # compile / load the kernels outside the profile
+    load0 = os.getloadavg()[0]
+    prof = Profiler(interval=0.0002)
+    prof.start()
+    r = run_case(env, trials)
+    prof.stop()
+    text = prof.output_text(unicode=False, color=False, show_all=False)
+    cmd = " ".join(["nice -n 5 .venv/bin/python", "benchmarks/bench_env.py", *sys.argv[1:]])
+    head = (
+        f"# profile: env_{label}\n# command: {cmd}\n# date: {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}\n"
+        f"# load average before {load0:.2f}, after {os.getloadavg()[0]:.2f} (2 cores shared with other agents)\n"
+        f"# CollabAssemblyEnv(force_path='true') with the default expert reward, HumanFollower, {r['control_steps']} "
+        f"steps in {trials} trials; {r['steps_per_s']:.0f} steps/s (CPU) under the profiler\n\n"
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"profile_env_{label}.txt").write_text(head + text)
+    print(head + text)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--trials", type=int, default=5)
@@ -239,7 +268,12 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=None, help="epochs for a neural --estimator")
     ap.add_argument("--session-s", type=float, default=100.0, help="length of each simulated training/test session")
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results")
+    ap.add_argument("--profile", metavar="LABEL", default=None,
+                    help="only profile the true+expert_reward loop into OUT/profile_env_LABEL.txt")
     args = ap.parse_args()
+    if args.profile:
+        profile(args.profile, args.trials, args.out)
+        return
     cfg = AssemblyConfig()
     load0 = os.getloadavg()[0]
     results: dict[str, Any] = {}

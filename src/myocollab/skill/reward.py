@@ -305,18 +305,32 @@ class ExpertReward:
         return self.reading.r_a
 
     def reset(self) -> None:
-        """Forget the trial (start of a new one)."""
+        """Forget the trial (start of a new one).
+
+        The running state lives in two flat float64 arrays (:meth:`kernel_state`) so that a step
+        is one compiled call with few arguments (each array argument costs ~0.1-0.2 us to pass).
+        """
         w = self.reading.window_cycles
-        self._ring = np.zeros((w, 5, 3)) if w is not None else None  # energy, effective, move, |dV|, |dF|
-        self._ring_buf = self._ring if self._ring is not None else np.zeros((1, 5, 3))
-        self._sums = np.zeros((5, 3))
-        self._prev_f = np.zeros(3)
-        self._prev_v = np.zeros(3)
-        self._n = 0
+        self._state = np.zeros(_ST_RING + 15 * (w if w is not None else 1))
         c = self.criteria
-        self._imt = np.array([c.f_imt_n, c.v_imt_m_s, c.p_imt_n], dtype=np.float64).reshape(3, 3)
-        self._imt_overall = (float(c.f_imt_overall_n), float(c.v_imt_overall_m_s), float(c.p_imt_overall_n))
+        par = np.zeros(_PAR_N)
+        par[_PAR_DT], par[_PAR_W] = self.dt_s, 0 if w is None else w
+        par[_PAR_POOLED], par[_PAR_RA] = 1.0 if self.reading.pooled_axes else 0.0, float(self.reading.r_a)
+        par[_PAR_FO], par[_PAR_VO], par[_PAR_PO] = (
+            float(c.f_imt_overall_n), float(c.v_imt_overall_m_s), float(c.p_imt_overall_n))
+        par[_PAR_IMT:] = np.array([c.f_imt_n, c.v_imt_m_s, c.p_imt_n], dtype=np.float64).reshape(9)
+        self._par = par
         self._kernel: Any = _compiled_step()
+
+    def kernel_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(state, par)``: the arrays :func:`reward_state_step` advances, for a caller that fuses
+        the reward into its own compiled step (the environment). Replaced by :meth:`reset`."""
+        return self._state, self._par
+
+    @property
+    def _n(self) -> int:
+        """Cycles added since the reset."""
+        return int(self._state[_ST_N])
 
     @property
     def n_in_window(self) -> int:
@@ -349,32 +363,51 @@ class ExpertReward:
         vx, vy, vz = v.tolist()
         if not (math.isfinite(fx + fy + fz) and math.isfinite(vx + vy + vz)):
             raise ValueError("force_n and velocity_m_s must be finite")
-        rd = self.reading
-        w = rd.window_cycles
         out = np.empty((5, 3))
-        fo, vo, po = self._imt_overall
-        total = self._kernel(
-            f, v, self.dt_s, self._ring_buf, 0 if w is None else w, self._n, self._sums, self._prev_f, self._prev_v,
-            rd.pooled_axes, float(rd.r_a), self._imt, fo, vo, po, out,
-        )
-        self._n += 1
+        total = self._kernel(f, v, self._state, self._par, out)
         return RewardTerms(out[0], out[1], out[2], out[3], total, out[4] != 0.0)
 
 
 def _compiled_step() -> Any:
-    """The compiled :func:`_reward_step_kernel`, called once on dummy state the first time (so
+    """The compiled :func:`reward_state_step`, called once on dummy state the first time (so
     compiling, or loading it from numba's cache, happens at the first reset, not in a step)."""
     global _WARM
-    fn = _reward_step_kernel.compiled()
+    fn = reward_state_step.compiled()
     if not _WARM:
-        z3, z53 = np.zeros(3), np.zeros((5, 3))
-        fn(z3, z3.copy(), 0.05, np.zeros((1, 5, 3)), 0, 0, z53.copy(), z3.copy(), z3.copy(), True, 2.0,
-           np.ones((3, 3)), 1.0, 1.0, 1.0, z53)
+        z3 = np.zeros(3)
+        par = np.ones(_PAR_N)
+        par[_PAR_W] = 0.0
+        fn(z3, z3.copy(), np.zeros(_ST_RING + 15), par, np.zeros((5, 3)))
         _WARM = True
     return fn
 
 
 _WARM = False
+
+# Layout of ExpertReward's flat state: cycles so far, sums (5, 3), previous F and V, ring (w or 1, 5, 3).
+_ST_N, _ST_SUMS, _ST_PREV_F, _ST_PREV_V, _ST_RING = 0, 1, 16, 19, 22
+# Layout of its parameters: dt_s, window (0: the trial so far), pooled (1/0), R_a, overall F/V/P_imt, imt (3, 3).
+_PAR_DT, _PAR_W, _PAR_POOLED, _PAR_RA, _PAR_FO, _PAR_VO, _PAR_PO, _PAR_IMT = 0, 1, 2, 3, 4, 5, 6, 7
+_PAR_N = 16
+
+
+@kernel
+def reward_state_step(
+    f: np.ndarray, v: np.ndarray, state: np.ndarray, par: np.ndarray, out: np.ndarray
+) -> float:  # pragma: no cover - compiled by numba (tested against expert_reward_terms_trace)
+    """:func:`_reward_step_kernel` on the flat ``state`` / ``par`` of :class:`ExpertReward` (layouts
+    ``_ST_*``, ``_PAR_*``); counts the cycle in ``state[_ST_N]``; returns the scalar reward."""
+    n = int(state[_ST_N])
+    w = int(par[_PAR_W])
+    sums = state[_ST_SUMS:_ST_PREV_F].reshape((5, 3))
+    ring = state[_ST_RING:].reshape((max(w, 1), 5, 3))
+    imt = par[_PAR_IMT:_PAR_IMT + 9].reshape((3, 3))
+    total = _reward_step_kernel(
+        f, v, par[_PAR_DT], ring, w, n, sums, state[_ST_PREV_F:_ST_PREV_V], state[_ST_PREV_V:_ST_RING],
+        par[_PAR_POOLED] != 0.0, par[_PAR_RA], imt, par[_PAR_FO], par[_PAR_VO], par[_PAR_PO], out,
+    )
+    state[_ST_N] = n + 1
+    return total
 
 
 @kernel

@@ -37,12 +37,21 @@ from gymnasium import spaces
 
 from myocollab.config import EMG_FS_HZ, SafetyLimits
 from myocollab.interfaces import ForceSource, ObsLayout
+from myocollab.jit import kernel
 from myocollab.rig import Rig, RigParticipant, Timing
 from myocollab.safety import SafetyRule, Stop
+from myocollab.sim.assembly._draws import NormalDraws
 from myocollab.sim.assembly.config import AssemblyConfig
-from myocollab.sim.assembly.operator import OperatorParams, SimulatedOperator
+from myocollab.sim.assembly.operator import (
+    PHASES,
+    STAGES,
+    OperatorParams,
+    SimulatedOperator,
+    assembly_operator_step,
+)
 from myocollab.sim.assembly.physics import AssemblyPhysics
 from myocollab.sim.assembly.task import TrialRecord, assembly_error_mm
+from myocollab.skill.reward import ExpertReward, reward_state_step
 
 # plain ints for the step (IntFlag arithmetic costs microseconds per operation)
 _FORCE, _NONFINITE_VELOCITY, _CLAMPED = int(Stop.FORCE), int(Stop.NONFINITE_VELOCITY), int(Stop.CLAMPED)
@@ -144,6 +153,100 @@ def _check_criteria_cycle(criteria: Any, cycle_s: float) -> None:
             f"skill criteria were computed at a {float(dt):g} s cycle, the environment runs a {cycle_s:g} s cycle; "
             "extract them at the environment's cycle"
         )
+
+
+# Layout of the environment's flat per-step state (float64): observed / true force, the estimate
+# before the safety check, the peg-tip position, the start pose, the command and the achieved
+# velocity, the reward's scalars (total, comfort, smoothness, penalty: axis means), Eq. 29 error,
+# per-axis reward and the reward kernel's (5, 3) output.
+_F_OBS, _F_TRUE, _EST, _POS, _START, _VC, _VA = 0, 3, 6, 9, 12, 15, 18
+_R_TOTAL, _R_COMFORT, _R_SMOOTH, _R_PEN, _ERR, _R_AXES, _R_OUT = 21, 22, 23, 24, 25, 26, 29
+_ST_N = 44
+# what the world kernel does (bits)
+_DO_REWARD, _DO_OPERATOR, _DO_NOISE, _REWARD_ACHIEVED = 1, 2, 4, 8
+# columns of the per-cycle log (TrialRecord): t, true force, observed force, command, achieved
+# velocity, position, peak contact, reward
+_L_T, _L_FT, _L_FO, _L_VC, _L_VA, _L_P, _L_FC, _L_R, _L_N = 0, 1, 4, 7, 10, 13, 16, 17, 18
+
+
+@kernel
+def _world_kernel(
+    st: np.ndarray, v_cmd: np.ndarray, v_ach: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, contact: np.ndarray,
+    op_buf: np.ndarray, op_draw: np.ndarray, sensor_draw: np.ndarray, rw_state: np.ndarray, rw_par: np.ndarray,
+    noise_n: float, what: int,
+) -> int:  # pragma: no cover - compiled by numba (tested against the step-by-step path)
+    """The world's part of one :meth:`CollabAssemblyEnv.step` after the physics, on ``st`` (``_*`` layout).
+
+    Position ``start + qpos`` (``AssemblyPhysics.position_m``); command and achieved velocity kept;
+    with ``_DO_REWARD`` the expert reward (:func:`~myocollab.skill.reward.reward_state_step`) of the
+    observed force and ``v_cmd`` (``v_ach`` with ``_REWARD_ACHIEVED``)
+    with its axis means (``RewardTerms.as_dict``); with ``_DO_OPERATOR`` the operator's cycle
+    (:func:`~myocollab.sim.assembly.operator.assembly_operator_step`, drawing on ``op_draw``) into
+    the true force; with ``_DO_NOISE`` the sensed force ``F_true + noise_n * sensor_draw``. Returns the
+    operator's code (0 without it).
+    """
+    for i in range(3):
+        st[_POS + i] = st[_START + i] + qpos[i]
+        st[_VC + i] = v_cmd[i]
+        st[_VA + i] = v_ach[i]
+    if what & _DO_REWARD:
+        out = st[_R_OUT:_R_OUT + 15].reshape((5, 3))
+        v = v_ach if what & _REWARD_ACHIEVED else v_cmd
+        st[_R_TOTAL] = reward_state_step(st[_F_OBS:_F_OBS + 3], v, rw_state, rw_par, out)
+        st[_R_COMFORT] = (out[0, 0] + out[0, 1] + out[0, 2]) / 3.0
+        st[_R_SMOOTH] = (out[1, 0] + out[1, 1] + out[1, 2]) / 3.0
+        st[_R_PEN] = (out[2, 0] + out[2, 1] + out[2, 2]) / 3.0
+        for i in range(3):
+            st[_R_AXES + i] = out[3, i]
+    code = 0
+    if what & _DO_OPERATOR:
+        code = assembly_operator_step(op_buf, st[_POS:_POS + 3], qvel, contact, op_draw, st[_F_TRUE:_F_TRUE + 3])
+    if what & _DO_NOISE:
+        for i in range(3):
+            st[_EST + i] = st[_F_TRUE + i] + noise_n * sensor_draw[i]
+    return code
+
+
+@kernel
+def _clip(x: float, limit: float) -> float:
+    """``x`` clipped to +-``limit`` as ``ObsLayout.pack`` does (``np.maximum`` then ``np.minimum``; NaN stays)."""
+    if x < -limit:
+        x = -limit
+    if x > limit:
+        x = limit
+    return x
+
+
+@kernel
+def _record_kernel(
+    st: np.ndarray, finite: bool, obs: np.ndarray, qvel: np.ndarray, log: np.ndarray, row: int,
+    t_s: float, contact_n: float, reward: float, limit: float,
+) -> None:  # pragma: no cover - compiled by numba (tested against the step-by-step path)
+    """The observation's part of one step: the observed force (the estimate when ``finite``, else
+    zero: ``CollabAssemblyEnv._observe``), its change, the observation ``obs`` (6,) or (12,) with
+    position and ``qvel`` (``ObsLayout.pack``), the Eq. 29 error (``assembly_error_mm``) into
+    ``st[_ERR]`` and the cycle's row ``row`` of ``log``."""
+    for i in range(3):
+        f = st[_EST + i] if finite else 0.0
+        df = f - st[_F_OBS + i]
+        st[_F_OBS + i] = f
+        obs[i] = _clip(f, limit)
+        obs[3 + i] = _clip(df, limit)
+    if obs.shape[0] > 6:
+        for i in range(3):
+            obs[6 + i] = _clip(st[_POS + i], limit)
+            obs[9 + i] = _clip(qvel[i], limit)
+    ex, ey = st[_POS] - 0.0, st[_POS + 1] - 0.0
+    st[_ERR] = 1e3 * math.sqrt(ex * ex + ey * ey)
+    log[row, _L_T] = t_s
+    for i in range(3):
+        log[row, _L_FT + i] = st[_F_TRUE + i]
+        log[row, _L_FO + i] = st[_F_OBS + i]
+        log[row, _L_VC + i] = st[_VC + i]
+        log[row, _L_VA + i] = st[_VA + i]
+        log[row, _L_P + i] = st[_POS + i]
+    log[row, _L_FC] = contact_n
+    log[row, _L_R] = reward
 
 
 class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -258,8 +361,6 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self.operator_params = OperatorParams.sample(self.participant_seed)
         self.operator = SimulatedOperator(self.operator_params, self.config, mode=mode)
         if reward is None:
-            from myocollab.skill.reward import ExpertReward
-
             crit = criteria if criteria is not None else default_criteria(self.config)
             _check_criteria_cycle(crit, self.config.control_cycle_s)
             reward = ExpertReward(crit, reward_reading, dt_s=self.config.control_cycle_s)
@@ -292,6 +393,28 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self.safety_rule = SafetyRule.from_limits(self.rig.limits)
         self._op_rng = np.random.default_rng(0)
         self._sensor_rng = np.random.default_rng(0)
+        self._sensor_draws = NormalDraws(self._sensor_rng)
+        # the per-step state and buffers (one step = two compiled calls, see step())
+        self._st = np.zeros(_ST_N)
+        self._st[_START:_START + 3] = self.physics.start_position_m
+        self._f_obs = self._st[_F_OBS:_F_OBS + 3]  # views: written in place
+        self._f_true = self._st[_F_TRUE:_F_TRUE + 3]
+        self._est = self._st[_EST:_EST + 3]
+        self._pos = self._st[_POS:_POS + 3]
+        self._r_axes = self._st[_R_AXES:_R_AXES + 3]
+        self._qpos, self._qvel = self.physics.data.qpos, self.physics.data.qvel  # views of MjData
+        self._v_cmd = np.zeros(3)
+        self._zero3 = np.zeros(3)
+        self._logbuf = np.zeros((self.config.max_cycles, _L_N))
+        self._world_fn = _world_kernel.compiled()
+        self._record_fn = _record_kernel.compiled()
+        self._expert = type(self.reward_model) is ExpertReward  # fused into the world kernel
+        self._null = type(self.reward_model) is NullReward
+        self._fuse_operator = mode == "assembly"
+        self._what = 0
+        self._rw: tuple[np.ndarray, np.ndarray] = (np.zeros(1), np.zeros(1))
+        self._op_buf = np.zeros(1)
+        self._op_draws: NormalDraws | None = None
         self._init_episode_state()
 
     # ------------------------------------------------------------------ helpers
@@ -299,8 +422,8 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self.safety_rule.reset()
         self._t = 0.0
         self._k = 0
-        self._f_obs = np.zeros(3)
-        self._f_true = np.zeros(3)
+        self._st[_F_OBS:_F_OBS + 3] = 0.0
+        self._st[_F_TRUE:_F_TRUE + 3] = 0.0
         self._phase = "accel"
         self._done = False
         self._success = False
@@ -308,28 +431,43 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self._safety_reason: str | None = None
         self._t_assembled: float | None = None
         self._peak = 0.0
-        self._log: dict[str, list[Any]] = {
-            k: [] for k in ("t", "ft", "fo", "vc", "va", "p", "fc", "ph", "r")
-        }
+        self._log_ph: list[str] = []
+        what = _DO_REWARD if self._expert else 0
+        if self._expert and self.reward_velocity == "achieved":
+            what |= _REWARD_ACHIEVED
+        if self._fuse_operator:
+            what |= _DO_OPERATOR
+            if self.force_path == "true":
+                what |= _DO_NOISE
+            self._op_buf, self._op_draws = self.operator.fused_state()
+        self._what = what
+        if self._expert:
+            self._rw = self.reward_model.kernel_state()  # type: ignore[attr-defined]
 
-    def _sense(self, f_true: np.ndarray) -> np.ndarray:
-        """The force the controller sees for the operator's true hand force."""
-        chunk = None
-        if self._stream is not None:
-            hand = self.physics.position_m() + self._hand_offset
-            chunk = self._stream.step(hand, f_true, self._n_emg)
-            self._hand_in_reach = bool(getattr(chunk, "in_reach", True))
-            if self.record_signals:
-                self._sig["emg"].append(chunk.emg)
-                self._sig["angles"].append(chunk.angles_deg)
-                self._sig["force"].append(chunk.force_measured_n)
-        if self.force_path == "true":
-            noise = self.config.force_sensor_noise_n
-            return f_true + noise * self._sensor_rng.standard_normal(3)
-        assert chunk is not None and self.force_source is not None
+    def _stream_step(self, f_true: np.ndarray) -> Any:
+        """The participant's arm for one cycle (EMG, angles, force sensor); the chunk is recorded."""
+        hand = self.physics.position_m() + self._hand_offset
+        chunk = self._stream.step(hand, f_true.copy(), self._n_emg)  # a copy: f_true may be a view of the state
+        self._hand_in_reach = bool(getattr(chunk, "in_reach", True))
+        if self.record_signals:
+            self._sig["emg"].append(chunk.emg)
+            self._sig["angles"].append(chunk.angles_deg)
+            self._sig["force"].append(chunk.force_measured_n)
+        return chunk
+
+    def _estimate(self, chunk: Any) -> np.ndarray:
+        """The force source's estimate for ``chunk`` (the last one when the EMG is stale)."""
+        assert self.force_source is not None
         if self.safety_rule.check_fresh("emg", chunk.emg.shape[0] > 0):  # stale: keep the last estimate
             return self._f_obs.copy()
         return np.asarray(self.force_source.update(chunk.emg, chunk.angles_deg), dtype=np.float64).reshape(-1)[:3]
+
+    def _sense(self, f_true: np.ndarray) -> np.ndarray:
+        """The force the controller sees for the operator's true hand force."""
+        chunk = self._stream_step(f_true) if self._stream is not None else None
+        if self.force_path == "true":
+            return f_true + self.config.force_sensor_noise_n * self._sensor_draws.next()
+        return self._estimate(chunk)
 
     def _observe(self, est: np.ndarray, latch: bool) -> np.ndarray:
         """Judge the force the controller will see with the safety rule; NaN/inf shown as zero."""
@@ -349,6 +487,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         seeds = self.np_random.integers(0, 2**63 - 1, size=3)
         self._op_rng = np.random.default_rng(int(seeds[0]))
         self._sensor_rng = np.random.default_rng(int(seeds[1]))
+        self._sensor_draws = NormalDraws(self._sensor_rng)
         self.physics.reset()
         self.operator.reset(self.physics.position_m(), self._op_rng)
         self.reward_model.reset()
@@ -360,12 +499,12 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             self._stream.reset(self.physics.position_m() + self._hand_offset, trial=int(seeds[2]) % (2**31))
         self._init_episode_state()
         out = self.operator.step(self.physics.position_m(), np.zeros(3), np.zeros(3))
-        self._f_true = out.force_n
+        self._f_true[:] = out.force_n
         self._phase = out.phase
         if self._stream is not None:
             for _ in range(int(round(self.force_warmup_s / self.config.control_cycle_s))):
                 self._sense(self._f_true)
-        self._f_obs = self._observe(self._sense(self._f_true), latch=False)
+        self._f_obs[:] = self._observe(self._sense(self._f_true), latch=False)
         obs = self._obs(self._f_obs, np.zeros(3))
         info = {
             "true_force_n": self._f_true.copy(),
@@ -377,82 +516,106 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         return obs, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """One control cycle (module docstring, steps 1-6).
+
+        After the physics the world's arithmetic runs as two compiled calls on the flat state
+        ``self._st``: :func:`_world_kernel` (position, expert reward, operator, sensor noise) and,
+        after the safety rule has judged the estimate, :func:`_record_kernel` (observation, Eq. 29
+        error, the cycle's log row). What needs Python stays here: the safety rule, a replaced
+        reward model, the pre-training operator's draws, the participant's arm and the force source.
+        """
         if self._done:
             raise RuntimeError("step() called after the episode ended; call reset()")
-        v_cmd = np.empty(3)
-        flags = self.safety_rule.command(action, v_cmd)
+        rule = self.safety_rule
+        v_cmd = self._v_cmd
+        flags = rule.command(action, v_cmd)
         phys = self.physics
         res = phys.step_cycle(v_cmd)
-        self._k += 1
-        self._t = self._k * self.config.control_cycle_s
+        k = self._k = self._k + 1
+        t = self._t = k * self.config.control_cycle_s
         contact = res.contact_force_max_n
         self._peak = max(self._peak, contact)
-        if self.safety_rule.check_contact(contact):  # the safety rule holds in both modes
+        if rule.check_contact(contact):  # the safety rule holds in both modes
             self._safety = True
             self._safety_reason = "contact_force"
             phys.hold()
-        depth = phys.insertion_depth_m()
+        v_ach = res.velocity_mean_m_s
+        what = self._what
+        terms: Any = None
+        if not (self._expert or self._null):  # a replaced reward model: of the state the action responded to
+            v_rew = v_cmd if self.reward_velocity == "commanded" else v_ach
+            terms = self.reward_model.step(self._f_obs.copy(), v_rew.copy())
+        rw_state, rw_par = self._rw
+        code = self._world_fn(
+            self._st, v_cmd, v_ach, self._qpos, self._qvel, res.contact_force_mean_n, self._op_buf,
+            self._op_draws.next() if what & _DO_OPERATOR else self._zero3,  # type: ignore[union-attr]
+            self._sensor_draws.next() if what & _DO_NOISE else self._zero3,
+            rw_state, rw_par, self.config.force_sensor_noise_n, what,
+        )
+        px, py, pz = self._pos.tolist()
+        depth = phys.depth_at(px, py, pz)
         if self.mode == "assembly" and not self._safety and depth > self.config.success_depth_m:
             self._success = True
-            self._t_assembled = self._t
-        # reward of the action just taken in the state it responded to
-        f_state = self._f_obs
-        v_rew = v_cmd if self.reward_velocity == "commanded" else res.velocity_mean_m_s
-        terms = self.reward_model.step(f_state, v_rew)
-        reward = float(terms.total)
-        # the operator reacts to the new state
-        pos = phys.position_m()
-        out = self.operator.step(pos, phys.velocity_m_s(), phys.contact_force_vector_n())
-        f_true = out.force_n
-        f_obs = self._observe(
-            self._sense(f_true),
-            latch=self.config.stop_on_estimated_force and not self._safety and not self._success,
-        )
-        df = f_obs - self._f_obs
-        self._f_obs, self._f_true, self._phase = f_obs, f_true, out.phase
-        if not self._safety and not self._success and self.safety_rule.latched & _FORCE:
+            self._t_assembled = t
+        if what & _DO_OPERATOR:
+            phase, stage = PHASES[code & 3], STAGES[(code >> 2) & 15]
+        else:  # pre-training: the operator draws for its strokes between the plan and the force
+            out = self.operator.step(self._pos, phys.velocity_m_s(), phys.contact_force_vector_n())
+            self._f_true[:] = out.force_n
+            phase, stage = out.phase, out.stage
+        if self._stream is not None:
+            chunk = self._stream_step(self._f_true)
+            if self.force_path == "estimated":
+                self._est[:] = self._estimate(chunk)
+        if self.force_path == "true" and not what & _DO_NOISE:
+            self._est[:] = self._f_true + self.config.force_sensor_noise_n * self._sensor_draws.next()
+        latch = self.config.stop_on_estimated_force and not self._safety and not self._success
+        finite = math.isfinite(rule.check_force(self._est, latch=latch))
+        if self._expert:
+            reward, comfort, smooth, pen = self._st[_R_TOTAL:_R_PEN + 1].tolist()
+            reward_terms: dict[str, float] = {"comfort": comfort, "smoothness": smooth, "penalty": pen, "total": reward}
+            reward_axes = self._r_axes.copy()
+        elif self._null:
+            reward, reward_terms, reward_axes = 0.0, {}, np.zeros(3)
+        else:
+            reward, reward_terms = float(terms.total), terms.as_dict()
+            reward_axes = np.array(terms.total_axes, dtype=np.float64)
+        obs = np.empty(self.obs_layout.size)
+        self._record_fn(self._st, finite, obs, self._qvel, self._logbuf, k - 1, t, contact, reward, self.obs_layout.limit)
+        self._log_ph.append(phase)
+        self._phase = phase
+        if not self._safety and not self._success and rule.latched & _FORCE:
             # as the runtime safety layer does: an implausible force estimate stops the robot
             self._safety = True
             self._safety_reason = "estimated_force"
             phys.hold()
         terminated = self._success or self._safety
-        truncated = (not terminated) and self._k >= self.config.max_cycles
+        truncated = (not terminated) and k >= self.config.max_cycles
         self._done = terminated or truncated
-        err = assembly_error_mm(pos)
-        lg = self._log
-        lg["t"].append(self._t)
-        lg["ft"].append(f_true)
-        lg["fo"].append(f_obs)
-        lg["vc"].append(v_cmd)
-        lg["va"].append(res.velocity_mean_m_s)
-        lg["p"].append(pos)
-        lg["fc"].append(contact)
-        lg["ph"].append(out.phase)
-        lg["r"].append(reward)
         info: dict[str, Any] = {
-            "reward_terms": terms.as_dict(),
-            "reward_axes": np.array(terms.total_axes, dtype=np.float64),
-            "true_force_n": f_true.copy(),
+            "reward_terms": reward_terms,
+            "reward_axes": reward_axes,
+            "true_force_n": self._f_true.copy(),
             "contact_force_n": contact,
             "velocity_cmd": v_cmd.copy(),
-            "velocity_achieved": res.velocity_mean_m_s.copy(),
-            "position_m": pos,
+            "velocity_achieved": v_ach,
+            "position_m": self._pos.copy(),
             "insertion_mm": 1e3 * depth,
-            "error_mm": err,
-            "phase": out.phase,
-            "stage": out.stage,
+            "error_mm": self._st[_ERR].item(),
+            "phase": phase,
+            "stage": stage,
             "success": self._success,
             "safety_stop": self._safety,
             "safety_reason": self._safety_reason,
             "action_nonfinite": bool(flags & _NONFINITE_VELOCITY),
             "action_clamped": bool(flags & _CLAMPED),
             "safety_flags": flags,
-            "t_s": self._t,
+            "t_s": t,
             "hand_in_reach": self._hand_in_reach,
         }
         if self._done:
             info["trial"] = self.trial_summary()
-        return self._obs(f_obs, df), reward, terminated, truncated, info
+        return obs, reward, terminated, truncated, info
 
     # ------------------------------------------------------------------ records
     def trial_summary(self) -> dict[str, Any]:
@@ -506,24 +669,22 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def trial_record(self) -> TrialRecord:
         """Full per-cycle traces of the current (or just finished) episode."""
-        lg = self._log
+        lg = self._logbuf[: self._k]
 
-        def a(key: str, width: int | None) -> np.ndarray:
-            if not lg[key]:
-                return np.zeros((0, width)) if width else np.zeros(0)
-            return np.asarray(lg[key], dtype=np.float64)
+        def a(col: int, width: int | None) -> np.ndarray:
+            return lg[:, col].copy() if width is None else np.ascontiguousarray(lg[:, col : col + width])
 
         s = self.trial_summary()
         return TrialRecord(
-            t_s=a("t", None),
-            force_true_n=a("ft", 3),
-            force_obs_n=a("fo", 3),
-            velocity_cmd_m_s=a("vc", 3),
-            velocity_achieved_m_s=a("va", 3),
-            position_m=a("p", 3),
-            contact_force_n=a("fc", None),
-            phase=list(lg["ph"]),
-            reward=a("r", None),
+            t_s=a(_L_T, None),
+            force_true_n=a(_L_FT, 3),
+            force_obs_n=a(_L_FO, 3),
+            velocity_cmd_m_s=a(_L_VC, 3),
+            velocity_achieved_m_s=a(_L_VA, 3),
+            position_m=a(_L_P, 3),
+            contact_force_n=a(_L_FC, None),
+            phase=list(self._log_ph),
+            reward=a(_L_R, None),
             success=bool(s["success"]),
             safety_stop=bool(s["safety_stop"]),
             assembly_time_s=s["assembly_time_s"],

@@ -81,6 +81,9 @@ class HumanFollower:
         self._alpha = 1.0 if self.params.tau_s == 0 else 1.0 - math.exp(-dt_s / self.params.tau_s)
         self._v = (0.0, 0.0, 0.0)  # smoothed velocity, m/s
         self._arg = np.zeros(3)  # tanh argument buffer
+        self._tanh = np.zeros(3)  # and its result
+        p = self.params
+        self._dz, self._vm, self._scale = p.deadzone_n, p.v_max_m_s, p.damping_n_s_m * p.v_max_m_s
 
     def reset(self) -> None:
         """Start at rest."""
@@ -101,20 +104,21 @@ class HumanFollower:
         ndarray, shape (3,), m/s
             Velocity, within +-v_max per axis.
         """
-        p = self.params
         # plain floats for the 3-vector (numpy's per-call overhead dominates); numpy's tanh
         # is kept (its SIMD loop differs from libm's tanh in the last bit)
-        x, y, z = np.asarray(force_n, dtype=np.float64).reshape(3).tolist()
+        if type(force_n) is np.ndarray and force_n.dtype == np.float64 and force_n.shape == (3,):
+            x, y, z = force_n.tolist()
+        else:
+            x, y, z = np.asarray(force_n, dtype=np.float64).reshape(3).tolist()
         if not math.isfinite(x + y + z):
             x = y = z = 0.0
-        dz, vm = p.deadzone_n, p.v_max_m_s
-        scale = p.damping_n_s_m * vm
+        dz, vm, scale = self._dz, self._vm, self._scale
         arg = self._arg
         # sign(f) * max(|f| - dead zone, 0) / (D v_max), per axis
         arg[0] = math.copysign(max(abs(x) - dz, 0.0), x) / scale if x != 0.0 else 0.0
         arg[1] = math.copysign(max(abs(y) - dz, 0.0), y) / scale if y != 0.0 else 0.0
         arg[2] = math.copysign(max(abs(z) - dz, 0.0), z) / scale if z != 0.0 else 0.0
-        tx, ty, tz = np.tanh(arg).tolist()
+        tx, ty, tz = np.tanh(arg, out=self._tanh).tolist()
         a = self._alpha
         vx, vy, vz = self._v
         vx = vx + a * (vm * tx - vx)

@@ -37,6 +37,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from myocollab.jit import kernel
+from myocollab.sim.assembly._draws import NormalDraws
 from myocollab.sim.assembly.config import AssemblyConfig
 
 __all__ = ["PHASES", "STAGES", "OperatorOutput", "OperatorParams", "SimulatedOperator", "min_jerk_profile"]
@@ -59,6 +60,8 @@ _STATE_N = 32
 (_P_DT, _P_VIS, _P_CRUISE, _P_TA, _P_TD, _P_DRIVE, _P_K, _P_B, _P_KI, _P_FLOOR, _P_REL, _P_FMAX, _P_HOVER,
  _P_DESCEND, _P_CTARGET, _P_CGAIN, _P_ALIGN, _P_SUCCESS) = range(18)
 _PARAM_N = 18
+# Layout of the operator's one flat buffer: state, parameters, perceived triple (3, 3), ring (3, L, 3).
+_BUF_PRM, _BUF_SEEN, _BUF_HIST = _STATE_N, _STATE_N + _PARAM_N, _STATE_N + _PARAM_N + 9
 
 
 @kernel
@@ -335,6 +338,24 @@ def _force_kernel(
         out[2] *= k
 
 
+@kernel
+def assembly_operator_step(
+    buf: np.ndarray, pos: np.ndarray, vel: np.ndarray, frc: np.ndarray, draw: np.ndarray, out: np.ndarray
+) -> int:  # pragma: no cover - compiled by numba (tested through SimulatedOperator)
+    """One assembly-mode cycle (no pre-training events exist there): :func:`_plan_kernel`, then
+    :func:`_force_kernel` with the contact regulation in the ``contact`` stage, on the operator's
+    flat buffer (layout ``_BUF_*``: state, parameters, perceived triple, ring of ``L`` perceived
+    states). ``draw`` (3,) standard normal numbers, ``out`` (3,) receives the hand force, N.
+    Returns the code of :func:`_plan_kernel`."""
+    s = buf[:_BUF_PRM]
+    prm = buf[_BUF_PRM:_BUF_SEEN]
+    seen = buf[_BUF_SEEN:_BUF_HIST].reshape((3, 3))
+    hist = buf[_BUF_HIST:].reshape((3, (buf.shape[0] - _BUF_HIST) // 9, 3))
+    code = _plan_kernel(s, hist, prm, pos, vel, frc, False, seen)
+    _force_kernel(s, prm, seen, ((code >> 2) & 15) == _CONTACT, draw, out)
+    return code
+
+
 @dataclass(frozen=True)
 class OperatorParams:
     """One operator's habits (fixed per participant).
@@ -476,7 +497,9 @@ class SimulatedOperator:
         self.dt_s = config.control_cycle_s
         self.delay_cycles = max(0, int(round(params.reaction_delay_s / self.dt_s)))
         p = params
-        prm = np.empty(_PARAM_N)
+        n_hist = self.delay_cycles + 1
+        self._buf = np.zeros(_BUF_HIST + 9 * n_hist)  # one buffer: one argument for a fused kernel
+        prm = self._buf[_BUF_PRM:_BUF_SEEN]
         prm[_P_DT], prm[_P_VIS], prm[_P_CRUISE] = self.dt_s, p.visual_residual_m, p.cruise_fraction * config.v_max_m_s
         prm[_P_TA], prm[_P_TD] = p.t_accel_s, p.t_decel_s
         prm[_P_DRIVE], prm[_P_K], prm[_P_B], prm[_P_KI] = p.drive_gain_n_s_m, p.stiffness_n_m, p.damping_n_s_m, p.integral_gain_n_m_s
@@ -485,20 +508,25 @@ class SimulatedOperator:
         prm[_P_CTARGET], prm[_P_CGAIN], prm[_P_ALIGN] = p.contact_target_n, p.contact_gain, p.align_tol_m
         prm[_P_SUCCESS] = config.success_depth_m
         self._prm = prm
-        self._s = np.zeros(_STATE_N)
-        self._hist = np.zeros((3, self.delay_cycles + 1, 3))  # position, velocity, contact force
-        self._seen = np.zeros((3, 3))
+        self._s = self._buf[:_BUF_PRM]
+        self._seen = self._buf[_BUF_SEEN:_BUF_HIST].reshape(3, 3)
+        self._hist = self._buf[_BUF_HIST:].reshape(3, n_hist, 3)  # position, velocity, contact force
         self._zero3 = np.zeros(3)
         self._plan_fn = _plan_kernel.compiled()
         self._force_fn = _force_kernel.compiled()
+        self._step_fn = assembly_operator_step.compiled()
         self.rng = np.random.default_rng(0)
+        # the motor noise read a block ahead in assembly mode (its only draws there); pre-training
+        # interleaves the strokes' uniform draws, so it draws per cycle
+        self._draws = NormalDraws(self.rng)
         self.reset(np.array([-config.start_offset_m[0], -config.start_offset_m[1], config.start_offset_m[2]]))
 
     # ------------------------------------------------------------------ set-up
     def reset(self, position_m: np.ndarray, rng: np.random.Generator | None = None) -> None:
         """Start a trial with the robot at rest at ``position_m`` (3,), m; ``rng`` drives the noise."""
-        if rng is not None:
+        if rng is not None and rng is not self.rng:
             self.rng = rng
+            self._draws = NormalDraws(rng)
         p, s = self.params, self._s
         x0 = np.array(position_m, dtype=np.float64).reshape(3)
         s[:] = 0.0
@@ -516,7 +544,6 @@ class SimulatedOperator:
             s[_STAGE] = _STROKE
             s[_SIGN] = 1.0
             self._new_stroke()
-        self._last_phase = "accel"
 
     def _new_stroke(self) -> None:
         """A stroke from the plan point (pre-training): amplitude and speed drawn, plan time 0."""
@@ -547,6 +574,12 @@ class SimulatedOperator:
             Net peg-fixture contact force on the peg now.
         """
         s = self._s
+        if not self._pretrain:
+            f = np.empty(3)
+            code = self.step_into(position_m, velocity_m_s, contact_force_n, f)
+            stage = (code >> 2) & 15
+            return OperatorOutput(f, PHASES[code & 3], s[_XPLAN : _XPLAN + 3].copy(), s[_VPLAN : _VPLAN + 3].copy(),
+                                  STAGES[stage])
         code = self._plan_fn(
             s, self._hist, self._prm, _f64_3(position_m), _f64_3(velocity_m_s),
             self._zero3 if contact_force_n is None else _f64_3(contact_force_n), self._pretrain, self._seen,
@@ -560,9 +593,23 @@ class SimulatedOperator:
             s[_STAGE_T0] = s[_T]
         f = np.empty(3)
         self._force_fn(s, self._prm, self._seen, stage == _CONTACT, self.rng.standard_normal(3), f)
-        phase = PHASES[code & 3]
-        self._last_phase = phase
-        return OperatorOutput(f, phase, s[_XPLAN : _XPLAN + 3].copy(), s[_VPLAN : _VPLAN + 3].copy(), STAGES[stage])
+        return OperatorOutput(f, PHASES[code & 3], s[_XPLAN : _XPLAN + 3].copy(), s[_VPLAN : _VPLAN + 3].copy(), STAGES[stage])
+
+    def step_into(
+        self, position_m: np.ndarray, velocity_m_s: np.ndarray, contact_force_n: np.ndarray | None, out: np.ndarray
+    ) -> int:
+        """Assembly mode only: :meth:`step` writing the hand force (3,) N into ``out`` (float64) and
+        returning the planner's code (phase ``code & 3`` in :data:`PHASES`, stage ``(code >> 2) & 15``
+        in :data:`STAGES`) instead of building an :class:`OperatorOutput`."""
+        if self._pretrain:
+            raise RuntimeError("SimulatedOperator.step_into is for mode='assembly'; use step()")
+        frc = self._zero3 if contact_force_n is None else _f64_3(contact_force_n)
+        return int(self._step_fn(self._buf, _f64_3(position_m), _f64_3(velocity_m_s), frc, self._draws.next(), out))
+
+    def fused_state(self) -> tuple[np.ndarray, NormalDraws]:
+        """Assembly mode: ``(buf, draws)``, the flat buffer :func:`assembly_operator_step` advances and the
+        motor-noise draws, for a caller that fuses the operator into its own compiled step."""
+        return self._buf, self._draws
 
     @property
     def perceived_hole_m(self) -> np.ndarray:

@@ -236,10 +236,14 @@ class AssemblyPhysics:
 
     def insertion_depth_m(self) -> float:
         """How far the peg tip is below the fixture top inside the hole, m (0 when not in it)."""
-        p = self.position_m()
-        if p[2] >= 0.0 or math.hypot(p[0], p[1]) > self._r_hole:
+        x, y, z = self.position_m().tolist()
+        return self.depth_at(x, y, z)
+
+    def depth_at(self, x: float, y: float, z: float) -> float:
+        """:meth:`insertion_depth_m` for a peg tip at ``(x, y, z)``, m."""
+        if z >= 0.0 or math.hypot(x, y) > self._r_hole:
             return 0.0
-        return float(-p[2])
+        return -z
 
     def contact_force_n(self) -> float:
         """Largest net peg-fixture contact force magnitude of the last control cycle, N."""
