@@ -1,0 +1,138 @@
+"""The environment's compiled step against its definitions: the same numbers, bit for bit.
+
+``CollabAssemblyEnv.step`` runs the expert reward, the operator and the sensor noise in one
+compiled call (``_world_kernel``) and the observation and log in another (``_record_kernel``).
+Each fused part is compared here with the Python-level definition it replaces.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from myocollab.interfaces import ObsLayout
+from myocollab.sim.assembly import AssemblyConfig, HumanFollower
+from myocollab.sim.assembly._draws import NormalDraws
+from myocollab.sim.assembly.env import CollabAssemblyEnv, _clip, default_criteria
+from myocollab.sim.assembly.operator import _CONTACT, OperatorParams, SimulatedOperator
+from myocollab.sim.assembly.task import assembly_error_mm
+from myocollab.skill.reward import ExpertReward
+
+SHORT = AssemblyConfig(time_limit_s=4.0)
+
+
+def test_block_draws_equal_one_call_per_cycle() -> None:
+    a, b = np.random.default_rng(7), np.random.default_rng(7)
+    draws = NormalDraws(a, rows=4)
+    got = np.array([draws.next().copy() for _ in range(11)])  # three refills
+    want = np.array([b.standard_normal(3) for _ in range(11)])
+    np.testing.assert_array_equal(got, want)
+    with pytest.raises(ValueError, match="rows must be >= 1"):
+        NormalDraws(a, rows=0)
+
+
+def test_fused_operator_step_equals_plan_then_force_with_a_draw_per_cycle() -> None:
+    cfg = AssemblyConfig()
+    p = OperatorParams.sample(3)
+    fused, ref = SimulatedOperator(p, cfg), SimulatedOperator(p, cfg)
+    start = np.array([-cfg.start_offset_m[0], -cfg.start_offset_m[1], cfg.start_offset_m[2]])
+    fused.reset(start, np.random.default_rng(11))
+    ref.reset(start, np.random.default_rng(11))
+    inputs = np.random.default_rng(0)
+    pos = start.copy()
+    for k in range(300):
+        pos = pos + inputs.normal(0, 1e-3, 3)
+        vel = inputs.normal(0, 0.01, 3)
+        frc = inputs.normal(0, 5.0, 3) if k > 150 else np.zeros(3)
+        out = fused.step(pos, vel, frc)
+        # the definition: plan, then the force law with one standard_normal(3) of the generator
+        code = ref._plan_fn(ref._s, ref._hist, ref._prm, pos, vel, frc, False, ref._seen)
+        f = np.empty(3)
+        ref._force_fn(ref._s, ref._prm, ref._seen, ((code >> 2) & 15) == _CONTACT, ref.rng.standard_normal(3), f)
+        np.testing.assert_array_equal(out.force_n, f)
+
+
+class _Delegating:
+    """An ExpertReward behind another type: the environment steps it in Python (the definition)."""
+
+    def __init__(self, inner: ExpertReward) -> None:
+        self.inner = inner
+        self.seen: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.seen = []
+
+    def step(self, force_n: np.ndarray, velocity_m_s: np.ndarray) -> Any:
+        self.seen.append((force_n, force_n.copy()))
+        return self.inner.step(force_n, velocity_m_s)
+
+
+def _trial(env: CollabAssemblyEnv, seed: int) -> list[Any]:
+    ctrl = HumanFollower()
+    obs, info = env.reset(seed=seed)
+    ctrl.reset()
+    out: list[Any] = [obs, info]
+    for _ in range(env.config.max_cycles):
+        obs, r, term, trunc, info = env.step(ctrl.act(obs[:3], obs[3:]))
+        out.append((obs, r, term, trunc, info))
+        if term or trunc:
+            break
+    out.append(env.trial_record().to_dict())
+    return out
+
+
+@pytest.mark.parametrize("velocity", ["commanded", "achieved"])
+def test_fused_reward_equals_expert_reward_step(velocity: str) -> None:
+    crit = default_criteria(SHORT)
+    fused = CollabAssemblyEnv(config=SHORT, participant_seed=2, reward_velocity=velocity, extra_obs=True)
+    wrapped = _Delegating(ExpertReward(crit, dt_s=SHORT.control_cycle_s))
+    slow = CollabAssemblyEnv(config=SHORT, participant_seed=2, reward_velocity=velocity, extra_obs=True, reward=wrapped)
+    assert fused._expert and not slow._expert
+    a, b = _trial(fused, 4), _trial(slow, 4)
+    assert len(a) == len(b) > 40
+    np.testing.assert_array_equal(a[0], b[0])
+    for x, y in zip(a[2:-1], b[2:-1], strict=True):
+        np.testing.assert_array_equal(x[0], y[0])
+        assert x[1] == y[1] and x[2:4] == y[2:4]
+        assert x[4]["reward_terms"] == y[4]["reward_terms"]
+        np.testing.assert_array_equal(x[4]["reward_axes"], y[4]["reward_axes"])
+        np.testing.assert_array_equal(x[4]["true_force_n"], y[4]["true_force_n"])
+    assert a[-1] == b[-1]
+    # a replaced reward model is handed arrays of its own, not views the next step overwrites
+    assert all(np.array_equal(f, f0) for f, f0 in wrapped.seen)
+
+
+def test_observation_and_error_equal_obs_layout_pack_and_eq29() -> None:
+    env = CollabAssemblyEnv(config=SHORT, participant_seed=1, extra_obs=True)
+    ctrl = HumanFollower()
+    obs, _ = env.reset(seed=0)
+    prev = obs[:3].copy()
+    for _ in range(30):
+        obs, _, _, _, info = env.step(ctrl.act(obs[:3], obs[3:]))
+        f = env._f_obs.copy()
+        want = env.obs_layout.pack(f, f - prev, info["position_m"], env.physics.velocity_m_s())
+        np.testing.assert_array_equal(obs, want)
+        assert info["error_mm"] == assembly_error_mm(info["position_m"])
+        prev = f
+    clip = _clip.compiled()
+    lay = ObsLayout()
+    x = np.array([-1e9, -200.0, -199.9, -0.0, 0.0, 3.5, 200.0, 250.0, math.inf, -math.inf, math.nan, 1e-300])
+    for i in range(0, x.size, 3):
+        v = x[i : i + 3]
+        got = np.array([clip(float(e), lay.limit) for e in np.concatenate([v, v])])
+        np.testing.assert_array_equal(got, lay.pack(v, v))
+        assert np.array_equal(np.signbit(got), np.signbit(lay.pack(v, v)))
+
+
+def test_trial_record_before_any_step_is_empty() -> None:
+    env = CollabAssemblyEnv(config=SHORT, participant_seed=0)
+    env.reset(seed=0)
+    rec = env.trial_record()
+    assert rec.t_s.shape == (0,) and rec.force_true_n.shape == (0, 3) and rec.phase == []
+    env.step(np.zeros(3))
+    rec = env.trial_record()
+    assert rec.force_obs_n.shape == (1, 3) and rec.force_obs_n.flags.c_contiguous and rec.t_s[0] == SHORT.control_cycle_s
