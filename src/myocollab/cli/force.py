@@ -35,6 +35,10 @@ _REREFERENCE_HELP = ("Session re-reference, s (default 0 = off): the recording i
                      "that starts with the same S s standard reference movement as the calibration; rescale each "
                      "EMG channel so that the median of its amplitude over those S s matches the calibration's "
                      "(stored with the model; EMG only, no force). Those S s are not scored. See docs/force.md.")
+_AUGMENT_GAIN_HELP = ("Session-shift augmentation of neural models' training (default 0 = off): each training sequence "
+                      "gets a random gain exp(SIGMA * N(0,1)) per EMG channel (electrode placement). See docs/force.md.")
+_AUGMENT_ANGLE_HELP = ("Session-shift augmentation: a random offset of SD degrees per joint angle and training sequence "
+                       "(sensor bias; default 0 = off). See docs/force.md.")
 _THREADS_HELP = "torch CPU threads (1 is fastest for these small recurrent nets on a shared CPU)."
 
 
@@ -120,6 +124,8 @@ def train(
         0.0, "--rereference-s", help="Store the amplitude statistic of the recording's first S s (its standard "
         "reference movement) with the model, for `force evaluate --rereference-s S` on later sessions "
         "(default 0 = none). See docs/force.md."),
+    augment_gain: float = typer.Option(0.0, "--augment-gain", help=_AUGMENT_GAIN_HELP),
+    augment_angle_deg: float = typer.Option(0.0, "--augment-angle-deg", help=_AUGMENT_ANGLE_HELP),
 ) -> None:
     """Calibrate a force model on one participant's recording and save it (with the rig it was trained on)."""
     import warnings
@@ -148,6 +154,12 @@ def train(
     params["feature_config"] = _feature_config(rec.fs_hz, rms_window, lpf_zeta, model_rate_hz, no_denoise)
     if epochs is not None and model != "fos":
         params["epochs"] = epochs
+    if augment_gain or augment_angle_deg:
+        from myocollab.experiments.force_compare import DETERMINISTIC
+
+        if model.strip().lower() in DETERMINISTIC:
+            fail(f"--augment-gain/--augment-angle-deg apply to the neural models only, not to {escape(model)}")
+        params["augment_gain"], params["augment_angle_deg"] = augment_gain, augment_angle_deg
     try:
         est = make_estimator(model, seed=seed, **params)
         if not (math.isfinite(rereference_s) and rereference_s >= 0):
@@ -273,6 +285,9 @@ def compare(
     rereference_s: float = typer.Option(0.0, "--rereference-s", help=_REREFERENCE_HELP + " Applies to --test only "
                                         "(task trials keep the calibration's electrodes); the same fits are also "
                                         "scored without it (tables *_noreref.*)."),
+    augment_gain: float = typer.Option(0.0, "--augment-gain", help=_AUGMENT_GAIN_HELP + " Every neural model, "
+                                       "the same; FOS and ridge are fitted as without it."),
+    augment_angle_deg: float = typer.Option(0.0, "--augment-angle-deg", help=_AUGMENT_ANGLE_HELP),
 ) -> None:
     """Train all models over seeds; write Tables 2-3 (with the paper's values) and Figures 9-11."""
     from myocollab.data.splits import chronological_split
@@ -307,6 +322,7 @@ def compare(
             train_rec, test_rec, out, seeds=tuple(range(seeds)), models=names, epochs=epochs,
             feature_config=fcfg, progress=True, label=f"train={train_path} test={test_path or 'tail'}",
             extra_tests=extra, skip_s=skip_s, hp_grid=grid, rereference_s=rereference_s,
+            augment_gain=augment_gain, augment_angle_deg=augment_angle_deg,
         )
     except (ValueError, TypeError) as exc:
         fail(escape(str(exc)))

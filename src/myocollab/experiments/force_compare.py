@@ -90,6 +90,8 @@ def run_force_compare(
     skip_s: float = 0.0,
     hp_grid: Sequence[dict[str, Any]] | None = None,
     rereference_s: float = 0.0,
+    augment_gain: float = 0.0,
+    augment_angle_deg: float = 0.0,
 ) -> dict[str, Any]:
     """Train and evaluate ``models`` over ``seeds``; write tables, predictions and figures.
 
@@ -140,6 +142,12 @@ def run_force_compare(
         same samples (set ``"noreref"``: tables ``table2_noreref.*``, ``table3_noreref.*``).
         The extra test sets (task trials: the calibration session's electrodes) are not
         re-referenced.
+    augment_gain, augment_angle_deg : float
+        Session-shift augmentation of every **neural** model's training windows, the same for
+        all (:class:`~myocollab.force.training.Augmentation`: random per-channel log gain of
+        this standard deviation and per-angle offset of this many degrees per training
+        sequence; 0 = off, the default). FOS and ridge are fitted as without it. A per-model
+        value in ``hyperparameters`` takes precedence.
 
     Returns
     -------
@@ -170,8 +178,14 @@ def run_force_compare(
     set_metrics: dict[str, dict[str, list[dict[str, dict[str, float]]]]] = {k: {} for k in set_names}
     rereference: dict[str, Any] = {"reference_s": float(rereference_s), "gains": {}}
     selection: dict[str, Any] = {}
+    from myocollab.force.training import check_augment
+
+    check_augment(augment_gain, augment_angle_deg)
+    augment = {k: float(v) for k, v in (("augment_gain", augment_gain), ("augment_angle_deg", augment_angle_deg)) if v}
     for name in models:
         hp: dict[str, Any] = dict(hyper.get(name, {}))
+        if name not in DETERMINISTIC:
+            hp = {**augment, **hp}
         reuse: dict[int, tuple[Any, float]] = {}
         if hp_grid and name not in DETERMINISTIC:
             chosen, tried, best_est, best_s = _select_on_validation(name, train, hp, hp_grid, int(list(seeds)[0]),
@@ -293,6 +307,8 @@ def run_force_compare(
         "winner": winner,
         "sets": {k: {"n_recordings": len(v), "seconds": float(sum(r.duration_s for r in v)), "skip_s": skip_s,
                      "winner": set_winners[k]} for k, v in extra.items()},
+        "augment": {"augment_gain": float(augment_gain), "augment_angle_deg": float(augment_angle_deg),
+                    "models": [m for m in models if m not in DETERMINISTIC]},
         "rereference": {**rereference, "scored_from_s": float(rereference_s),
                         "noreref_winner": set_winners.get("noreref")},
         "hp_selection": selection,

@@ -18,7 +18,11 @@ from myocollab.force.base import ForceEstimator, PreparedData
 from myocollab.force.config import NetConfig, TrainingConfig
 from myocollab.force.nets import ForceNet, NumpyStep, build_net
 from myocollab.force.pipeline import lag_stack
-from myocollab.force.training import Segment, TrainResult, fingerprint, train_net
+from myocollab.force.training import Augmentation, Segment, TrainResult, check_augment, fingerprint, train_net
+
+#: Offset of the augmentation generator's seed from the estimator's seed (its own stream, apart
+#: from the weight initialisation (seed) and the shuffling (seed + 1)).
+AUGMENT_SEED_OFFSET = 1_000_003
 
 
 class NeuralForceEstimator(ForceEstimator):
@@ -33,6 +37,12 @@ class NeuralForceEstimator(ForceEstimator):
     epochs, batch_size, window_s, stride_s, learning_rate, weight_decay, val_fraction,
     patience_epochs, smooth_lambda, grad_clip, max_train_s, seed
         Training schedule, see :class:`~myocollab.force.config.TrainingConfig`.
+    augment_gain : float
+        Session-shift augmentation (:class:`~myocollab.force.training.Augmentation`): standard
+        deviation of a random log gain per EMG channel and training sequence (default 0 = off).
+    augment_angle_deg : float
+        Standard deviation of a random offset per joint angle and training sequence, degrees
+        (default 0 = off).
     feature_config : FeatureConfig, optional
         EMG feature settings (default :class:`~myocollab.config.FeatureConfig`).
 
@@ -73,9 +83,14 @@ class NeuralForceEstimator(ForceEstimator):
         grad_clip: float = 1.0,
         max_train_s: float | None = None,
         seed: int = 0,
+        augment_gain: float = 0.0,
+        augment_angle_deg: float = 0.0,
         feature_config: FeatureConfig | None = None,
     ):
         super().__init__(val_fraction=val_fraction, seed=seed, feature_config=feature_config)
+        check_augment(augment_gain, augment_angle_deg)
+        self.augment_gain = float(augment_gain)
+        self.augment_angle_deg = float(augment_angle_deg)
         self.lag_d1 = lag_d1
         self.hidden_size = hidden_size
         self.num_layers = num_layers
@@ -124,6 +139,20 @@ class NeuralForceEstimator(ForceEstimator):
             seed=self.seed,
         )
 
+    def augmentation(self) -> Augmentation | None:
+        """The training augmentation from the fitted normalisers (None when both strengths are 0)."""
+        if not (self.augment_gain > 0 or self.augment_angle_deg > 0):
+            return None
+        f_mean, f_scale = self.scalers_["features"].affine()
+        _, a_scale = self.scalers_["angles"].affine()
+        return Augmentation(
+            gain_sigma=self.augment_gain,
+            angle_sd_deg=self.augment_angle_deg,
+            feature_mean_over_scale=tuple(float(v) for v in f_mean / f_scale),
+            angle_scale_deg=tuple(float(v) for v in a_scale),
+            seed=int(self.seed) + AUGMENT_SEED_OFFSET,
+        )
+
     def _build(self) -> ForceNet:
         ncfg = self.net_config()
         with torch.random.fork_rng(devices=[]):
@@ -155,6 +184,8 @@ class NeuralForceEstimator(ForceEstimator):
                     k: v
                     for k, v in self.get_params().items()
                     if k not in ("epochs", "patience_epochs", "max_train_s")
+                    # un-augmented runs keep the fingerprint they had before augmentation existed
+                    and not (k in ("augment_gain", "augment_angle_deg") and not v)
                 },
                 "spec": self.spec_.to_dict(),
                 "train_steps": [s.length for s in train],
@@ -174,6 +205,7 @@ class NeuralForceEstimator(ForceEstimator):
             run_id=run_id,
             progress=progress,
             description=self.name,
+            augment=self.augmentation(),
         )
         self.net_ = net
         self._net64: ForceNet | None = None

@@ -5,7 +5,8 @@ segments or two splits), mini-batch Adam, loss Eq. 10 in normalised force units,
 on the validation segments (run from a zero state over their full length, as in prediction),
 one checkpoint per epoch and resume after an interruption. Randomness comes from one seeded
 ``torch.Generator`` for shuffling and a forked, seeded RNG for the initial weights; the caller's
-global RNG state is left as it was.
+global RNG state is left as it was. An optional session-shift augmentation (:class:`Augmentation`,
+off by default) draws from its own seeded generator, so it never changes the shuffling order.
 """
 
 from __future__ import annotations
@@ -49,6 +50,93 @@ class Segment:
     @property
     def length(self) -> int:
         return int(self.force.shape[0])
+
+
+@dataclass(frozen=True)
+class Augmentation:
+    """Training-time session-shift augmentation: random electrode gains and angle-sensor offsets.
+
+    Each training sequence (one window of a mini-batch, every epoch anew) gets its own draw,
+    constant over the window, like a session's electrode placement and sensor biases:
+
+    * EMG gain per channel ``g_c = exp(gain_sigma * N(0, 1))`` (log-normal, median 1) applied to
+      the *raw* amplitude: in normalised units ``z' = g z + (g - 1) m / s`` with ``m``, ``s`` the
+      feature normaliser's mean and scale (so ``z'`` is exactly ``normalise(g * raw)``);
+    * angle offset per angle ``d_j = angle_sd_deg * N(0, 1)`` degrees: ``z' = z + d / s_j``.
+
+    Validation windows are never augmented (early stopping sees the recorded data).
+
+    Attributes
+    ----------
+    gain_sigma : float
+        Standard deviation of the log gain (>= 0; 0 = no gain jitter).
+    angle_sd_deg : float
+        Standard deviation of the angle offset, degrees (>= 0; 0 = none).
+    feature_mean_over_scale : tuple of float, length C
+        ``m_c / s_c`` of the feature normaliser.
+    angle_scale_deg : tuple of float, length A
+        ``s_j`` of the angle normaliser, degrees.
+    seed : int
+        Seed of the augmentation's own ``torch.Generator``.
+    """
+
+    gain_sigma: float = 0.0
+    angle_sd_deg: float = 0.0
+    feature_mean_over_scale: tuple[float, ...] = ()
+    angle_scale_deg: tuple[float, ...] = ()
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        check_augment(self.gain_sigma, self.angle_sd_deg)
+        if self.gain_sigma > 0 and not self.feature_mean_over_scale:
+            raise ValueError("Augmentation: gain_sigma > 0 needs feature_mean_over_scale (one value per channel)")
+        if self.angle_sd_deg > 0 and any(not (np.isfinite(v) and v > 0) for v in self.angle_scale_deg):
+            raise ValueError(f"Augmentation: angle_scale_deg must be finite and > 0, got {self.angle_scale_deg}")
+
+    @property
+    def active(self) -> bool:
+        return self.gain_sigma > 0 or (self.angle_sd_deg > 0 and len(self.angle_scale_deg) > 0)
+
+    def apply(self, lag: torch.Tensor, ang: torch.Tensor, gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+        """Augmented copies of one mini-batch.
+
+        Parameters
+        ----------
+        lag : Tensor, shape (B, T, C, d1), normalised features
+        ang : Tensor, shape (B, T, A), normalised angles
+        gen : torch.Generator
+            Draws, in this order: gains (B, C) when ``gain_sigma`` > 0, offsets (B, A) when
+            ``angle_sd_deg`` > 0 and A > 0.
+
+        Returns
+        -------
+        lag, ang : Tensors of the same shapes (new tensors; the inputs are not modified)
+        """
+        b, _, c, _ = lag.shape
+        if self.gain_sigma > 0:
+            if len(self.feature_mean_over_scale) != c:
+                raise ValueError(f"Augmentation: feature_mean_over_scale has {len(self.feature_mean_over_scale)} "
+                                 f"values for {c} channels")
+            g = torch.exp(self.gain_sigma * torch.randn(b, c, generator=gen, dtype=lag.dtype))
+            mos = torch.as_tensor(self.feature_mean_over_scale, dtype=lag.dtype)
+            lag = g[:, None, :, None] * lag + ((g - 1.0) * mos)[:, None, :, None]
+        a = ang.shape[-1]
+        if self.angle_sd_deg > 0 and a > 0:
+            if len(self.angle_scale_deg) != a:
+                raise ValueError(f"Augmentation: angle_scale_deg has {len(self.angle_scale_deg)} values for {a} angles")
+            d = self.angle_sd_deg * torch.randn(b, a, generator=gen, dtype=ang.dtype)
+            ang = ang + (d / torch.as_tensor(self.angle_scale_deg, dtype=ang.dtype))[:, None, :]
+        return lag, ang
+
+
+def check_augment(gain_sigma: float, angle_sd_deg: float) -> None:
+    """Refuse an augmentation strength that is not a finite number >= 0 (naming the option)."""
+    for name, v in (("augment_gain", gain_sigma), ("augment_angle_deg", angle_sd_deg)):
+        if not (isinstance(v, int | float) and np.isfinite(v) and v >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+    if gain_sigma > 1.0:
+        raise ValueError(f"augment_gain is the standard deviation of the log gain; {gain_sigma!r} > 1 "
+                         f"(gains beyond x0.37-2.7 for one sigma) is not a session shift")
 
 
 @dataclass
@@ -173,6 +261,7 @@ def train_net(
     run_id: str = "",
     progress: bool = False,
     description: str = "train",
+    augment: Augmentation | None = None,
 ) -> TrainResult:
     """Train ``net`` in place and leave the best-validation weights in it.
 
@@ -194,6 +283,9 @@ def train_net(
         Fingerprint of data + hyperparameters; a checkpoint of another run is refused.
     progress : bool
         Show a rich progress bar with the losses.
+    augment : Augmentation, optional
+        Session-shift augmentation of the training windows (None or inactive: none; the
+        training is then exactly the un-augmented one).
     """
     t_start = time.perf_counter()
     shortest = min(seg.length for seg in train)
@@ -203,6 +295,8 @@ def train_net(
     n_windows = lag_w.shape[0]
 
     gen = torch.Generator().manual_seed(cfg.seed + 1)
+    aug = augment if augment is not None and augment.active else None
+    aug_gen = torch.Generator().manual_seed(aug.seed) if aug is not None else None
     opt = torch.optim.Adam(net.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay)
     history: list[dict[str, float]] = []
     best_val = float("inf")
@@ -228,6 +322,10 @@ def train_net(
         net.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
         gen.set_state(ck["generator"])
+        if aug_gen is not None:
+            if "aug_generator" not in ck:
+                raise ValueError(f"checkpoint {ckpt_path} was written without augmentation; delete it to start afresh")
+            aug_gen.set_state(ck["aug_generator"])
         history = list(ck["history"])
         best_val = float(ck["best_val"])
         best_state = ck["best_model"]
@@ -265,7 +363,11 @@ def train_net(
             n_batches = 0
             for b in range(0, n_windows, cfg.batch_size):
                 idx = perm[b : b + cfg.batch_size]
-                pred, adj = net(lag_w[idx], ang_w[idx])
+                lag_b, ang_b = lag_w[idx], ang_w[idx]
+                if aug is not None:
+                    assert aug_gen is not None
+                    lag_b, ang_b = aug.apply(lag_b, ang_b, aug_gen)
+                pred, adj = net(lag_b, ang_b)
                 loss, mse = eq10_loss(pred, y_w[idx], adj, cfg.smooth_lambda)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
@@ -312,6 +414,7 @@ def train_net(
                         "best_epoch": best_epoch,
                         "bad_epochs": bad_epochs,
                         "stopped_early": stopped_early,
+                        **({"aug_generator": aug_gen.get_state()} if aug_gen is not None else {}),
                     },
                 )
             if task is not None:
