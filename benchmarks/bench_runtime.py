@@ -31,7 +31,7 @@ import numpy as np
 import torch
 
 from myocollab.runtime.clock import PerfClock
-from myocollab.runtime.config import ControllerConfig, RealtimeConfig
+from myocollab.runtime.config import ControllerConfig, RealtimeConfig, RuntimeConfig
 from myocollab.runtime.factory import NullForceSource, build_controller
 from myocollab.runtime.loop import STAGES, OnlineLoop
 from myocollab.runtime.robot import KinematicRobot
@@ -114,7 +114,8 @@ class _BackToBackClock:
 def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classify: bool = True,  # type: ignore[no-untyped-def]
              reference: bool = False, realtime_gc: bool = True, spin_whole: bool = True,
              rt_priority: int = 0, rt_cpu: int = -1, scheduler_reference: bool = False,
-             back_to_back: bool = False) -> dict[str, object]:
+             back_to_back: bool = False, ingest: bool = True,
+             ingest_cfg: dict[str, float] | None = None) -> dict[str, object]:
     from myocollab.force.streaming import StreamingForceEstimator
 
     rt = RealtimeConfig(priority=rt_priority, cpu=rt_cpu)
@@ -146,9 +147,13 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
     comp: list[float] = []
     stage: list[np.ndarray] = []
 
+    late: list[float] = []
+
     def on_cycle(result) -> None:  # type: ignore[no-untyped-def]
-        comp.append(result.record.compute_s)
-        stage.append(np.diff(result.record.t_stage_s))
+        rec = result.record
+        comp.append(rec.compute_s)
+        late.append(float(rec.t_stage_s[-1] - rec.t_sched_s))
+        stage.append(np.diff(rec.t_stage_s))
 
     clock.sleep_until(t0 + 0.05)  # after the kernels' warm-up in the loop's constructor
     if realtime_gc:  # run() collects and freezes once more: ~0.1 ms after this, not ~0.1-0.5 s
@@ -159,20 +164,30 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         if isinstance(src, ArraySource):
             src.t0_s = t_start
     steal0 = _steal_ms()
-    stats = loop.run(duration_s=seconds, on_cycle=on_cycle, realtime_gc=realtime_gc, realtime=rt)
+    rcfg = RuntimeConfig(cycle_s=cycle_s, **({} if ingest_cfg is None else ingest_cfg))
+    ingest_s = rcfg.pre_ingest_s if ingest else 0.0  # what `runtime run` uses
+    stats = loop.run(duration_s=seconds, on_cycle=on_cycle, realtime_gc=realtime_gc, realtime=rt, ingest_s=ingest_s,
+                     ingest_lead_s=rcfg.ingest_lead_s)
     steal1 = _steal_ms()
     gc.unfreeze()
     if reference and model is not None and hasattr(model, "stepper"):
         model._stepper = None  # a fresh (compiled) stepper for later cases
     c = np.array(comp[1:]) * 1e3  # the first cycle carries start-up effects
     st = np.array(stage[1:]) * 1e3
+    d2c = np.array(late[1:]) * 1e3
     label = force_kind if classify else f"{force_kind} (no fuzzy classifier)"
     return {
         "force": label + (" [plain-numpy stages: reference]" if reference else "")
         + ("" if realtime_gc else " [automatic GC: reference]")
         + ("" if spin_whole or cycle_s > PerfClock.SPIN_WHOLE_CYCLE_S else " [sleeping clock: reference]")
         + (" [normal scheduler: reference]" if scheduler_reference else "")
-        + (" [back to back, warm caches: reference]" if back_to_back else ""),
+        + (" [back to back, warm caches: reference]" if back_to_back else "")
+        + ("" if ingest or cycle_s < 2 * RuntimeConfig().ingest_s else " [one pull per cycle: reference]"),
+        "ingest_s": ingest_s,
+        "ingest_lead_s": rcfg.ingest_lead_s if ingest_s else 0.0,
+        "deadline_to_command_ms": {"p50": float(np.percentile(d2c, 50)), "p99": float(np.percentile(d2c, 99)),
+                                   "max": float(d2c.max())},
+        "ingest_work_ms": stats.ingest_work.summary_ms(),
         "realtime": stats.realtime,
         "wake_jitter_ms": stats.wake_jitter.summary_ms(),
         "steal_ms": steal1 - steal0 if steal0 >= 0 and steal1 >= 0 else None,
@@ -197,12 +212,14 @@ def main() -> None:
     ap.add_argument("--seconds-50ms", type=float, default=30.0)
     ap.add_argument("--seconds-1ms", type=float, default=10.0)
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results" / "runtime_bench")
-    ap.add_argument("--cases", default="stream,fos,aga-tgnn,stream-noclf,aga-tgnn-reference,aga-tgnn-autogc,aga-tgnn-normal,aga-tgnn-sleep,aga-tgnn-warm",
+    ap.add_argument("--cases", default="stream,fos,aga-tgnn,stream-noclf,aga-tgnn-reference,aga-tgnn-autogc,aga-tgnn-normal,"
+                    "aga-tgnn-sleep,aga-tgnn-warm,aga-tgnn-onepull",
                     help="Comma-separated subset of stream, fos, aga-tgnn, stream-noclf, aga-tgnn-reference, "
                     "aga-tgnn-autogc (the loop with Python's automatic garbage collection, as before issue 14), "
                     "aga-tgnn-sleep (1 ms cycles on the sleeping clock, PerfClock() with a 0.2 ms final spin, as "
                     "before issue 14; at 50 ms the same as aga-tgnn), aga-tgnn-normal (the normal scheduler, "
-                    "when --realtime-priority > 0), aga-tgnn-warm (the same cycles run back to back, caches warm).")
+                    "when --realtime-priority > 0), aga-tgnn-warm (the same cycles run back to back, caches warm), "
+                    "aga-tgnn-onepull (50 ms cycles without pre-ingest: one pull per cycle, as before).")
     ap.add_argument("--cycles", default="50,1", help="Cycle lengths to run, ms (comma-separated, of 50 and 1).")
     ap.add_argument("--realtime-priority", type=int, default=0,
                     help="SCHED_FIFO priority of the loop's thread for the main rows (0: normal scheduler; "
@@ -246,11 +263,15 @@ def main() -> None:
         plan.append({"force_kind": "aga-tgnn", "model": aga, "spin_whole": False})
     if "aga-tgnn-warm" in wanted:
         plan.append({"force_kind": "aga-tgnn", "model": aga, "back_to_back": True, "rt_priority": rt, "rt_cpu": cpu})
+    if "aga-tgnn-onepull" in wanted:
+        plan.append({"force_kind": "aga-tgnn", "model": aga, "ingest": False, "rt_priority": rt, "rt_cpu": cpu})
     cycles = [(c, s) for c, s in ((0.05, args.seconds_50ms), (0.001, args.seconds_1ms)) if f"{c * 1e3:g}" in args.cycles.split(",")]
     for kw in plan:
         for cycle_s, seconds in cycles:
             if kw.get("spin_whole") is False and cycle_s > PerfClock.SPIN_WHOLE_CYCLE_S:
                 continue  # the same clock as the aga-tgnn row
+            if kw.get("ingest") is False and RuntimeConfig(cycle_s=cycle_s).pre_ingest_s == 0:
+                continue  # no pre-ingest at this cycle anyway: the same as the aga-tgnn row
             res = run_case(test, cycle_s=cycle_s, seconds=seconds, **kw)  # type: ignore[arg-type]
             cases.append(res)
             comp = res["compute_ms"]
@@ -271,6 +292,12 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".json").write_text(json.dumps(out, indent=2))
     write_md(out, args.out)
+
+
+def _d2c(row: dict[str, object]) -> str:
+    """'p50 / p99' of the slot-to-command latency of a row ('n/a' in results written before it)."""
+    d = row.get("deadline_to_command_ms")
+    return f"{d['p50']:.3f} / {d['p99']:.3f}" if isinstance(d, dict) else "n/a"
 
 
 def write_md(out: dict[str, object], path: Path) -> None:
@@ -307,7 +334,14 @@ def write_md(out: dict[str, object], path: Path) -> None:
         "`PerfClock.for_cycle`, which spins through the whole slack of cycles <= 2 ms. The "
         "`[back to back, warm caches: reference]` row runs the same cycles without waiting between them (the sources "
         "still deliver one cycle's samples per cycle), i.e. what a cycle costs when its code and data are in the caches; "
-        "its deadline-miss count means nothing.",
+        "its deadline-miss count means nothing. "
+        "Pre-ingest (`runtime.ingest_s` 5 ms and `runtime.ingest_lead_s` 0.5 ms, the defaults; used for cycles >= 10 ms): "
+        "while the loop waits for the next slot it pulls and consumes the samples that arrived, every 5 ms and once more "
+        "0.5 ms before the slot (`OnlineLoop.ingest`; outputs bit-identical to one pull per cycle, tested), so a 50 ms cycle "
+        "handles only its last 0.5 ms of samples; the `[one pull per cycle: reference]` row runs 50 ms cycles without it "
+        "(as before). The time of those calls is outside the compute latency and is reported below; a call that runs past "
+        "the slot delays the cycle's start, which the `deadline -> command` column (slot time to command sent: wake-up "
+        "delay + compute) includes.",
         f"Load average at the start {load0[0]:.1f}/{load0[1]:.1f}/{load0[2]:.1f}.",
         "",
         (f"Scheduling of the main rows: the loop's thread on SCHED_FIFO priority {rt}"
@@ -321,8 +355,8 @@ def write_md(out: dict[str, object], path: Path) -> None:
                              + (f" refused: {r['realtime'].get('refused')}" if r["realtime"].get("refused") else "")  # type: ignore[union-attr]
                              for r in cases})) + ".",
         "",
-        "| force source | cycle | cycles | p50 ms | p99 ms | max ms | deadline misses | hypervisor steal during the row, ms | stage p50 ms: inputs / force / fuzzy / control / safety / send |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| force source | cycle | cycles | p50 ms | p99 ms | max ms | deadline -> command p50 / p99 ms | deadline misses | hypervisor steal during the row, ms | stage p50 ms: inputs / force / fuzzy / control / safety / send |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in cases:
         c = r["compute_ms"]
@@ -330,7 +364,7 @@ def write_md(out: dict[str, object], path: Path) -> None:
         assert isinstance(c, dict) and isinstance(s50, dict) and isinstance(s99, dict)
         lines.append(
             f"| {r['force']} | {r['cycle_ms']:g} ms | {r['cycles']} | {c['p50']:.3f} | {c['p99']:.3f} | {c['max']:.3f} | "
-            f"{r['deadline_misses']} | {'n/a' if r.get('steal_ms') is None else format(r['steal_ms'], '.0f')} | " + " / ".join(f"{s50[k]:.3f}" for k in ("inputs", "force", "classify", "control", "safety", "sent")) + " |"
+            f"{_d2c(r)} | {r['deadline_misses']} | {'n/a' if r.get('steal_ms') is None else format(r['steal_ms'], '.0f')} | " + " / ".join(f"{s50[k]:.3f}" for k in ("inputs", "force", "classify", "control", "safety", "sent")) + " |"
         )
     lines.append("")
     by = {(r["force"], r["cycle_ms"]): r["compute_ms"] for r in cases}
@@ -347,6 +381,18 @@ def write_md(out: dict[str, object], path: Path) -> None:
             lines.append(f"AGA-TGNN at {cyc:g} ms: compute p50 {ca['p50']:.3f} / p99 {ca['p99']:.3f} ms on the paced clock, "
                          f"{cw['p50']:.3f} / {cw['p99']:.3f} ms when the same cycles run back to back with warm caches "
                          f"({ca['p50'] / cw['p50']:.1f}x at p50).")
+    for r in cases:
+        iw = r.get("ingest_work_ms")
+        if isinstance(iw, dict) and iw.get("n") and r["cycles"]:
+            per_cycle = iw["mean"] * iw["n"] / r["cycles"]
+            lines.append(f"{r['force']} at {r['cycle_ms']:g} ms: pre-ingest every {r['ingest_s'] * 1e3:g} ms and "
+                         f"{r.get('ingest_lead_s', 0.0) * 1e3:g} ms before the slot, "
+                         f"{iw['n'] / r['cycles']:.1f} calls per cycle, p50 {iw['p50']:.3f} / p99 {iw['p99']:.3f} ms per call, "
+                         f"{per_cycle:.3f} ms per cycle in all (outside the compute latency).")
+    ca, co = by.get(("aga-tgnn", 50.0)), by.get(("aga-tgnn [one pull per cycle: reference]", 50.0))
+    if isinstance(ca, dict) and isinstance(co, dict):
+        lines.append(f"AGA-TGNN at 50 ms: compute p50 {ca['p50']:.3f} / p99 {ca['p99']:.3f} ms with pre-ingest, "
+                     f"{co['p50']:.3f} / {co['p99']:.3f} ms with one pull per cycle.")
     spin_row = "aga-tgnn [normal scheduler: reference]" if rt > 0 else "aga-tgnn"
     a, g = misses.get((spin_row, 1.0)), misses.get(("aga-tgnn [sleeping clock: reference]", 1.0))
     if a and g:

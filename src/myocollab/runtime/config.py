@@ -320,6 +320,14 @@ class RuntimeConfig:
         Sub-configurations.
     view_every_cycles : int
         Refresh period of the live terminal view, cycles.
+    ingest_s : float
+        Pre-ingest interval, s: while waiting for the next cycle the loop pulls and consumes the
+        samples that arrived every ``ingest_s`` (``OnlineLoop.run(ingest_s=...)``; same outputs,
+        the cycle then handles only its last samples). 0 turns it off; it applies only to
+        cycles of at least ``2 * ingest_s`` (:attr:`pre_ingest_s`).
+    ingest_lead_s : float
+        One more pre-ingest this long before each cycle (0: none), so the cycle handles at
+        most this stretch of samples with its code recently used; in ``[0, ingest_s)``.
     """
 
     cycle_s: float = CONTROL_CYCLE_S
@@ -332,6 +340,8 @@ class RuntimeConfig:
     robot: RobotConfig = field(default_factory=RobotConfig)
     realtime: RealtimeConfig = field(default_factory=RealtimeConfig)
     view_every_cycles: int = 5
+    ingest_s: float = 0.005
+    ingest_lead_s: float = 0.0005
 
     def __post_init__(self) -> None:
         if not 0.001 - 1e-12 <= self.cycle_s <= 1.0:
@@ -340,6 +350,18 @@ class RuntimeConfig:
             raise ValueError(f"RuntimeConfig.emg_fs_hz must be > 0, got {self.emg_fs_hz}")
         if self.view_every_cycles < 1:
             raise ValueError(f"RuntimeConfig.view_every_cycles must be >= 1, got {self.view_every_cycles}")
+        if not 0.0 <= self.ingest_s <= 1.0:
+            raise ValueError(f"RuntimeConfig.ingest_s must be in [0, 1] s (0 = off), got {self.ingest_s}")
+        if self.ingest_s and not 0.0 <= self.ingest_lead_s < self.ingest_s:
+            raise ValueError(
+                f"RuntimeConfig.ingest_lead_s must be in [0, ingest_s) = [0, {self.ingest_s:g}) s, got {self.ingest_lead_s}"
+            )
+
+    @property
+    def pre_ingest_s(self) -> float:
+        """The pre-ingest interval the loop uses: :attr:`ingest_s` when the cycle is at least
+        twice as long, else 0 (off; a 1 ms cycle pulls once per cycle)."""
+        return self.ingest_s if 0 < self.ingest_s <= 0.5 * self.cycle_s else 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict (JSON-serialisable), the inverse of :func:`config_from_dict`."""

@@ -94,6 +94,66 @@ class HeldForce:
         return self.value_n.copy()
 
 
+class _PreIngest:
+    """What :meth:`OnlineLoop.ingest` gathered of the current cycle so far.
+
+    Per stream: the raw chunks in arrival order, summed raw and accepted counts, the cycle's
+    first input event (and refused width) and whether any sample was accepted; the EMG rows
+    not consumed yet (their angle is not final); the newest estimate; whether the estimator
+    failed.
+    """
+
+    __slots__ = ("n_channels", "chunks", "n_received", "n_accepted", "events", "bad", "fresh", "pending_x", "pending_t",
+                 "force", "failed")
+
+    def __init__(self, inputs: tuple[tuple[str, SampleSource, InputGuard], ...]) -> None:
+        keys = [k for k, _, _ in inputs]
+        self.n_channels = {k: int(src.n_channels) for k, src, _ in inputs}
+        self.chunks: dict[str, list[Chunk]] = {k: [] for k in keys}
+        self.n_received = dict.fromkeys(keys, 0)
+        self.n_accepted = dict.fromkeys(keys, 0)
+        self.events = dict.fromkeys(keys, EVENT_OK)
+        self.bad = dict.fromkeys(keys, 0)
+        self.fresh = dict.fromkeys(keys, False)
+        self.pending_x: list[np.ndarray] = []
+        self.pending_t: list[np.ndarray] = []
+        self.force: np.ndarray | None = None
+        self.failed = False
+
+    def add(self, key: str, chunk: Chunk, result: GuardResult, event: int, bad: int) -> None:
+        """Account one pull of stream ``key``."""
+        if chunk.samples.shape[0]:
+            self.chunks[key].append(chunk)
+        self.n_received[key] += result.n_received
+        n = int(result.samples.shape[0])
+        self.n_accepted[key] += n
+        if event != EVENT_OK and self.events[key] == EVENT_OK:
+            self.events[key], self.bad[key] = event, bad
+        # a stream with an input event this cycle is not fresh (as with one pull per cycle,
+        # where the faulty pull delivers nothing), whatever arrived before the event
+        self.fresh[key] = (self.fresh[key] or n > 0) and self.events[key] == EVENT_OK
+
+    def merged_raw(self) -> dict[str, Chunk]:
+        """The cycle's raw chunk per stream: every pull's rows concatenated (what is logged)."""
+        out: dict[str, Chunk] = {}
+        for key, parts in self.chunks.items():
+            if len(parts) == 1:
+                out[key] = parts[0]
+            elif parts:
+                out[key] = Chunk(np.concatenate([c.samples for c in parts]), np.concatenate([c.timestamps for c in parts]))
+            else:
+                out[key] = Chunk.empty(self.n_channels[key])
+        return out
+
+    def take_pending(self) -> tuple[np.ndarray, np.ndarray]:
+        """The EMG rows (m, C) and stamps (m,) waiting to be consumed, removed from the queue."""
+        xs, ts = self.pending_x, self.pending_t
+        self.pending_x, self.pending_t = [], []
+        if len(xs) == 1:
+            return xs[0], ts[0]
+        return np.concatenate(xs), np.concatenate(ts)
+
+
 @dataclass
 class CycleRecord:
     """Everything one cycle received, decided and sent (one row of a session recording).
@@ -179,6 +239,7 @@ class LoopStats:
     realtime: dict[str, object] = field(default_factory=dict)
     compute: LatencyHistogram = field(default_factory=LatencyHistogram)
     cycle_work: LatencyHistogram = field(default_factory=LatencyHistogram)
+    ingest_work: LatencyHistogram = field(default_factory=LatencyHistogram)
     wake_jitter: LatencyHistogram = field(default_factory=LatencyHistogram)
     stages: dict[str, LatencyHistogram] = field(
         default_factory=lambda: {name: LatencyHistogram() for name in STAGES[1:]}
@@ -211,6 +272,7 @@ class LoopStats:
             "realtime": dict(self.realtime),
             "compute_ms": self.compute.summary_ms(),
             "cycle_work_ms": self.cycle_work.summary_ms(),
+            "ingest_work_ms": self.ingest_work.summary_ms(),
             "wake_jitter_ms": self.wake_jitter.summary_ms(),
             "stages_ms": {k: v.summary_ms() for k, v in self.stages.items()},
         }
@@ -334,6 +396,7 @@ class OnlineLoop:
         self._prev_force: np.ndarray | None = None
         self.n_waiting_for_angles = 0
         self.last: CycleRecord | None = None
+        self._pre: _PreIngest | None = None
 
     # ------------------------------------------------------------------ one cycle
     def _pull(
@@ -358,6 +421,71 @@ class OnlineLoop:
             self.safety.latch(Stop.FAULT, str(exc))
             raw[key] = Chunk.empty(src.n_channels)
             return GuardResult(np.empty((0, src.n_channels)), np.empty(0), 0, 0, 0)
+
+    def _estimate(self, x: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """The force source's estimate after consuming EMG rows ``x`` (m, C) stamped ``t`` (m,),
+        with the angles aligned to them when there is an angle stream (started)."""
+        if self.hold is None:
+            return self.force_source.update(x, None)
+        return self.force_source.update(x, self.hold.align(t))
+
+    def ingest(self) -> None:
+        """Pull, vet and consume what arrived so far, between two cycles (pre-ingest).
+
+        :meth:`run` with ``ingest_s`` calls this every ``ingest_s`` while it waits for the next
+        slot, so that the slot's :meth:`step` pulls and estimates only the last few samples:
+        the work of a cycle is spread over the time its samples arrive, and the command leaves
+        sooner after the deadline. The cycle's outputs are the same as with one pull per
+        cycle, bit for bit, because
+
+        * every stream's chunks of the cycle are vetted in order by the same guard (its state
+          is the newest accepted timestamp) and logged concatenated, with summed counts and the
+          cycle's first input event;
+        * the force sources are chunk-invariant (tested for every model: same state after any
+          chunking), and EMG rows are consumed here only when their sample-and-hold angle is
+          final (timestamp <= the newest angle held: no later angle can be older); the rest
+          wait for the next call or the cycle;
+        * a fault latched anywhere in the cycle makes the cycle keep the previous force (as one
+          pull per cycle does), and an estimator failure here gives NaN as it would there.
+
+        So a recording of a pre-ingested run replays exactly with one pull per cycle.
+        """
+        pre = self._pre
+        if pre is None:
+            pre = self._pre = _PreIngest(self._inputs)
+        got: dict[str, GuardResult] = {}
+        pull = self._pull
+        raw: dict[str, Chunk] = {}
+        events: dict[str, int] = {}
+        bad: dict[str, int] = {}
+        for key, src, guard in self._inputs:
+            r = got[key] = pull(key, src, guard, raw, events, bad)
+            pre.add(key, raw[key], r, events[key], bad[key])
+        if self.hold is not None:
+            self.hold.push(got["angles"])
+        if self.held_force is not None:  # the newest force sample, fault or not (as step)
+            self.held_force.feed(got["force"])
+            return
+        if pre.failed or self.safety.latched & _FAULT:
+            return
+        emg = got["emg"]
+        if emg.fresh:
+            pre.pending_x.append(emg.samples)
+            pre.pending_t.append(emg.timestamps)
+        if not pre.pending_t or (self.hold is not None and not self.hold.started):
+            return
+        x, t = pre.take_pending()
+        n = t.shape[0] if self.hold is None else int(np.searchsorted(t, self.hold.newest_t, side="right"))
+        if n < t.shape[0]:
+            pre.pending_x.append(x[n:])
+            pre.pending_t.append(t[n:])
+        if n == 0:
+            return
+        try:
+            pre.force = self._estimate(x[:n], t[:n])
+        except Exception as exc:  # as in step: a model failure ends in a safe state
+            self.safety.latch(Stop.FAULT, f"force estimation failed: {type(exc).__name__}: {exc}")
+            pre.failed = True
 
     def step(self, t_sched_s: float | None = None, late_streak: int = 0, operator_stop: bool | None = None) -> CycleResult:
         """Run one cycle now.
@@ -386,6 +514,13 @@ class OnlineLoop:
         for key, src, guard in self._inputs:
             r = results[key] = pull(key, src, guard, raw, events, bad)
             fresh[key] = r.samples.shape[0] > 0
+        pre = self._pre
+        if pre is not None:  # this cycle's earlier pulls (``ingest``): merge, counts summed
+            self._pre = None
+            for key in results:
+                pre.add(key, raw[key], results[key], events[key], bad[key])
+            raw, events, bad = pre.merged_raw(), pre.events, pre.bad
+            fresh = pre.fresh
         fault_free = not (self.safety.latched & _FAULT)
         ts[1] = clock.now()
 
@@ -397,7 +532,23 @@ class OnlineLoop:
             if self.held_force is not None:
                 self.held_force.feed(results["force"])
                 force = self.held_force.update(emg_ok.samples, None)
-            elif emg_ok.fresh and fault_free:
+            elif pre is not None and pre.failed:
+                force = np.full(3, np.nan)
+            elif not fault_free:
+                force = self.force_n
+            elif pre is not None and (pre.pending_t or emg_ok.fresh):
+                if emg_ok.fresh:
+                    pre.pending_x.append(emg_ok.samples)
+                    pre.pending_t.append(emg_ok.timestamps)
+                x, t = pre.take_pending()
+                if self.hold is None or self.hold.started:
+                    force = self._estimate(x, t)
+                else:
+                    self.n_waiting_for_angles += x.shape[0]
+                    force = self.force_n
+            elif pre is not None:
+                force = pre.force if pre.force is not None else self.force_n
+            elif emg_ok.fresh:
                 if self.hold is None:
                     force = self.force_source.update(emg_ok.samples, None)
                 elif self.hold.started:
@@ -484,8 +635,8 @@ class OnlineLoop:
             t_stage_s=ts,
             late_streak=int(late_streak),
             operator_stop=op,
-            n_received={k: r.n_received for k, r in results.items()},
-            n_accepted={k: int(r.samples.shape[0]) for k, r in results.items()},
+            n_received={k: r.n_received for k, r in results.items()} if pre is None else pre.n_received,
+            n_accepted={k: int(r.samples.shape[0]) for k, r in results.items()} if pre is None else pre.n_accepted,
             input_event=events,
             bad_width=bad,
             force_n=force.copy(),
@@ -513,8 +664,19 @@ class OnlineLoop:
         discard_backlog: bool = True,
         realtime_gc: bool = True,
         realtime: RealtimeConfig | None = None,
+        ingest_s: float | None = None,
+        ingest_lead_s: float = 0.0,
     ) -> LoopStats:
         """Run cycles on the clock's grid until ``n_cycles``/``duration_s`` or the operator stops.
+
+        Pre-ingest (``ingest_s``): while waiting for the next slot the loop calls :meth:`ingest`
+        every ``ingest_s`` (on the grid ``t_next - k * ingest_s``) and, with ``ingest_lead_s``,
+        once more ``ingest_lead_s`` before the slot, so the slot's cycle handles only the
+        samples of that last stretch and starts with its code and data recently used; outputs
+        are unchanged (see :meth:`ingest`). The time these calls take is in
+        :attr:`LoopStats.ingest_work`; a call that runs past the slot delays the cycle (its
+        start is then late: :attr:`LoopStats.wake_jitter`). None or 0: one pull per cycle.
+        ``ingest_s`` is at most half a cycle, ``ingest_lead_s`` in ``[0, ingest_s)``.
 
         Deadline policy (what the scheduler does; the safety layer decides what to command):
         a cycle whose work (compute, recording, view) ends after its slot ``t_sched + cycle_s``
@@ -551,6 +713,12 @@ class OnlineLoop:
             raise ValueError("run needs n_cycles or duration_s")
         if duration_s is not None and duration_s <= 0:
             raise ValueError(f"duration_s must be > 0, got {duration_s}")
+        if ingest_s is not None and ingest_s != 0 and not 0 < ingest_s <= 0.5 * self.cycle_s:
+            raise ValueError(
+                f"ingest_s must be 0 (off) or in (0, cycle_s / 2] = (0, {0.5 * self.cycle_s:g}] s, got {ingest_s}"
+            )
+        if ingest_s and not 0.0 <= ingest_lead_s < ingest_s:
+            raise ValueError(f"ingest_lead_s must be in [0, ingest_s) = [0, {ingest_s:g}) s, got {ingest_lead_s}")
         limit = n_cycles if n_cycles is not None else math.inf
         if duration_s is not None:
             limit = min(limit, max(1, int(round(duration_s / self.cycle_s))))
@@ -563,7 +731,8 @@ class OnlineLoop:
             )
         with realtime_scheduling(rt) as status:
             self.stats.realtime = status.to_dict()
-            return self._run_cycles(limit, on_cycle, stop_on_operator, discard_backlog, realtime_gc)
+            return self._run_cycles(limit, on_cycle, stop_on_operator, discard_backlog, realtime_gc, ingest_s or 0.0,
+                                    ingest_lead_s if ingest_s else 0.0)
 
     def _run_cycles(
         self,
@@ -572,6 +741,8 @@ class OnlineLoop:
         stop_on_operator: bool,
         discard_backlog: bool,
         realtime_gc: bool,
+        ingest_s: float = 0.0,
+        ingest_lead_s: float = 0.0,
     ) -> LoopStats:
         """The scheduling loop of :meth:`run` (after its checks, inside its scheduling)."""
         stats = self.stats
@@ -601,6 +772,8 @@ class OnlineLoop:
         done = 0
         try:
             while done < limit:
+                if ingest_s:
+                    self._ingest_until(t_next, ingest_s, ingest_lead_s)
                 clock.sleep_until(t_next)
                 result = self.step(t_next, late_streak)
                 rec = result.record
@@ -648,6 +821,27 @@ class OnlineLoop:
                     if collector is not None:
                         collector.stop()
         return stats
+
+    def _ingest_until(self, t_next: float, ingest_s: float, lead_s: float) -> None:
+        """:meth:`ingest` at ``t_next - k * ingest_s`` (k >= 1) before ``t_next - lead_s``, then at
+        ``t_next - lead_s`` when ``lead_s`` > 0; times already past are skipped."""
+        clock = self.clock
+        work = self.stats.ingest_work
+        t_last = t_next - lead_s
+        k = int((t_next - clock.now()) / ingest_s)
+        while k >= 0:
+            t_sub = t_next - k * ingest_s
+            k -= 1
+            if t_sub >= t_last:  # inside the lead (or the slot itself): the lead call, if any, is last
+                if lead_s <= 0:
+                    return
+                t_sub, k = t_last, -1
+            if t_sub <= clock.now():
+                continue  # late: skip this one
+            clock.sleep_until(t_sub)
+            t0 = clock.now()
+            self.ingest()
+            work.add(clock.now() - t0)
 
 
 class SlackCollector:

@@ -389,6 +389,12 @@ class SampleHold:
     def started(self) -> bool:
         return self._n > 0
 
+    @property
+    def newest_t(self) -> float:
+        """Timestamp of the newest held sample, s (-inf before any): EMG rows stamped at or
+        before it have their final aligned value (later samples are all newer)."""
+        return float(self._tb[self._n - 1]) if self._n else -math.inf
+
     def push(self, result: GuardResult) -> None:
         """Add accepted samples (timestamps increasing across calls, as the guard ensures)."""
         if not result.fresh:
