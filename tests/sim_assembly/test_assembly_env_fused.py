@@ -136,3 +136,33 @@ def test_trial_record_before_any_step_is_empty() -> None:
     env.step(np.zeros(3))
     rec = env.trial_record()
     assert rec.force_obs_n.shape == (1, 3) and rec.force_obs_n.flags.c_contiguous and rec.t_s[0] == SHORT.control_cycle_s
+
+
+def _follower_reference(params: Any, alpha: float, forces: np.ndarray) -> np.ndarray:
+    """The follower's law in plain Python floats (numpy's tanh, as the follower uses)."""
+    v = [0.0, 0.0, 0.0]
+    vm, dz, scale = params.v_max_m_s, params.deadzone_n, params.damping_n_s_m * params.v_max_m_s
+    out = []
+    for f in forces:
+        x = [float(e) for e in f]
+        if not math.isfinite(sum(x)):
+            x = [0.0, 0.0, 0.0]
+        arg = np.array([math.copysign(max(abs(e) - dz, 0.0), e) / scale if e != 0.0 else 0.0 for e in x])
+        th = np.tanh(arg).tolist()
+        v = [vi + alpha * (vm * ti - vi) for vi, ti in zip(v, th, strict=True)]
+        out.append([min(max(vi, -vm), vm) for vi in v])
+    return np.array(out)
+
+
+def test_follower_equals_its_law_in_python_floats() -> None:
+    rng = np.random.default_rng(3)
+    forces = rng.normal(0.0, 8.0, (200, 3))
+    forces[10] = [0.4, -0.4, 0.0]  # exactly the dead zone, and zero
+    forces[11] = [np.nan, 1.0, 2.0]  # not finite: no push at all
+    forces[12] = [1e6, -1e6, 3.0]  # saturates
+    ctrl = HumanFollower()
+    got = np.array([ctrl.act(f, np.zeros(3)) for f in forces])
+    np.testing.assert_array_equal(got, _follower_reference(ctrl.params, ctrl._alpha, forces))
+    ctrl.reset()
+    want = _follower_reference(ctrl.params, ctrl._alpha, np.array([[1.0, 2.0, 3.0]]))[0]
+    np.testing.assert_array_equal(ctrl.act([1, 2, 3], np.zeros(3)), want)  # a list of ints is converted

@@ -16,8 +16,34 @@ from dataclasses import dataclass
 import numpy as np
 
 from myocollab.config import CONTROL_CYCLE_S, V_MAX_M_S
+from myocollab.jit import kernel
 
 __all__ = ["FollowerParams", "HumanFollower"]
+
+
+@kernel
+def _admittance_arg(f: np.ndarray, deadzone_n: float, scale: float, arg: np.ndarray) -> None:  # pragma: no cover - numba
+    """``arg`` (3,) = ``sign(f) * max(|f| - dead zone, 0) / (D v_max)`` per axis of the force ``f``
+    (3,) N, all zero when ``f`` is not finite (Python's ``max`` written out: ties keep the first)."""
+    x, y, z = f[0], f[1], f[2]
+    if not math.isfinite(x + y + z):
+        x = y = z = 0.0
+    for i in range(3):
+        fi = x if i == 0 else (y if i == 1 else z)
+        m = abs(fi) - deadzone_n
+        m = 0.0 if 0.0 > m else m
+        arg[i] = math.copysign(m, fi) / scale if fi != 0.0 else 0.0
+
+
+@kernel
+def _smooth_clip(th: np.ndarray, v: np.ndarray, alpha: float, v_max: float, out: np.ndarray) -> None:  # pragma: no cover - numba
+    """First-order smoothing ``v += alpha (v_max tanh - v)`` of the state ``v`` (3,) m/s towards
+    ``v_max * th``; ``out`` (3,) receives ``v`` clipped to +-``v_max`` (``min(max(v, -v_max), v_max)``)."""
+    for i in range(3):
+        vi = v[i] + alpha * (v_max * th[i] - v[i])
+        v[i] = vi
+        lo = -v_max if -v_max > vi else vi
+        out[i] = v_max if v_max < lo else lo
 
 
 @dataclass(frozen=True)
@@ -79,15 +105,16 @@ class HumanFollower:
         self.params = params if params is not None else FollowerParams()
         self.dt_s = dt_s
         self._alpha = 1.0 if self.params.tau_s == 0 else 1.0 - math.exp(-dt_s / self.params.tau_s)
-        self._v = (0.0, 0.0, 0.0)  # smoothed velocity, m/s
+        self._v = np.zeros(3)  # smoothed velocity, m/s
         self._arg = np.zeros(3)  # tanh argument buffer
         self._tanh = np.zeros(3)  # and its result
         p = self.params
         self._dz, self._vm, self._scale = p.deadzone_n, p.v_max_m_s, p.damping_n_s_m * p.v_max_m_s
+        self._arg_fn, self._smooth_fn = _admittance_arg.compiled(), _smooth_clip.compiled()
 
     def reset(self) -> None:
         """Start at rest."""
-        self._v = (0.0, 0.0, 0.0)
+        self._v[:] = 0.0
 
     def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
         """Velocity for the felt force.
@@ -104,25 +131,13 @@ class HumanFollower:
         ndarray, shape (3,), m/s
             Velocity, within +-v_max per axis.
         """
-        # plain floats for the 3-vector (numpy's per-call overhead dominates); numpy's tanh
-        # is kept (its SIMD loop differs from libm's tanh in the last bit)
-        if type(force_n) is np.ndarray and force_n.dtype == np.float64 and force_n.shape == (3,):
-            x, y, z = force_n.tolist()
-        else:
-            x, y, z = np.asarray(force_n, dtype=np.float64).reshape(3).tolist()
-        if not math.isfinite(x + y + z):
-            x = y = z = 0.0
-        dz, vm, scale = self._dz, self._vm, self._scale
-        arg = self._arg
-        # sign(f) * max(|f| - dead zone, 0) / (D v_max), per axis
-        arg[0] = math.copysign(max(abs(x) - dz, 0.0), x) / scale if x != 0.0 else 0.0
-        arg[1] = math.copysign(max(abs(y) - dz, 0.0), y) / scale if y != 0.0 else 0.0
-        arg[2] = math.copysign(max(abs(z) - dz, 0.0), z) / scale if z != 0.0 else 0.0
-        tx, ty, tz = np.tanh(arg, out=self._tanh).tolist()
-        a = self._alpha
-        vx, vy, vz = self._v
-        vx = vx + a * (vm * tx - vx)
-        vy = vy + a * (vm * ty - vy)
-        vz = vz + a * (vm * tz - vz)
-        self._v = (vx, vy, vz)
-        return np.array((min(max(vx, -vm), vm), min(max(vy, -vm), vm), min(max(vz, -vm), vm)))
+        # two compiled calls around numpy's tanh, which is kept (its SIMD loop differs from
+        # libm's tanh, which compiled code would call, in the last bit)
+        f = force_n
+        if not (type(f) is np.ndarray and f.dtype == np.float64 and f.shape == (3,)):
+            f = np.asarray(force_n, dtype=np.float64).reshape(3)
+        self._arg_fn(f, self._dz, self._scale, self._arg)
+        np.tanh(self._arg, out=self._tanh)
+        out = np.empty(3)
+        self._smooth_fn(self._tanh, self._v, self._alpha, self._vm, out)
+        return out
