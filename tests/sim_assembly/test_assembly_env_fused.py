@@ -166,3 +166,18 @@ def test_follower_equals_its_law_in_python_floats() -> None:
     ctrl.reset()
     want = _follower_reference(ctrl.params, ctrl._alpha, np.array([[1.0, 2.0, 3.0]]))[0]
     np.testing.assert_array_equal(ctrl.act([1, 2, 3], np.zeros(3)), want)  # a list of ints is converted
+
+
+def test_non_finite_estimate_is_observed_as_zero_on_the_fused_path() -> None:
+    """Infinite sensor noise: every estimate is non-finite, so the compiled step's observation (made
+    for a finite estimate) is made again with zero force, and the safety rule zeroes the command."""
+    cfg = AssemblyConfig(time_limit_s=1.0, force_sensor_noise_n=math.inf)
+    env = CollabAssemblyEnv(config=cfg, extra_obs=True, participant_seed=0)
+    env.reset(seed=0)
+    for _ in range(5):
+        obs, _, _, _, info = env.step(np.array([0.01, -0.005, 0.0]))
+        np.testing.assert_array_equal(obs[:6], np.zeros(6))
+        np.testing.assert_array_equal(obs[6:9], info["position_m"])
+        np.testing.assert_array_equal(info["velocity_cmd"], np.zeros(3))
+        assert info["safety_flags"] & 64  # Stop.NONFINITE_FORCE
+    np.testing.assert_array_equal(env.trial_record().force_obs_n, np.zeros((5, 3)))

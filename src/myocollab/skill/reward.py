@@ -307,30 +307,30 @@ class ExpertReward:
     def reset(self) -> None:
         """Forget the trial (start of a new one).
 
-        The running state lives in two flat float64 arrays (:meth:`kernel_state`) so that a step
-        is one compiled call with few arguments (each array argument costs ~0.1-0.2 us to pass).
+        The parameters and the running state live in one flat float64 array (:meth:`kernel_state`)
+        so that a step is one compiled call with few arguments (each array argument costs ~0.1-0.2 us).
         """
         w = self.reading.window_cycles
-        self._state = np.zeros(_ST_RING + 15 * (w if w is not None else 1))
+        buf = np.zeros(_PAR_N + _ST_RING + 15 * (w if w is not None else 1))
         c = self.criteria
-        par = np.zeros(_PAR_N)
+        par = buf[:_PAR_N]
         par[_PAR_DT], par[_PAR_W] = self.dt_s, 0 if w is None else w
         par[_PAR_POOLED], par[_PAR_RA] = 1.0 if self.reading.pooled_axes else 0.0, float(self.reading.r_a)
         par[_PAR_FO], par[_PAR_VO], par[_PAR_PO] = (
             float(c.f_imt_overall_n), float(c.v_imt_overall_m_s), float(c.p_imt_overall_n))
         par[_PAR_IMT:] = np.array([c.f_imt_n, c.v_imt_m_s, c.p_imt_n], dtype=np.float64).reshape(9)
-        self._par = par
+        self._buf = buf
         self._kernel: Any = _compiled_step()
 
-    def kernel_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(state, par)``: the arrays :func:`reward_state_step` advances, for a caller that fuses
-        the reward into its own compiled step (the environment). Replaced by :meth:`reset`."""
-        return self._state, self._par
+    def kernel_state(self) -> np.ndarray:
+        """The flat array (parameters, then state) :func:`reward_state_step` advances, for a caller
+        that fuses the reward into its own compiled step (the environment). Replaced by :meth:`reset`."""
+        return self._buf
 
     @property
     def _n(self) -> int:
         """Cycles added since the reset."""
-        return int(self._state[_ST_N])
+        return int(self._buf[_PAR_N + _ST_N])
 
     @property
     def n_in_window(self) -> int:
@@ -364,7 +364,7 @@ class ExpertReward:
         if not (math.isfinite(fx + fy + fz) and math.isfinite(vx + vy + vz)):
             raise ValueError("force_n and velocity_m_s must be finite")
         out = np.empty((5, 3))
-        total = self._kernel(f, v, self._state, self._par, out)
+        total = self._kernel(f, v, self._buf, out)
         return RewardTerms(out[0], out[1], out[2], out[3], total, out[4] != 0.0)
 
 
@@ -374,17 +374,18 @@ def _compiled_step() -> Any:
     global _WARM
     fn = reward_state_step.compiled()
     if not _WARM:
-        z3 = np.zeros(3)
-        par = np.ones(_PAR_N)
-        par[_PAR_W] = 0.0
-        fn(z3, z3.copy(), np.zeros(_ST_RING + 15), par, np.zeros((5, 3)))
+        buf = np.ones(_PAR_N + _ST_RING + 15)
+        buf[_PAR_W] = 0.0
+        buf[_PAR_N:] = 0.0
+        fn(np.zeros(3), np.zeros(3), buf, np.zeros((5, 3)))
         _WARM = True
     return fn
 
 
 _WARM = False
 
-# Layout of ExpertReward's flat state: cycles so far, sums (5, 3), previous F and V, ring (w or 1, 5, 3).
+# Layout of ExpertReward's flat buffer: parameters (_PAR_*), then the state (_ST_*, from _PAR_N):
+# cycles so far, sums (5, 3), previous F and V, ring (w or 1, 5, 3).
 _ST_N, _ST_SUMS, _ST_PREV_F, _ST_PREV_V, _ST_RING = 0, 1, 16, 19, 22
 # Layout of its parameters: dt_s, window (0: the trial so far), pooled (1/0), R_a, overall F/V/P_imt, imt (3, 3).
 _PAR_DT, _PAR_W, _PAR_POOLED, _PAR_RA, _PAR_FO, _PAR_VO, _PAR_PO, _PAR_IMT = 0, 1, 2, 3, 4, 5, 6, 7
@@ -393,10 +394,12 @@ _PAR_N = 16
 
 @kernel
 def reward_state_step(
-    f: np.ndarray, v: np.ndarray, state: np.ndarray, par: np.ndarray, out: np.ndarray
+    f: np.ndarray, v: np.ndarray, buf: np.ndarray, out: np.ndarray
 ) -> float:  # pragma: no cover - compiled by numba (tested against expert_reward_terms_trace)
-    """:func:`_reward_step_kernel` on the flat ``state`` / ``par`` of :class:`ExpertReward` (layouts
-    ``_ST_*``, ``_PAR_*``); counts the cycle in ``state[_ST_N]``; returns the scalar reward."""
+    """:func:`_reward_step_kernel` on the flat buffer of :class:`ExpertReward` (parameters ``_PAR_*``,
+    then the state ``_ST_*``); counts the cycle; returns the scalar reward."""
+    par = buf[:_PAR_N]
+    state = buf[_PAR_N:]
     n = int(state[_ST_N])
     w = int(par[_PAR_W])
     sums = state[_ST_SUMS:_ST_PREV_F].reshape((5, 3))

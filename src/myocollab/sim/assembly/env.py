@@ -155,56 +155,19 @@ def _check_criteria_cycle(criteria: Any, cycle_s: float) -> None:
         )
 
 
-# Layout of the environment's flat per-step state (float64): observed / true force, the estimate
-# before the safety check, the peg-tip position, the start pose, the command and the achieved
-# velocity, the reward's scalars (total, comfort, smoothness, penalty: axis means), Eq. 29 error,
-# per-axis reward and the reward kernel's (5, 3) output.
-_F_OBS, _F_TRUE, _EST, _POS, _START, _VC, _VA = 0, 3, 6, 9, 12, 15, 18
-_R_TOTAL, _R_COMFORT, _R_SMOOTH, _R_PEN, _ERR, _R_AXES, _R_OUT = 21, 22, 23, 24, 25, 26, 29
-_ST_N = 44
+# Layout of the environment's flat per-step state (float64): observed force (and the previous
+# step's), true force, the estimate before the safety check, the start pose, the command and the
+# achieved velocity; then the values the step reads back in one go: peg-tip position, the reward's
+# scalars (total, comfort, smoothness, penalty: axis means) and the Eq. 29 error; the per-axis
+# reward and the reward kernel's (5, 3) output.
+_F_OBS, _F_PREV, _F_TRUE, _EST, _START, _VC, _VA = 0, 3, 6, 9, 12, 15, 18
+_POS, _R_TOTAL, _R_COMFORT, _R_SMOOTH, _R_PEN, _ERR, _R_AXES, _R_OUT = 21, 24, 25, 26, 27, 28, 29, 32
+_ST_N = 47
 # what the world kernel does (bits)
 _DO_REWARD, _DO_OPERATOR, _DO_NOISE, _REWARD_ACHIEVED = 1, 2, 4, 8
 # columns of the per-cycle log (TrialRecord): t, true force, observed force, command, achieved
 # velocity, position, peak contact, reward
 _L_T, _L_FT, _L_FO, _L_VC, _L_VA, _L_P, _L_FC, _L_R, _L_N = 0, 1, 4, 7, 10, 13, 16, 17, 18
-
-
-@kernel
-def _world_kernel(
-    st: np.ndarray, v_cmd: np.ndarray, v_ach: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, contact: np.ndarray,
-    op_buf: np.ndarray, op_draw: np.ndarray, sensor_draw: np.ndarray, rw_state: np.ndarray, rw_par: np.ndarray,
-    noise_n: float, what: int,
-) -> int:  # pragma: no cover - compiled by numba (tested against the step-by-step path)
-    """The world's part of one :meth:`CollabAssemblyEnv.step` after the physics, on ``st`` (``_*`` layout).
-
-    Position ``start + qpos`` (``AssemblyPhysics.position_m``); command and achieved velocity kept;
-    with ``_DO_REWARD`` the expert reward (:func:`~myocollab.skill.reward.reward_state_step`) of the
-    observed force and ``v_cmd`` (``v_ach`` with ``_REWARD_ACHIEVED``)
-    with its axis means (``RewardTerms.as_dict``); with ``_DO_OPERATOR`` the operator's cycle
-    (:func:`~myocollab.sim.assembly.operator.assembly_operator_step`, drawing on ``op_draw``) into
-    the true force; with ``_DO_NOISE`` the sensed force ``F_true + noise_n * sensor_draw``. Returns the
-    operator's code (0 without it).
-    """
-    for i in range(3):
-        st[_POS + i] = st[_START + i] + qpos[i]
-        st[_VC + i] = v_cmd[i]
-        st[_VA + i] = v_ach[i]
-    if what & _DO_REWARD:
-        out = st[_R_OUT:_R_OUT + 15].reshape((5, 3))
-        v = v_ach if what & _REWARD_ACHIEVED else v_cmd
-        st[_R_TOTAL] = reward_state_step(st[_F_OBS:_F_OBS + 3], v, rw_state, rw_par, out)
-        st[_R_COMFORT] = (out[0, 0] + out[0, 1] + out[0, 2]) / 3.0
-        st[_R_SMOOTH] = (out[1, 0] + out[1, 1] + out[1, 2]) / 3.0
-        st[_R_PEN] = (out[2, 0] + out[2, 1] + out[2, 2]) / 3.0
-        for i in range(3):
-            st[_R_AXES + i] = out[3, i]
-    code = 0
-    if what & _DO_OPERATOR:
-        code = assembly_operator_step(op_buf, st[_POS:_POS + 3], qvel, contact, op_draw, st[_F_TRUE:_F_TRUE + 3])
-    if what & _DO_NOISE:
-        for i in range(3):
-            st[_EST + i] = st[_F_TRUE + i] + noise_n * sensor_draw[i]
-    return code
 
 
 @kernel
@@ -223,12 +186,13 @@ def _record_kernel(
     t_s: float, contact_n: float, reward: float, limit: float,
 ) -> None:  # pragma: no cover - compiled by numba (tested against the step-by-step path)
     """The observation's part of one step: the observed force (the estimate when ``finite``, else
-    zero: ``CollabAssemblyEnv._observe``), its change, the observation ``obs`` (6,) or (12,) with
-    position and ``qvel`` (``ObsLayout.pack``), the Eq. 29 error (``assembly_error_mm``) into
-    ``st[_ERR]`` and the cycle's row ``row`` of ``log``."""
+    zero: ``CollabAssemblyEnv._observe``), its change since ``st[_F_PREV]``, the observation ``obs``
+    (6,) or (12,) with position and ``qvel`` (``ObsLayout.pack``), the Eq. 29 error
+    (``assembly_error_mm``) into ``st[_ERR]`` and the cycle's row ``row`` of ``log``. Calling it
+    again (with ``finite`` False after a non-finite estimate) gives that call's result."""
     for i in range(3):
         f = st[_EST + i] if finite else 0.0
-        df = f - st[_F_OBS + i]
+        df = f - st[_F_PREV + i]
         st[_F_OBS + i] = f
         obs[i] = _clip(f, limit)
         obs[3 + i] = _clip(df, limit)
@@ -247,6 +211,49 @@ def _record_kernel(
         log[row, _L_P + i] = st[_POS + i]
     log[row, _L_FC] = contact_n
     log[row, _L_R] = reward
+
+
+@kernel
+def _world_kernel(
+    st: np.ndarray, obs: np.ndarray, v_ach: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, contact: np.ndarray,
+    op_buf: np.ndarray, op_draw: np.ndarray, sensor_draw: np.ndarray, rw: np.ndarray, log: np.ndarray, row: int,
+    t_s: float, contact_n: float, reward: float, noise_n: float, limit: float, what: int,
+) -> int:  # pragma: no cover - compiled by numba (tested against the step-by-step path)
+    """The world's part of one :meth:`CollabAssemblyEnv.step` after the physics, on ``st`` (``_*`` layout).
+
+    Position ``start + qpos`` (``AssemblyPhysics.position_m``); the achieved velocity kept (the
+    command is already in ``st[_VC]``); with ``_DO_REWARD`` the expert reward
+    (:func:`~myocollab.skill.reward.reward_state_step` on ``rw``) of the observed force and the
+    command (the achieved velocity with ``_REWARD_ACHIEVED``) with its axis means
+    (``RewardTerms.as_dict``); with ``_DO_OPERATOR`` the operator's cycle
+    (:func:`~myocollab.sim.assembly.operator.assembly_operator_step`, drawing on ``op_draw``) into the
+    true force; with ``_DO_NOISE`` the sensed force ``F_true + noise_n * sensor_draw`` and then
+    :func:`_record_kernel` as for a finite estimate (the caller checks it and calls that again
+    otherwise; ``reward`` is the log's reward without ``_DO_REWARD``). Returns the operator's code (0
+    without it).
+    """
+    for i in range(3):
+        st[_F_PREV + i] = st[_F_OBS + i]
+        st[_POS + i] = st[_START + i] + qpos[i]
+        st[_VA + i] = v_ach[i]
+    if what & _DO_REWARD:
+        out = st[_R_OUT:_R_OUT + 15].reshape((5, 3))
+        v = v_ach if what & _REWARD_ACHIEVED else st[_VC:_VC + 3]
+        reward = reward_state_step(st[_F_OBS:_F_OBS + 3], v, rw, out)
+        st[_R_TOTAL] = reward
+        st[_R_COMFORT] = (out[0, 0] + out[0, 1] + out[0, 2]) / 3.0
+        st[_R_SMOOTH] = (out[1, 0] + out[1, 1] + out[1, 2]) / 3.0
+        st[_R_PEN] = (out[2, 0] + out[2, 1] + out[2, 2]) / 3.0
+        for i in range(3):
+            st[_R_AXES + i] = out[3, i]
+    code = 0
+    if what & _DO_OPERATOR:
+        code = assembly_operator_step(op_buf, st[_POS:_POS + 3], qvel, contact, op_draw, st[_F_TRUE:_F_TRUE + 3])
+    if what & _DO_NOISE:
+        for i in range(3):
+            st[_EST + i] = st[_F_TRUE + i] + noise_n * sensor_draw[i]
+        _record_kernel(st, True, obs, qvel, log, row, t_s, contact_n, reward, limit)
+    return code
 
 
 class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -401,21 +408,28 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self._f_true = self._st[_F_TRUE:_F_TRUE + 3]
         self._est = self._st[_EST:_EST + 3]
         self._pos = self._st[_POS:_POS + 3]
+        self._readback = self._st[_POS:_ERR + 1]  # position, reward scalars, error: one tolist()
         self._r_axes = self._st[_R_AXES:_R_AXES + 3]
+        self._v_cmd = self._st[_VC:_VC + 3]  # the safety rule writes the command here
         self._qpos, self._qvel = self.physics.data.qpos, self.physics.data.qvel  # views of MjData
-        self._v_cmd = np.zeros(3)
+        c = self.config  # frozen: its per-step numbers as attributes
+        self._cycle_s, self._success_m, self._max_cycles = c.control_cycle_s, c.success_depth_m, c.max_cycles
+        self._noise_n, self._stop_on_estimate = c.force_sensor_noise_n, c.stop_on_estimated_force
+        self._obs_n, self._obs_limit = self.obs_layout.size, float(self.obs_layout.limit)
         self._zero3 = np.zeros(3)
         self._logbuf = np.zeros((self.config.max_cycles, _L_N))
         self._world_fn = _world_kernel.compiled()
         self._record_fn = _record_kernel.compiled()
         self._expert = type(self.reward_model) is ExpertReward  # fused into the world kernel
         self._null = type(self.reward_model) is NullReward
-        self._fuse_operator = mode == "assembly"
+        self._fuse_operator = self._assembly = mode == "assembly"
+        self._true_path = force_path == "true"
         self._what = 0
-        self._rw: tuple[np.ndarray, np.ndarray] = (np.zeros(1), np.zeros(1))
+        self._rw = np.zeros(1)
         self._op_buf = np.zeros(1)
         self._op_draws: NormalDraws | None = None
         self._init_episode_state()
+        self._warm_kernels()
 
     # ------------------------------------------------------------------ helpers
     def _init_episode_state(self) -> None:
@@ -443,6 +457,16 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self._what = what
         if self._expert:
             self._rw = self.reward_model.kernel_state()  # type: ignore[attr-defined]
+
+    def _warm_kernels(self) -> None:
+        """Compile (or load from numba's cache) the step's kernels for this environment's argument
+        types now, on scratch copies, so that the first step carries no JIT cost."""
+        st, obs, log = self._st.copy(), np.empty(self._obs_n), np.zeros((1, _L_N))
+        op_buf = self._op_buf.copy()
+        z = np.zeros(3)
+        self._world_fn(st, obs, z, self._qpos.copy(), self._qvel.copy(), z, op_buf, z, z, self._rw.copy(), log, 0,
+                       0.0, 0.0, 0.0, 0.0, 1.0, 0)
+        self._record_fn(st, True, obs, self._qvel.copy(), log, 0, 0.0, 0.0, 0.0, 1.0)
 
     def _stream_step(self, f_true: np.ndarray) -> Any:
         """The participant's arm for one cycle (EMG, angles, force sensor); the chunk is recorded."""
@@ -532,29 +556,33 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         phys = self.physics
         res = phys.step_cycle(v_cmd)
         k = self._k = self._k + 1
-        t = self._t = k * self.config.control_cycle_s
+        t = self._t = k * self._cycle_s
         contact = res.contact_force_max_n
-        self._peak = max(self._peak, contact)
+        if contact > self._peak:  # = max(self._peak, contact)
+            self._peak = contact
         if rule.check_contact(contact):  # the safety rule holds in both modes
             self._safety = True
             self._safety_reason = "contact_force"
             phys.hold()
         v_ach = res.velocity_mean_m_s
         what = self._what
+        st = self._st
+        reward = 0.0
         terms: Any = None
         if not (self._expert or self._null):  # a replaced reward model: of the state the action responded to
             v_rew = v_cmd if self.reward_velocity == "commanded" else v_ach
             terms = self.reward_model.step(self._f_obs.copy(), v_rew.copy())
-        rw_state, rw_par = self._rw
+            reward = float(terms.total)
+        obs = np.empty(self._obs_n)
         code = self._world_fn(
-            self._st, v_cmd, v_ach, self._qpos, self._qvel, res.contact_force_mean_n, self._op_buf,
+            st, obs, v_ach, self._qpos, self._qvel, res.contact_force_mean_n, self._op_buf,
             self._op_draws.next() if what & _DO_OPERATOR else self._zero3,  # type: ignore[union-attr]
             self._sensor_draws.next() if what & _DO_NOISE else self._zero3,
-            rw_state, rw_par, self.config.force_sensor_noise_n, what,
+            self._rw, self._logbuf, k - 1, t, contact, reward, self._noise_n, self._obs_limit, what,
         )
-        px, py, pz = self._pos.tolist()
+        px, py, pz, r_total, comfort, smooth, pen, err = self._readback.tolist()
         depth = phys.depth_at(px, py, pz)
-        if self.mode == "assembly" and not self._safety and depth > self.config.success_depth_m:
+        if self._assembly and not self._safety and depth > self._success_m:
             self._success = True
             self._t_assembled = t
         if what & _DO_OPERATOR:
@@ -567,21 +595,21 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             chunk = self._stream_step(self._f_true)
             if self.force_path == "estimated":
                 self._est[:] = self._estimate(chunk)
-        if self.force_path == "true" and not what & _DO_NOISE:
-            self._est[:] = self._f_true + self.config.force_sensor_noise_n * self._sensor_draws.next()
-        latch = self.config.stop_on_estimated_force and not self._safety and not self._success
+        if self._true_path and not what & _DO_NOISE:
+            self._est[:] = self._f_true + self._noise_n * self._sensor_draws.next()
+        latch = self._stop_on_estimate and not self._safety and not self._success
         finite = math.isfinite(rule.check_force(self._est, latch=latch))
         if self._expert:
-            reward, comfort, smooth, pen = self._st[_R_TOTAL:_R_PEN + 1].tolist()
+            reward = r_total
             reward_terms: dict[str, float] = {"comfort": comfort, "smoothness": smooth, "penalty": pen, "total": reward}
             reward_axes = self._r_axes.copy()
         elif self._null:
-            reward, reward_terms, reward_axes = 0.0, {}, np.zeros(3)
+            reward_terms, reward_axes = {}, np.zeros(3)
         else:
-            reward, reward_terms = float(terms.total), terms.as_dict()
-            reward_axes = np.array(terms.total_axes, dtype=np.float64)
-        obs = np.empty(self.obs_layout.size)
-        self._record_fn(self._st, finite, obs, self._qvel, self._logbuf, k - 1, t, contact, reward, self.obs_layout.limit)
+            reward_terms, reward_axes = terms.as_dict(), np.array(terms.total_axes, dtype=np.float64)
+        if not (finite and what & _DO_NOISE):  # the observation is made here (or made again: zero force)
+            self._record_fn(st, finite, obs, self._qvel, self._logbuf, k - 1, t, contact, reward, self._obs_limit)
+            err = st.item(_ERR)
         self._log_ph.append(phase)
         self._phase = phase
         if not self._safety and not self._success and rule.latched & _FORCE:
@@ -590,7 +618,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             self._safety_reason = "estimated_force"
             phys.hold()
         terminated = self._success or self._safety
-        truncated = (not terminated) and k >= self.config.max_cycles
+        truncated = (not terminated) and k >= self._max_cycles
         self._done = terminated or truncated
         info: dict[str, Any] = {
             "reward_terms": reward_terms,
@@ -601,7 +629,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             "velocity_achieved": v_ach,
             "position_m": self._pos.copy(),
             "insertion_mm": 1e3 * depth,
-            "error_mm": self._st[_ERR].item(),
+            "error_mm": err,
             "phase": phase,
             "stage": stage,
             "success": self._success,
