@@ -69,6 +69,11 @@ def run(
         None, "--realtime-priority",
         help="SCHED_FIFO priority 1..99 for the loop's thread (overrides realtime.priority; 0 = normal scheduler; "
         "needs root or CAP_SYS_NICE, see docs/runtime.md)."),
+    rereference_s: float = typer.Option(
+        0.0, "--rereference-s",
+        help="Session re-reference: the first S seconds are the participant's standard reference movement (robot "
+        "stopped); the EMG is then read on the calibration's amplitude scale. Needs a model trained with "
+        "`force train --rereference-s`. 0: off."),
 ) -> None:
     """Run the online loop against LSL streams (Ctrl-C, q or space stops the robot)."""
     from dataclasses import replace
@@ -92,14 +97,20 @@ def run(
             fail(f"--realtime-priority: {exc}")
     if duration is not None and duration <= 0:
         fail(f"--duration must be > 0, got {duration}")
+    if rereference_s < 0:
+        fail(f"--rereference-s must be >= 0 s (0 = off), got {rereference_s}")
     record_path = resolve_record_path(cfg.record.path if record is None else record)
     rig = load_rig(rig_file)
     operator = OperatorStop()
     restore = install_signal_stop(operator)
     try:
         try:
-            session = open_live_session(cfg, operator=operator, record_path=record_path, rig=rig)
-        except (StreamNotFoundError, FileNotFoundError, ValueError, FileExistsError) as exc:
+            if rereference_s:
+                console.print(f"[bold]Reference movement:[/bold] perform the standard movement now for {rereference_s:g} s "
+                              "(the robot stands still).")
+            session = open_live_session(cfg, operator=operator, record_path=record_path, rig=rig,
+                                        rereference_s=rereference_s)
+        except (StreamNotFoundError, FileNotFoundError, ValueError, FileExistsError, TimeoutError) as exc:
             fail(str(exc))
         keys = KeyStop(operator)
         live = None

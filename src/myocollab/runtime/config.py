@@ -8,6 +8,7 @@ field is checked when it is built, and file errors name the file and the offendi
 from __future__ import annotations
 
 import json
+import math
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from pathlib import Path
@@ -122,14 +123,30 @@ class ForceConfig:
         (the simulator's true force; for testing the loop without a trained model).
     model_path : str
         Directory or file given to ``force.io.load_model`` (``kind == "model"``).
+    session_gains : tuple of float
+        Electrode gain per EMG channel of this session against the calibration (session
+        re-reference, ``runtime.reference``): each EMG channel is divided by its gain before the
+        model. Empty (default): none. ``runtime run --rereference-s S`` measures them at the start
+        of the run and stores them here (so the session log replays with them).
     """
 
     kind: str = "stream"
     model_path: str = ""
+    session_gains: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in FORCE_KINDS:
             raise ValueError(f"ForceConfig.kind must be one of {FORCE_KINDS}, got {self.kind!r}")
+        try:
+            gains = tuple(float(v) for v in self.session_gains)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"ForceConfig.session_gains must be a list of numbers, got {self.session_gains!r}") from exc
+        bad = [i for i, g in enumerate(gains) if not (math.isfinite(g) and g > 0)]
+        if bad:
+            raise ValueError(f"ForceConfig.session_gains must be finite and > 0; channel {bad[0]} has {gains[bad[0]]!r}")
+        if gains and self.kind != "model":
+            raise ValueError("ForceConfig.session_gains needs ForceConfig.kind 'model' (they re-reference the model's EMG)")
+        object.__setattr__(self, "session_gains", gains)
         if self.kind == "model" and not self.model_path:
             raise ValueError("ForceConfig.model_path must be set when ForceConfig.kind is 'model'")
 
@@ -364,8 +381,9 @@ class RuntimeConfig:
         return self.ingest_s if 0 < self.ingest_s <= 0.5 * self.cycle_s else 0.0
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain nested dict (JSON-serialisable), the inverse of :func:`config_from_dict`."""
-        return asdict(self)
+        """Plain nested dict (JSON-serialisable; sequences as lists, as JSON reads them back), the
+        inverse of :func:`config_from_dict`."""
+        return json.loads(json.dumps(asdict(self)))  # type: ignore[no-any-return]
 
     def rig(self, participant: RigParticipant | None = None) -> Rig:
         """The :class:`~myocollab.rig.Rig` of this loop: its cycle, EMG rate and safety limits.

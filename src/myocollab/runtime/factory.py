@@ -54,10 +54,15 @@ class Pipeline:
 def build_force_source(cfg: ForceConfig, model_path: str | None = None) -> ForceSource:
     """The streaming force estimator for ``cfg`` (``kind == "model"``), else a bypassed placeholder.
 
+    With ``cfg.session_gains`` the estimator is wrapped in
+    :class:`~myocollab.runtime.reference.ReferencedForceSource` (session re-reference).
+
     Raises
     ------
     FileNotFoundError
         When the model path does not exist.
+    ValueError
+        When ``cfg.session_gains`` does not have one gain per EMG channel of the model.
     """
     if cfg.kind != "model" and not model_path:
         return NullForceSource()
@@ -67,7 +72,12 @@ def build_force_source(cfg: ForceConfig, model_path: str | None = None) -> Force
     from myocollab.force.io import load_model
     from myocollab.force.streaming import StreamingForceEstimator
 
-    return StreamingForceEstimator(load_model(path))
+    est = StreamingForceEstimator(load_model(path))
+    if cfg.session_gains:
+        from myocollab.runtime.reference import ReferencedForceSource
+
+        return ReferencedForceSource(est, cfg.session_gains)
+    return est
 
 
 def build_controller(cfg: ControllerConfig, cycle_s: float, v_max_m_s: float) -> tuple[Controller, Classifier]:

@@ -64,6 +64,8 @@ def open_live_session(
     record_path: Path | None = None,
     sources: dict[str, SampleSource] | None = None,
     rig: Rig | None = None,
+    rereference_s: float = 0.0,
+    reference_progress: Callable[[float], None] | None = None,
 ) -> LiveSession:
     """Resolve the streams (bounded by ``lsl.resolve_timeout_s``) and build the loop.
 
@@ -71,6 +73,13 @@ def open_live_session(
     ----------
     sources : dict, optional
         Pre-opened sources by key (``emg``, ``angles``, ``force``), instead of LSL (tests).
+    rereference_s : float
+        > 0: session re-reference (``runtime.reference``). With the robot stopped, the first
+        ``rereference_s`` s of the streams are the participant's standard reference movement;
+        the gains against the calibration (stored with the model by ``force train
+        --rereference-s``) go into ``force.session_gains`` of the run's config (and its session
+        log), and the model reads every EMG channel divided by its gain; the loop then starts
+        from a reset estimator. ``reference_progress(fraction)`` is called while it records.
     rig : Rig, optional
         The run's rig (default ``cfg.rig()``); it must agree with ``cfg`` (cycle, EMG rate,
         safety limits), the force model's EMG rate and the controller checkpoint's cycle and
@@ -87,8 +96,14 @@ def open_live_session(
     """
     clock = clock or PerfClock.for_cycle(cfg.cycle_s, realtime=cfg.realtime.enabled)
     rig = check_config_rig(cfg, rig)
+    if rereference_s and cfg.force.kind != "model":
+        raise ValueError("--rereference-s needs a force model (force.kind = 'model' or --model): it re-references the model's EMG")
+    if rereference_s and cfg.force.session_gains:
+        raise ValueError("force.session_gains is set in the config and --rereference-s asks to measure them: choose one")
     pipeline = build_pipeline(cfg)
     check_pipeline_rig(pipeline, rig)
+    if rereference_s:
+        _require_session_reference(pipeline)
     closers: list[Callable[[], None]] = []
     sinks: dict[str, Sink] = {}
     if sources is None:
@@ -115,6 +130,13 @@ def open_live_session(
         if lc.velocity_outlet:
             sinks["velocity"] = LSLSink(lc.velocity_outlet, "Velocity", ("vx", "vy", "vz"), "m/s", 1.0 / cfg.cycle_s)
     robot = build_robot(cfg.robot, clock, rig)
+    if rereference_s:
+        try:
+            cfg = _rereference(cfg, pipeline, sources, clock, robot, rereference_s, reference_progress)
+        except BaseException:
+            for fn in closers:
+                fn()
+            raise
     recorder = None
     if record_path is not None:
         recorder = SessionRecorder(
@@ -142,6 +164,44 @@ def open_live_session(
         recorder=recorder,
     )
     return LiveSession(loop, pipeline, record_path, closers)
+
+
+def _require_session_reference(pipeline: Pipeline) -> None:
+    """Refuse ``--rereference-s`` for a model saved without the calibration's reference statistic."""
+    model = getattr(pipeline.force_source, "model", None)
+    if getattr(model, "session_reference_", None) is None:
+        raise ValueError(
+            f"--rereference-s: the force model {pipeline.description.get('force_model', '')!r} was saved without a "
+            "session reference; train it with `force train --rereference-s S` (its calibration starts with the "
+            "standard reference movement)"
+        )
+
+
+def _rereference(
+    cfg: RuntimeConfig,
+    pipeline: Pipeline,
+    sources: dict[str, SampleSource],
+    clock: Clock,
+    robot: Any,
+    reference_s: float,
+    progress: Callable[[float], None] | None,
+) -> RuntimeConfig:
+    """The live reference movement (robot stopped), its gains into ``cfg.force.session_gains``
+    and a re-referenced, warmed-up force source in ``pipeline``; returns the updated config."""
+    from dataclasses import replace
+
+    from myocollab.runtime.reference import ReferencedForceSource, record_reference, reference_gains
+
+    model = getattr(pipeline.force_source, "model", None)
+    spec = model.spec_  # type: ignore[union-attr]
+    robot.stop()
+    log.info("reference movement: perform the standard movement now (%.0f s); the robot stands still", reference_s)
+    rec = record_reference(sources["emg"], sources.get("angles") if spec.n_angles else None, clock, reference_s,
+                           cfg.emg_fs_hz, emg_names=spec.emg_names, angle_names=spec.angle_names, progress=progress)
+    gains = reference_gains(model, rec, reference_s)
+    log.info("session re-reference: gains %s", ", ".join(f"{n} {g:.3f}" for n, g in zip(spec.emg_names, gains, strict=True)))
+    pipeline.force_source = ReferencedForceSource(pipeline.force_source, gains)
+    return replace(cfg, force=replace(cfg.force, session_gains=tuple(float(g) for g in gains)))
 
 
 def check_config_rig(cfg: RuntimeConfig, rig: Rig | None) -> Rig:
