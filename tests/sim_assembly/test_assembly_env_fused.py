@@ -15,7 +15,7 @@ import pytest
 
 from myocollab.interfaces import ObsLayout
 from myocollab.sim.assembly import AssemblyConfig, HumanFollower
-from myocollab.sim.assembly._draws import NormalDraws
+from myocollab.sim.assembly._draws import NormalDraws, draws_size, take_draw
 from myocollab.sim.assembly.env import CollabAssemblyEnv, _clip, default_criteria
 from myocollab.sim.assembly.operator import _CONTACT, OperatorParams, SimulatedOperator
 from myocollab.sim.assembly.task import assembly_error_mm
@@ -26,12 +26,27 @@ SHORT = AssemblyConfig(time_limit_s=4.0)
 
 def test_block_draws_equal_one_call_per_cycle() -> None:
     a, b = np.random.default_rng(7), np.random.default_rng(7)
-    draws = NormalDraws(a, rows=4)
-    got = np.array([draws.next().copy() for _ in range(11)])  # three refills
+    buf = np.zeros(5 + draws_size(4))
+    draws = NormalDraws(buf, 5, a, rows=4)
+    take = take_draw.compiled()
+    got = []
+    for k in range(11):  # Python and compiled takes interleaved, three refills
+        if k % 2:
+            got.append(draws.next().copy())
+        else:
+            d = take(buf, 5)
+            got.append(buf[d : d + 3].copy())
+            if draws.used_up():
+                draws.refill()
     want = np.array([b.standard_normal(3) for _ in range(11)])
-    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(np.array(got), want)
+    assert buf[:5].tolist() == [0.0] * 5  # the region only
+    for _ in range(4 - int(buf[5])):
+        take(buf, 5)
+    with pytest.raises(RuntimeError, match="used up"):
+        take(buf, 5)  # a caller that forgot to refill is stopped, not handed memory beyond the block
     with pytest.raises(ValueError, match="rows must be >= 1"):
-        NormalDraws(a, rows=0)
+        NormalDraws(buf, 0, a, rows=0)
 
 
 def test_fused_operator_step_equals_plan_then_force_with_a_draw_per_cycle() -> None:
@@ -40,7 +55,8 @@ def test_fused_operator_step_equals_plan_then_force_with_a_draw_per_cycle() -> N
     fused, ref = SimulatedOperator(p, cfg), SimulatedOperator(p, cfg)
     start = np.array([-cfg.start_offset_m[0], -cfg.start_offset_m[1], cfg.start_offset_m[2]])
     fused.reset(start, np.random.default_rng(11))
-    ref.reset(start, np.random.default_rng(11))
+    ref.reset(start)
+    ref_rng = np.random.default_rng(11)
     inputs = np.random.default_rng(0)
     pos = start.copy()
     for k in range(300):
@@ -51,7 +67,7 @@ def test_fused_operator_step_equals_plan_then_force_with_a_draw_per_cycle() -> N
         # the definition: plan, then the force law with one standard_normal(3) of the generator
         code = ref._plan_fn(ref._s, ref._hist, ref._prm, pos, vel, frc, False, ref._seen)
         f = np.empty(3)
-        ref._force_fn(ref._s, ref._prm, ref._seen, ((code >> 2) & 15) == _CONTACT, ref.rng.standard_normal(3), f)
+        ref._force_fn(ref._s, ref._prm, ref._seen, ((code >> 2) & 15) == _CONTACT, ref_rng.standard_normal(3), f)
         np.testing.assert_array_equal(out.force_n, f)
 
 

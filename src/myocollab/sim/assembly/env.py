@@ -40,7 +40,7 @@ from myocollab.interfaces import ForceSource, ObsLayout
 from myocollab.jit import kernel
 from myocollab.rig import Rig, RigParticipant, Timing
 from myocollab.safety import SafetyRule, Stop
-from myocollab.sim.assembly._draws import NormalDraws
+from myocollab.sim.assembly._draws import NormalDraws, draws_size, take_draw
 from myocollab.sim.assembly.config import AssemblyConfig
 from myocollab.sim.assembly.operator import (
     PHASES,
@@ -49,6 +49,7 @@ from myocollab.sim.assembly.operator import (
     SimulatedOperator,
     assembly_operator_step,
 )
+from myocollab.sim.assembly.operator import REFILL as OPERATOR_REFILL
 from myocollab.sim.assembly.physics import AssemblyPhysics
 from myocollab.sim.assembly.task import TrialRecord, assembly_error_mm
 from myocollab.skill.reward import ExpertReward, reward_state_step
@@ -155,16 +156,21 @@ def _check_criteria_cycle(criteria: Any, cycle_s: float) -> None:
         )
 
 
-# Layout of the environment's flat per-step state (float64): observed force (and the previous
-# step's), true force, the estimate before the safety check, the start pose, the command and the
-# achieved velocity; then the values the step reads back in one go: peg-tip position, the reward's
-# scalars (total, comfort, smoothness, penalty: axis means) and the Eq. 29 error; the per-axis
-# reward and the reward kernel's (5, 3) output.
+# Layout of the environment's flat buffer (float64): observed force (and the previous step's),
+# true force, the estimate before the safety check, the start pose, the command and the achieved
+# velocity; then the values the step reads back in one go: peg-tip position, the reward's scalars
+# (total, comfort, smoothness, penalty: axis means) and the Eq. 29 error; the per-axis reward, the
+# reward kernel's (5, 3) output; constants (sensor noise, observation bound, what the world kernel
+# does); the observation; the sensor noise's draws read ahead (``_draws``); the per-cycle log.
 _F_OBS, _F_PREV, _F_TRUE, _EST, _START, _VC, _VA = 0, 3, 6, 9, 12, 15, 18
 _POS, _R_TOTAL, _R_COMFORT, _R_SMOOTH, _R_PEN, _ERR, _R_AXES, _R_OUT = 21, 24, 25, 26, 27, 28, 29, 32
-_ST_N = 47
-# what the world kernel does (bits)
-_DO_REWARD, _DO_OPERATOR, _DO_NOISE, _REWARD_ACHIEVED = 1, 2, 4, 8
+_NOISE, _LIMIT, _WHAT, _OBS = 47, 48, 49, 50
+_DRAWS = _OBS + 12
+_LOG = _DRAWS + draws_size()
+# what the world kernel does (bits of st[_WHAT])
+_DO_REWARD, _DO_OPERATOR, _DO_NOISE, _REWARD_ACHIEVED, _EXTRA_OBS = 1, 2, 4, 8, 16
+# bits of the world kernel's code above the operator's: draws used up, refill them
+_REFILL_OPERATOR, _REFILL_SENSOR = OPERATOR_REFILL, OPERATOR_REFILL << 1
 # columns of the per-cycle log (TrialRecord): t, true force, observed force, command, achieved
 # velocity, position, peak contact, reward
 _L_T, _L_FT, _L_FO, _L_VC, _L_VA, _L_P, _L_FC, _L_R, _L_N = 0, 1, 4, 7, 10, 13, 16, 17, 18
@@ -182,56 +188,57 @@ def _clip(x: float, limit: float) -> float:
 
 @kernel
 def _record_kernel(
-    st: np.ndarray, finite: bool, obs: np.ndarray, qvel: np.ndarray, log: np.ndarray, row: int,
-    t_s: float, contact_n: float, reward: float, limit: float,
+    st: np.ndarray, finite: bool, qvel: np.ndarray, k: int, t_s: float, contact_n: float, reward: float
 ) -> None:  # pragma: no cover - compiled by numba (tested against the step-by-step path)
-    """The observation's part of one step: the observed force (the estimate when ``finite``, else
-    zero: ``CollabAssemblyEnv._observe``), its change since ``st[_F_PREV]``, the observation ``obs``
-    (6,) or (12,) with position and ``qvel`` (``ObsLayout.pack``), the Eq. 29 error
-    (``assembly_error_mm``) into ``st[_ERR]`` and the cycle's row ``row`` of ``log``. Calling it
-    again (with ``finite`` False after a non-finite estimate) gives that call's result."""
+    """The observation's part of cycle ``k`` (1, 2, ...): the observed force (the estimate when
+    ``finite``, else zero: ``CollabAssemblyEnv._observe``), its change since ``st[_F_PREV]``, the
+    observation (6,) or, with ``_EXTRA_OBS``, (12,) with position and ``qvel`` (``ObsLayout.pack``)
+    into ``st[_OBS:]``, the Eq. 29 error (``assembly_error_mm``) into ``st[_ERR]`` and the cycle's log
+    row. Calling it again (with ``finite`` False after a non-finite estimate) gives that call's result."""
+    limit = st[_LIMIT]
     for i in range(3):
         f = st[_EST + i] if finite else 0.0
         df = f - st[_F_PREV + i]
         st[_F_OBS + i] = f
-        obs[i] = _clip(f, limit)
-        obs[3 + i] = _clip(df, limit)
-    if obs.shape[0] > 6:
+        st[_OBS + i] = _clip(f, limit)
+        st[_OBS + 3 + i] = _clip(df, limit)
+    if int(st[_WHAT]) & _EXTRA_OBS:
         for i in range(3):
-            obs[6 + i] = _clip(st[_POS + i], limit)
-            obs[9 + i] = _clip(qvel[i], limit)
+            st[_OBS + 6 + i] = _clip(st[_POS + i], limit)
+            st[_OBS + 9 + i] = _clip(qvel[i], limit)
     ex, ey = st[_POS] - 0.0, st[_POS + 1] - 0.0
     st[_ERR] = 1e3 * math.sqrt(ex * ex + ey * ey)
-    log[row, _L_T] = t_s
+    r = _LOG + (k - 1) * _L_N
+    st[r + _L_T] = t_s
     for i in range(3):
-        log[row, _L_FT + i] = st[_F_TRUE + i]
-        log[row, _L_FO + i] = st[_F_OBS + i]
-        log[row, _L_VC + i] = st[_VC + i]
-        log[row, _L_VA + i] = st[_VA + i]
-        log[row, _L_P + i] = st[_POS + i]
-    log[row, _L_FC] = contact_n
-    log[row, _L_R] = reward
+        st[r + _L_FT + i] = st[_F_TRUE + i]
+        st[r + _L_FO + i] = st[_F_OBS + i]
+        st[r + _L_VC + i] = st[_VC + i]
+        st[r + _L_VA + i] = st[_VA + i]
+        st[r + _L_P + i] = st[_POS + i]
+    st[r + _L_FC] = contact_n
+    st[r + _L_R] = reward
 
 
 @kernel
 def _world_kernel(
-    st: np.ndarray, obs: np.ndarray, v_ach: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, contact: np.ndarray,
-    op_buf: np.ndarray, op_draw: np.ndarray, sensor_draw: np.ndarray, rw: np.ndarray, log: np.ndarray, row: int,
-    t_s: float, contact_n: float, reward: float, noise_n: float, limit: float, what: int,
+    st: np.ndarray, v_ach: np.ndarray, contact: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+    op_buf: np.ndarray, rw: np.ndarray, k: int, t_s: float, contact_n: float, reward: float,
 ) -> int:  # pragma: no cover - compiled by numba (tested against the step-by-step path)
-    """The world's part of one :meth:`CollabAssemblyEnv.step` after the physics, on ``st`` (``_*`` layout).
+    """The world's part of cycle ``k`` of :meth:`CollabAssemblyEnv.step` after the physics, on ``st``.
 
     Position ``start + qpos`` (``AssemblyPhysics.position_m``); the achieved velocity kept (the
-    command is already in ``st[_VC]``); with ``_DO_REWARD`` the expert reward
-    (:func:`~myocollab.skill.reward.reward_state_step` on ``rw``) of the observed force and the
-    command (the achieved velocity with ``_REWARD_ACHIEVED``) with its axis means
-    (``RewardTerms.as_dict``); with ``_DO_OPERATOR`` the operator's cycle
-    (:func:`~myocollab.sim.assembly.operator.assembly_operator_step`, drawing on ``op_draw``) into the
-    true force; with ``_DO_NOISE`` the sensed force ``F_true + noise_n * sensor_draw`` and then
-    :func:`_record_kernel` as for a finite estimate (the caller checks it and calls that again
-    otherwise; ``reward`` is the log's reward without ``_DO_REWARD``). Returns the operator's code (0
-    without it).
+    command is already in ``st[_VC]``); then by the bits of ``st[_WHAT]``: ``_DO_REWARD``, the
+    expert reward (:func:`~myocollab.skill.reward.reward_state_step` on ``rw``) of the observed force
+    and the command (the achieved velocity with ``_REWARD_ACHIEVED``) with its axis means
+    (``RewardTerms.as_dict``); ``_DO_OPERATOR``, the operator's cycle
+    (:func:`~myocollab.sim.assembly.operator.assembly_operator_step`) into the true force;
+    ``_DO_NOISE``, the sensed force ``F_true + noise * draw`` and then :func:`_record_kernel` as for
+    a finite estimate (the caller checks it and calls that again otherwise; ``reward`` is the
+    log's reward without ``_DO_REWARD``). Returns the operator's code (0 without it) plus the
+    ``_REFILL_*`` bits of draws used up.
     """
+    what = int(st[_WHAT])
     for i in range(3):
         st[_F_PREV + i] = st[_F_OBS + i]
         st[_POS + i] = st[_START + i] + qpos[i]
@@ -248,11 +255,15 @@ def _world_kernel(
             st[_R_AXES + i] = out[3, i]
     code = 0
     if what & _DO_OPERATOR:
-        code = assembly_operator_step(op_buf, st[_POS:_POS + 3], qvel, contact, op_draw, st[_F_TRUE:_F_TRUE + 3])
+        code = assembly_operator_step(op_buf, st[_POS:_POS + 3], qvel, contact, st[_F_TRUE:_F_TRUE + 3])
     if what & _DO_NOISE:
+        d = take_draw(st, _DRAWS)
+        noise = st[_NOISE]
         for i in range(3):
-            st[_EST + i] = st[_F_TRUE + i] + noise_n * sensor_draw[i]
-        _record_kernel(st, True, obs, qvel, log, row, t_s, contact_n, reward, limit)
+            st[_EST + i] = st[_F_TRUE + i] + noise * st[d + i]
+        if st[_DRAWS] == st[_DRAWS + 1]:
+            code |= _REFILL_SENSOR
+        _record_kernel(st, True, qvel, k, t_s, contact_n, reward)
     return code
 
 
@@ -400,31 +411,32 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self.safety_rule = SafetyRule.from_limits(self.rig.limits)
         self._op_rng = np.random.default_rng(0)
         self._sensor_rng = np.random.default_rng(0)
-        self._sensor_draws = NormalDraws(self._sensor_rng)
-        # the per-step state and buffers (one step = two compiled calls, see step())
-        self._st = np.zeros(_ST_N)
-        self._st[_START:_START + 3] = self.physics.start_position_m
-        self._f_obs = self._st[_F_OBS:_F_OBS + 3]  # views: written in place
-        self._f_true = self._st[_F_TRUE:_F_TRUE + 3]
-        self._est = self._st[_EST:_EST + 3]
-        self._pos = self._st[_POS:_POS + 3]
-        self._readback = self._st[_POS:_ERR + 1]  # position, reward scalars, error: one tolist()
-        self._r_axes = self._st[_R_AXES:_R_AXES + 3]
-        self._v_cmd = self._st[_VC:_VC + 3]  # the safety rule writes the command here
-        self._qpos, self._qvel = self.physics.data.qpos, self.physics.data.qvel  # views of MjData
+        # the per-step state, observation, sensor draws and log in one buffer (one step = one
+        # compiled call after the physics on the true path, see step())
         c = self.config  # frozen: its per-step numbers as attributes
+        self._st = st = np.zeros(_LOG + c.max_cycles * _L_N)
+        st[_START:_START + 3] = self.physics.start_position_m
+        st[_NOISE], st[_LIMIT] = c.force_sensor_noise_n, float(self.obs_layout.limit)
+        self._sensor_draws = NormalDraws(st, _DRAWS, self._sensor_rng)
+        self._f_obs = st[_F_OBS:_F_OBS + 3]  # views: written in place
+        self._f_true = st[_F_TRUE:_F_TRUE + 3]
+        self._est = st[_EST:_EST + 3]
+        self._pos = st[_POS:_POS + 3]
+        self._readback = st[_POS:_ERR + 1]  # position, reward scalars, error: one tolist()
+        self._r_axes = st[_R_AXES:_R_AXES + 3]
+        self._v_cmd = st[_VC:_VC + 3]  # the safety rule writes the command here
+        self._obs_buf = st[_OBS:_OBS + self.obs_layout.size]
+        self._logbuf = st[_LOG:].reshape(c.max_cycles, _L_N)
+        self._qpos, self._qvel = self.physics.data.qpos, self.physics.data.qvel  # views of MjData
         self._cycle_s, self._success_m, self._max_cycles = c.control_cycle_s, c.success_depth_m, c.max_cycles
         self._noise_n, self._stop_on_estimate = c.force_sensor_noise_n, c.stop_on_estimated_force
-        self._obs_n, self._obs_limit = self.obs_layout.size, float(self.obs_layout.limit)
         self._zero3 = np.zeros(3)
-        self._logbuf = np.zeros((self.config.max_cycles, _L_N))
         self._world_fn = _world_kernel.compiled()
         self._record_fn = _record_kernel.compiled()
         self._expert = type(self.reward_model) is ExpertReward  # fused into the world kernel
         self._null = type(self.reward_model) is NullReward
         self._fuse_operator = self._assembly = mode == "assembly"
         self._true_path = force_path == "true"
-        self._what = 0
         self._rw = np.zeros(1)
         self._op_buf = np.zeros(1)
         self._op_draws: NormalDraws | None = None
@@ -449,24 +461,26 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         what = _DO_REWARD if self._expert else 0
         if self._expert and self.reward_velocity == "achieved":
             what |= _REWARD_ACHIEVED
+        if self.extra_obs:
+            what |= _EXTRA_OBS
         if self._fuse_operator:
             what |= _DO_OPERATOR
-            if self.force_path == "true":
+            if self._true_path:
                 what |= _DO_NOISE
             self._op_buf, self._op_draws = self.operator.fused_state()
         self._what = what
+        self._st[_WHAT] = what
         if self._expert:
             self._rw = self.reward_model.kernel_state()  # type: ignore[attr-defined]
 
     def _warm_kernels(self) -> None:
         """Compile (or load from numba's cache) the step's kernels for this environment's argument
         types now, on scratch copies, so that the first step carries no JIT cost."""
-        st, obs, log = self._st.copy(), np.empty(self._obs_n), np.zeros((1, _L_N))
-        op_buf = self._op_buf.copy()
+        st = self._st.copy()
+        st[_WHAT] = 0
         z = np.zeros(3)
-        self._world_fn(st, obs, z, self._qpos.copy(), self._qvel.copy(), z, op_buf, z, z, self._rw.copy(), log, 0,
-                       0.0, 0.0, 0.0, 0.0, 1.0, 0)
-        self._record_fn(st, True, obs, self._qvel.copy(), log, 0, 0.0, 0.0, 0.0, 1.0)
+        self._world_fn(st, z, z, self._qpos.copy(), self._qvel.copy(), self._op_buf.copy(), self._rw.copy(), 1, 0.0, 0.0, 0.0)
+        self._record_fn(st, True, self._qvel.copy(), 1, 0.0, 0.0, 0.0)
 
     def _stream_step(self, f_true: np.ndarray) -> Any:
         """The participant's arm for one cycle (EMG, angles, force sensor); the chunk is recorded."""
@@ -511,7 +525,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         seeds = self.np_random.integers(0, 2**63 - 1, size=3)
         self._op_rng = np.random.default_rng(int(seeds[0]))
         self._sensor_rng = np.random.default_rng(int(seeds[1]))
-        self._sensor_draws = NormalDraws(self._sensor_rng)
+        self._sensor_draws.start(self._sensor_rng)
         self.physics.reset()
         self.operator.reset(self.physics.position_m(), self._op_rng)
         self.reward_model.reset()
@@ -573,20 +587,19 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             v_rew = v_cmd if self.reward_velocity == "commanded" else v_ach
             terms = self.reward_model.step(self._f_obs.copy(), v_rew.copy())
             reward = float(terms.total)
-        obs = np.empty(self._obs_n)
-        code = self._world_fn(
-            st, obs, v_ach, self._qpos, self._qvel, res.contact_force_mean_n, self._op_buf,
-            self._op_draws.next() if what & _DO_OPERATOR else self._zero3,  # type: ignore[union-attr]
-            self._sensor_draws.next() if what & _DO_NOISE else self._zero3,
-            self._rw, self._logbuf, k - 1, t, contact, reward, self._noise_n, self._obs_limit, what,
-        )
+        code = self._world_fn(st, v_ach, res.contact_force_mean_n, self._qpos, self._qvel, self._op_buf, self._rw,
+                              k, t, contact, reward)
+        if code & _REFILL_OPERATOR:
+            self._op_draws.refill()  # type: ignore[union-attr]
+        if code & _REFILL_SENSOR:
+            self._sensor_draws.refill()
         px, py, pz, r_total, comfort, smooth, pen, err = self._readback.tolist()
         depth = phys.depth_at(px, py, pz)
         if self._assembly and not self._safety and depth > self._success_m:
             self._success = True
             self._t_assembled = t
         if what & _DO_OPERATOR:
-            phase, stage = PHASES[code & 3], STAGES[(code >> 2) & 15]
+            phase, stage = PHASES[code & 3], STAGES[(code >> 2) & 15]  # (the refill bits are above)
         else:  # pre-training: the operator draws for its strokes between the plan and the force
             out = self.operator.step(self._pos, phys.velocity_m_s(), phys.contact_force_vector_n())
             self._f_true[:] = out.force_n
@@ -608,8 +621,9 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         else:
             reward_terms, reward_axes = terms.as_dict(), np.array(terms.total_axes, dtype=np.float64)
         if not (finite and what & _DO_NOISE):  # the observation is made here (or made again: zero force)
-            self._record_fn(st, finite, obs, self._qvel, self._logbuf, k - 1, t, contact, reward, self._obs_limit)
+            self._record_fn(st, finite, self._qvel, k, t, contact, reward)
             err = st.item(_ERR)
+        obs = self._obs_buf.copy()
         self._log_ph.append(phase)
         self._phase = phase
         if not self._safety and not self._success and rule.latched & _FORCE:

@@ -37,7 +37,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from myocollab.jit import kernel
-from myocollab.sim.assembly._draws import NormalDraws
+from myocollab.sim.assembly._draws import NormalDraws, draws_size, take_draw
 from myocollab.sim.assembly.config import AssemblyConfig
 
 __all__ = ["PHASES", "STAGES", "OperatorOutput", "OperatorParams", "SimulatedOperator", "min_jerk_profile"]
@@ -60,8 +60,12 @@ _STATE_N = 32
 (_P_DT, _P_VIS, _P_CRUISE, _P_TA, _P_TD, _P_DRIVE, _P_K, _P_B, _P_KI, _P_FLOOR, _P_REL, _P_FMAX, _P_HOVER,
  _P_DESCEND, _P_CTARGET, _P_CGAIN, _P_ALIGN, _P_SUCCESS) = range(18)
 _PARAM_N = 18
-# Layout of the operator's one flat buffer: state, parameters, perceived triple (3, 3), ring (3, L, 3).
-_BUF_PRM, _BUF_SEEN, _BUF_HIST = _STATE_N, _STATE_N + _PARAM_N, _STATE_N + _PARAM_N + 9
+# Layout of the operator's one flat buffer: state, parameters, perceived triple (3, 3), the motor
+# noise's draws read ahead (assembly mode; ``_draws``), ring (3, L, 3).
+_BUF_PRM, _BUF_SEEN, _BUF_DRAWS = _STATE_N, _STATE_N + _PARAM_N, _STATE_N + _PARAM_N + 9
+_BUF_HIST = _BUF_DRAWS + draws_size()
+#: Bit of :func:`assembly_operator_step`'s code: the draws are used up, refill them.
+REFILL = 1 << 8
 
 
 @kernel
@@ -340,19 +344,23 @@ def _force_kernel(
 
 @kernel
 def assembly_operator_step(
-    buf: np.ndarray, pos: np.ndarray, vel: np.ndarray, frc: np.ndarray, draw: np.ndarray, out: np.ndarray
+    buf: np.ndarray, pos: np.ndarray, vel: np.ndarray, frc: np.ndarray, out: np.ndarray
 ) -> int:  # pragma: no cover - compiled by numba (tested through SimulatedOperator)
     """One assembly-mode cycle (no pre-training events exist there): :func:`_plan_kernel`, then
-    :func:`_force_kernel` with the contact regulation in the ``contact`` stage, on the operator's
-    flat buffer (layout ``_BUF_*``: state, parameters, perceived triple, ring of ``L`` perceived
-    states). ``draw`` (3,) standard normal numbers, ``out`` (3,) receives the hand force, N.
-    Returns the code of :func:`_plan_kernel`."""
+    :func:`_force_kernel` with the contact regulation in the ``contact`` stage and the next
+    standard-normal draw of the buffer, on the operator's flat buffer (layout ``_BUF_*``: state,
+    parameters, perceived triple, draws, ring of ``L`` perceived states). ``out`` (3,) receives the
+    hand force, N. Returns the code of :func:`_plan_kernel`, plus :data:`REFILL` when the draws
+    are used up (the caller refills them before the next cycle)."""
     s = buf[:_BUF_PRM]
     prm = buf[_BUF_PRM:_BUF_SEEN]
-    seen = buf[_BUF_SEEN:_BUF_HIST].reshape((3, 3))
+    seen = buf[_BUF_SEEN:_BUF_DRAWS].reshape((3, 3))
     hist = buf[_BUF_HIST:].reshape((3, (buf.shape[0] - _BUF_HIST) // 9, 3))
     code = _plan_kernel(s, hist, prm, pos, vel, frc, False, seen)
-    _force_kernel(s, prm, seen, ((code >> 2) & 15) == _CONTACT, draw, out)
+    d = take_draw(buf, _BUF_DRAWS)
+    _force_kernel(s, prm, seen, ((code >> 2) & 15) == _CONTACT, buf[d:d + 3], out)
+    if buf[_BUF_DRAWS] == buf[_BUF_DRAWS + 1]:
+        code |= REFILL
     return code
 
 
@@ -509,7 +517,7 @@ class SimulatedOperator:
         prm[_P_SUCCESS] = config.success_depth_m
         self._prm = prm
         self._s = self._buf[:_BUF_PRM]
-        self._seen = self._buf[_BUF_SEEN:_BUF_HIST].reshape(3, 3)
+        self._seen = self._buf[_BUF_SEEN:_BUF_DRAWS].reshape(3, 3)
         self._hist = self._buf[_BUF_HIST:].reshape(3, n_hist, 3)  # position, velocity, contact force
         self._zero3 = np.zeros(3)
         self._plan_fn = _plan_kernel.compiled()
@@ -518,7 +526,7 @@ class SimulatedOperator:
         self.rng = np.random.default_rng(0)
         # the motor noise read a block ahead in assembly mode (its only draws there); pre-training
         # interleaves the strokes' uniform draws, so it draws per cycle
-        self._draws = NormalDraws(self.rng)
+        self._draws = NormalDraws(self._buf, _BUF_DRAWS, self.rng) if not self._pretrain else None
         self.reset(np.array([-config.start_offset_m[0], -config.start_offset_m[1], config.start_offset_m[2]]))
 
     # ------------------------------------------------------------------ set-up
@@ -526,7 +534,8 @@ class SimulatedOperator:
         """Start a trial with the robot at rest at ``position_m`` (3,), m; ``rng`` drives the noise."""
         if rng is not None and rng is not self.rng:
             self.rng = rng
-            self._draws = NormalDraws(rng)
+            if self._draws is not None:
+                self._draws.start(rng)
         p, s = self.params, self._s
         x0 = np.array(position_m, dtype=np.float64).reshape(3)
         s[:] = 0.0
@@ -604,11 +613,15 @@ class SimulatedOperator:
         if self._pretrain:
             raise RuntimeError("SimulatedOperator.step_into is for mode='assembly'; use step()")
         frc = self._zero3 if contact_force_n is None else _f64_3(contact_force_n)
-        return int(self._step_fn(self._buf, _f64_3(position_m), _f64_3(velocity_m_s), frc, self._draws.next(), out))
+        code = int(self._step_fn(self._buf, _f64_3(position_m), _f64_3(velocity_m_s), frc, out))
+        if code & REFILL:
+            self._draws.refill()  # type: ignore[union-attr]
+        return code & (REFILL - 1)
 
-    def fused_state(self) -> tuple[np.ndarray, NormalDraws]:
-        """Assembly mode: ``(buf, draws)``, the flat buffer :func:`assembly_operator_step` advances and the
-        motor-noise draws, for a caller that fuses the operator into its own compiled step."""
+    def fused_state(self) -> tuple[np.ndarray, NormalDraws | None]:
+        """Assembly mode: ``(buf, draws)``, the flat buffer :func:`assembly_operator_step` advances and
+        its motor-noise draws (which the caller refills when the step's code has :data:`REFILL`), for a
+        caller that fuses the operator into its own compiled step."""
         return self._buf, self._draws
 
     @property
