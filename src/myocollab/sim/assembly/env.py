@@ -437,6 +437,9 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self._null = type(self.reward_model) is NullReward
         self._fuse_operator = self._assembly = mode == "assembly"
         self._true_path = force_path == "true"
+        self._custom_reward = not (self._expert or self._null)
+        #: the whole step after the physics in one compiled call (no Python between the operator and the observation)
+        self._compiled_path = self._fuse_operator and self._true_path and self._stream is None
         self._rw = np.zeros(1)
         self._op_buf = np.zeros(1)
         self._op_draws: NormalDraws | None = None
@@ -556,11 +559,12 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """One control cycle (module docstring, steps 1-6).
 
-        After the physics the world's arithmetic runs as two compiled calls on the flat state
-        ``self._st``: :func:`_world_kernel` (position, expert reward, operator, sensor noise) and,
-        after the safety rule has judged the estimate, :func:`_record_kernel` (observation, Eq. 29
-        error, the cycle's log row). What needs Python stays here: the safety rule, a replaced
-        reward model, the pre-training operator's draws, the participant's arm and the force source.
+        After the physics the world's arithmetic runs as one compiled call on the flat buffer
+        ``self._st`` (:func:`_world_kernel`: position, expert reward, operator, sensor noise,
+        observation, Eq. 29 error, the cycle's log row). What needs Python stays here: the safety
+        rule, a replaced reward model, and off the true path in assembly mode the pre-training
+        operator's draws, the participant's arm and the force source (the observation is then made
+        by :func:`_record_kernel` after them, as it is again after a non-finite estimate).
         """
         if self._done:
             raise RuntimeError("step() called after the episode ended; call reset()")
@@ -579,59 +583,62 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             self._safety_reason = "contact_force"
             phys.hold()
         v_ach = res.velocity_mean_m_s
-        what = self._what
         st = self._st
         reward = 0.0
         terms: Any = None
-        if not (self._expert or self._null):  # a replaced reward model: of the state the action responded to
+        if self._custom_reward:  # a replaced reward model: of the state the action responded to
             v_rew = v_cmd if self.reward_velocity == "commanded" else v_ach
             terms = self.reward_model.step(self._f_obs.copy(), v_rew.copy())
             reward = float(terms.total)
         code = self._world_fn(st, v_ach, res.contact_force_mean_n, self._qpos, self._qvel, self._op_buf, self._rw,
                               k, t, contact, reward)
-        if code & _REFILL_OPERATOR:
-            self._op_draws.refill()  # type: ignore[union-attr]
-        if code & _REFILL_SENSOR:
-            self._sensor_draws.refill()
+        if code >= _REFILL_OPERATOR:
+            if code & _REFILL_OPERATOR:
+                self._op_draws.refill()  # type: ignore[union-attr]
+            if code & _REFILL_SENSOR:
+                self._sensor_draws.refill()
         px, py, pz, r_total, comfort, smooth, pen, err = self._readback.tolist()
         depth = phys.depth_at(px, py, pz)
-        if self._assembly and not self._safety and depth > self._success_m:
+        safety = self._safety
+        if self._assembly and not safety and depth > self._success_m:
             self._success = True
             self._t_assembled = t
-        if what & _DO_OPERATOR:
+        success = self._success
+        compiled = self._compiled_path
+        if self._fuse_operator:
             phase, stage = PHASES[code & 3], STAGES[(code >> 2) & 15]  # (the refill bits are above)
         else:  # pre-training: the operator draws for its strokes between the plan and the force
             out = self.operator.step(self._pos, phys.velocity_m_s(), phys.contact_force_vector_n())
             self._f_true[:] = out.force_n
             phase, stage = out.phase, out.stage
-        if self._stream is not None:
-            chunk = self._stream_step(self._f_true)
-            if self.force_path == "estimated":
-                self._est[:] = self._estimate(chunk)
-        if self._true_path and not what & _DO_NOISE:
-            self._est[:] = self._f_true + self._noise_n * self._sensor_draws.next()
-        latch = self._stop_on_estimate and not self._safety and not self._success
-        finite = math.isfinite(rule.check_force(self._est, latch=latch))
+        if not compiled:
+            if self._stream is not None:
+                chunk = self._stream_step(self._f_true)
+                if not self._true_path:
+                    self._est[:] = self._estimate(chunk)
+            if self._true_path and not self._what & _DO_NOISE:
+                self._est[:] = self._f_true + self._noise_n * self._sensor_draws.next()
+        finite = math.isfinite(rule.check_force(self._est, latch=self._stop_on_estimate and not safety and not success))
         if self._expert:
             reward = r_total
             reward_terms: dict[str, float] = {"comfort": comfort, "smoothness": smooth, "penalty": pen, "total": reward}
             reward_axes = self._r_axes.copy()
-        elif self._null:
+        elif terms is None:  # NullReward
             reward_terms, reward_axes = {}, np.zeros(3)
         else:
             reward_terms, reward_axes = terms.as_dict(), np.array(terms.total_axes, dtype=np.float64)
-        if not (finite and what & _DO_NOISE):  # the observation is made here (or made again: zero force)
+        if not (finite and compiled):  # the observation is made here (or made again: zero force)
             self._record_fn(st, finite, self._qvel, k, t, contact, reward)
             err = st.item(_ERR)
         obs = self._obs_buf.copy()
         self._log_ph.append(phase)
         self._phase = phase
-        if not self._safety and not self._success and rule.latched & _FORCE:
+        if not safety and not success and rule.latched & _FORCE:
             # as the runtime safety layer does: an implausible force estimate stops the robot
-            self._safety = True
+            self._safety = safety = True
             self._safety_reason = "estimated_force"
             phys.hold()
-        terminated = self._success or self._safety
+        terminated = success or safety
         truncated = (not terminated) and k >= self._max_cycles
         self._done = terminated or truncated
         info: dict[str, Any] = {
@@ -646,11 +653,11 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             "error_mm": err,
             "phase": phase,
             "stage": stage,
-            "success": self._success,
-            "safety_stop": self._safety,
+            "success": success,
+            "safety_stop": safety,
             "safety_reason": self._safety_reason,
-            "action_nonfinite": bool(flags & _NONFINITE_VELOCITY),
-            "action_clamped": bool(flags & _CLAMPED),
+            "action_nonfinite": flags & _NONFINITE_VELOCITY != 0,
+            "action_clamped": flags & _CLAMPED != 0,
             "safety_flags": flags,
             "t_s": t,
             "hand_in_reach": self._hand_in_reach,
