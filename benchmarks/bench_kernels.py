@@ -173,9 +173,11 @@ def bench_force_step(n: int) -> dict[str, object]:
     }
     stages = {name: _pct(fn, max(n // 3, 200)) for name, fn in m_stages.items()}
     ref.reset()
+    fused = _fused_split(sfe, st, e10, a10, lag, ang, n)
     load1 = os.getloadavg()
     return {
         "stage_split_previous_path": stages,
+        "fused_split": fused,
         "model": f"aga-tgnn, hidden {st.hidden}, LSTM input {st.layers[0][0].shape[1] - st.hidden}, "
         f"{len(st.layers)} layer(s), lag {lag.shape[1]}",
         "decimation": q,
@@ -188,6 +190,58 @@ def bench_force_step(n: int) -> dict[str, object]:
         "compiled_equals_stage_by_stage": same,
         "loadavg_update_rows": [list(load0), list(load1)],
     }
+
+
+def _fused_split(sfe: object, st: object, e10: np.ndarray, a10: np.ndarray, lag: np.ndarray, ang: np.ndarray,
+                 n: int) -> dict[str, dict[str, float]]:
+    """Where the fused path's one-model-step update goes: the network step kernel run back to back
+    from compiled code (its arithmetic, no call overhead), the same kernel called from Python (25
+    arguments unboxed per call), the features kernel, the whole ``_chunk_update`` call for a
+    10-sample chunk, and ``update`` itself, all in this run (p50/p99 per call, us)."""
+    import numba
+
+    from myocollab.force.nets import _net_step
+    from myocollab.signals.features import _fused_chain
+
+    kern = _net_step.compiled()
+    flags, arrays = st.kernel_params()  # type: ignore[attr-defined]
+    n_layers, hsz = len(st.layers), st.hidden  # type: ignore[attr-defined]
+    args = (lag, ang, *flags, *arrays, np.zeros((n_layers, hsz)), np.zeros((n_layers, hsz)),
+            np.zeros(st.n_scratch), np.empty(st.w_f.shape[0]))  # type: ignore[attr-defined]
+
+    @numba.njit(nogil=True)
+    def steps(reps: int, *a: object) -> None:
+        for _ in range(reps):
+            kern(*a)
+
+    reps = 50
+    steps(1, *args)
+    loop = _pct(lambda: steps(reps, *args), max(n // 10, 100))
+    fe = sfe._features  # type: ignore[attr-defined]
+    chain = _fused_chain.compiled()
+    sos, period, b0, keep = fe.kernel_constants
+
+    def features() -> object:
+        st_in, st_out, pos = fe.kernel_state(e10)
+        return chain(e10, sos, st_in, st_out, pos, period, b0, keep, sfe._fbuf)  # type: ignore[attr-defined]
+
+    def chunk() -> object:  # the compiled call of update() for this chunk (its state not committed)
+        s = sfe
+        return s._chunk(e10, a10, *fe.kernel_state(e10), s._fbuf, 0, False, s._obuf, s._buf, s._flat,  # type: ignore[attr-defined]
+                        *s._consts)  # type: ignore[attr-defined]
+
+    sfe.reset()  # type: ignore[attr-defined]
+    sfe.update(e10, a10)  # type: ignore[attr-defined]  # past the first step's edge padding
+    out = {
+        f"network step kernel, back to back in compiled code (per step, {reps} per timed call)":
+            {k: (v / reps if k != "n" else v) for k, v in loop.items()},
+        "network step kernel called from Python (_net_step, 25 arguments)": _pct(lambda: kern(*args), n),
+        "features kernel called from Python (_fused_chain, 10 x 6 samples)": _pct(features, n),
+        "chunk kernel called from Python (_chunk_update, 10 samples, one model step)": _pct(chunk, n),
+        "StreamingForceEstimator.update (10 samples, one model step)": _pct(lambda: sfe.update(e10, a10), n),  # type: ignore[attr-defined]
+    }
+    sfe.reset()  # type: ignore[attr-defined]
+    return out
 
 
 def main() -> None:
@@ -320,6 +374,14 @@ def main() -> None:
         "| --- | ---: | ---: |",
         *(f"| {k} | {v['p50_us']:.1f} | {v['p99_us']:.1f} |" for k, v in split.items()),
         f"| sum of the stages | {sum(v['p50_us'] for v in split.values()):.1f} | |",
+        "",
+        "Where the fused path's one-model-step update goes (same run; the same 10-sample chunk each call; the "
+        "difference between the chunk kernel and `update` is `update`'s Python: input checks, the feature and "
+        "decimator state hand-over, the returned copy):",
+        "",
+        "| piece | p50 us | p99 us |",
+        "| --- | ---: | ---: |",
+        *(f"| {k} | {v['p50_us']:.2f} | {v['p99_us']:.2f} |" for k, v in force["fused_split"].items()),
     ]
     md += [
         "",

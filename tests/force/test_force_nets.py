@@ -239,3 +239,82 @@ def test_compiled_step_equals_float32_torch_module_on_random_inputs(arch: str) -
     got = np.array(out)
     np.testing.assert_allclose(got, y32[0].numpy(), rtol=0, atol=1e-5)
     np.testing.assert_allclose(got, y64[0].numpy(), rtol=0, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- issue 14: the step's kernels
+@pytest.mark.parametrize("m,n,transposed", [(1, 1, False), (7, 5, False), (116, 256, False), (9, 6, True)])
+def test_gemv_acc_is_the_ordered_sum(m: int, n: int, transposed: bool) -> None:
+    """``_gemv_acc`` adds each output's products in ascending input order onto what ``out``
+    holds: equal bit for bit to the plain Python loop of that sum (any layout, m not a multiple
+    of the 4-input pass)."""
+    from myocollab.force.nets import _gemv_acc
+
+    rng = np.random.default_rng(m * 31 + n)
+    wt = rng.standard_normal((n, m)).T if transposed else rng.standard_normal((m, n))
+    v, out = rng.standard_normal(m), rng.standard_normal(n)
+    expect = out.copy()
+    for i in range(n):
+        s = float(expect[i])
+        for j in range(m):
+            s = s + float(wt[j, i]) * float(v[j])
+        expect[i] = s
+    _gemv_acc(wt, v, out)
+    np.testing.assert_array_equal(out, expect)
+
+
+def test_lstm_tanh_against_libm() -> None:
+    """The LSTM kernels' tanh (one exp(-2|v|), then arithmetic) is within 4.5e-16 of libm's
+    ``math.tanh`` over |v| in [1e-20, 40], odd, exact at 0 and +-inf, NaN for NaN."""
+    import math
+
+    from myocollab.force.nets import _tanh
+
+    mag = np.concatenate([np.logspace(-20, np.log10(40.0), 4000), np.random.default_rng(0).uniform(0, 3, 4000)])
+    worst = 0.0
+    for v in np.concatenate([mag, -mag]):
+        got = _tanh(float(v))
+        worst = max(worst, abs(got - math.tanh(v)))
+        assert abs(got) <= 1.0
+    assert worst <= 4.5e-16
+    assert _tanh(0.0) == 0.0 and _tanh(math.inf) == 1.0 and _tanh(-math.inf) == -1.0
+    assert _tanh(500.0) == 1.0 and _tanh(-500.0) == -1.0  # exp(-1000) underflows to 0: the sign survives
+    assert math.copysign(1.0, _tanh(-0.0)) == -1.0
+    assert math.isnan(_tanh(math.nan))
+    assert _tanh(-0.7) == -_tanh(0.7)
+
+
+def test_whole_step_kernel_allocates_nothing() -> None:
+    """Issue 14: ``_net_step`` (encoder, LSTM, head) runs on the scratch it is given: numba's
+    allocator counts no allocation during a step (the previous kernels: 16 per step of this two-layer net)."""
+    import numba
+    from numba.core.runtime import _nrt_python, rtsys
+
+    from myocollab.force.nets import _net_step
+
+    torch.manual_seed(9)
+    net = build_net("aga-tgnn", 6, 4, 3, NetConfig(num_layers=2))
+    st = NumpyStep(net)
+    flags, arrays = st.kernel_params()
+    rng = np.random.default_rng(4)
+    lag, ang = rng.standard_normal((6, 6)), rng.standard_normal(4)
+    hs, cs, work, y = np.zeros((2, 64)), np.zeros((2, 64)), np.zeros(st.n_scratch), np.empty(3)
+    kern = _net_step.compiled()
+
+    @numba.njit
+    def steps(reps: int, *args: np.ndarray) -> None:  # called from compiled code: no boxing counted
+        for _ in range(reps):
+            kern(*args)
+
+    args = (lag, ang, *flags, *arrays, hs, cs, work, y)
+    steps(1, *args)  # compile
+    _nrt_python.memsys_enable_stats()
+    try:
+        counts = []
+        for reps in (1, 4):
+            before = rtsys.get_allocation_stats().alloc
+            steps(reps, *args)
+            counts.append(rtsys.get_allocation_stats().alloc - before)
+    finally:
+        _nrt_python.memsys_disable_stats()
+    assert counts[0] == counts[1]  # three more steps, no more allocations (the rest is the call's arguments)
+    assert np.isfinite(y).all()

@@ -32,6 +32,7 @@ angles as section 4.3 says ("both models directly couple EMG and angle signals")
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -40,7 +41,7 @@ import torch
 from torch import nn
 
 from myocollab.force.config import NetConfig
-from myocollab.jit import kernel, view1, view2, view3
+from myocollab.jit import kernel, pack_arrays, view1, view2, view3
 
 #: One (h, c) pair per LSTM layer, each of shape (hidden,).
 State = list[tuple[torch.Tensor, torch.Tensor]]
@@ -341,18 +342,19 @@ class NumpyStep:
         self._with_ang = self.arch != "aga-tgnn-literal"
         self._act_code = ("relu", "tanh", "elu", "identity").index(self.cfg.graph_activation)
         self._graph_kernel: Any = _graph_encode
-        self._x_buf: np.ndarray | None = None  # the whole step's LSTM input vector (internal, reused)
+        self._head_kernel: Any = _affine
+        self._work: np.ndarray | None = None  # the kernels' scratch (n_scratch; internal, reused)
         self._fuse = True  # the whole step in one compiled call (False: encoder, cells, head separately)
         self._empty1, self._empty2 = np.zeros(0), np.zeros((0, 0))
-        self._no_adj = np.zeros((0, 0))
         if self.static is not None:
             self.static = np.ascontiguousarray(self.static)
         if self.mlp is not None:
             self.mlp = [(np.ascontiguousarray(w), np.ascontiguousarray(b)) for w, b in self.mlp]
         if self.w_g is not None:
             self.w_g = np.ascontiguousarray(self.w_g)
-        self._net_kernel: Any = _net_step
+        self._net_kernel: Any = _net_step_packed
         self._params: tuple[tuple[Any, ...], tuple[np.ndarray, ...]] | None = None
+        self._packed: tuple[np.ndarray, np.ndarray] | None = None  # kernel_params' arrays as one buffer
 
     def adjacency(self, ang: np.ndarray) -> np.ndarray:
         if self.static is not None:
@@ -405,7 +407,10 @@ class NumpyStep:
             cell(w, b, x, h, c, h_new, c_new)
             new.append((h_new, c_new))
             x = h_new
-        return self.w_f @ x + self.b_f, new
+        arrays = self.kernel_params()[1]
+        y = np.empty(self.w_f.shape[0])
+        self._head_kernel(arrays[12], x, arrays[13], y)  # W_f h + b_f, the fused step's head kernel
+        return y, new
 
     def _encode_compiled(self, lag: np.ndarray, ang: np.ndarray) -> np.ndarray:
         """:meth:`encode` of the graph networks in one compiled call (equal to it to ~1e-15; tested)."""
@@ -414,41 +419,59 @@ class NumpyStep:
         out = np.empty(c * n_g + (ang.shape[0] if self._with_ang else 0))
         lag = np.ascontiguousarray(lag, dtype=np.float64)
         ang = np.ascontiguousarray(ang, dtype=np.float64)
-        if self.mlp is not None:
-            (w1, b1), (w2, b2), (w3, b3) = self.mlp
-            self._graph_kernel(True, w1, b1, w2, b2, w3, b3, self._no_adj, self.cfg.logit_relu, ang, lag,
-                               self.w_g, self._act_code, self._with_ang, out)
-        else:
-            e = self._empty2
-            self._graph_kernel(False, e, self._empty1, e, self._empty1, e, self._empty1, self.static,
-                               self.cfg.logit_relu, ang, lag, self.w_g, self._act_code, self._with_ang, out)
+        (_, use_mlp, logit_relu, act, with_ang), arrays = self.kernel_params()
+        w1t, b1, w2t, b2, w3t, b3, static, w_g = arrays[:8]
+        self._graph_kernel(use_mlp, w1t, b1, w2t, b2, w3t, b3, static, logit_relu, ang, lag, w_g, act, with_ang,
+                           out, self._scratch()[self.n_lstm_in + 4 * self.hidden :])
         return out
+
+    @property
+    def n_scratch(self) -> int:
+        """Length of the scratch vector :func:`_net_step` takes: the LSTM input (I), the gate
+        pre-activations (4H), and for the graph encoders the MLP's three outputs and ``A @ lag``
+        (C * d1)."""
+        n = self.n_lstm_in + 4 * self.hidden
+        if self._graph:
+            c = self.static.shape[0] if self.static is not None else self.n_nodes
+            n += c * self.cfg.lag_d1
+            if self.mlp is not None:
+                n += sum(b.shape[0] for _, b in self.mlp)
+        return n
+
+    def _scratch(self) -> np.ndarray:
+        """This stepper's scratch vector (:attr:`n_scratch`), allocated once."""
+        if self._work is None:
+            self._work = np.zeros(self.n_scratch)
+        return self._work
 
     def kernel_params(self) -> tuple[tuple[Any, ...], tuple[np.ndarray, ...]]:
         """The network for :func:`_net_step`, built once: ``(flags, arrays)`` with flags
-        ``(enc, use_mlp, logit_relu, act, with_ang)`` and arrays ``(w1, b1, w2, b2, w3, b3,
-        static, w_g, w0, b0, wr, br, w_f, b_f)`` (C-contiguous float64; unused ones empty; the
+        ``(enc, use_mlp, logit_relu, act, with_ang)`` and arrays ``(w1t, b1, w2t, b2, w3t, b3,
+        static, w_g, w0t, b0, wrt, br, w_ft, b_f)`` (C-contiguous float64; unused ones empty; the
         order :func:`_unpack_net` reads from a ``pack_arrays`` buffer).
 
         ``enc``: 0 graph encoder (:func:`_graph_encode`), 1 the flattened lag stack, 2 the current
-        amplitudes and the angles (:func:`_plain_encode`); ``w0, b0`` the first layer's
-        ``[W_ih | W_hh]`` (4H, I + H) and bias, ``wr, br`` the other layers' stacked, shapes
-        (L - 1, 4H, 2H) and (L - 1, 4H).
+        amplitudes and the angles (:func:`_plain_encode`). Every matrix that multiplies a vector
+        is stored transposed, (inputs, outputs), the layout :func:`_gemv_acc` reads: ``w1t ..
+        w3t`` the angle MLP's, ``w0t`` the first LSTM layer's ``[W_ih | W_hh]^T`` (I + H, 4H) and
+        ``b0`` its ``b_ih + b_hh``, ``wrt, br`` the other layers' stacked, shapes (L - 1, 2H, 4H)
+        and (L - 1, 4H), ``w_ft`` the head's ``W_f^T`` (H, K).
         """
         if self._params is None:
             e1, e2 = self._empty1, self._empty2
             mlp = self.mlp if self.mlp is not None else [(e2, e1)] * 3
-            (w1, b1), (w2, b2), (w3, b3) = mlp
+            (w1, b1), (w2, b2), (w3, b3) = ((w.T, b) for w, b in mlp)
             hsz = self.hidden
             (w0, b0), rest = self.layers[0], self.layers[1:]
-            wr = np.stack([w for w, _ in rest]) if rest else np.zeros((0, 4 * hsz, 2 * hsz))
+            w0 = w0.T
+            wr = np.stack([w.T for w, _ in rest]) if rest else np.zeros((0, 2 * hsz, 4 * hsz))
             br = np.stack([b for _, b in rest]) if rest else np.zeros((0, 4 * hsz))
             enc = 0 if self._graph else (1 if self.arch == "lstm-only" else 2)
             if enc and self.arch not in ("lstm-only", "lstm", "deep-lstm"):
                 raise ValueError(f"unknown architecture {self.arch!r}")
             flags = (enc, self.mlp is not None, bool(self.cfg.logit_relu), self._act_code, self._with_ang)
             arrays = (w1, b1, w2, b2, w3, b3, self.static if self.static is not None else e2,
-                      self.w_g if self.w_g is not None else e2, w0, b0, wr, br, self.w_f, self.b_f)
+                      self.w_g if self.w_g is not None else e2, w0, b0, wr, br, self.w_f.T, self.b_f)
             self._params = flags, tuple(np.ascontiguousarray(v, dtype=np.float64) for v in arrays)
         return self._params
 
@@ -460,35 +483,69 @@ class NumpyStep:
     def _step_whole(
         self, lag: np.ndarray, ang: np.ndarray, state: list[tuple[np.ndarray, np.ndarray]]
     ) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
-        """:meth:`step` in one compiled call (:func:`_net_step`: the encoder, cell and head
+        """:meth:`step` in one compiled call (:func:`_net_step_packed`: the encoder, cell and head
         kernels composed; equal to the separate calls bit for bit, tested)."""
         hs = np.array([h for h, _ in state], dtype=np.float64)  # (L, H) copies: the step is not in place
         cs = np.array([c for _, c in state], dtype=np.float64)
-        x = self._x_buf
-        if x is None:
-            x = self._x_buf = np.empty(self.n_lstm_in)
         y = np.empty(self.w_f.shape[0])
         lag = np.ascontiguousarray(lag, dtype=np.float64)
         ang = np.ascontiguousarray(ang, dtype=np.float64)
         flags, arrays = self.kernel_params()
-        self._net_kernel(lag, ang, *flags, *arrays, x, hs, cs, np.empty(self.hidden), np.empty(self.hidden), y)
+        if self._packed is None:
+            self._packed = pack_arrays(arrays)
+        self._net_kernel(lag, ang, *flags, *self._packed, hs, cs, self._scratch(), y)
         return y, [(hs[i], cs[i]) for i in range(hs.shape[0])]
 
     def warm_up(self) -> None:
         """Compile (or load from the on-disk cache) the kernels now, not in the first step."""
         self._cell = lstm_cell.compiled()
         self._graph_kernel = _graph_encode.compiled()
-        self._net_kernel = _net_step.compiled()
+        self._head_kernel = _affine.compiled()
+        self._net_kernel = _net_step_packed.compiled()
+
+
+@kernel
+def _gemv_acc(wt: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - numba
+    """``out += wt.T @ v`` in place: ``out[i] += sum_j wt[j, i] * v[j]``, shapes wt (m, n), v (m,),
+    out (n,); the matrix is stored transposed, (inputs, outputs).
+
+    Each output's products are added one after the other in ascending ``j``, the order of the
+    written sum (four inputs per pass over ``out``, still in that order); the inner loop runs over
+    the outputs, contiguous in ``wt``'s rows, so LLVM vectorises across ``i`` without
+    reassociating any sum (``fastmath`` off). No BLAS call, nothing allocated.
+    """
+    m, n = wt.shape
+    j = 0
+    while j + 4 <= m:
+        a0, a1, a2, a3 = v[j], v[j + 1], v[j + 2], v[j + 3]
+        for i in range(n):
+            out[i] = (((out[i] + wt[j, i] * a0) + wt[j + 1, i] * a1) + wt[j + 2, i] * a2) + wt[j + 3, i] * a3
+        j += 4
+    while j < m:
+        a0 = v[j]
+        for i in range(n):
+            out[i] = out[i] + wt[j, i] * a0
+        j += 1
+
+
+@kernel
+def _affine(wt: np.ndarray, v: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - numba
+    """``out = wt.T @ v + b``: :func:`_gemv_acc` from zero, then the bias (wt (m, n), v (m,), b and out (n,))."""
+    for i in range(out.shape[0]):
+        out[i] = 0.0
+    _gemv_acc(wt, v, out)
+    for i in range(out.shape[0]):
+        out[i] = out[i] + b[i]
 
 
 @kernel
 def _graph_encode(
     use_mlp: bool,
-    w1: np.ndarray,
+    w1t: np.ndarray,
     b1: np.ndarray,
-    w2: np.ndarray,
+    w2t: np.ndarray,
     b2: np.ndarray,
-    w3: np.ndarray,
+    w3t: np.ndarray,
     b3: np.ndarray,
     static: np.ndarray,
     logit_relu: bool,
@@ -498,51 +555,158 @@ def _graph_encode(
     act: int,
     with_ang: bool,
     out: np.ndarray,
+    work: np.ndarray,
 ) -> None:  # pragma: no cover - compiled by numba (tested against NumpyStep.encode)
     """LSTM input of a graph network, :meth:`NumpyStep.encode` in one call: the adjacency
     (Eq. 5-7 from the angles through the MLP, or the static one), ``act(A @ lag @ W_g)``
     flattened row-major, then the angles when ``with_ang``. ``act``: 0 relu, 1 tanh, 2 elu,
-    3 identity. Same operations and order as the numpy form (matrix products by BLAS)."""
+    3 identity.
+
+    The MLP's matrices come transposed (``w1t`` (A, h1), ``w2t`` (h1, h2), ``w3t`` (h2, C * C),
+    as :meth:`NumpyStep.kernel_params` stores them); every product is :func:`_gemv_acc`'s
+    ordered sum. ``work`` (at least h1 + h2 + C * C + C * d1 when ``use_mlp``, else C * d1) is
+    scratch; nothing is allocated. The softmax is numpy's form: one global shift by the largest
+    logit, then each row divided by its sum.
+    """
+    c, d1 = lag.shape
+    n_g = w_g.shape[1]
     if use_mlp:
-        n = int(round(np.sqrt(b3.shape[0])))
-        z1 = np.maximum(np.dot(w1, ang) + b1, 0.0)
-        z2 = np.maximum(np.dot(w2, z1) + b2, 0.0)
-        z3 = np.dot(w3, z2) + b3
+        n1, n2, n3 = b1.shape[0], b2.shape[0], b3.shape[0]
+        z1, z2, z3 = work[:n1], work[n1 : n1 + n2], work[n1 + n2 : n1 + n2 + n3]
+        _affine(w1t, ang, b1, z1)
+        for k in range(n1):
+            z1[k] = 0.0 if z1[k] < 0.0 else z1[k]  # NaN propagates, as np.maximum
+        _affine(w2t, z1, b2, z2)
+        for k in range(n2):
+            z2[k] = 0.0 if z2[k] < 0.0 else z2[k]
+        _affine(w3t, z2, b3, z3)
         if logit_relu:
-            z3 = np.maximum(z3, 0.0)
-        e = np.exp(z3 - z3.max()).reshape(n, n)
-        adj = np.empty((n, n))
-        for r in range(n):
+            for k in range(n3):
+                z3[k] = 0.0 if z3[k] < 0.0 else z3[k]
+        shift = z3.max()
+        for k in range(n3):
+            z3[k] = np.exp(z3[k] - shift)
+        for r in range(c):
             s = 0.0
-            for k in range(n):
-                s += e[r, k]
-            for k in range(n):
-                adj[r, k] = e[r, k] / s
+            for k in range(c):
+                s += z3[r * c + k]
+            for k in range(c):
+                z3[r * c + k] = z3[r * c + k] / s
+        adj = z3.reshape((c, c))
+        m1 = work[n1 + n2 + n3 : n1 + n2 + n3 + c * d1]
     else:
         adj = static
-    m = np.dot(np.dot(adj, lag), w_g)
-    rows, cols = m.shape
-    for r in range(rows):
-        for k in range(cols):
-            v = m[r, k]
+        m1 = work[: c * d1]
+    for r in range(c):
+        row = m1[r * d1 : (r + 1) * d1]  # (A @ lag)[r] = lag^T A[r]
+        for k in range(d1):
+            row[k] = 0.0
+        _gemv_acc(lag, adj[r], row)
+        dst = out[r * n_g : (r + 1) * n_g]  # (A @ lag @ W_g)[r] = W_g^T (A @ lag)[r]
+        for k in range(n_g):
+            dst[k] = 0.0
+        _gemv_acc(w_g, row, dst)
+        for k in range(n_g):
+            v = dst[k]
             if act == 0:
                 v = 0.0 if v < 0.0 else v  # NaN propagates, as np.maximum
             elif act == 1:
                 v = np.tanh(v)
             elif act == 2:
                 v = v if v > 0.0 else np.expm1(v)
-            out[r * cols + k] = v
+            dst[k] = v
     if with_ang:
-        base = rows * cols
+        base = c * n_g
         for k in range(ang.shape[0]):
             out[base + k] = ang[k]
+
+
+@kernel
+def _tanh_exp(v: float) -> float:  # pragma: no cover - compiled by numba (tested through _tanh)
+    """First half of tanh(v): ``exp(-2|v|)`` carrying the sign of ``v`` (NaN stays NaN)."""
+    return math.copysign(np.exp(-2.0 * abs(v)), v)
+
+
+@kernel
+def _tanh_finish(s: float) -> float:  # pragma: no cover - compiled by numba (tested through _tanh)
+    """Second half of tanh(v) from ``s = _tanh_exp(v)``: ``sign(s) (1 - |s|) / (1 + |s|)``.
+
+    ``(1 - a) / (1 + a)`` with ``a = exp(-2|v|)`` is tanh|v| exactly in real arithmetic; in
+    float64 it is within 4.5e-16 (absolute) of libm's ``tanh`` (tested over |v| in
+    [1e-20, 40], and +-1 beyond, where the exp underflows), the relative error growing only for |v| below ~1e-3, where the absolute error
+    is what an LSTM state sees. Unlike libm's ``tanh``, it is one ``exp`` plus arithmetic, so a
+    loop of them vectorises around the calls.
+    """
+    a = abs(s)
+    return math.copysign((1.0 - a) / (1.0 + a), s)  # the sign bit, also of an underflowed -0.0
+
+
+@kernel
+def _tanh(v: float) -> float:  # pragma: no cover - compiled by numba (tested against np.tanh)
+    """tanh as the LSTM kernels compute it: :func:`_tanh_finish` of :func:`_tanh_exp` (for tests)."""
+    return _tanh_finish(_tanh_exp(v))
+
+
+@kernel
+def _lstm_layer(
+    wt: np.ndarray, b: np.ndarray, x: np.ndarray, h: np.ndarray, c: np.ndarray, h_out: np.ndarray,
+    c_out: np.ndarray, g: np.ndarray,
+) -> None:  # pragma: no cover - compiled by numba (tested against nn.LSTM through lstm_cell)
+    """One step of a generic LSTM layer (PyTorch's gate order i, f, g, o), batch 1, float64,
+    nothing allocated.
+
+    Parameters
+    ----------
+    wt : ndarray, shape (I + H, 4H)
+        ``[W_ih | W_hh]^T`` of the layer (any layout; C-contiguous is the fast one).
+    b : ndarray, shape (4H,)
+        ``b_ih + b_hh``.
+    x : ndarray, shape (I,)
+        The layer's input vector (any I).
+    h, c : ndarray, shape (H,)
+        Previous hidden and cell state.
+    h_out, c_out : ndarray, shape (H,)
+        Receive the new state; they may be ``h`` and ``c`` themselves (every gate is computed
+        before any of them is written).
+    g : ndarray, shape (4H,)
+        Scratch: the gate pre-activations ``W_ih x + W_hh h`` (one ordered sum over ``[x; h]``,
+        :func:`_gemv_acc`), then ``+ b``, then their exponentials.
+
+    The gates are ``sigmoid(v) = 1 / (1 + exp(-v))`` (libm's ``exp``) and tanh through one
+    ``exp(-2|v|)`` (:func:`_tanh_finish`: within 4.5e-16 of libm's ``tanh``, and about 2.5x
+    faster per element here, since the arithmetic around the ``exp`` calls vectorises).
+    """
+    n_in = x.shape[0]
+    hsz = h.shape[0]
+    for i in range(4 * hsz):
+        g[i] = 0.0
+    _gemv_acc(wt[:n_in], x, g)
+    _gemv_acc(wt[n_in:], h, g)
+    for i in range(4 * hsz):
+        g[i] = g[i] + b[i]
+    # the libm calls in loops of their own, the arithmetic around them in loops LLVM vectorises:
+    # sigmoid(v) = 1 / (1 + exp(-v)); tanh(v) from exp(-2|v|) (_tanh_exp, _tanh_finish)
+    for k in range(2 * hsz):
+        g[k] = np.exp(-g[k])
+    for k in range(3 * hsz, 4 * hsz):
+        g[k] = np.exp(-g[k])
+    for k in range(2 * hsz, 3 * hsz):
+        g[k] = _tanh_exp(g[k])
+    for j in range(hsz):
+        c_out[j] = (1.0 / (1.0 + g[hsz + j])) * c[j] + (1.0 / (1.0 + g[j])) * _tanh_finish(g[2 * hsz + j])
+    for j in range(hsz):
+        g[2 * hsz + j] = _tanh_exp(c_out[j])
+    for j in range(hsz):
+        h_out[j] = (1.0 / (1.0 + g[3 * hsz + j])) * _tanh_finish(g[2 * hsz + j])
 
 
 @kernel
 def lstm_cell(
     w: np.ndarray, b: np.ndarray, x: np.ndarray, h: np.ndarray, c: np.ndarray, h_out: np.ndarray, c_out: np.ndarray
 ) -> None:  # pragma: no cover - compiled by numba (tested against nn.LSTM)
-    """One step of a generic LSTM layer (PyTorch's gate order i, f, g, o), batch 1, float64.
+    """One step of a generic LSTM layer (PyTorch's gate order i, f, g, o), batch 1, float64:
+    :func:`_lstm_layer` on ``w.T`` with its gate scratch allocated here (the same arithmetic,
+    bit for bit, as the whole-step kernel's).
 
     Parameters
     ----------
@@ -555,22 +719,9 @@ def lstm_cell(
     h, c : ndarray, shape (H,)
         Previous hidden and cell state.
     h_out, c_out : ndarray, shape (H,)
-        Receive the new state (may not alias ``h``/``c``).
+        Receive the new state (may be ``h``/``c``).
     """
-    n_in = x.shape[0]
-    hsz = h.shape[0]
-    xh = np.empty(n_in + hsz)
-    xh[:n_in] = x
-    xh[n_in:] = h
-    g = np.dot(w, xh)  # BLAS gemv, as numpy's ``w @ [x; h]``
-    g += b
-    for j in range(hsz):
-        i_g = 1.0 / (1.0 + np.exp(-g[j]))
-        f_g = 1.0 / (1.0 + np.exp(-g[hsz + j]))
-        o_g = 1.0 / (1.0 + np.exp(-g[3 * hsz + j]))
-        cj = f_g * c[j] + i_g * np.tanh(g[2 * hsz + j])
-        c_out[j] = cj
-        h_out[j] = o_g * np.tanh(cj)
+    _lstm_layer(w.T, b, x, h, c, h_out, c_out, np.empty(w.shape[0]))
 
 
 @kernel
@@ -599,53 +750,70 @@ def _net_step(
     logit_relu: bool,
     act: int,
     with_ang: bool,
-    w1: np.ndarray,
+    w1t: np.ndarray,
     b1: np.ndarray,
-    w2: np.ndarray,
+    w2t: np.ndarray,
     b2: np.ndarray,
-    w3: np.ndarray,
+    w3t: np.ndarray,
     b3: np.ndarray,
     static: np.ndarray,
     w_g: np.ndarray,
-    w0: np.ndarray,
+    w0t: np.ndarray,
     b0: np.ndarray,
-    wr: np.ndarray,
+    wrt: np.ndarray,
     br: np.ndarray,
-    w_f: np.ndarray,
+    w_ft: np.ndarray,
     b_f: np.ndarray,
-    x: np.ndarray,
     hs: np.ndarray,
     cs: np.ndarray,
-    h_tmp: np.ndarray,
-    c_tmp: np.ndarray,
+    work: np.ndarray,
     y: np.ndarray,
 ) -> None:  # pragma: no cover - compiled by numba (tested against the separate calls and torch)
-    """One whole step of any :class:`ForceNet`: encoder -> every LSTM layer -> head, in place.
+    """One whole step of any :class:`ForceNet`: encoder -> every LSTM layer -> head, in place,
+    nothing allocated.
 
     ``lag`` (C, d1) and ``ang`` (A,) normalised; the network's arrays as
-    :meth:`NumpyStep.kernel_params` gives them; ``x`` (I,) receives the LSTM input, ``hs``/``cs``
-    (L, H) hold the state and are overwritten with the new one (``h_tmp``/``c_tmp`` (H,) are
-    scratch), ``y`` (K,) receives ``W_f h + b_f`` (normalised force). The encoder
-    (:func:`_graph_encode` or :func:`_plain_encode`) and :func:`lstm_cell` are called, not
-    copied; the head is numpy's ``w_f @ h + b_f`` (BLAS gemv, then the bias).
+    :meth:`NumpyStep.kernel_params` gives them; ``hs``/``cs`` (L, H) hold the state and are
+    overwritten with the new one; ``work`` (:attr:`NumpyStep.n_scratch`) is scratch: the LSTM
+    input ``x`` (I), the gate pre-activations (4H), then the graph encoder's; ``y`` (K,) receives
+    ``W_f h + b_f`` (normalised force). The encoder (:func:`_graph_encode` or
+    :func:`_plain_encode`), :func:`_lstm_layer` and the head (:func:`_affine`) are called, not
+    copied.
     """
+    hsz = hs.shape[1]
+    n_in = w0t.shape[0] - hsz
+    x, g = work[:n_in], work[n_in : n_in + 4 * hsz]
     if enc == 0:
-        _graph_encode(use_mlp, w1, b1, w2, b2, w3, b3, static, logit_relu, ang, lag, w_g, act, with_ang, x)
+        _graph_encode(use_mlp, w1t, b1, w2t, b2, w3t, b3, static, logit_relu, ang, lag, w_g, act, with_ang, x,
+                      work[n_in + 4 * hsz :])
     else:
         _plain_encode(enc, lag, ang, x)
-    hsz = hs.shape[1]
-    lstm_cell(w0, b0, x, hs[0], cs[0], h_tmp, c_tmp)
-    for k in range(hsz):
-        hs[0, k] = h_tmp[k]
-        cs[0, k] = c_tmp[k]
+    _lstm_layer(w0t, b0, x, hs[0], cs[0], hs[0], cs[0], g)
     for layer in range(1, hs.shape[0]):
-        lstm_cell(wr[layer - 1], br[layer - 1], hs[layer - 1], hs[layer], cs[layer], h_tmp, c_tmp)
-        for k in range(hsz):
-            hs[layer, k] = h_tmp[k]
-            cs[layer, k] = c_tmp[k]
-    z = np.dot(w_f, hs[hs.shape[0] - 1])
-    for k in range(y.shape[0]):
-        y[k] = z[k] + b_f[k]
+        _lstm_layer(wrt[layer - 1], br[layer - 1], hs[layer - 1], hs[layer], cs[layer], hs[layer], cs[layer], g)
+    _affine(w_ft, hs[hs.shape[0] - 1], b_f, y)
+
+
+@kernel
+def _net_step_packed(
+    lag: np.ndarray,
+    ang: np.ndarray,
+    enc: int,
+    use_mlp: bool,
+    logit_relu: bool,
+    act: int,
+    with_ang: bool,
+    flat: np.ndarray,
+    layout: np.ndarray,
+    hs: np.ndarray,
+    cs: np.ndarray,
+    work: np.ndarray,
+    y: np.ndarray,
+) -> None:  # pragma: no cover - compiled by numba (tested through NumpyStep.step)
+    """:func:`_net_step` with the network's arrays in one :func:`myocollab.jit.pack_arrays` buffer
+    (``flat``, ``layout``; :func:`_unpack_net` from entry 0): what :meth:`NumpyStep.step` calls
+    from Python, where every array argument costs its unboxing (8 arrays instead of 20)."""
+    _net_step(lag, ang, enc, use_mlp, logit_relu, act, with_ang, *_unpack_net(flat, layout, 0), hs, cs, work, y)
 
 
 @kernel

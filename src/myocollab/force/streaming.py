@@ -94,7 +94,7 @@ class StreamingForceEstimator:
             const = (sos, self._mu_e, self._sd_e, self._mu_a, self._sd_a, self._mu_f, self._sd_f, *arrays)
             flat, layout = pack_arrays(const)
             state = (self._lag, self._ahist, np.zeros((n_layers, hsz)), np.zeros((n_layers, hsz)),
-                     np.zeros(net.n_lstm_in + 2 * hsz + k), np.zeros(k))  # work: LSTM input, cell scratch, head
+                     np.zeros(net.n_scratch + k), np.zeros(k))  # work: the step's scratch, the head's output
             self._buf, s_layout = pack_arrays(state)
             self._lag, self._ahist, self._hs, self._cs, self._work, self._last = (
                 self._buf[o : o + v.size].reshape(v.shape) for o, v in zip(s_layout[:, 0], state, strict=True)
@@ -360,7 +360,7 @@ def _chunk_update(
     sd_f`` and the network's arrays (:meth:`NumpyStep.kernel_params`; ``enc ... with_ang`` are
     its flags); ``buf`` and the rows from ``ks`` on the mutable state: the histories ``lag``
     (C, L) and ``ahist`` (L, A), the recurrent state ``hs``/``cs`` (L, H), the scratch ``work``
-    (the LSTM input, the cell's new h and c, the head's output) and ``last`` (K,).
+    (:func:`~myocollab.force.nets._net_step`'s scratch, then the head's output) and ``last`` (K,).
 
     1. :func:`_all_finite` on ``e`` (m, C) and ``a`` (m, A): if a value is not finite, return -2
        before anything is written.
@@ -386,15 +386,13 @@ def _chunk_update(
     lag, ahist = view2(buf, layout, ks), view2(buf, layout, ks + 1)
     hs, cs = view2(buf, layout, ks + 2), view2(buf, layout, ks + 3)
     work, last = view1(buf, layout, ks + 4), view1(buf, layout, ks + 5)
-    hsz, k_out = hs.shape[1], last.shape[0]
-    n_in = work.shape[0] - 2 * hsz - k_out
-    x, h_tmp = work[:n_in], work[n_in : n_in + hsz]
-    c_tmp, y = work[n_in + hsz : n_in + 2 * hsz], work[n_in + 2 * hsz :]
+    k_out = last.shape[0]
+    scratch, y = work[: work.shape[0] - k_out], work[work.shape[0] - k_out :]
     n = ahist.shape[0]
     i = 0
     for r in range(start, e.shape[0], q):
         _push_history(lag, ahist, feats[r], a[r], mu_e, sd_e, mu_a, sd_a, fill and i == 0)
-        _net_step(lag, ahist[n - 1], enc, use_mlp, logit_relu, act, with_ang, *net, x, hs, cs, h_tmp, c_tmp, y)
+        _net_step(lag, ahist[n - 1], enc, use_mlp, logit_relu, act, with_ang, *net, hs, cs, scratch, y)
         for k in range(k_out):
             out[i, k] = y[k] * sd_f[k] + mu_f[k]
             last[k] = out[i, k]
