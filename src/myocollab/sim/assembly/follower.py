@@ -21,29 +21,36 @@ from myocollab.jit import kernel
 __all__ = ["FollowerParams", "HumanFollower"]
 
 
+# Layout of the follower's flat buffer: dead zone (N), D v_max (N), smoothing factor, v_max (m/s),
+# tanh argument (3), its tanh (3), smoothed velocity (3, m/s), the clipped command (3, m/s).
+_DZ, _SCALE, _ALPHA, _VMAX, _ARG, _TANH, _V, _OUT, _BUF_N = 0, 1, 2, 3, 4, 7, 10, 13, 16
+
+
 @kernel
-def _admittance_arg(f: np.ndarray, deadzone_n: float, scale: float, arg: np.ndarray) -> None:  # pragma: no cover - numba
-    """``arg`` (3,) = ``sign(f) * max(|f| - dead zone, 0) / (D v_max)`` per axis of the force ``f``
-    (3,) N, all zero when ``f`` is not finite (Python's ``max`` written out: ties keep the first)."""
+def _admittance_arg(f: np.ndarray, buf: np.ndarray) -> None:  # pragma: no cover - numba
+    """``buf[_ARG:]`` (3,) = ``sign(f) * max(|f| - dead zone, 0) / (D v_max)`` per axis of the force
+    ``f`` (3,) N, all zero when ``f`` is not finite (Python's ``max`` written out: ties keep the first)."""
     x, y, z = f[0], f[1], f[2]
     if not math.isfinite(x + y + z):
         x = y = z = 0.0
+    dz, scale = buf[_DZ], buf[_SCALE]
     for i in range(3):
         fi = x if i == 0 else (y if i == 1 else z)
-        m = abs(fi) - deadzone_n
+        m = abs(fi) - dz
         m = 0.0 if 0.0 > m else m
-        arg[i] = math.copysign(m, fi) / scale if fi != 0.0 else 0.0
+        buf[_ARG + i] = math.copysign(m, fi) / scale if fi != 0.0 else 0.0
 
 
 @kernel
-def _smooth_clip(th: np.ndarray, v: np.ndarray, alpha: float, v_max: float, out: np.ndarray) -> None:  # pragma: no cover - numba
-    """First-order smoothing ``v += alpha (v_max tanh - v)`` of the state ``v`` (3,) m/s towards
-    ``v_max * th``; ``out`` (3,) receives ``v`` clipped to +-``v_max`` (``min(max(v, -v_max), v_max)``)."""
+def _smooth_clip(buf: np.ndarray) -> None:  # pragma: no cover - numba
+    """First-order smoothing ``v += alpha (v_max tanh - v)`` of ``buf[_V:]`` towards ``v_max * buf[_TANH:]``;
+    ``buf[_OUT:]`` receives ``v`` clipped to +-``v_max`` (``min(max(v, -v_max), v_max)``)."""
+    alpha, v_max = buf[_ALPHA], buf[_VMAX]
     for i in range(3):
-        vi = v[i] + alpha * (v_max * th[i] - v[i])
-        v[i] = vi
+        vi = buf[_V + i] + alpha * (v_max * buf[_TANH + i] - buf[_V + i])
+        buf[_V + i] = vi
         lo = -v_max if -v_max > vi else vi
-        out[i] = v_max if v_max < lo else lo
+        buf[_OUT + i] = v_max if v_max < lo else lo
 
 
 @dataclass(frozen=True)
@@ -105,11 +112,12 @@ class HumanFollower:
         self.params = params if params is not None else FollowerParams()
         self.dt_s = dt_s
         self._alpha = 1.0 if self.params.tau_s == 0 else 1.0 - math.exp(-dt_s / self.params.tau_s)
-        self._v = np.zeros(3)  # smoothed velocity, m/s
-        self._arg = np.zeros(3)  # tanh argument buffer
-        self._tanh = np.zeros(3)  # and its result
         p = self.params
-        self._dz, self._vm, self._scale = p.deadzone_n, p.v_max_m_s, p.damping_n_s_m * p.v_max_m_s
+        self._buf = buf = np.zeros(_BUF_N)
+        buf[_DZ], buf[_SCALE] = p.deadzone_n, p.damping_n_s_m * p.v_max_m_s
+        buf[_ALPHA], buf[_VMAX] = self._alpha, p.v_max_m_s
+        self._v = buf[_V:_OUT]  # smoothed velocity, m/s
+        self._arg, self._tanh, self._out = buf[_ARG:_TANH], buf[_TANH:_V], buf[_OUT:_BUF_N]
         self._arg_fn, self._smooth_fn = _admittance_arg.compiled(), _smooth_clip.compiled()
 
     def reset(self) -> None:
@@ -136,8 +144,7 @@ class HumanFollower:
         f = force_n
         if not (type(f) is np.ndarray and f.dtype == np.float64 and f.shape == (3,)):
             f = np.asarray(force_n, dtype=np.float64).reshape(3)
-        self._arg_fn(f, self._dz, self._scale, self._arg)
+        self._arg_fn(f, self._buf)
         np.tanh(self._arg, out=self._tanh)
-        out = np.empty(3)
-        self._smooth_fn(self._tanh, self._v, self._alpha, self._vm, out)
-        return out
+        self._smooth_fn(self._buf)
+        return self._out.copy()
