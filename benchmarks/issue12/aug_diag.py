@@ -115,6 +115,37 @@ def main() -> None:
         _, e, a = est.normalised_inputs(train)
         preds_val[m] = est.scalers_["force"].inverse(est._predict_normalised(e[va], a[va]))
         preds_tr[m] = est.scalers_["force"].inverse(est._predict_normalised(e[tr], a[tr]))
+    # training windows are 2 s from a zero state; prediction runs the whole stretch: same error?
+    est = models["aga-tgnn"]
+    _, e, a = est.normalised_inputs(train)
+    ev, av, w = e[va], a[va], 200
+    chunked = np.concatenate([est.scalers_["force"].inverse(est._predict_normalised(ev[s:s + w], av[s:s + w]))
+                              for s in range(0, ev.shape[0], w)])
+    doc["val_tail_aga_full_vs_2s_chunks"] = [np.abs(preds_val["aga-tgnn"] - mt.force[va]).mean(0).round(3).tolist(),
+                                             np.abs(chunked - mt.force[va]).mean(0).round(3).tolist()]
+    print("AGA-TGNN validation tail MAE: whole stretch / 2 s chunks from a zero state",
+          doc["val_tail_aga_full_vs_2s_chunks"])
+    print("force scaler scale (N)", np.round(est.scalers_["force"].affine()[1], 2).tolist())
+    # posture coverage: share of unseen samples outside the training part's 1-99 % angle range
+    lo, hi = np.percentile(mt.angles[tr], [1, 99], axis=0)
+    cov = {}
+    for name, angs in (("session1_val_tail", mt.angles[va]), ("session2", mi.angles[scored])):
+        out = (angs < lo) | (angs > hi)
+        cov[name] = {"per_angle": out.mean(0).round(3).tolist(), "any": float(out.any(1).mean().round(3))}
+    doc["outside_training_1_99"] = cov
+    # AGA-TGNN and ridge MAE on the samples inside / outside that range
+    masks = {"session1_val_tail": ((mt.angles[va] < lo) | (mt.angles[va] > hi)).any(1),
+             "session2_reref": ((mi.angles[scored] < lo) | (mi.angles[scored] > hi)).any(1)}
+    truths = {"session1_val_tail": mt.force[va], "session2_reref": mi.force[scored]}
+    preds_by = {"session1_val_tail": preds_val, "session2_reref": {m: p[scored] for m, p in rr.items()}}
+    inout: dict[str, Any] = {}
+    for name, outm in masks.items():
+        inout[name] = {m: {"inside": np.abs(p[~outm] - truths[name][~outm]).mean(0).round(3).tolist(),
+                           "outside": np.abs(p[outm] - truths[name][outm]).mean(0).round(3).tolist()}
+                       for m, p in preds_by[name].items()}
+    doc["mae_inside_outside_training_1_99"] = inout
+    print("MAE x/y/z inside / outside the training part's 1-99 % angle range", json.dumps(inout))
+    print("share outside the training part's 1-99 % angle range", json.dumps(cov))
     report("session1_val_tail", mt.t[va], mt.angles[va], mt.force[va], preds_val, any_est.spec_.angle_names, doc)
     report("session1_train", mt.t[tr], mt.angles[tr], mt.force[tr], preds_tr, any_est.spec_.angle_names, doc)
     # oracle: true electrode gains and angle offsets of the simulator (read only for the diagnosis)
