@@ -1,6 +1,6 @@
 """Per-cycle diagnosis of one controller on the estimated-force path (issue 12, myoArm).
 
-Usage: ``.venv/bin/python benchmarks/issue12/diag_estimated.py MODEL ARM CONTROLLER TRIALS OUT.npz [PARTICIPANT]``
+Usage: ``.venv/bin/python benchmarks/issue12/diag_estimated.py MODEL ARM CONTROLLER TRIALS OUT.npz [PARTICIPANT [DEADBAND_N]]``
 (CONTROLLER: ``ADC`` or ``follower``; MODEL ``true``: the true-force path, with the participant's
 signals recorded alongside so the same quantities are logged); PARTICIPANT defaults to 1. Runs evaluation trials ``EVAL_SEED_BASE + i`` as
 ``assembly compare`` does (``prepare_participant``, ``build_controller`` with the smoke budget)
@@ -30,6 +30,7 @@ def main() -> None:
     torch.set_num_threads(1)
     model, arm, ctl_name, trials, out = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), sys.argv[5]
     pseed = int(sys.argv[6]) if len(sys.argv) > 6 else 1
+    deadband_n = float(sys.argv[7]) if len(sys.argv) > 7 else 0.0  # the controller through the descent deadband
     fsf = None if model == "true" else streaming_factory(model, fs_hz=1000.0)
     setup = prepare_participant(pseed, force_source_factory=fsf, arm=arm)
     if ctl_name == "follower":
@@ -37,6 +38,10 @@ def main() -> None:
     else:
         ctx = BuildContext(setup.samples, setup.env_factory, BUDGETS["smoke"], 0, None, None, setup.reward)
         ctl, _ = build_controller(ctl_name, ctx)
+    if deadband_n > 0:
+        from myocollab.control.deadband import DeadbandController, DescentDeadband
+
+        ctl = DeadbandController(ctl, DescentDeadband(deadband_n))
     if fsf is None:  # true-force path; record_signals builds the participant's stream to log
         from myocollab.sim.assembly.env import CollabAssemblyEnv
 

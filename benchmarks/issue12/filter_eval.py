@@ -1,10 +1,12 @@
 """ADC through the control-path filters (low-pass, descent deadband) on one participant (issue 12, screening).
 
 Usage: ``.venv/bin/python benchmarks/issue12/filter_eval.py MODEL PSEED SPECS TRIALS OUT.jsonl``.
-MODEL: a calibrated force-model folder (estimated path) or ``true`` (true force + sensor noise).
-SPECS: comma-separated ``TAU:AXES:DEADBAND`` settings, e.g. ``0:xyz:3,0.1:xyz:3,0.2:xy:3``:
+MODEL: a calibrated force-model folder (estimated path), several joined by ``+`` (their
+estimates averaged every cycle: a seed ensemble), or ``true`` (true force + sensor noise).
+SPECS: comma-separated ``TAU:AXES:DEADBAND[:DOWN]`` settings, e.g. ``0:xyz:3,0.1:xyz:3,0:xyz:3:2.5``:
 ``TAU`` the low-pass time constant, s (0 = no low-pass), ``AXES`` ``xyz`` or ``xy``,
-``DEADBAND`` the descent deadband's ``lateral_n``, N (0 = none). ADC is built as ``assembly
+``DEADBAND`` the descent deadband's ``lateral_n``, N (0 = none), ``DOWN`` its ``down_n``, N
+(default 4). ADC is built as ``assembly
 compare`` builds it (smoke budget; ADC does not train), wrapped as ``assembly compare`` wraps it
 (low-pass first, then the deadband), and evaluated on ``TRIALS`` seeded trials with
 ``evaluate_controller``; one JSON line per setting appended to OUT.jsonl.
@@ -15,7 +17,9 @@ from __future__ import annotations
 import json
 import sys
 import time
+from typing import Any
 
+import numpy as np
 import torch
 
 from myocollab.control.deadband import DeadbandController, DescentDeadband
@@ -26,22 +30,47 @@ from myocollab.experiments.assembly_compare import prepare_participant
 from myocollab.force.streaming import streaming_factory
 
 
+class MeanSource:
+    """A ForceSource whose estimate is the mean of several sources' (each with its own state)."""
+
+    def __init__(self, sources: list[Any]) -> None:
+        self.sources = sources
+
+    def reset(self) -> None:
+        for s in self.sources:
+            s.reset()
+
+    def update(self, emg: np.ndarray, angles: np.ndarray | None) -> np.ndarray:
+        return np.mean([np.asarray(s.update(emg, angles), dtype=np.float64) for s in self.sources], axis=0)
+
+
+def force_source_factory(model: str) -> Any:
+    """None for ``true``, the model's streaming factory, or a MeanSource factory for ``a+b+...``."""
+    if model == "true":
+        return None
+    facs = [streaming_factory(m, fs_hz=1000.0) for m in model.split("+")]
+    if len(facs) == 1:
+        return facs[0]
+    return lambda: MeanSource([f() for f in facs])
+
+
 def main() -> None:
     torch.set_num_threads(1)
     model, pseed, specs, trials, out = sys.argv[1], int(sys.argv[2]), sys.argv[3], int(sys.argv[4]), sys.argv[5]
-    fsf = None if model == "true" else streaming_factory(model, fs_hz=1000.0)
+    fsf = force_source_factory(model)
     setup = prepare_participant(pseed, force_source_factory=fsf)
     ctx = BuildContext(setup.samples, setup.env_factory, BUDGETS["smoke"], 0, None, None, setup.reward)
     adc, _ = build_controller("ADC", ctx)
     for spec in specs.split(","):
-        tau_s, axes, lat = spec.split(":")
+        tau_s, axes, lat, *rest = spec.split(":")
         tau, db = float(tau_s), float(lat)
-        ctl = adc if db == 0 else DeadbandController(adc, DescentDeadband(db))
+        down = float(rest[0]) if rest else DescentDeadband(1.0).down_n
+        ctl = adc if db == 0 else DeadbandController(adc, DescentDeadband(db, down_n=down))
         ctl = ctl if tau == 0 else LowPassController(ctl, ForceLowPass(tau, axes=axes))
         t0 = time.perf_counter()
         res, _ = evaluate_controller("ADC", ctl, setup.env_factory, setup.criteria, trials)
         s = summarise(res)
-        row = {"model": model, "participant": pseed, "tau_s": tau, "axes": axes, "lateral_n": db,
+        row = {"model": model, "participant": pseed, "tau_s": tau, "axes": axes, "lateral_n": db, "down_n": down,
                "adc_success": s["n_success"], "trials": trials,
                "stops": s["n_safety_stop"], "estimate_stops": s["n_stop_estimated_force"],
                "timeouts": sum((not r.success) and not r.safety_stop for r in res),

@@ -222,3 +222,30 @@ def test_deadband_in_training_without_a_deadband_is_refused(tmp_path: Path) -> N
     res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "a"), "--deadband-in-training"])
     assert res.exit_code != 0 and "--deadband-in-training" in res.output and "--descent-deadband" in res.output
     assert not (tmp_path / "a").exists()
+
+
+def test_cli_deadband_down_sets_the_onset_and_is_refused_alone_or_bad(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from typer.testing import CliRunner
+
+    import myocollab.experiments.assembly_compare as ac
+    from myocollab.cli import app
+
+    seen: dict[str, Any] = {}
+
+    def fake(out: Path, **kw: Any) -> dict[str, Any]:
+        seen.update(kw)
+        Path(out).mkdir(parents=True, exist_ok=True)
+        (Path(out) / "assembly_compare.md").write_text("ok\n")
+        return {"wall_seconds": 0.0}
+
+    monkeypatch.setattr(ac, "run_assembly_compare", fake)
+    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "o"), "--controllers", "ADC",
+                                   "--descent-deadband", "3", "--deadband-down", "2.5"])
+    assert res.exit_code == 0, res.output
+    assert seen["descent_deadband"] == DescentDeadband(3.0, down_n=2.5)
+    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "a"), "--deadband-down", "2.5"])
+    assert res.exit_code == 2 and "--deadband-down" in res.output and "--descent-deadband" in res.output
+    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "a"), "--descent-deadband", "3",
+                                   "--deadband-down", "0"])
+    assert res.exit_code == 2 and "--deadband-down" in res.output and "down_n" in res.output
+    assert not (tmp_path / "a").exists()

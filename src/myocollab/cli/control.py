@@ -36,17 +36,24 @@ def _progress() -> Any:
 def _force_source_factory(force_model: Path | None, rig: Any = None) -> Any:
     """Factory of StreamingForceEstimator for a saved force model, or None (true-force path).
 
-    With ``rig``, a model trained for another EMG or model rate is refused (both values named).
+    ``force_model`` may name several model folders joined by commas (``A,B,C``): a seed ensemble,
+    whose estimates are averaged every cycle (:mod:`myocollab.experiments.force_ensemble`; a
+    documented deviation). With ``rig``, a model trained for another EMG or model rate is refused
+    (both values named).
     """
     if force_model is None:
         return None
+    from myocollab.experiments.force_ensemble import ensemble_factory
     from myocollab.force.base import ForceEstimator
-    from myocollab.force.streaming import streaming_factory
 
+    paths = [Path(p.strip()) for p in str(force_model).split(",") if p.strip()]
     try:
+        if not paths:
+            raise ValueError("no model folder named")
         if rig is not None:
-            ForceEstimator.load(force_model, rig=rig)
-        return streaming_factory(force_model, fs_hz=None if rig is None else rig.timing.emg_fs_hz)
+            for p in paths:
+                ForceEstimator.load(p, rig=rig)
+        return ensemble_factory(paths, fs_hz=None if rig is None else rig.timing.emg_fs_hz)
     except (OSError, ValueError) as exc:
         fail(f"--force-model {force_model}: cannot load the force model: {exc}")
 
@@ -185,8 +192,9 @@ def compare(
     force_models: list[Path] = typer.Option(
         [], "--force-model",
         help="A calibrated force model folder per participant (repeat, in participant order): controllers are "
-             "then trained and evaluated on the estimated-force path (EMG -> model -> force). Default: true "
-             "force + sensor noise.",
+             "then trained and evaluated on the estimated-force path (EMG -> model -> force). Several folders "
+             "joined by commas (A,B,C) are a seed ensemble: their estimates are averaged every cycle (a "
+             "deviation, docs/assembly.md). Default: true force + sensor noise.",
     ),
     force_path: str | None = typer.Option(
         None, "--force-path",
@@ -205,6 +213,11 @@ def compare(
         0.0, "--descent-deadband",
         help="A deviation (docs/assembly.md): evaluate every controller seeing the force through a soft lateral "
              "deadband of this radius, N, during downward pushes (control.deadband). 0: off (the paper).",
+    ),
+    deadband_down: float = typer.Option(
+        4.0, "--deadband-down",
+        help="The descent deadband's onset: it starts at a downward force of this many N and is full at twice "
+             "it (DescentDeadband.down_n; default 4, the value of the first measurements).",
     ),
     deadband_in_training: bool = typer.Option(
         False, "--deadband-in-training",
@@ -282,9 +295,11 @@ def compare(
     deadband = None
     if descent_deadband != 0:
         try:
-            deadband = DescentDeadband(descent_deadband)
+            deadband = DescentDeadband(descent_deadband, down_n=deadband_down)
         except ValueError as exc:
-            fail(f"--descent-deadband: {exc}")
+            fail(f"--descent-deadband / --deadband-down: {exc}")
+    if deadband_down != 4.0 and deadband is None:
+        fail("--deadband-down sets the descent deadband's onset: it needs --descent-deadband N (N > 0)")
     if deadband_in_training and deadband is None:
         fail("--deadband-in-training trains through the descent deadband: it needs --descent-deadband N (N > 0)")
     if lowpass_in_training and force_lowpass == 0:

@@ -1,0 +1,98 @@
+"""A seed ensemble of force models in the loop (issue 12 deviation): mean, reset, one-model identity, refusals."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "force"))
+from force_testdata import small_feature_config, synthetic_recording  # noqa: E402
+
+from myocollab.experiments.force_ensemble import MeanForceSource, ensemble_factory  # noqa: E402
+
+
+class _Const:
+    def __init__(self, v: list[float]) -> None:
+        self.v = np.array(v)
+        self.resets = 0
+        self.calls = 0
+
+    def reset(self) -> None:
+        self.resets += 1
+
+    def update(self, emg: np.ndarray, angles: np.ndarray | None) -> np.ndarray:
+        self.calls += 1
+        return self.v
+
+
+def test_mean_of_members_and_reset_reaches_every_member() -> None:
+    a, b, c = _Const([1.0, 2.0, 3.0]), _Const([3.0, -2.0, 0.0]), _Const([2.0, 0.0, 6.0])
+    src = MeanForceSource([a, b, c])
+    np.testing.assert_allclose(src.update(np.zeros((50, 6)), None), [2.0, 0.0, 3.0])
+    src.reset()
+    assert (a.resets, b.resets, c.resets) == (1, 1, 1) and (a.calls, b.calls, c.calls) == (1, 1, 1)
+    with pytest.raises(ValueError, match="different shapes"):
+        MeanForceSource([a, _Const([1.0, 2.0])]).update(np.zeros((1, 6)), None)
+    with pytest.raises(ValueError, match="at least one"):
+        MeanForceSource([])
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    from myocollab.force import make_estimator
+
+    root = tmp_path_factory.mktemp("ens")
+    out = {}
+    for name, terms in (("a", 4), ("b", 6)):
+        est = make_estimator("fos", feature_config=small_feature_config(), max_terms=terms)
+        out[name] = est.fit([synthetic_recording(6, 0)]).save(root / name)
+    other = make_estimator("fos", feature_config=small_feature_config(), max_terms=4)
+    out["other"] = other.fit([synthetic_recording(6, 0, n_channels=4)]).save(root / "other")
+    return out
+
+
+def _stream(factory: Any, rec: Any) -> np.ndarray:
+    src = factory()
+    src.reset()
+    step = 40
+    return np.array([src.update(rec.emg[i:i + step], rec.angles[i:i + step]) for i in range(0, len(rec.t), step)])
+
+
+def test_ensemble_streams_the_mean_of_its_members_and_one_model_is_the_plain_factory(models: dict[str, Path]) -> None:
+    from myocollab.force.streaming import streaming_factory
+
+    rec = synthetic_recording(3, 5)
+    fa, fb = _stream(streaming_factory(models["a"]), rec), _stream(streaming_factory(models["b"]), rec)
+    ens = _stream(ensemble_factory([models["a"], models["b"]]), rec)
+    np.testing.assert_allclose(ens, (fa + fb) / 2, atol=1e-12)
+    assert np.abs(fa - fb).max() > 1e-3  # the members differ, so the mean is a real combination
+    np.testing.assert_array_equal(_stream(ensemble_factory([models["a"]]), rec), fa)
+
+
+def test_ensemble_refuses_models_of_other_inputs_an_empty_list_and_a_rate_mismatch(models: dict[str, Path]) -> None:
+    with pytest.raises(ValueError, match="other.*an ensemble needs models of one calibration rig"):
+        ensemble_factory([models["a"], models["other"]])
+    with pytest.raises(ValueError, match="no model path"):
+        ensemble_factory([])
+    with pytest.raises(ValueError, match="1000 Hz.*400 Hz"):
+        ensemble_factory([models["a"], models["b"]], fs_hz=1000.0)
+
+
+def test_cli_force_model_takes_an_ensemble_and_names_a_bad_member(models: dict[str, Path], tmp_path: Path) -> None:
+    from myocollab.cli.control import _force_source_factory
+
+    fac = _force_source_factory(Path(f"{models['a']},{models['b']}"))
+    assert isinstance(fac(), MeanForceSource) and len(fac().sources) == 2
+    from typer.testing import CliRunner
+
+    from myocollab.cli import app
+
+    bogus = tmp_path / "nope"
+    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "o"), "--force-model",
+                                   f"{models['a']},{bogus}"])
+    assert res.exit_code == 2 and "--force-model" in res.output and "nope" in res.output
+    assert not (tmp_path / "o").exists()
