@@ -21,6 +21,7 @@ from myocollab.jit import kernel
 __all__ = ["FollowerParams", "HumanFollower"]
 
 
+_F64 = np.dtype(np.float64)
 # Layout of the follower's flat buffer: dead zone (N), D v_max (N), smoothing factor, v_max (m/s),
 # tanh argument (3), its tanh (3), smoothed velocity (3, m/s), the clipped command (3, m/s).
 _DZ, _SCALE, _ALPHA, _VMAX, _ARG, _TANH, _V, _OUT, _BUF_N = 0, 1, 2, 3, 4, 7, 10, 13, 16
@@ -142,7 +143,7 @@ class HumanFollower:
         # two compiled calls around numpy's tanh, which is kept (its SIMD loop differs from
         # libm's tanh, which compiled code would call, in the last bit)
         f = force_n
-        if not (type(f) is np.ndarray and f.dtype == np.float64 and f.shape == (3,)):
+        if not (type(f) is np.ndarray and f.dtype is _F64 and f.shape == (3,)):  # (else: converted)
             f = np.asarray(force_n, dtype=np.float64).reshape(3)
         self._arg_fn(f, self._buf)
         np.tanh(self._arg, out=self._tanh)
