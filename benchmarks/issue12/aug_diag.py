@@ -141,7 +141,10 @@ def main() -> None:
     inout: dict[str, Any] = {}
     for name, outm in masks.items():
         inout[name] = {m: {"inside": np.abs(p[~outm] - truths[name][~outm]).mean(0).round(3).tolist(),
-                           "outside": np.abs(p[outm] - truths[name][outm]).mean(0).round(3).tolist()}
+                           "outside": np.abs(p[outm] - truths[name][outm]).mean(0).round(3).tolist(),
+                           "slope_inside": stats(truths[name][~outm], p[~outm])["slope"].round(3).tolist(),
+                           "slope_outside": stats(truths[name][outm], p[outm])["slope"].round(3).tolist(),
+                           "bias_outside": stats(truths[name][outm], p[outm])["bias"].round(3).tolist()}
                        for m, p in preds_by[name].items()}
     doc["mae_inside_outside_training_1_99"] = inout
     print("MAE x/y/z inside / outside the training part's 1-99 % angle range", json.dumps(inout))
