@@ -344,10 +344,13 @@ def main() -> None:
             f"| physics only (reference): `AssemblyPhysics.step_cycle` with the commands of the `true+expert_reward` "
             f"trials, each replayed right after its trial | {reference['steps_per_s']:.0f} | | | {args.trials} | |"
         )
+        us_env, us_phys = 1e6 / results["true+expert_reward"]["steps_per_s"], 1e6 / reference["steps_per_s"]
         lines += [
             "",
             f"Env with the expert reward / physics-only loop, same run (issue 14 target >= 0.8): **{ratio:.2f}**"
             + (" (met)." if ratio >= 0.8 else " (not met)."),
+            f"Per control step (CPU): env with the expert reward and the follower {us_env:.0f} us, physics only "
+            f"{us_phys:.0f} us, everything else {us_env - us_phys:.0f} us (the target allows {us_phys / 0.8 - us_phys:.0f} us).",
         ]
     lines += ["", "Targets: true path >= 2000 steps/s and a 20 s trial <= 0.2 s; estimated path >= 500 steps/s.", ""]
     lines += [f"- {n}" for n in notes]
