@@ -68,15 +68,21 @@ def _numpy_classifier(fmax: float, dfmax: float):  # type: ignore[no-untyped-def
     return classify
 
 
-def _numpy_lstm_cell(w, b, x, h, c, h_out, c_out) -> None:  # type: ignore[no-untyped-def]
-    """The previous NumpyStep LSTM arithmetic (numpy), with the compiled cell's signature."""
+def _numpy_step(stepper, lag, ang, state):  # type: ignore[no-untyped-def]
+    """The previous ``NumpyStep.step`` in plain numpy (numpy encoder, LSTM cells and head): the
+    reference's model step, with the compiled step's signature."""
     from scipy.special import expit
 
-    hsz = h.shape[0]
-    g = w @ np.concatenate((x, h)) + b
-    sig = expit(g)
-    c_out[:] = sig[hsz : 2 * hsz] * c + sig[:hsz] * np.tanh(g[2 * hsz : 3 * hsz])
-    h_out[:] = sig[3 * hsz :] * np.tanh(c_out)
+    x = stepper.encode(lag, ang)
+    hsz, new = stepper.hidden, []
+    for (w, b), (h, c) in zip(stepper.layers, state, strict=True):
+        g = w @ np.concatenate((x, h)) + b
+        sig = expit(g)
+        c = sig[hsz : 2 * hsz] * c + sig[:hsz] * np.tanh(g[2 * hsz : 3 * hsz])
+        h = sig[3 * hsz :] * np.tanh(c)
+        new.append((h, c))
+        x = h
+    return stepper.w_f @ x + stepper.b_f, new
 
 
 def _steal_ms() -> float:
@@ -131,7 +137,8 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         cc = ControllerConfig()
         ctrl, classifier = _NumpyADC(ctrl), _numpy_classifier(cc.force_max_n, cc.dforce_max_n)
         if model is not None and hasattr(model, "stepper"):
-            model.stepper._fuse, model.stepper._graph, model.stepper._cell = False, False, _numpy_lstm_cell
+            st = model.stepper
+            st.step = lambda lag, ang, state: _numpy_step(st, lag, ang, state)  # this instance only
     force_stream = ArraySource(rec.force, rec.fs_hz, clock, t0, "force", loop=True) if force_kind == "stream" else None
     loop = OnlineLoop(
         emg=ArraySource(rec.emg, rec.fs_hz, clock, t0, "emg", loop=True),

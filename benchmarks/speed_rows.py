@@ -91,6 +91,7 @@ def rows() -> dict[str, str]:
         return txt
 
     best1 = min(c["compute_ms"]["p99"] for c in rb["cases"] if c["cycle_ms"] == 1.0 and c["force"] in ("aga-tgnn", normal))
+    # the target row is the main one (pre-ingest when the results have it), on FIFO or on the normal scheduler
     best50 = min(c["compute_ms"]["p99"] for c in rb["cases"] if c["cycle_ms"] == 50.0 and c["force"] in ("aga-tgnn", normal))
     miss60 = min(c["deadline_misses"] for c in r60["cases"] if c["cycle_ms"] == 1.0 and c["force"] in ("aga-tgnn", normal))
     ok1 = "" if best1 <= 0.25 and miss60 == 0 else " — **not met**"
@@ -100,8 +101,18 @@ def rows() -> dict[str, str]:
         f"60 s run ({r60['date_utc'][:16]}Z): {_sched(r60, 1.0)} (load {lr:.1f} / {r60['load_avg_start'][0]:.1f}; "
         f"misses follow the hypervisor's steal time) | `runtime_bench.md` |"
     )
+    a50 = _case(rb, "aga-tgnn", 50.0)
+    extra50 = ""
+    if a50.get("ingest_s"):
+        one = next((c for c in rb["cases"] if c["force"] == "aga-tgnn [one pull per cycle: reference]" and c["cycle_ms"] == 50.0), None)
+        d2c, iw = a50.get("deadline_to_command_ms"), a50.get("ingest_work_ms")
+        extra50 = (f"; with pre-ingest (every {a50['ingest_s'] * 1e3:g} ms and {a50['ingest_lead_s'] * 1e3:g} ms before the slot"
+                   + (f", {iw['mean'] * iw['n'] / a50['cycles']:.2f} ms CPU per cycle outside the cycle" if iw else "") + ")"
+                   + (f"; slot to command p50 {d2c['p50']:.2f} / p99 {d2c['p99']:.2f} ms" if d2c else "")
+                   + (f"; one pull per cycle p50 {one['compute_ms']['p50']:.2f} / p99 {one['compute_ms']['p99']:.2f} ms"
+                      if one is not None else ""))
     out["online loop compute at a 50 ms cycle"] = (
-        f"| online loop compute at a 50 ms cycle (AGA-TGNN) | p99 ≤ 0.25 ms | {_sched(rb, 50.0)}{ok50} (load {lr:.1f}) | "
+        f"| online loop compute at a 50 ms cycle (AGA-TGNN) | p99 ≤ 0.25 ms | {_sched(rb, 50.0)}{ok50}{extra50} (load {lr:.1f}) | "
         f"`runtime_bench.md` |"
     )
     e = _load("bench_env.json")
