@@ -1,7 +1,7 @@
 """Per-cycle diagnosis of one controller on the estimated-force path (issue 12, myoArm).
 
-Usage: ``.venv/bin/python benchmarks/issue12/diag_estimated.py MODEL ARM CONTROLLER TRIALS OUT.npz [PARTICIPANT [DEADBAND_N]]``
-(CONTROLLER: ``ADC`` or ``follower``; MODEL ``true``: the true-force path, with the participant's
+Usage: ``.venv/bin/python benchmarks/issue12/diag_estimated.py MODEL ARM CONTROLLER TRIALS OUT.npz [PARTICIPANT [DEADBAND_N[:ONSET_N]]]``
+(CONTROLLER: ``ADC`` or ``follower``; MODEL a model folder, several joined by ``+`` (a seed ensemble), or ``true``: the true-force path, with the participant's
 signals recorded alongside so the same quantities are logged); PARTICIPANT defaults to 1. Runs evaluation trials ``EVAL_SEED_BASE + i`` as
 ``assembly compare`` does (``prepare_participant``, ``build_controller`` with the smoke budget)
 and logs per control cycle: the operator's intended force (what the true-force path shows), the
@@ -22,7 +22,7 @@ import torch
 from myocollab.control.evaluation import EVAL_SEED_BASE
 from myocollab.control.registry import BUDGETS, BuildContext, build_controller
 from myocollab.experiments.assembly_compare import prepare_participant
-from myocollab.force.streaming import streaming_factory
+from myocollab.experiments.force_ensemble import ensemble_factory
 from myocollab.sim.assembly.follower import HumanFollower
 
 
@@ -30,8 +30,9 @@ def main() -> None:
     torch.set_num_threads(1)
     model, arm, ctl_name, trials, out = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), sys.argv[5]
     pseed = int(sys.argv[6]) if len(sys.argv) > 6 else 1
-    deadband_n = float(sys.argv[7]) if len(sys.argv) > 7 else 0.0  # the controller through the descent deadband
-    fsf = None if model == "true" else streaming_factory(model, fs_hz=1000.0)
+    db = (sys.argv[7] if len(sys.argv) > 7 else "0").split(":")  # the controller through the descent deadband
+    deadband_n, onset_n = float(db[0]), float(db[1]) if len(db) > 1 else 4.0
+    fsf = None if model == "true" else ensemble_factory(model.split("+"), fs_hz=1000.0)  # A+B+C: a seed ensemble
     setup = prepare_participant(pseed, force_source_factory=fsf, arm=arm)
     if ctl_name == "follower":
         ctl = HumanFollower()
@@ -41,7 +42,7 @@ def main() -> None:
     if deadband_n > 0:
         from myocollab.control.deadband import DeadbandController, DescentDeadband
 
-        ctl = DeadbandController(ctl, DescentDeadband(deadband_n))
+        ctl = DeadbandController(ctl, DescentDeadband(deadband_n, down_n=onset_n))
     if fsf is None:  # true-force path; record_signals builds the participant's stream to log
         from myocollab.sim.assembly.env import CollabAssemblyEnv
 
