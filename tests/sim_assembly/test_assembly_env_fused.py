@@ -197,3 +197,24 @@ def test_non_finite_estimate_is_observed_as_zero_on_the_fused_path() -> None:
         np.testing.assert_array_equal(info["velocity_cmd"], np.zeros(3))
         assert info["safety_flags"] & 64  # Stop.NONFINITE_FORCE
     np.testing.assert_array_equal(env.trial_record().force_obs_n, np.zeros((5, 3)))
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_a_copied_env_mid_trial_continues_like_the_original(how: str) -> None:
+    """The env, operator, follower and draws keep views of flat buffers; a copy rebinds them to its own."""
+    import copy
+    import pickle
+
+    env, ctrl = CollabAssemblyEnv(config=SHORT, participant_seed=3), HumanFollower()
+    obs, _ = env.reset(seed=2)
+    for _ in range(70):  # past one refill of the 64-row noise blocks
+        obs, *_ = env.step(ctrl.act(obs[:3], obs[3:]))
+    dup = copy.deepcopy if how == "deepcopy" else (lambda x: pickle.loads(pickle.dumps(x)))
+    env2, ctrl2 = dup(env), dup(ctrl)
+    o1 = o2 = obs
+    for _ in range(10):
+        o1, r1, *_, i1 = env.step(ctrl.act(o1[:3], o1[3:]))
+        o2, r2, *_, i2 = env2.step(ctrl2.act(o2[:3], o2[3:]))
+        np.testing.assert_array_equal(o1, o2)
+        assert r1 == r2 and i1["reward_terms"] == i2["reward_terms"]
+    assert env.trial_record().to_dict() == env2.trial_record().to_dict()

@@ -56,16 +56,28 @@ class NormalDraws:
         Draws per refill (>= 1).
     """
 
-    __slots__ = ("rng", "_index", "_block", "_rows")
+    __slots__ = ("rng", "_buf", "_at", "_index", "_block", "_rows")
 
     def __init__(self, buf: np.ndarray, at: int, rng: np.random.Generator, rows: int = DRAW_ROWS) -> None:
         if rows < 1:
             raise ValueError(f"NormalDraws.rows must be >= 1, got {rows}")
-        self._rows = int(rows)
-        self._index = buf[at : at + 2]
-        self._block = buf[at + 2 : at + draws_size(rows)].reshape(rows, 3)
+        self._buf, self._at, self._rows = buf, int(at), int(rows)
+        self._bind_views()
         self._index[1] = rows
         self.start(rng)
+
+    def _bind_views(self) -> None:
+        at, rows = self._at, self._rows
+        self._index = self._buf[at : at + 2]
+        self._block = self._buf[at + 2 : at + draws_size(rows)].reshape(rows, 3)
+
+    def __getstate__(self) -> tuple[np.ndarray, int, int, np.random.Generator]:
+        return self._buf, self._at, self._rows, self.rng
+
+    def __setstate__(self, state: tuple[np.ndarray, int, int, np.random.Generator]) -> None:
+        """Unpickled or deep-copied (with its buffer's owner): bound to the copied buffer."""
+        self._buf, self._at, self._rows, self.rng = state
+        self._bind_views()
 
     def start(self, rng: np.random.Generator) -> None:
         """Draw from ``rng`` from now on (the block is filled at once; only this object may draw from it)."""

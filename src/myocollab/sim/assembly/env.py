@@ -418,16 +418,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         st[_START:_START + 3] = self.physics.start_position_m
         st[_NOISE], st[_LIMIT] = c.force_sensor_noise_n, float(self.obs_layout.limit)
         self._sensor_draws = NormalDraws(st, _DRAWS, self._sensor_rng)
-        self._f_obs = st[_F_OBS:_F_OBS + 3]  # views: written in place
-        self._f_true = st[_F_TRUE:_F_TRUE + 3]
-        self._est = st[_EST:_EST + 3]
-        self._pos = st[_POS:_POS + 3]
-        self._readback = st[_POS:_ERR + 1]  # position, reward scalars, error: one tolist()
-        self._r_axes = st[_R_AXES:_R_AXES + 3]
-        self._v_cmd = st[_VC:_VC + 3]  # the safety rule writes the command here
-        self._obs_buf = st[_OBS:_OBS + self.obs_layout.size]
-        self._logbuf = st[_LOG:].reshape(c.max_cycles, _L_N)
-        self._qpos, self._qvel = self.physics.data.qpos, self.physics.data.qvel  # views of MjData
+        self._bind_views()
         self._cycle_s, self._success_m, self._max_cycles = c.control_cycle_s, c.success_depth_m, c.max_cycles
         self._noise_n, self._stop_on_estimate = c.force_sensor_noise_n, c.stop_on_estimated_force
         self._zero3 = np.zeros(3)
@@ -475,6 +466,25 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self._st[_WHAT] = what
         if self._expert:
             self._rw = self.reward_model.kernel_state()  # type: ignore[attr-defined]
+
+    def _bind_views(self) -> None:
+        """The named views of ``self._st`` and of the physics' ``qpos``/``qvel`` (also after a copy)."""
+        st = self._st
+        self._f_obs = st[_F_OBS:_F_OBS + 3]  # views: written in place
+        self._f_true = st[_F_TRUE:_F_TRUE + 3]
+        self._est = st[_EST:_EST + 3]
+        self._pos = st[_POS:_POS + 3]
+        self._readback = st[_POS:_ERR + 1]  # position, reward scalars, error: one tolist()
+        self._r_axes = st[_R_AXES:_R_AXES + 3]
+        self._v_cmd = st[_VC:_VC + 3]  # the safety rule writes the command here
+        self._obs_buf = st[_OBS:_OBS + self.obs_layout.size]
+        self._logbuf = st[_LOG:].reshape(-1, _L_N)
+        self._qpos, self._qvel = self.physics.data.qpos, self.physics.data.qvel  # views of MjData
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickled or deep-copied: the views are bound to the copy's own buffers again."""
+        self.__dict__.update(state)
+        self._bind_views()
 
     def _warm_kernels(self) -> None:
         """Compile (or load from numba's cache) the step's kernels for this environment's argument

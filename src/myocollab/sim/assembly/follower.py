@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -117,9 +118,19 @@ class HumanFollower:
         self._buf = buf = np.zeros(_BUF_N)
         buf[_DZ], buf[_SCALE] = p.deadzone_n, p.damping_n_s_m * p.v_max_m_s
         buf[_ALPHA], buf[_VMAX] = self._alpha, p.v_max_m_s
+        self._bind_views()
+        self._arg_fn, self._smooth_fn = _admittance_arg.compiled(), _smooth_clip.compiled()
+
+    def _bind_views(self) -> None:
+        """The named views of the flat buffer (also after a copy)."""
+        buf = self._buf
         self._v = buf[_V:_OUT]  # smoothed velocity, m/s
         self._arg, self._tanh, self._out = buf[_ARG:_TANH], buf[_TANH:_V], buf[_OUT:_BUF_N]
-        self._arg_fn, self._smooth_fn = _admittance_arg.compiled(), _smooth_clip.compiled()
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickled or deep-copied: the views are bound to the copy's own buffer again."""
+        self.__dict__.update(state)
+        self._bind_views()
 
     def reset(self) -> None:
         """Start at rest."""

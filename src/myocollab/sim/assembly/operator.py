@@ -515,10 +515,7 @@ class SimulatedOperator:
         prm[_P_HOVER], prm[_P_DESCEND] = p.hover_m, p.descend_m_s
         prm[_P_CTARGET], prm[_P_CGAIN], prm[_P_ALIGN] = p.contact_target_n, p.contact_gain, p.align_tol_m
         prm[_P_SUCCESS] = config.success_depth_m
-        self._prm = prm
-        self._s = self._buf[:_BUF_PRM]
-        self._seen = self._buf[_BUF_SEEN:_BUF_DRAWS].reshape(3, 3)
-        self._hist = self._buf[_BUF_HIST:].reshape(3, n_hist, 3)  # position, velocity, contact force
+        self._bind_views()
         self._zero3 = np.zeros(3)
         self._plan_fn = _plan_kernel.compiled()
         self._force_fn = _force_kernel.compiled()
@@ -528,6 +525,18 @@ class SimulatedOperator:
         # interleaves the strokes' uniform draws, so it draws per cycle
         self._draws = NormalDraws(self._buf, _BUF_DRAWS, self.rng) if not self._pretrain else None
         self.reset(np.array([-config.start_offset_m[0], -config.start_offset_m[1], config.start_offset_m[2]]))
+
+    def _bind_views(self) -> None:
+        """The named views of the flat buffer (also after a copy)."""
+        b = self._buf
+        self._s, self._prm = b[:_BUF_PRM], b[_BUF_PRM:_BUF_SEEN]
+        self._seen = b[_BUF_SEEN:_BUF_DRAWS].reshape(3, 3)
+        self._hist = b[_BUF_HIST:].reshape(3, -1, 3)  # position, velocity, contact force
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickled or deep-copied: the views are bound to the copy's own buffer again."""
+        self.__dict__.update(state)
+        self._bind_views()
 
     # ------------------------------------------------------------------ set-up
     def reset(self, position_m: np.ndarray, rng: np.random.Generator | None = None) -> None:
