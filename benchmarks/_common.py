@@ -35,3 +35,22 @@ class RmsForceSource:
         if emg.shape[0] == 0:
             return np.zeros(3)
         return np.asarray(self.w @ np.sqrt(np.mean(emg * emg, axis=0)))
+
+
+def plain_numpy_step(stepper, lag, ang, state):  # type: ignore[no-untyped-def]
+    """The previous ``NumpyStep.step`` in plain numpy (numpy encoder, LSTM cells and head): the
+    plain-numpy reference of the benchmarks. ``stepper`` a ``force.nets.NumpyStep``; ``lag``
+    (C, d1), ``ang`` (A,), ``state`` a list of (h, c) per layer; returns (force (K,)
+    normalised, new state), the compiled step's signature."""
+    from scipy.special import expit
+
+    x = stepper.encode(lag, ang)
+    hsz, new = stepper.hidden, []
+    for (w, b), (h, c) in zip(stepper.layers, state, strict=True):
+        g = w @ np.concatenate((x, h)) + b
+        sig = expit(g)
+        c = sig[hsz : 2 * hsz] * c + sig[:hsz] * np.tanh(g[2 * hsz : 3 * hsz])
+        h = sig[3 * hsz :] * np.tanh(c)
+        new.append((h, c))
+        x = h
+    return stepper.w_f @ x + stepper.b_f, new

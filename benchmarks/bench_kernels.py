@@ -33,7 +33,7 @@ from collections.abc import Callable  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-from _common import per_call_us  # noqa: E402  (benchmarks/ is on sys.path when a script runs)
+from _common import per_call_us, plain_numpy_step  # noqa: E402  (benchmarks/ is on sys.path when a script runs)
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "docs" / "results"
@@ -62,7 +62,6 @@ def bench_force_step(n: int) -> dict[str, object]:
     import tempfile
 
     import torch
-    from scipy.special import expit
 
     from myocollab.force.export import OnnxForceModel, export_onnx
     from myocollab.force.registry import make_estimator
@@ -81,16 +80,7 @@ def bench_force_step(n: int) -> dict[str, object]:
 
     def numpy_step(state: list) -> tuple:  # type: ignore[type-arg]
         """The previous NumpyStep.step: numpy encoder and LSTM (the plain-numpy reference)."""
-        x = st.encode(lag, ang)
-        hsz, new = st.hidden, []
-        for (w, b), (h, cc) in zip(st.layers, state, strict=True):
-            g = w @ np.concatenate((x, h)) + b
-            sig = expit(g)
-            cc = sig[hsz : 2 * hsz] * cc + sig[:hsz] * np.tanh(g[2 * hsz : 3 * hsz])
-            h = sig[3 * hsz :] * np.tanh(cc)
-            new.append((h, cc))
-            x = h
-        return st.w_f @ x + st.b_f, new
+        return plain_numpy_step(st, lag, ang, state)
 
     net32, net64 = est.net_.eval(), est.net64
     lt, at = torch.from_numpy(lag).float(), torch.from_numpy(ang).float()

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _common import plain_numpy_step  # benchmarks/ is on sys.path when a script runs
 
 from myocollab.runtime.clock import PerfClock
 from myocollab.runtime.config import ControllerConfig, RealtimeConfig, RuntimeConfig
@@ -66,23 +67,6 @@ def _numpy_classifier(fmax: float, dfmax: float):  # type: ignore[no-untyped-def
         return out
 
     return classify
-
-
-def _numpy_step(stepper, lag, ang, state):  # type: ignore[no-untyped-def]
-    """The previous ``NumpyStep.step`` in plain numpy (numpy encoder, LSTM cells and head): the
-    reference's model step, with the compiled step's signature."""
-    from scipy.special import expit
-
-    x = stepper.encode(lag, ang)
-    hsz, new = stepper.hidden, []
-    for (w, b), (h, c) in zip(stepper.layers, state, strict=True):
-        g = w @ np.concatenate((x, h)) + b
-        sig = expit(g)
-        c = sig[hsz : 2 * hsz] * c + sig[:hsz] * np.tanh(g[2 * hsz : 3 * hsz])
-        h = sig[3 * hsz :] * np.tanh(c)
-        new.append((h, c))
-        x = h
-    return stepper.w_f @ x + stepper.b_f, new
 
 
 def _steal_ms() -> float:
@@ -138,7 +122,7 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         ctrl, classifier = _NumpyADC(ctrl), _numpy_classifier(cc.force_max_n, cc.dforce_max_n)
         if model is not None and hasattr(model, "stepper"):
             st = model.stepper
-            st.step = lambda lag, ang, state: _numpy_step(st, lag, ang, state)  # this instance only
+            st.step = lambda lag, ang, state: plain_numpy_step(st, lag, ang, state)  # this instance only
     force_stream = ArraySource(rec.force, rec.fs_hz, clock, t0, "force", loop=True) if force_kind == "stream" else None
     loop = OnlineLoop(
         emg=ArraySource(rec.emg, rec.fs_hz, clock, t0, "emg", loop=True),
