@@ -96,3 +96,36 @@ def test_cli_force_model_takes_an_ensemble_and_names_a_bad_member(models: dict[s
                                    f"{models['a']},{bogus}"])
     assert res.exit_code == 2 and "--force-model" in res.output and "nope" in res.output
     assert not (tmp_path / "o").exists()
+
+
+def test_fit_seed_members_keeps_type_hyperparameters_features_and_rig(models: dict[str, Path], tmp_path: Path) -> None:
+    from myocollab.data.io import write_recording
+    from myocollab.experiments.force_ensemble import fit_seed_members
+    from myocollab.force.base import ForceEstimator
+
+    rec = synthetic_recording(6, 0)
+    write_recording(rec, tmp_path / "cal.npz")
+    paths, secs = fit_seed_members(models["b"], tmp_path / "cal.npz", [3, 4], tmp_path)
+    assert [p.name for p in paths] == ["model_seed3", "model_seed4"] and len(secs) == 2 and min(secs) >= 0
+    base = ForceEstimator.load(models["b"])
+    for p, s in zip(paths, (3, 4), strict=True):
+        m = ForceEstimator.load(p)
+        assert m.name == base.name and m.get_params() == {**base.get_params(), "seed": s}
+        assert m.spec_ == base.spec_ and m.rig_ == base.rig_
+    # FOS does not depend on the seed: a member refitted on the same session predicts as the base model
+    np.testing.assert_allclose(_stream(ensemble_factory([paths[0]]), rec), _stream(ensemble_factory([models["b"]]), rec),
+                               atol=1e-9)
+
+
+def test_cli_calibration_seeds_is_refused_without_the_calibration_path_or_below_one(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from myocollab.cli import app
+
+    for extra, msg in ((["--calibration-seeds", "0"], "--calibration-seeds must be >= 1"),
+                       (["--calibration-seeds", "3"], "needs --force-path estimated without --force-model"),
+                       (["--calibration-seeds", "3", "--force-path", "estimated", "--force-model", str(tmp_path)],
+                        "needs --force-path estimated without --force-model")):
+        res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "o"), *extra])
+        assert res.exit_code == 2 and msg in res.output, res.output
+    assert not (tmp_path / "o").exists()

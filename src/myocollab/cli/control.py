@@ -204,6 +204,12 @@ def compare(
     ),
     arm: str | None = typer.Option(None, "--arm", help="Participant arm backend: light or myoarm (default: the rig's, light)."),
     calibration_s: float = typer.Option(600.0, "--calibration-s", help="Length of each calibration session, s."),
+    calibration_seeds: int = typer.Option(
+        1, "--calibration-seeds",
+        help="With --force-path estimated and no --force-model: train AGA-TGNN with seeds 0..K-1 on each "
+             "calibration session and put their ensemble in the loop (estimates averaged; a deviation, "
+             "docs/assembly.md; K trainings). Default 1: one model (the paper).",
+    ),
     calibration_protocol: str = typer.Option(
         "workstation", "--calibration-protocol",
         help="workstation (issue 12), workstation-insertion (plus insertion pushes at the hole; docs/force.md) "
@@ -284,6 +290,11 @@ def compare(
     path = force_path if force_path is not None else ("estimated" if force_models else "true")
     if path not in ("true", "estimated"):
         fail(f"--force-path must be 'true' or 'estimated', got {force_path!r}")
+    if calibration_seeds < 1:
+        fail(f"--calibration-seeds must be >= 1, got {calibration_seeds}")
+    if calibration_seeds > 1 and (path != "estimated" or force_models):
+        fail("--calibration-seeds K trains the ensemble of each calibration: it needs --force-path estimated "
+             "without --force-model (give an ensemble there as --force-model A,B,C)")
     if path == "true" and force_models:
         fail("--force-model puts a force model in the loop: it needs --force-path estimated (or no --force-path)")
     from myocollab.experiments.calibration import CALIBRATION_PROTOCOLS
@@ -345,7 +356,7 @@ def compare(
         import warnings
 
         from myocollab.experiments.calibration import calibrate_participant
-        from myocollab.force.streaming import streaming_factory
+        from myocollab.experiments.force_ensemble import ensemble_factory, fit_seed_members
 
         if not calibration_s > 0:
             fail(f"--calibration-s must be > 0, got {calibration_s}")
@@ -361,7 +372,15 @@ def compare(
             cov = cal.coverage["angles"]["outside_any"]
             console.print(f"participant {p}: calibrated in {cal.simulate_s:.0f} s + {cal.train_s:.0f} s of training; "
                           f"{100 * cov:.1f} % of the task's postures outside the calibrated range; model {cal.model_dir}")
-            factories.append(streaming_factory(cal.model_dir, fs_hz=rig.timing.emg_fs_hz))
+            members = [cal.model_dir]
+            if calibration_seeds > 1:
+                with console.status(f"participant {p}: training seeds 1..{calibration_seeds - 1} on the same session"):
+                    more, secs = fit_seed_members(cal.model_dir, cal.model_dir.parent / "calibration.npz",
+                                                  range(1, calibration_seeds), cal.model_dir.parent)
+                members += more
+                console.print(f"participant {p}: ensemble of {len(members)} seeds; the further trainings took "
+                              f"{', '.join(f'{x:.0f}' for x in secs)} s")
+            factories.append(ensemble_factory(members, fs_hz=rig.timing.emg_fs_hz))
     with _progress() as progress:
         try:
             result = run_assembly_compare(out, trials=trials, participants=participants_arg, budget=train_budget,

@@ -8,7 +8,9 @@ for ONE AGA-TGNN) and K streaming steps per control cycle.
 
 :class:`MeanForceSource` is a :class:`myocollab.interfaces.ForceSource` whose estimate is the mean
 of its members' (each keeps its own filter and recurrent state, fed the same chunks);
-:func:`ensemble_factory` builds one per environment from saved model folders.
+:func:`ensemble_factory` builds one per environment from saved model folders;
+:func:`fit_seed_members` trains the further members of a calibration (``assembly compare
+--calibration-seeds K``).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MeanForceSource", "ensemble_factory"]
+__all__ = ["MeanForceSource", "ensemble_factory", "fit_seed_members"]
 
 
 class MeanForceSource:
@@ -76,3 +78,36 @@ def ensemble_factory(paths: Sequence[str | os.PathLike[str]], fs_hz: float | Non
     for m in models:
         StreamingForceEstimator(m, fs_hz)  # refuse a rate mismatch now, not at the first call
     return lambda: MeanForceSource([StreamingForceEstimator(m, fs_hz) for m in models])
+
+
+def fit_seed_members(
+    base_model: str | os.PathLike[str], calibration: str | os.PathLike[str], seeds: Sequence[int], out_dir: str | os.PathLike[str]
+) -> tuple[list[Any], list[float]]:
+    """Train the model of ``base_model`` again on ``calibration`` with each of ``seeds``.
+
+    The same model type, hyperparameters, feature settings and rig as the saved ``base_model``;
+    only the seed differs. Member ``s`` is saved to ``out_dir/model_seed{s}``.
+
+    Returns
+    -------
+    (paths, train_seconds)
+        The saved folders and the wall time of each training, s.
+    """
+    import time
+    from pathlib import Path
+
+    from myocollab.data.io import read_recording
+    from myocollab.force import make_estimator
+    from myocollab.force.base import ForceEstimator
+
+    base = ForceEstimator.load(base_model)
+    rec = read_recording(Path(calibration))
+    params = base.get_params()
+    paths, secs = [], []
+    for s in seeds:
+        est = make_estimator(base.name, **{**params, "seed": int(s)}, feature_config=base.spec_.feature_config)
+        t0 = time.perf_counter()
+        est.fit([rec])
+        secs.append(time.perf_counter() - t0)
+        paths.append(est.save(Path(out_dir) / f"model_seed{int(s)}", rig=base.rig_))
+    return paths, secs
