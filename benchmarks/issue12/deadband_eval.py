@@ -23,6 +23,18 @@ from myocollab.experiments.assembly_compare import prepare_participant
 from myocollab.force.streaming import streaming_factory
 
 
+def outcome_row(res: list, trials: int, t0: float) -> dict:  # type: ignore[type-arg]
+    """ADC's outcome over ``trials`` evaluation results (``evaluate_controller``): successes,
+    stops (all / by the estimate), timeouts, mean time, error, comfort, smoothness, wall time
+    since ``t0`` (``time.perf_counter``). Shared by ``filter_eval.py``."""
+    s = summarise(res)
+    return {"adc_success": s["n_success"], "trials": trials,
+            "stops": s["n_safety_stop"], "estimate_stops": s["n_stop_estimated_force"],
+            "timeouts": sum((not r.success) and not r.safety_stop for r in res),
+            "time_s": s["time_s"]["mean"], "error_mm": s["error_mm"]["mean"], "comfort": s["comfort"]["mean"],
+            "smoothness": s["smoothness"]["mean"], "wall_s": round(time.perf_counter() - t0, 1)}
+
+
 def main() -> None:
     torch.set_num_threads(1)
     model, pseed, values, trials, out = sys.argv[1], int(sys.argv[2]), sys.argv[3], int(sys.argv[4]), sys.argv[5]
@@ -34,12 +46,7 @@ def main() -> None:
         t0 = time.perf_counter()
         ctl = adc if v == 0 else DeadbandController(adc, DescentDeadband(v))
         res, _ = evaluate_controller("ADC", ctl, setup.env_factory, setup.criteria, trials)
-        s = summarise(res)
-        row = {"model": model, "participant": pseed, "lateral_n": v, "adc_success": s["n_success"], "trials": trials,
-               "stops": s["n_safety_stop"], "estimate_stops": s["n_stop_estimated_force"],
-               "timeouts": sum((not r.success) and not r.safety_stop for r in res),
-               "time_s": s["time_s"]["mean"], "error_mm": s["error_mm"]["mean"], "comfort": s["comfort"]["mean"],
-               "smoothness": s["smoothness"]["mean"], "wall_s": round(time.perf_counter() - t0, 1)}
+        row = {"model": model, "participant": pseed, "lateral_n": v, **outcome_row(res, trials, t0)}
         print(json.dumps(row), flush=True)
         with open(out, "a") as fh:
             fh.write(json.dumps(row) + "\n")

@@ -21,9 +21,10 @@ from typing import Any
 
 import numpy as np
 import torch
+from deadband_eval import outcome_row  # benchmarks/issue12 is on sys.path when a script runs
 
 from myocollab.control.deadband import DeadbandController, DescentDeadband
-from myocollab.control.evaluation import evaluate_controller, summarise
+from myocollab.control.evaluation import evaluate_controller
 from myocollab.control.lowpass import ForceLowPass, LowPassController
 from myocollab.control.registry import BUDGETS, BuildContext, build_controller
 from myocollab.experiments.assembly_compare import prepare_participant
@@ -69,13 +70,8 @@ def main() -> None:
         ctl = ctl if tau == 0 else LowPassController(ctl, ForceLowPass(tau, axes=axes))
         t0 = time.perf_counter()
         res, _ = evaluate_controller("ADC", ctl, setup.env_factory, setup.criteria, trials)
-        s = summarise(res)
         row = {"model": model, "participant": pseed, "tau_s": tau, "axes": axes, "lateral_n": db, "down_n": down,
-               "adc_success": s["n_success"], "trials": trials,
-               "stops": s["n_safety_stop"], "estimate_stops": s["n_stop_estimated_force"],
-               "timeouts": sum((not r.success) and not r.safety_stop for r in res),
-               "time_s": s["time_s"]["mean"], "error_mm": s["error_mm"]["mean"], "comfort": s["comfort"]["mean"],
-               "smoothness": s["smoothness"]["mean"], "wall_s": round(time.perf_counter() - t0, 1)}
+               **outcome_row(res, trials, t0)}
         print(json.dumps(row), flush=True)
         with open(out, "a") as fh:
             fh.write(json.dumps(row) + "\n")

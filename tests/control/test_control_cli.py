@@ -115,3 +115,18 @@ def test_table5_of_listed_participants_runs_only_the_named_controllers(tmp_path:
     assert [p["participant_seed"] for p in res["participants"].values()] == [2, 3]
     md = (tmp_path / "r" / "assembly_compare.md").read_text()
     assert "Table 4" not in md and "| 2 (seed 2) | ADC |" in md and "| 3 (seed 3) | ADC |" in md
+
+
+def test_cli_deadband_down_sets_the_onset_and_is_refused_alone_or_bad(tmp_path: Path, monkeypatch: Any) -> None:
+    from myocollab.control.deadband import DescentDeadband
+
+    res, seen = _captured_compare(monkeypatch, tmp_path, "--controllers", "ADC", "--descent-deadband", "3",
+                                  "--deadband-down", "2.5")
+    assert res.exit_code == 0, res.output
+    assert seen["descent_deadband"] == DescentDeadband(3.0, down_n=2.5)
+    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "a"), "--deadband-down", "2.5"])
+    assert res.exit_code == 2 and "--deadband-down" in res.output and "--descent-deadband" in res.output
+    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "a"), "--descent-deadband", "3",
+                                   "--deadband-down", "0"])
+    assert res.exit_code == 2 and "--deadband-down" in res.output and "down_n" in res.output
+    assert not (tmp_path / "a").exists()

@@ -8,6 +8,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from control_fakes import EchoController
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -41,24 +42,8 @@ def test_continuous_and_never_adds_force(f: list[float], df: list[float]) -> Non
     assert np.all(ga[:2] * a[:2] >= 0)  # never reverses a lateral component
 
 
-class _Echo:
-    """Records what it was given; commands force / 1000."""
-
-    def __init__(self) -> None:
-        self.seen: list[tuple[np.ndarray, np.ndarray]] = []
-        self.resets = 0
-        self.nonfinite_commands_ = 7
-
-    def reset(self) -> None:
-        self.resets += 1
-
-    def act(self, f: np.ndarray, df: np.ndarray) -> np.ndarray:
-        self.seen.append((f.copy(), df.copy()))
-        return f / 1000.0
-
-
 def test_wrapper_filters_force_and_keeps_dforce_the_difference_of_what_it_sees() -> None:
-    inner = _Echo()
+    inner = EchoController(7)
     ctl = DeadbandController(inner, DescentDeadband(2.0))
     ctl.reset()
     forces = [np.array([1.0, 0.0, -1.0]), np.array([1.0, 0.5, -10.0]), np.array([3.0, 0.0, -10.0]), np.array([1.0, 0.0, -2.0])]
@@ -145,7 +130,7 @@ def test_observation_wrapper_gives_the_policy_what_the_controller_wrapper_gives_
     np.testing.assert_allclose(f, _SEEN_F)
     np.testing.assert_allclose(df, _SEEN_DF)
     # the same recorded sequence through DeadbandController: the inner controller sees the same pairs
-    inner = _Echo()
+    inner = EchoController(7)
     ctl = DeadbandController(inner, DescentDeadband(2.0))
     ctl.reset()
     for fk, dfk in zip(_FORCES, dforces, strict=True):
@@ -221,31 +206,4 @@ def test_deadband_in_training_without_a_deadband_is_refused(tmp_path: Path) -> N
     assert not (tmp_path / "f").exists()
     res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "a"), "--deadband-in-training"])
     assert res.exit_code != 0 and "--deadband-in-training" in res.output and "--descent-deadband" in res.output
-    assert not (tmp_path / "a").exists()
-
-
-def test_cli_deadband_down_sets_the_onset_and_is_refused_alone_or_bad(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from typer.testing import CliRunner
-
-    import myocollab.experiments.assembly_compare as ac
-    from myocollab.cli import app
-
-    seen: dict[str, Any] = {}
-
-    def fake(out: Path, **kw: Any) -> dict[str, Any]:
-        seen.update(kw)
-        Path(out).mkdir(parents=True, exist_ok=True)
-        (Path(out) / "assembly_compare.md").write_text("ok\n")
-        return {"wall_seconds": 0.0}
-
-    monkeypatch.setattr(ac, "run_assembly_compare", fake)
-    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "o"), "--controllers", "ADC",
-                                   "--descent-deadband", "3", "--deadband-down", "2.5"])
-    assert res.exit_code == 0, res.output
-    assert seen["descent_deadband"] == DescentDeadband(3.0, down_n=2.5)
-    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "a"), "--deadband-down", "2.5"])
-    assert res.exit_code == 2 and "--deadband-down" in res.output and "--descent-deadband" in res.output
-    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "a"), "--descent-deadband", "3",
-                                   "--deadband-down", "0"])
-    assert res.exit_code == 2 and "--deadband-down" in res.output and "down_n" in res.output
     assert not (tmp_path / "a").exists()

@@ -9,27 +9,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from control_fakes import EchoController
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from myocollab.control.deadband import DeadbandController, DescentDeadband
 from myocollab.control.lowpass import ForceLowPass, LowPassController, LowPassObservation, lowpass_step
-
-
-class _Echo:
-    """Records what it was given; commands force / 1000."""
-
-    def __init__(self) -> None:
-        self.seen: list[tuple[np.ndarray, np.ndarray]] = []
-        self.resets = 0
-        self.nonfinite_commands_ = 3
-
-    def reset(self) -> None:
-        self.resets += 1
-
-    def act(self, f: np.ndarray, df: np.ndarray) -> np.ndarray:
-        self.seen.append((f.copy(), df.copy()))
-        return f / 1000.0
 
 
 def test_alpha_and_hand_computed_steps() -> None:
@@ -90,7 +75,7 @@ def test_nonfinite_passes_unchanged_and_keeps_the_memory() -> None:
 @given(st.lists(st.lists(st.floats(-40, 40), min_size=3, max_size=3), min_size=1, max_size=30),
        st.floats(0.01, 2.0))
 def test_wrapper_gives_dforce_as_the_difference_of_what_it_sees(forces: list[list[float]], tau: float) -> None:
-    inner = _Echo()
+    inner = EchoController(3)
     ctl = LowPassController(inner, ForceLowPass(tau))
     ctl.reset()
     prev = np.zeros(3)
@@ -108,7 +93,7 @@ def test_wrapper_gives_dforce_as_the_difference_of_what_it_sees(forces: list[lis
 
 
 def test_controller_wrapper_resets_and_reads_counters_through() -> None:
-    inner = _Echo()
+    inner = EchoController(3)
     ctl = LowPassController(inner, ForceLowPass(0.05 / math.log(2.0)))
     ctl.reset()
     ctl.act(np.array([2.0, 0.0, 0.0]), np.array([2.0, 0.0, 0.0]))
@@ -162,7 +147,7 @@ def test_observation_wrapper_equals_the_controller_wrapper_and_leaves_extra_fiel
             o, *_ = env.step(np.zeros(3))
             got.append(o)
         arr = np.array(got)
-        inner = _Echo()
+        inner = EchoController(3)
         ctl = LowPassController(inner, lp)
         ctl.reset()
         for f, df in zip(forces, dforces, strict=True):
@@ -175,7 +160,7 @@ def test_observation_wrapper_equals_the_controller_wrapper_and_leaves_extra_fiel
 def test_wrap_controller_puts_the_lowpass_before_the_deadband() -> None:
     from myocollab.experiments.assembly_compare import wrap_controller
 
-    inner = _Echo()
+    inner = EchoController(3)
     lp, db = ForceLowPass(0.05 / math.log(2.0)), DescentDeadband(2.0)
     ctl = wrap_controller(inner, db, lp)
     assert isinstance(ctl, LowPassController) and isinstance(ctl.inner, DeadbandController)
