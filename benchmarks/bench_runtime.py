@@ -216,6 +216,10 @@ def main() -> None:
                     help="SCHED_FIFO priority of the loop's thread for the main rows (0: normal scheduler; "
                     "runtime.realtime); with > 0 the aga-tgnn-normal case adds the normal-scheduler reference row.")
     ap.add_argument("--realtime-cpu", type=int, default=-1, help="Pin the loop's thread to this CPU (-1: no pinning).")
+    ap.add_argument("--ingest-ms", type=float, default=None,
+                    help="Pre-ingest interval for the rows with pre-ingest, ms (default: RuntimeConfig's, 5).")
+    ap.add_argument("--ingest-lead-ms", type=float, default=None,
+                    help="Pre-ingest call before each slot, ms (default: RuntimeConfig's, 0.5).")
     ap.add_argument("--md-only", action="store_true", help="Only rewrite OUT.md from an existing OUT.json.")
     args = ap.parse_args()
     if args.md_only:
@@ -257,7 +261,11 @@ def main() -> None:
     if "aga-tgnn-onepull" in wanted:
         plan.append({"force_kind": "aga-tgnn", "model": aga, "ingest": False, "rt_priority": rt, "rt_cpu": cpu})
     cycles = [(c, s) for c, s in ((0.05, args.seconds_50ms), (0.001, args.seconds_1ms)) if f"{c * 1e3:g}" in args.cycles.split(",")]
+    ingest_cfg = {k: v / 1e3 for k, v in (("ingest_s", args.ingest_ms), ("ingest_lead_s", args.ingest_lead_ms))
+                  if v is not None}
     for kw in plan:
+        if ingest_cfg:
+            kw["ingest_cfg"] = ingest_cfg
         for cycle_s, seconds in cycles:
             if kw.get("spin_whole") is False and cycle_s > PerfClock.SPIN_WHOLE_CYCLE_S:
                 continue  # the same clock as the aga-tgnn row
