@@ -120,18 +120,21 @@ class _PreIngest:
         self.force: np.ndarray | None = None
         self.failed = False
 
-    def add(self, key: str, chunk: Chunk, result: GuardResult, event: int, bad: int) -> None:
-        """Account one pull of stream ``key``."""
-        if chunk.samples.shape[0]:
-            self.chunks[key].append(chunk)
-        self.n_received[key] += result.n_received
-        n = int(result.samples.shape[0])
-        self.n_accepted[key] += n
-        if event != EVENT_OK and self.events[key] == EVENT_OK:
-            self.events[key], self.bad[key] = event, bad
-        # a stream with an input event this cycle is not fresh (as with one pull per cycle,
-        # where the faulty pull delivers nothing), whatever arrived before the event
-        self.fresh[key] = (self.fresh[key] or n > 0) and self.events[key] == EVENT_OK
+    def add(self, results: dict[str, GuardResult], raw: dict[str, Chunk], events: dict[str, int],
+            bad: dict[str, int]) -> None:
+        """Account one pull of every stream (:meth:`OnlineLoop._pull_all`'s results)."""
+        for key, result in results.items():
+            chunk, event = raw[key], events[key]
+            if chunk.samples.shape[0]:
+                self.chunks[key].append(chunk)
+            self.n_received[key] += result.n_received
+            n = int(result.samples.shape[0])
+            self.n_accepted[key] += n
+            if event != EVENT_OK and self.events[key] == EVENT_OK:
+                self.events[key], self.bad[key] = event, bad[key]
+            # a stream with an input event this cycle is not fresh (as with one pull per cycle,
+            # where the faulty pull delivers nothing), whatever arrived before the event
+            self.fresh[key] = (self.fresh[key] or n > 0) and self.events[key] == EVENT_OK
 
     def merged_raw(self) -> dict[str, Chunk]:
         """The cycle's raw chunk per stream: every pull's rows concatenated (what is logged)."""
@@ -422,6 +425,17 @@ class OnlineLoop:
             raw[key] = Chunk.empty(src.n_channels)
             return GuardResult(np.empty((0, src.n_channels)), np.empty(0), 0, 0, 0)
 
+    def _pull_all(self) -> tuple[dict[str, GuardResult], dict[str, Chunk], dict[str, int], dict[str, int]]:
+        """:meth:`_pull` of every stream in order: (vetted results, raw chunks, input events, refused widths)."""
+        results: dict[str, GuardResult] = {}
+        raw: dict[str, Chunk] = {}
+        events: dict[str, int] = {}
+        bad: dict[str, int] = {}
+        pull = self._pull
+        for key, src, guard in self._inputs:
+            results[key] = pull(key, src, guard, raw, events, bad)
+        return results, raw, events, bad
+
     def _estimate(self, x: np.ndarray, t: np.ndarray) -> np.ndarray:
         """The force source's estimate after consuming EMG rows ``x`` (m, C) stamped ``t`` (m,),
         with the angles aligned to them when there is an angle stream (started)."""
@@ -453,14 +467,8 @@ class OnlineLoop:
         pre = self._pre
         if pre is None:
             pre = self._pre = _PreIngest(self._inputs)
-        got: dict[str, GuardResult] = {}
-        pull = self._pull
-        raw: dict[str, Chunk] = {}
-        events: dict[str, int] = {}
-        bad: dict[str, int] = {}
-        for key, src, guard in self._inputs:
-            r = got[key] = pull(key, src, guard, raw, events, bad)
-            pre.add(key, raw[key], r, events[key], bad[key])
+        got, raw, events, bad = self._pull_all()
+        pre.add(got, raw, events, bad)
         if self.hold is not None:
             self.hold.push(got["angles"])
         if self.held_force is not None:  # the newest force sample, fault or not (as step)
@@ -505,22 +513,14 @@ class OnlineLoop:
         ts[0] = clock.now()
         t_sched = ts[0] if t_sched_s is None else float(t_sched_s)
         state = self.robot.read_state()
-        raw: dict[str, Chunk] = {}
-        events: dict[str, int] = {}
-        bad: dict[str, int] = {}
-        results: dict[str, GuardResult] = {}
-        fresh: dict[str, bool] = {}
-        pull = self._pull
-        for key, src, guard in self._inputs:
-            r = results[key] = pull(key, src, guard, raw, events, bad)
-            fresh[key] = r.samples.shape[0] > 0
+        results, raw, events, bad = self._pull_all()
         pre = self._pre
-        if pre is not None:  # this cycle's earlier pulls (``ingest``): merge, counts summed
+        if pre is None:
+            fresh = {key: r.samples.shape[0] > 0 for key, r in results.items()}
+        else:  # this cycle's earlier pulls (``ingest``): merge, counts summed
             self._pre = None
-            for key in results:
-                pre.add(key, raw[key], results[key], events[key], bad[key])
-            raw, events, bad = pre.merged_raw(), pre.events, pre.bad
-            fresh = pre.fresh
+            pre.add(results, raw, events, bad)
+            raw, events, bad, fresh = pre.merged_raw(), pre.events, pre.bad, pre.fresh
         fault_free = not (self.safety.latched & _FAULT)
         ts[1] = clock.now()
 
@@ -536,28 +536,22 @@ class OnlineLoop:
                 force = np.full(3, np.nan)
             elif not fault_free:
                 force = self.force_n
-            elif pre is not None and (pre.pending_t or emg_ok.fresh):
-                if emg_ok.fresh:
-                    pre.pending_x.append(emg_ok.samples)
-                    pre.pending_t.append(emg_ok.timestamps)
-                x, t = pre.take_pending()
-                if self.hold is None or self.hold.started:
-                    force = self._estimate(x, t)
-                else:
-                    self.n_waiting_for_angles += x.shape[0]
-                    force = self.force_n
-            elif pre is not None:
-                force = pre.force if pre.force is not None else self.force_n
-            elif emg_ok.fresh:
-                if self.hold is None:
-                    force = self.force_source.update(emg_ok.samples, None)
-                elif self.hold.started:
-                    force = self.force_source.update(emg_ok.samples, self.hold.align(emg_ok.timestamps))
-                else:
-                    self.n_waiting_for_angles += emg_ok.samples.shape[0]
-                    force = self.force_n
             else:
-                force = self.force_n
+                # the EMG rows still to consume: this pull's, after those pre-ingest held back
+                if pre is not None:
+                    if emg_ok.fresh:
+                        pre.pending_x.append(emg_ok.samples)
+                        pre.pending_t.append(emg_ok.timestamps)
+                    rows = pre.take_pending() if pre.pending_t else None
+                else:
+                    rows = (emg_ok.samples, emg_ok.timestamps) if emg_ok.fresh else None
+                if rows is None:  # nothing new now: pre-ingest's newest estimate, else the last one
+                    force = pre.force if pre is not None and pre.force is not None else self.force_n
+                elif self.hold is None or self.hold.started:
+                    force = self._estimate(*rows)
+                else:
+                    self.n_waiting_for_angles += rows[0].shape[0]
+                    force = self.force_n
             if not (type(force) is np.ndarray and force.dtype == _F64 and force.shape == (3,)):
                 force = np.asarray(force, dtype=np.float64).reshape(-1)
                 if force.shape != (3,):
