@@ -111,6 +111,24 @@ class LSLConfig:
             )
 
 
+def positive_gains(values: Any, what: str) -> tuple[float, ...]:
+    """``values`` as a tuple of floats, each finite and > 0 (per-channel electrode gains).
+
+    Raises
+    ------
+    ValueError
+        Naming ``what`` and the first bad channel and value, or when ``values`` are not numbers.
+    """
+    try:
+        gains = tuple(float(v) for v in values)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{what} must be a list of numbers, got {values!r}") from exc
+    bad = [i for i, g in enumerate(gains) if not (math.isfinite(g) and g > 0)]
+    if bad:
+        raise ValueError(f"{what} must be finite and > 0; channel {bad[0]} has {gains[bad[0]]!r}")
+    return gains
+
+
 @dataclass(frozen=True)
 class ForceConfig:
     """Where the force estimate comes from.
@@ -137,13 +155,7 @@ class ForceConfig:
     def __post_init__(self) -> None:
         if self.kind not in FORCE_KINDS:
             raise ValueError(f"ForceConfig.kind must be one of {FORCE_KINDS}, got {self.kind!r}")
-        try:
-            gains = tuple(float(v) for v in self.session_gains)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"ForceConfig.session_gains must be a list of numbers, got {self.session_gains!r}") from exc
-        bad = [i for i, g in enumerate(gains) if not (math.isfinite(g) and g > 0)]
-        if bad:
-            raise ValueError(f"ForceConfig.session_gains must be finite and > 0; channel {bad[0]} has {gains[bad[0]]!r}")
+        gains = positive_gains(self.session_gains, "ForceConfig.session_gains")
         if gains and self.kind != "model":
             raise ValueError("ForceConfig.session_gains needs ForceConfig.kind 'model' (they re-reference the model's EMG)")
         object.__setattr__(self, "session_gains", gains)

@@ -29,6 +29,7 @@ import numpy as np
 from myocollab.data.recording import Recording
 from myocollab.interfaces import ForceSource
 from myocollab.runtime.clock import Clock
+from myocollab.runtime.config import positive_gains
 from myocollab.runtime.sources import InputGuard, SampleHold, SampleSource
 
 log = logging.getLogger("myocollab.runtime")
@@ -44,12 +45,9 @@ def check_gains(gains: Any, n_channels: int, what: str = "force.session_gains") 
     ValueError
         Naming ``what``, the expected and the given count, or the first bad value and its channel.
     """
-    g = np.asarray(gains, dtype=np.float64).reshape(-1)
+    g = np.array(positive_gains(np.asarray(gains, dtype=np.float64).reshape(-1), what))
     if g.shape[0] != n_channels:
         raise ValueError(f"{what}: {g.shape[0]} gain(s) given but the force model has {n_channels} EMG channel(s)")
-    bad = np.flatnonzero(~(np.isfinite(g) & (g > 0)))
-    if bad.size:
-        raise ValueError(f"{what}: gains must be finite and > 0; channel {int(bad[0])} has {g[bad[0]]!r}")
     return g
 
 
