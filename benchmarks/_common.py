@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -54,3 +57,34 @@ def plain_numpy_step(stepper, lag, ang, state):  # type: ignore[no-untyped-def]
         new.append((h, c))
         x = h
     return stepper.w_f @ x + stepper.b_f, new
+
+
+def write_profile(name: str, label: str, setup_note: str, fn: Callable[[], str], out: Path, script: str,
+                  head_chars: int | None = 6000) -> str:
+    """Run ``fn`` under pyinstrument and write ``out/profile_<name>[_<label>].txt``: a header (the
+    command ``nice -n 5 .venv/bin/python benchmarks/<script> <argv>``, date, load before/after,
+    ``setup_note``, ``fn``'s description of the work and its wall time) and the profile text.
+    Prints the header and the first ``head_chars`` characters of the profile (all when None);
+    returns the header."""
+    from pyinstrument import Profiler
+
+    load0 = os.getloadavg()
+    prof = Profiler(interval=0.0002)
+    t0 = time.perf_counter()
+    prof.start()
+    what = fn()
+    prof.stop()
+    wall = time.perf_counter() - t0
+    load1 = os.getloadavg()
+    text = prof.output_text(unicode=False, color=False, show_all=False)
+    suffix = f"_{label}" if label else ""
+    cmd = f"nice -n 5 .venv/bin/python benchmarks/{script} " + " ".join(sys.argv[1:])
+    head = (
+        f"# profile: {name}{suffix}\n# command: {cmd}\n# date: {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}\n"
+        f"# load average before {load0[0]:.2f}, after {load1[0]:.2f} (2 cores shared with other agents)\n"
+        f"# {setup_note}\n# profiled work: {what}; wall {wall:.2f} s under the profiler\n\n"
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"profile_{name}{suffix}.txt").write_text(head + text)
+    print(head + (text if head_chars is None else text[:head_chars]))
+    return head

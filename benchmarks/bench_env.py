@@ -49,7 +49,7 @@ import numpy as np  # noqa: E402
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "src"))
 
-from _common import RmsForceSource  # noqa: E402  (benchmarks/ is on sys.path when a script runs)
+from _common import RmsForceSource, write_profile  # noqa: E402  (benchmarks/ is on sys.path when a script runs)
 
 from myocollab.sim.assembly import AssemblyConfig, HumanFollower  # noqa: E402
 from myocollab.sim.assembly.env import CollabAssemblyEnv, NullReward  # noqa: E402
@@ -238,26 +238,15 @@ def estimated_path_check(name: str, epochs: int | None, seconds: float, episodes
 
 def profile(label: str, trials: int, out: Path) -> None:
     """Profile the ``true+expert_reward`` case's loop (pyinstrument) into ``out/profile_env_<label>.txt``."""
-    from pyinstrument import Profiler
-
     env = CollabAssemblyEnv(force_path="true", config=AssemblyConfig())
     run_case(env, 1)  # compile / load the kernels outside the profile
-    load0 = os.getloadavg()[0]
-    prof = Profiler(interval=0.0002)
-    prof.start()
-    r = run_case(env, trials)
-    prof.stop()
-    text = prof.output_text(unicode=False, color=False, show_all=False)
-    cmd = " ".join(["nice -n 5 .venv/bin/python", "benchmarks/bench_env.py", *sys.argv[1:]])
-    head = (
-        f"# profile: env_{label}\n# command: {cmd}\n# date: {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}\n"
-        f"# load average before {load0:.2f}, after {os.getloadavg()[0]:.2f} (2 cores shared with other agents)\n"
-        f"# CollabAssemblyEnv(force_path='true') with the default expert reward, HumanFollower, {r['control_steps']} "
-        f"steps in {trials} trials; {r['steps_per_s']:.0f} steps/s (CPU) under the profiler\n\n"
-    )
-    out.mkdir(parents=True, exist_ok=True)
-    (out / f"profile_env_{label}.txt").write_text(head + text)
-    print(head + text)
+
+    def work() -> str:
+        r = run_case(env, trials)
+        return f"{r['control_steps']} steps in {trials} trials; {r['steps_per_s']:.0f} steps/s (CPU) under the profiler"
+
+    write_profile("env", label, "CollabAssemblyEnv(force_path='true') with the default expert reward, HumanFollower",
+                  work, out, "bench_env.py", head_chars=None)
 
 
 def main() -> None:
@@ -347,7 +336,7 @@ def main() -> None:
         us_env, us_phys = 1e6 / results["true+expert_reward"]["steps_per_s"], 1e6 / reference["steps_per_s"]
         lines += [
             "",
-            f"Env with the expert reward / physics-only loop, same run (issue 14 target >= 0.8): **{ratio:.2f}**"
+            f"Env with the expert reward / physics-only loop, same run (issue 14 target >= 0.8): **{ratio:.3f}**"
             + (" (met)." if ratio >= 0.8 else " (not met)."),
             f"Per control step (CPU): env with the expert reward and the follower {us_env:.0f} us, physics only "
             f"{us_phys:.0f} us, everything else {us_env - us_phys:.0f} us (the target allows {us_phys / 0.8 - us_phys:.0f} us).",

@@ -23,37 +23,17 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
 from collections.abc import Callable  # noqa: E402
 from pathlib import Path  # noqa: E402
+
+from _common import write_profile  # noqa: E402  (benchmarks/ is on sys.path when a script runs)
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "docs" / "results"
 
 
 def _profile(name: str, label: str, setup_note: str, fn: Callable[[], str]) -> None:
-    from pyinstrument import Profiler
-
-    load0 = os.getloadavg()
-    prof = Profiler(interval=0.0002)
-    t0 = time.perf_counter()
-    prof.start()
-    what = fn()
-    prof.stop()
-    wall = time.perf_counter() - t0
-    load1 = os.getloadavg()
-    text = prof.output_text(unicode=False, color=False, show_all=False)
-    suffix = f"_{label}" if label else ""
-    cmd = "nice -n 5 .venv/bin/python benchmarks/profile_hotpaths.py " + " ".join(sys.argv[1:])
-    head = (
-        f"# profile: {name}{suffix}\n# command: {cmd}\n# date: {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}\n"
-        f"# load average before {load0[0]:.2f}, after {load1[0]:.2f} (2 cores shared with other agents)\n"
-        f"# {setup_note}\n# profiled work: {what}; wall {wall:.2f} s under the profiler\n\n"
-    )
-    OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / f"profile_{name}{suffix}.txt").write_text(head + text)
-    print(head + text[:6000])
+    write_profile(name, label, setup_note, fn, OUT, "profile_hotpaths.py")
 
 
 def profile_cycle(label: str, cycles: int) -> None:
