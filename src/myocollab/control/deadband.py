@@ -30,8 +30,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
+
+from myocollab.control.force_filter import FilteredController, FilteredObservation, filtered_env_factory
 
 __all__ = ["DeadbandController", "DeadbandObservation", "DescentDeadband", "deadband_env_factory", "deadband_step"]
 
@@ -73,6 +74,14 @@ class DescentDeadband:
         """JSON-friendly fields (result metadata)."""
         return {"lateral_n": float(self.lateral_n), "down_n": float(self.down_n)}
 
+    def initial_state(self) -> np.ndarray:
+        """The filter's memory at the start of a trial: no correction yet, zeros (3,) N."""
+        return np.zeros(3)
+
+    def step(self, force: np.ndarray, dforce: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One cycle (:func:`deadband_step`); the :class:`~myocollab.control.force_filter.ForceFilter` protocol."""
+        return deadband_step(self, force, dforce, state)
+
 
 def deadband_step(
     deadband: DescentDeadband, force: np.ndarray, dforce: np.ndarray, last_corr: np.ndarray
@@ -82,7 +91,8 @@ def deadband_step(
     ``force' = deadband.apply(force)``; ``corr = force' - force`` (zeros for a non-finite force);
     ``dforce' = dforce + corr - last_corr``, so ``dforce'`` stays the per-cycle difference of the
     filtered force. ``last_corr`` is the previous cycle's ``corr`` (zeros at the start of a trial).
-    The one definition used by :class:`DeadbandController` and :class:`DeadbandObservation`.
+    The one definition, used by :class:`DeadbandController` and :class:`DeadbandObservation`
+    through :meth:`DescentDeadband.step`.
     """
     f = np.asarray(force, dtype=np.float64).reshape(3)
     g = deadband.apply(f)
@@ -91,8 +101,10 @@ def deadband_step(
     return g, dg, corr
 
 
-class DeadbandController:
+class DeadbandController(FilteredController):
     """``inner`` seeing the force through ``deadband`` (``act(force, dforce)`` -> velocity (3,) m/s).
+
+    :class:`~myocollab.control.force_filter.FilteredController` with a :class:`DescentDeadband`.
 
     Parameters
     ----------
@@ -102,68 +114,23 @@ class DeadbandController:
     """
 
     def __init__(self, inner: Any, deadband: DescentDeadband) -> None:
-        self.inner = inner
+        super().__init__(inner, deadband)
         self.deadband = deadband
-        self._last_corr = np.zeros(3)
-
-    def reset(self) -> None:
-        """Reset the wrapped controller and the filter's memory (start of a trial)."""
-        self.inner.reset()
-        self._last_corr = np.zeros(3)
-
-    def act(self, force: np.ndarray, dforce: np.ndarray) -> np.ndarray:
-        """Velocity command (3,) m/s of ``inner`` on the filtered force and its difference."""
-        g, dg, self._last_corr = deadband_step(self.deadband, force, dforce, self._last_corr)
-        return np.asarray(self.inner.act(g, dg))
-
-    def __getattr__(self, name: str) -> Any:  # counters such as nonfinite_commands_ of the wrapped controller
-        if name == "inner":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
 
 
-class DeadbandObservation(gym.ObservationWrapper):
+class DeadbandObservation(FilteredObservation):
     """A Gymnasium env whose observation's force and dforce slices went through ``deadband``.
 
-    The slices are those of the env's ``obs_layout`` (:class:`myocollab.interfaces.ObsLayout`;
-    the default layout when the env has none); every other element passes unchanged. The
-    filter's memory is cleared at ``reset``, so an episode sees exactly the ``(force, dforce)``
-    that :class:`DeadbandController` gives its inner controller on the same trial.
-
-    Parameters
-    ----------
-    env : gymnasium.Env
-        An env with the ``myocollab/CollabAssembly-v0`` observation contract.
-    deadband : DescentDeadband
+    :class:`~myocollab.control.force_filter.FilteredObservation` with a :class:`DescentDeadband`:
+    an episode sees exactly the ``(force, dforce)`` that :class:`DeadbandController` gives its
+    inner controller on the same trial.
     """
 
     def __init__(self, env: Any, deadband: DescentDeadband) -> None:
-        from myocollab.interfaces import OBS_LAYOUT
-
-        super().__init__(env)
+        super().__init__(env, deadband)
         self.deadband = deadband
-        self.layout = getattr(env.unwrapped, "obs_layout", OBS_LAYOUT)
-        self._last_corr = np.zeros(3)
-
-    def reset(self, **kwargs: Any) -> Any:
-        """Reset the env and the filter's memory (start of an episode)."""
-        self._last_corr = np.zeros(3)
-        return super().reset(**kwargs)
-
-    def observation(self, observation: Any) -> np.ndarray:
-        """The observation with ``force`` and ``dforce`` filtered (same shape and dtype)."""
-        obs = np.array(observation, copy=True)
-        f, df = self.layout.split(obs)
-        g, dg, self._last_corr = deadband_step(self.deadband, f, df, self._last_corr)
-        obs[self.layout.FORCE] = g
-        obs[self.layout.DFORCE] = dg
-        return obs
 
 
 def deadband_env_factory(env_factory: Any, deadband: DescentDeadband) -> Any:
     """An :data:`~myocollab.interfaces.EnvFactory` whose envs are ``env_factory``'s wrapped in :class:`DeadbandObservation`."""
-
-    def make(mode: str) -> Any:
-        return DeadbandObservation(env_factory(mode), deadband)
-
-    return make
+    return filtered_env_factory(env_factory, deadband, DeadbandObservation)

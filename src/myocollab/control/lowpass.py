@@ -27,10 +27,10 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from myocollab.config import CONTROL_CYCLE_S
+from myocollab.control.force_filter import FilteredController, FilteredObservation, filtered_env_factory
 
 __all__ = ["LOWPASS_AXES", "ForceLowPass", "LowPassController", "LowPassObservation", "lowpass_env_factory", "lowpass_step"]
 
@@ -80,6 +80,16 @@ class ForceLowPass:
         """JSON-friendly fields (result metadata)."""
         return {"tau_s": float(self.tau_s), "cycle_s": float(self.cycle_s), "axes": self.axes}
 
+    def initial_state(self) -> None:
+        """The filter's memory at the start of a trial: none yet (the first cycle uses ``F - dF``)."""
+        return None
+
+    def step(
+        self, force: np.ndarray, dforce: np.ndarray, state: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """One cycle (:func:`lowpass_step`); the :class:`~myocollab.control.force_filter.ForceFilter` protocol."""
+        return lowpass_step(self, force, dforce, state)
+
 
 def lowpass_step(
     lp: ForceLowPass, force: np.ndarray, dforce: np.ndarray, last: np.ndarray | None
@@ -88,8 +98,8 @@ def lowpass_step(
 
     ``last`` is the previous cycle's ``G`` (``None`` at the start of a trial: then
     ``F - dF``). The returned memory is the new ``G`` (``last`` unchanged for a non-finite
-    input, which passes through as it came). The one definition used by
-    :class:`LowPassController` and :class:`LowPassObservation`.
+    input, which passes through as it came). The one definition, used by
+    :class:`LowPassController` and :class:`LowPassObservation` through :meth:`ForceLowPass.step`.
     """
     f = np.asarray(force, dtype=np.float64).reshape(3)
     df = np.asarray(dforce, dtype=np.float64).reshape(3)
@@ -104,8 +114,10 @@ def lowpass_step(
     return g, dg, g
 
 
-class LowPassController:
+class LowPassController(FilteredController):
     """``inner`` seeing the force through ``lowpass`` (``act(force, dforce)`` -> velocity (3,) m/s).
+
+    :class:`~myocollab.control.force_filter.FilteredController` with a :class:`ForceLowPass`.
 
     Parameters
     ----------
@@ -115,61 +127,23 @@ class LowPassController:
     """
 
     def __init__(self, inner: Any, lowpass: ForceLowPass) -> None:
-        self.inner = inner
+        super().__init__(inner, lowpass)
         self.lowpass = lowpass
-        self._last: np.ndarray | None = None
-
-    def reset(self) -> None:
-        """Reset the wrapped controller and the filter's memory (start of a trial)."""
-        self.inner.reset()
-        self._last = None
-
-    def act(self, force: np.ndarray, dforce: np.ndarray) -> np.ndarray:
-        """Velocity command (3,) m/s of ``inner`` on the filtered force and its per-cycle difference."""
-        g, dg, self._last = lowpass_step(self.lowpass, force, dforce, self._last)
-        return np.asarray(self.inner.act(g, dg))
-
-    def __getattr__(self, name: str) -> Any:  # counters such as nonfinite_commands_ of the wrapped controller
-        if name == "inner":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
 
 
-class LowPassObservation(gym.ObservationWrapper):
+class LowPassObservation(FilteredObservation):
     """A Gymnasium env whose observation's force and dforce slices went through ``lowpass``.
 
-    Slices from the env's ``obs_layout`` (:class:`myocollab.interfaces.ObsLayout`); every other
-    element passes unchanged; the memory is cleared at ``reset``, so an episode sees exactly the
-    ``(force, dforce)`` that :class:`LowPassController` gives its inner controller on that trial.
+    :class:`~myocollab.control.force_filter.FilteredObservation` with a :class:`ForceLowPass`:
+    an episode sees exactly the ``(force, dforce)`` that :class:`LowPassController` gives its
+    inner controller on that trial.
     """
 
     def __init__(self, env: Any, lowpass: ForceLowPass) -> None:
-        from myocollab.interfaces import OBS_LAYOUT
-
-        super().__init__(env)
+        super().__init__(env, lowpass)
         self.lowpass = lowpass
-        self.layout = getattr(env.unwrapped, "obs_layout", OBS_LAYOUT)
-        self._last: np.ndarray | None = None
-
-    def reset(self, **kwargs: Any) -> Any:
-        """Reset the env and the filter's memory (start of an episode)."""
-        self._last = None
-        return super().reset(**kwargs)
-
-    def observation(self, observation: Any) -> np.ndarray:
-        """The observation with ``force`` and ``dforce`` filtered (same shape and dtype)."""
-        obs = np.array(observation, copy=True)
-        f, df = self.layout.split(obs)
-        g, dg, self._last = lowpass_step(self.lowpass, f, df, self._last)
-        obs[self.layout.FORCE] = g
-        obs[self.layout.DFORCE] = dg
-        return obs
 
 
 def lowpass_env_factory(env_factory: Any, lowpass: ForceLowPass) -> Any:
     """An :data:`~myocollab.interfaces.EnvFactory` whose envs are ``env_factory``'s wrapped in :class:`LowPassObservation`."""
-
-    def make(mode: str) -> Any:
-        return LowPassObservation(env_factory(mode), lowpass)
-
-    return make
+    return filtered_env_factory(env_factory, lowpass, LowPassObservation)
