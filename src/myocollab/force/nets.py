@@ -346,12 +346,6 @@ class NumpyStep:
         self._work: np.ndarray | None = None  # the kernels' scratch (n_scratch; internal, reused)
         self._fuse = True  # the whole step in one compiled call (False: encoder, cells, head separately)
         self._empty1, self._empty2 = np.zeros(0), np.zeros((0, 0))
-        if self.static is not None:
-            self.static = np.ascontiguousarray(self.static)
-        if self.mlp is not None:
-            self.mlp = [(np.ascontiguousarray(w), np.ascontiguousarray(b)) for w, b in self.mlp]
-        if self.w_g is not None:
-            self.w_g = np.ascontiguousarray(self.w_g)
         self._net_kernel: Any = _net_step_packed
         self._params: tuple[tuple[Any, ...], tuple[np.ndarray, ...]] | None = None
         self._packed: tuple[np.ndarray, np.ndarray] | None = None  # kernel_params' arrays as one buffer
