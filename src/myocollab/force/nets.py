@@ -702,18 +702,8 @@ def lstm_cell(
     :func:`_lstm_layer` on ``w.T`` with its gate scratch allocated here (the same arithmetic,
     bit for bit, as the whole-step kernel's).
 
-    Parameters
-    ----------
-    w : ndarray, shape (4H, I + H)
-        ``[W_ih | W_hh]`` of the layer.
-    b : ndarray, shape (4H,)
-        ``b_ih + b_hh``.
-    x : ndarray, shape (I,)
-        The layer's input vector (any I).
-    h, c : ndarray, shape (H,)
-        Previous hidden and cell state.
-    h_out, c_out : ndarray, shape (H,)
-        Receive the new state (may be ``h``/``c``).
+    ``w`` is ``[W_ih | W_hh]`` untransposed, shape (4H, I + H); ``b, x, h, c, h_out, c_out`` are
+    :func:`_lstm_layer`'s parameters of those names.
     """
     _lstm_layer(w.T, b, x, h, c, h_out, c_out, np.empty(w.shape[0]))
 
