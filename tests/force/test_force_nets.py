@@ -167,9 +167,9 @@ def test_compiled_graph_encoder_equals_numpy_encoder(arch: str, act: str, n_angl
 @pytest.mark.parametrize("n_angles,layers", [(0, 1), (3, 1), (3, 2)])
 def test_whole_step_kernel_equals_the_separate_calls_bit_for_bit(arch: str, n_angles: int, layers: int) -> None:
     """Issue 14: the whole step (encoder, every LSTM layer, head) is one compiled call
-    (``_net_step``, the encoder and cell kernels composed, the head by BLAS as numpy's); outputs
-    and carried state are those of the separate-call path (compiled encoder or numpy ``encode``,
-    one ``lstm_cell`` call per layer, numpy head) exactly, over a sequence of random steps."""
+    (``_net_step``: the encoder, cell and head kernels composed); outputs and carried state are
+    those of the separate-call path (compiled encoder or numpy ``encode``, one ``lstm_cell`` call
+    per layer, the ``_affine`` head) exactly, over a sequence of random steps."""
     cfg = NetConfig(lag_d1=3, hidden_size=7, graph_dim=2, aga_hidden=5, num_layers=layers)
     torch.manual_seed(4)
     net = build_net(arch, 4, n_angles, 3, cfg).double().eval()
