@@ -421,7 +421,6 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self._bind_views()
         self._cycle_s, self._success_m, self._max_cycles = c.control_cycle_s, c.success_depth_m, c.max_cycles
         self._noise_n, self._stop_on_estimate = c.force_sensor_noise_n, c.stop_on_estimated_force
-        self._zero3 = np.zeros(3)
         self._world_fn = _world_kernel.compiled()
         self._record_fn = _record_kernel.compiled()
         self._expert = type(self.reward_model) is ExpertReward  # fused into the world kernel
