@@ -613,14 +613,13 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             self._success = True
             self._t_assembled = t
         success = self._success
-        compiled = self._compiled_path
         if self._fuse_operator:
             phase, stage = PHASES[code & 3], STAGES[(code >> 2) & 15]  # (the refill bits are above)
         else:  # pre-training: the operator draws for its strokes between the plan and the force
             out = self.operator.step(self._pos, phys.velocity_m_s(), phys.contact_force_vector_n())
             self._f_true[:] = out.force_n
             phase, stage = out.phase, out.stage
-        if not compiled:
+        if not self._compiled_path:
             if self._stream is not None:
                 chunk = self._stream_step(self._f_true)
                 if not self._true_path:
@@ -636,7 +635,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             reward_terms, reward_axes = {}, np.zeros(3)
         else:
             reward_terms, reward_axes = terms.as_dict(), np.array(terms.total_axes, dtype=np.float64)
-        if not (finite and compiled):  # the observation is made here (or made again: zero force)
+        if not (finite and self._what & _DO_NOISE):  # the world kernel made it with _DO_NOISE; else here, or again (zero force)
             self._record_fn(st, finite, self._qvel, k, t, contact, reward)
             err = st.item(_ERR)
         obs = self._obs_buf.copy()
