@@ -51,7 +51,7 @@ from myocollab.sim.assembly.operator import (
 )
 from myocollab.sim.assembly.operator import REFILL as OPERATOR_REFILL
 from myocollab.sim.assembly.physics import AssemblyPhysics
-from myocollab.sim.assembly.task import TrialRecord, assembly_error_mm
+from myocollab.sim.assembly.task import TrialRecord, assembly_error_mm, error_xy_mm
 from myocollab.skill.reward import ExpertReward, reward_state_step
 
 # plain ints for the step (IntFlag arithmetic costs microseconds per operation)
@@ -193,7 +193,7 @@ def _record_kernel(
     """The observation's part of cycle ``k`` (1, 2, ...): the observed force (the estimate when
     ``finite``, else zero: ``CollabAssemblyEnv._observe``), its change since ``st[_F_PREV]``, the
     observation (6,) or, with ``_EXTRA_OBS``, (12,) with position and ``qvel`` (``ObsLayout.pack``)
-    into ``st[_OBS:]``, the Eq. 29 error (``assembly_error_mm``) into ``st[_ERR]`` and the cycle's log
+    into ``st[_OBS:]``, the Eq. 29 error (``task.error_xy_mm``) into ``st[_ERR]`` and the cycle's log
     row. Calling it again (with ``finite`` False after a non-finite estimate) gives that call's result."""
     limit = st[_LIMIT]
     for i in range(3):
@@ -206,8 +206,7 @@ def _record_kernel(
         for i in range(3):
             st[_OBS + 6 + i] = _clip(st[_POS + i], limit)
             st[_OBS + 9 + i] = _clip(qvel[i], limit)
-    ex, ey = st[_POS] - 0.0, st[_POS + 1] - 0.0
-    st[_ERR] = 1e3 * math.sqrt(ex * ex + ey * ey)
+    st[_ERR] = error_xy_mm(st[_POS] - 0.0, st[_POS + 1] - 0.0)
     r = _LOG + (k - 1) * _L_N
     st[r + _L_T] = t_s
     for i in range(3):

@@ -17,7 +17,16 @@ from typing import Any
 
 import numpy as np
 
+from myocollab.jit import kernel
+
 __all__ = ["TrialRecord", "assembly_error_mm"]
+
+
+@kernel
+def error_xy_mm(ex: float, ey: float) -> float:
+    """Eq. 29 of the XY deviation ``(ex, ey)`` (m) from the hole axis, mm (also compiled into the
+    environment's step, ``env._record_kernel``)."""
+    return 1e3 * math.sqrt(ex * ex + ey * ey)
 
 
 def assembly_error_mm(position_m: np.ndarray, hole_m: np.ndarray | None = None) -> float:
@@ -32,8 +41,7 @@ def assembly_error_mm(position_m: np.ndarray, hole_m: np.ndarray | None = None) 
     """
     p = np.asarray(position_m, dtype=np.float64)
     h = np.zeros(2) if hole_m is None else np.asarray(hole_m, dtype=np.float64)[:2]
-    ex, ey = float(p[0] - h[0]), float(p[1] - h[1])
-    return 1e3 * math.sqrt(ex * ex + ey * ey)
+    return float(error_xy_mm.py_func(float(p[0] - h[0]), float(p[1] - h[1])))
 
 
 @dataclass
