@@ -121,6 +121,7 @@ def _pairwise_block(x: np.ndarray, lo: int, n: int) -> float:  # pragma: no cove
     return res
 
 
+# Two halving levels written out: a @kernel cannot call itself (its global name is the Kernel wrapper, not a dispatcher).
 @kernel
 def _pairwise_2(x: np.ndarray, lo: int, n: int) -> float:  # pragma: no cover - numba
     """numpy's pairwise sum for ``n <= 256`` (one halving above 128)."""
