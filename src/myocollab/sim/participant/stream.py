@@ -26,6 +26,7 @@ from myocollab.sim.participant.base import ArmModel
 from myocollab.sim.participant.config import NeuromuscularParams, ParticipantConfig
 from myocollab.sim.participant.neuromuscular import EmgSynth, NoiseBank, synth_chunk_kernel
 from myocollab.sim.participant.sharing import MuscleSharing
+from myocollab.sim.participant.sharing import _f64 as _c64  # C-contiguous float64 (no copy when already)
 
 #: Correlation time of the signal-dependent motor noise on the excitation, s.
 MOTOR_NOISE_TAU_S: float = 0.05
@@ -278,10 +279,3 @@ class ParticipantStream:
         self._q = q
         self.samples_done += n
         return StreamChunk(emg, angles, f_meas, f_true[-1].copy(), f_true, a, u, q.copy(), reached.copy(), effort, in_reach)
-
-
-def _c64(x: np.ndarray) -> np.ndarray:
-    """``x`` as a C-contiguous float64 array (itself when it already is one)."""
-    if type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous:
-        return x
-    return np.ascontiguousarray(x, dtype=np.float64)
