@@ -667,8 +667,9 @@ def _lstm_layer(
         :func:`_gemv_acc`), then ``+ b``, then their exponentials.
 
     The gates are ``sigmoid(v) = 1 / (1 + exp(-v))`` (libm's ``exp``) and tanh through one
-    ``exp(-2|v|)`` (:func:`_tanh_finish`: within 4.5e-16 of libm's ``tanh``, and about 2.5x
-    faster per element here, since the arithmetic around the ``exp`` calls vectorises).
+    ``exp(-2|v|)`` (:func:`_tanh_finish`: within 4.5e-16 of libm's ``tanh``, and cheaper, since
+    the arithmetic around the ``exp`` calls vectorises; the step's time split, measured:
+    ``docs/results/bench_kernels_ab_i14.md``).
     """
     n_in = x.shape[0]
     hsz = h.shape[0]
