@@ -5,10 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import pytest
-from control_fakes import EchoController
+from control_fakes import EchoController, ReplayEnv
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -79,30 +78,6 @@ def test_cli_refuses_a_negative_deadband(tmp_path) -> None:  # type: ignore[no-u
 
 
 # ----------------------------------------------------------------------------- training through the deadband
-class _Replay(gym.Env):
-    """A stand-in env replaying recorded observations ``[F, dF(, p, v)]`` (one per step)."""
-
-    def __init__(self, obs: np.ndarray, extra: bool = False) -> None:
-        from myocollab.interfaces import ObsLayout
-
-        self.obs = obs
-        self.obs_layout = ObsLayout(extra=extra)
-        self.observation_space = gym.spaces.Box(-200.0, 200.0, shape=(obs.shape[1],), dtype=np.float64)
-        self.action_space = gym.spaces.Box(-0.02, 0.02, shape=(3,), dtype=np.float64)
-        self.t = 0
-
-    def reset(self, *, seed: int | None = None, options: object = None) -> tuple[np.ndarray, dict[str, object]]:
-        self.t = 0
-        return self.obs[0].copy(), {}
-
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, object]]:
-        self.t += 1
-        return self.obs[self.t].copy(), 0.0, self.t == len(self.obs) - 1, False, {}
-
-    def close(self) -> None:
-        pass
-
-
 _FORCES = np.array([[1.0, 0.0, -1.0], [1.0, 0.5, -10.0], [3.0, 0.0, -10.0], [1.0, 0.0, -2.0]])
 # DescentDeadband(2.0) by hand (see test_hand_computed_cases): the force seen and its per-cycle difference
 _SEEN_F = np.array([[1.0, 0.0, -1.0], [0.0, 0.0, -10.0], [1.0, 0.0, -10.0], [1.0, 0.0, -2.0]])
@@ -125,7 +100,7 @@ def test_observation_wrapper_gives_the_policy_what_the_controller_wrapper_gives_
     from myocollab.control.deadband import DeadbandObservation
 
     dforces = np.diff(_FORCES, axis=0, prepend=np.zeros((1, 3)))
-    env = DeadbandObservation(_Replay(np.hstack([_FORCES, dforces])), DescentDeadband(2.0))
+    env = DeadbandObservation(ReplayEnv(np.hstack([_FORCES, dforces])), DescentDeadband(2.0))
     f, df = _episode(env)
     np.testing.assert_allclose(f, _SEEN_F)
     np.testing.assert_allclose(df, _SEEN_DF)
@@ -149,7 +124,7 @@ def test_observation_wrapper_leaves_the_extra_fields_alone() -> None:
     dforces = np.diff(_FORCES, axis=0, prepend=np.zeros((1, 3)))
     pv = np.arange(len(_FORCES) * 6, dtype=np.float64).reshape(len(_FORCES), 6) / 100.0
     raw = np.hstack([_FORCES, dforces, pv])
-    env = DeadbandObservation(_Replay(raw, extra=True), DescentDeadband(2.0))
+    env = DeadbandObservation(ReplayEnv(raw, extra=True), DescentDeadband(2.0))
     obs, _ = env.reset()
     rows = [obs] + [env.step(np.zeros(3))[0] for _ in range(len(_FORCES) - 1)]
     arr = np.array(rows)

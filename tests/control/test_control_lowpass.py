@@ -6,10 +6,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import pytest
-from control_fakes import EchoController
+from control_fakes import EchoController, ReplayEnv
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -111,27 +110,6 @@ def test_bad_parameters_are_refused_by_name(kw: dict[str, Any]) -> None:
         ForceLowPass(**kw)
 
 
-class _Replay(gym.Env):
-    """A stand-in env replaying recorded observations ``[F, dF, p, v]`` (one per step)."""
-
-    def __init__(self, obs: np.ndarray) -> None:
-        from myocollab.interfaces import ObsLayout
-
-        self.obs = obs
-        self.obs_layout = ObsLayout(extra=True)
-        self.observation_space = gym.spaces.Box(-200.0, 200.0, shape=(obs.shape[1],), dtype=np.float64)
-        self.action_space = gym.spaces.Box(-0.02, 0.02, shape=(3,), dtype=np.float64)
-        self.t = 0
-
-    def reset(self, *, seed: int | None = None, options: object = None) -> tuple[np.ndarray, dict[str, object]]:
-        self.t = 0
-        return self.obs[0].copy(), {}
-
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, object]]:
-        self.t += 1
-        return self.obs[self.t].copy(), 0.0, self.t == len(self.obs) - 1, False, {}
-
-
 def test_observation_wrapper_equals_the_controller_wrapper_and_leaves_extra_fields() -> None:
     rng = np.random.default_rng(3)
     forces = rng.normal(0, 5, (12, 3))
@@ -139,7 +117,7 @@ def test_observation_wrapper_equals_the_controller_wrapper_and_leaves_extra_fiel
     extra = rng.normal(0, 1, (12, 6))
     obs = np.hstack([forces, dforces, extra])
     lp = ForceLowPass(0.15, axes="xy")
-    env = LowPassObservation(_Replay(obs), lp)
+    env = LowPassObservation(ReplayEnv(obs, extra=True), lp)
     for _ in range(2):  # twice: reset clears the memory
         o, _ = env.reset(seed=0)
         got = [o]
