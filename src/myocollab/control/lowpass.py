@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -64,16 +65,17 @@ class ForceLowPass:
         if self.axes not in LOWPASS_AXES:
             raise ValueError(f"ForceLowPass.axes must be one of {list(LOWPASS_AXES)}, got {self.axes!r}")
 
-    @property
+    @cached_property
     def alpha(self) -> float:
-        """Per-cycle smoothing factor ``1 - exp(-cycle_s / tau_s)``, in (0, 1)."""
+        """Per-cycle smoothing factor ``1 - exp(-cycle_s / tau_s)``, in (0, 1) (computed once)."""
         return 1.0 - math.exp(-self.cycle_s / self.tau_s)
 
-    @property
+    @cached_property
     def mask(self) -> np.ndarray:
-        """Boolean (3,): which axes are filtered."""
+        """Boolean (3,), read-only: which axes are filtered (computed once, not every control cycle)."""
         m = np.zeros(3, dtype=bool)
         m[list(LOWPASS_AXES[self.axes])] = True
+        m.flags.writeable = False
         return m
 
     def to_dict(self) -> dict[str, Any]:
