@@ -401,9 +401,9 @@ class NumpyStep:
             cell(w, b, x, h, c, h_new, c_new)
             new.append((h_new, c_new))
             x = h_new
-        arrays = self.kernel_params()[1]
+        *_, w_ft, b_f = self.kernel_params()[1]
         y = np.empty(self.w_f.shape[0])
-        self._head_kernel(arrays[12], x, arrays[13], y)  # W_f h + b_f, the fused step's head kernel
+        self._head_kernel(w_ft, x, b_f, y)  # W_f h + b_f, the fused step's head kernel
         return y, new
 
     def _encode_compiled(self, lag: np.ndarray, ang: np.ndarray) -> np.ndarray:
