@@ -7,8 +7,9 @@ SPECS: comma-separated ``TAU:AXES:DEADBAND[:DOWN]`` settings, e.g. ``0:xyz:3,0.1
 ``TAU`` the low-pass time constant, s (0 = no low-pass), ``AXES`` ``xyz`` or ``xy``,
 ``DEADBAND`` the descent deadband's ``lateral_n``, N (0 = none), ``DOWN`` its ``down_n``, N
 (default 4). ADC is built as ``assembly
-compare`` builds it (smoke budget; ADC does not train), wrapped as ``assembly compare`` wraps it
-(low-pass first, then the deadband), and evaluated on ``TRIALS`` seeded trials with
+compare`` builds it (smoke budget; ADC does not train), wrapped by ``assembly compare``'s
+``wrap_controller`` (low-pass first, then the deadband), with the ensemble of ``assembly compare
+--force-model A,B,C`` (``ensemble_factory``), and evaluated on ``TRIALS`` seeded trials with
 ``evaluate_controller``; one JSON line per setting appended to OUT.jsonl.
 """
 
@@ -19,40 +20,21 @@ import sys
 import time
 from typing import Any
 
-import numpy as np
 import torch
 from deadband_eval import outcome_row  # benchmarks/issue12 is on sys.path when a script runs
 
-from myocollab.control.deadband import DeadbandController, DescentDeadband
+from myocollab.control.deadband import DescentDeadband
 from myocollab.control.evaluation import evaluate_controller
-from myocollab.control.lowpass import ForceLowPass, LowPassController
+from myocollab.control.lowpass import ForceLowPass
 from myocollab.control.registry import BUDGETS, BuildContext, build_controller
-from myocollab.experiments.assembly_compare import prepare_participant
-from myocollab.force.streaming import streaming_factory
-
-
-class MeanSource:
-    """A ForceSource whose estimate is the mean of several sources' (each with its own state)."""
-
-    def __init__(self, sources: list[Any]) -> None:
-        self.sources = sources
-
-    def reset(self) -> None:
-        for s in self.sources:
-            s.reset()
-
-    def update(self, emg: np.ndarray, angles: np.ndarray | None) -> np.ndarray:
-        return np.mean([np.asarray(s.update(emg, angles), dtype=np.float64) for s in self.sources], axis=0)
+from myocollab.experiments.assembly_compare import prepare_participant, wrap_controller
+from myocollab.experiments.force_ensemble import ensemble_factory
 
 
 def force_source_factory(model: str) -> Any:
-    """None for ``true``, the model's streaming factory, or a MeanSource factory for ``a+b+...``."""
-    if model == "true":
-        return None
-    facs = [streaming_factory(m, fs_hz=1000.0) for m in model.split("+")]
-    if len(facs) == 1:
-        return facs[0]
-    return lambda: MeanSource([f() for f in facs])
+    """None for ``true``; else :func:`~myocollab.experiments.force_ensemble.ensemble_factory` of the
+    ``+``-joined model folders (one folder: the plain streaming factory)."""
+    return None if model == "true" else ensemble_factory(model.split("+"), fs_hz=1000.0)
 
 
 def main() -> None:
@@ -66,8 +48,8 @@ def main() -> None:
         tau_s, axes, lat, *rest = spec.split(":")
         tau, db = float(tau_s), float(lat)
         down = float(rest[0]) if rest else DescentDeadband(1.0).down_n
-        ctl = adc if db == 0 else DeadbandController(adc, DescentDeadband(db, down_n=down))
-        ctl = ctl if tau == 0 else LowPassController(ctl, ForceLowPass(tau, axes=axes))
+        ctl = wrap_controller(adc, DescentDeadband(db, down_n=down) if db else None,
+                              ForceLowPass(tau, axes=axes) if tau else None)
         t0 = time.perf_counter()
         res, _ = evaluate_controller("ADC", ctl, setup.env_factory, setup.criteria, trials)
         row = {"model": model, "participant": pseed, "tau_s": tau, "axes": axes, "lateral_n": db, "down_n": down,
