@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import gymnasium as gym
 import numpy as np
 
@@ -45,3 +48,26 @@ class ReplayEnv(gym.Env):
 
     def close(self) -> None:
         pass
+
+
+def compare_wiring(monkeypatch: Any, out: Path, **kw: Any) -> tuple[dict[str, Any], list[Any], list[tuple[Any, Any]]]:
+    """Run the compare with ADC on one smoke trial, recording the env each training factory builds and the
+    ``(env, controller)`` each evaluation gets: ``(result, train_envs, eval_envs)``."""
+    import myocollab.experiments.assembly_compare as ac
+
+    train_envs: list[Any] = []
+    eval_envs: list[tuple[Any, Any]] = []
+    real_build, real_eval = ac.build_controllers, ac.evaluate_controller
+
+    def spy_build(setup: Any, *a: Any, **k: Any) -> Any:
+        train_envs.append(setup.env_factory("assembly"))
+        return real_build(setup, *a, **k)
+
+    def spy_eval(name: str, ctl: Any, env_factory: Any, *a: Any, **k: Any) -> Any:
+        eval_envs.append((env_factory("assembly"), ctl))
+        return real_eval(name, ctl, env_factory, *a, **k)
+
+    monkeypatch.setattr(ac, "build_controllers", spy_build)
+    monkeypatch.setattr(ac, "evaluate_controller", spy_eval)
+    res = ac.run_assembly_compare(out, trials=1, budget="smoke", include=["ADC"], **kw)
+    return res, train_envs, eval_envs

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from control_fakes import EchoController, ReplayEnv
+from control_fakes import EchoController, ReplayEnv, compare_wiring
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -134,39 +134,17 @@ def test_observation_wrapper_leaves_the_extra_fields_alone() -> None:
     assert arr.dtype == raw.dtype
 
 
-def _wiring(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, **kw: Any) -> tuple[dict[str, Any], list[Any], list[Any]]:
-    """Run a 1-trial ADC compare, recording the env each training / evaluation factory builds."""
-    import myocollab.experiments.assembly_compare as ac
-
-    train_envs: list[Any] = []
-    eval_envs: list[Any] = []
-    real_build, real_eval = ac.build_controllers, ac.evaluate_controller
-
-    def build(setup: Any, *a: Any, **k: Any) -> Any:
-        train_envs.append(setup.env_factory("assembly"))
-        return real_build(setup, *a, **k)
-
-    def evaluate(name: str, ctl: Any, env_factory: Any, *a: Any, **k: Any) -> Any:
-        eval_envs.append(env_factory("assembly"))
-        return real_eval(name, ctl, env_factory, *a, **k)
-
-    monkeypatch.setattr(ac, "build_controllers", build)
-    monkeypatch.setattr(ac, "evaluate_controller", evaluate)
-    res = ac.run_assembly_compare(tmp_path, trials=1, budget="smoke", include=["ADC"], **kw)
-    return res, train_envs, eval_envs
-
-
 def test_deadband_in_training_wraps_only_the_training_envs(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     from myocollab.control.deadband import DeadbandObservation
 
     d = DescentDeadband(3.0)
-    res, train_envs, eval_envs = _wiring(monkeypatch, tmp_path / "on", descent_deadband=d, deadband_in_training=True)
+    res, train_envs, eval_envs = compare_wiring(monkeypatch, tmp_path / "on", descent_deadband=d, deadband_in_training=True)
     assert isinstance(train_envs[0], DeadbandObservation) and train_envs[0].deadband == d
-    assert not isinstance(eval_envs[0], DeadbandObservation)  # evaluation: DeadbandController, as before
+    assert not isinstance(eval_envs[0][0], DeadbandObservation)  # evaluation: DeadbandController, as before
     assert res["protocol"]["deadband_in_training"] is True
     # off (the default): nothing wrapped, the protocol as before (no new key)
-    res, train_envs, eval_envs = _wiring(monkeypatch, tmp_path / "off", descent_deadband=d)
-    assert not isinstance(train_envs[0], DeadbandObservation) and not isinstance(eval_envs[0], DeadbandObservation)
+    res, train_envs, eval_envs = compare_wiring(monkeypatch, tmp_path / "off", descent_deadband=d)
+    assert not isinstance(train_envs[0], DeadbandObservation) and not isinstance(eval_envs[0][0], DeadbandObservation)
     assert "deadband_in_training" not in res["protocol"] and res["protocol"]["descent_deadband"] == d.to_dict()
 
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from control_fakes import EchoController, ReplayEnv
+from control_fakes import EchoController, ReplayEnv, compare_wiring
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -149,45 +149,21 @@ def test_wrap_controller_puts_the_lowpass_before_the_deadband() -> None:
     assert wrap_controller(inner) is inner
 
 
-def _wiring(monkeypatch: pytest.MonkeyPatch, out: Path, **kw: Any) -> tuple[dict[str, Any], list[Any], list[Any]]:
-    """Run the compare with ADC on one smoke trial, recording the envs handed to training and evaluation."""
-    import myocollab.experiments.assembly_compare as ac
-
-    train_envs: list[Any] = []
-    eval_envs: list[Any] = []
-    real_build = ac.build_controllers
-
-    def spy_build(setup: Any, *a: Any, **k: Any) -> Any:
-        train_envs.append(setup.env_factory("assembly"))
-        return real_build(setup, *a, **k)
-
-    real_eval = ac.evaluate_controller
-
-    def spy_eval(name: str, ctl: Any, env_factory: Any, *a: Any, **k: Any) -> Any:
-        eval_envs.append((env_factory("assembly"), ctl))
-        return real_eval(name, ctl, env_factory, *a, **k)
-
-    monkeypatch.setattr(ac, "build_controllers", spy_build)
-    monkeypatch.setattr(ac, "evaluate_controller", spy_eval)
-    res = ac.run_assembly_compare(out, trials=1, budget="smoke", include=["ADC"], **kw)
-    return res, train_envs, eval_envs
-
-
 def test_lowpass_in_training_wraps_the_training_envs_and_evaluation_wraps_the_controller(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
     from myocollab.control.deadband import DeadbandObservation
 
     lp, db = ForceLowPass(0.2), DescentDeadband(3.0)
-    res, train_envs, eval_envs = _wiring(monkeypatch, tmp_path / "on", force_lowpass=lp, lowpass_in_training=True,
-                                         descent_deadband=db, deadband_in_training=True)
+    res, train_envs, eval_envs = compare_wiring(monkeypatch, tmp_path / "on", force_lowpass=lp, lowpass_in_training=True,
+                                                descent_deadband=db, deadband_in_training=True)
     assert isinstance(train_envs[0], DeadbandObservation) and isinstance(train_envs[0].env, LowPassObservation)
     env, ctl = eval_envs[0]
     assert not isinstance(env, (LowPassObservation, DeadbandObservation))
     assert isinstance(ctl, LowPassController) and isinstance(ctl.inner, DeadbandController)
     assert res["protocol"]["force_lowpass"] == lp.to_dict() and res["protocol"]["lowpass_in_training"] is True
     # evaluation only (the default for training): the training envs are the plain ones
-    res, train_envs, eval_envs = _wiring(monkeypatch, tmp_path / "eval", force_lowpass=lp)
+    res, train_envs, eval_envs = compare_wiring(monkeypatch, tmp_path / "eval", force_lowpass=lp)
     assert not isinstance(train_envs[0], LowPassObservation) and isinstance(eval_envs[0][1], LowPassController)
     assert "lowpass_in_training" not in res["protocol"]
 
