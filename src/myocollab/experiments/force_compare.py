@@ -31,8 +31,9 @@ from myocollab.force.base import spec_rig
 from myocollab.force.metrics import axis_labels, axis_metrics
 
 #: Models of the ablation table (Table 2) and the baseline table (Table 3), paper order.
-TABLE2_MODELS: tuple[str, ...] = ("aga-tgnn", "aga-tgnn-literal", "fixed-tgnn", "lstm-only")
-TABLE3_MODELS: tuple[str, ...] = ("aga-tgnn", "fos", "lstm", "deep-lstm", "ridge")
+#: (``aga-tgnn-residual`` is not in the paper: a row of its own beside the paper's readings.)
+TABLE2_MODELS: tuple[str, ...] = ("aga-tgnn", "aga-tgnn-literal", "aga-tgnn-residual", "fixed-tgnn", "lstm-only")
+TABLE3_MODELS: tuple[str, ...] = ("aga-tgnn", "aga-tgnn-residual", "fos", "lstm", "deep-lstm", "ridge")
 
 #: Published values (N): model -> axis -> (median, mean, max error). Copied once from the paper.
 PAPER_TABLE2: dict[str, dict[str, tuple[float, float, float]]] = {
@@ -55,6 +56,7 @@ DISPLAY_NAMES: dict[str, str] = {
     "lstm": "LSTM",
     "deep-lstm": "Deep-LSTM",
     "ridge": "Ridge (posture terms)",
+    "aga-tgnn-residual": "AGA-TGNN on the ridge residual",
 }
 #: Models without a seed (fitted once).
 DETERMINISTIC: tuple[str, ...] = ("fos", "ridge")

@@ -63,9 +63,9 @@ def ensemble_factory(paths: Sequence[str | os.PathLike[str]], fs_hz: float | Non
 
     if len(paths) < 1:
         raise ValueError("ensemble_factory: no model path given")
-    if len(paths) == 1:
-        return streaming_factory(paths[0], fs_hz=fs_hz)
     models = [load_model(p) for p in paths]
+    if len(paths) == 1 and not hasattr(models[0], "streaming_source"):
+        return streaming_factory(paths[0], fs_hz=fs_hz)
     ref = models[0].spec_
 
     def key(spec: Any) -> tuple[Any, ...]:
@@ -75,9 +75,14 @@ def ensemble_factory(paths: Sequence[str | os.PathLike[str]], fs_hz: float | Non
         if key(m.spec_) != key(ref):
             raise ValueError(f"ensemble_factory: {p} has inputs {key(m.spec_)}, {paths[0]} has {key(ref)}; "
                              "an ensemble needs models of one calibration rig")
+    def source(m: Any) -> Any:  # a model with its own online form (aga-tgnn-residual: a sum of two) uses it
+        return m.streaming_source(fs_hz) if hasattr(m, "streaming_source") else StreamingForceEstimator(m, fs_hz)
+
     for m in models:
-        StreamingForceEstimator(m, fs_hz)  # refuse a rate mismatch now, not at the first call
-    return lambda: MeanForceSource([StreamingForceEstimator(m, fs_hz) for m in models])
+        source(m)  # refuse a rate mismatch now, not at the first call
+    if len(models) == 1:
+        return lambda: source(models[0])
+    return lambda: MeanForceSource([source(m) for m in models])
 
 
 def fit_seed_members(

@@ -14,6 +14,7 @@ from myocollab.force.neural import (
     LSTMEstimator,
     LSTMOnlyEstimator,
 )
+from myocollab.force.residual import ResidualAGATGNNEstimator
 
 #: Registry name -> estimator class, in the order of the paper's tables.
 ESTIMATORS: dict[str, type[ForceEstimator]] = {
@@ -27,6 +28,7 @@ ESTIMATORS: dict[str, type[ForceEstimator]] = {
         LSTMEstimator,
         DeepLSTMEstimator,
         RidgeEstimator,
+        ResidualAGATGNNEstimator,  # not in the paper: AGA-TGNN on the ridge residual (issue 12)
     )
 }
 
@@ -41,7 +43,7 @@ def make_estimator(name: str, **hyperparameters: Any) -> ForceEstimator:
     ----------
     name : str
         One of :data:`MODEL_NAMES`: ``aga-tgnn, aga-tgnn-literal, fixed-tgnn, lstm-only, fos, lstm,
-        deep-lstm`` (and ``ridge``).
+        deep-lstm`` (and ``ridge``, ``aga-tgnn-residual``).
     """
     key = name.strip().lower()
     if key not in ESTIMATORS:
