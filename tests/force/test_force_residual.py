@@ -159,3 +159,15 @@ def test_refusals() -> None:
         src.update(rec.emg[:10], None)
     with pytest.raises(RuntimeError, match="not fitted"):
         _make().predict(rec)
+
+
+def test_ridge_part_quadratic_step_equals_the_candidate_by_candidate_step() -> None:
+    from myocollab.force.fos import RidgeEstimator
+
+    est, _, rec = _fitted()
+    _, e, a = est.normalised_inputs(rec)
+    lr = est.ridge_.history_len
+    for t in (lr - 1, 40, e.shape[0] - 1):
+        fast, _ = est.ridge_.step_normalised(e[t - lr + 1 : t + 1], a[t - lr + 1 : t + 1], None)
+        slow, _ = RidgeEstimator.step_normalised(est.ridge_, e[t - lr + 1 : t + 1], a[t - lr + 1 : t + 1], None)
+        np.testing.assert_allclose(fast, slow, atol=1e-10, rtol=0)
