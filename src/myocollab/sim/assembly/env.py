@@ -695,7 +695,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         """
         if not self.record_signals:
             raise RuntimeError("trial_recording() needs CollabAssemblyEnv(record_signals=True)")
-        from myocollab.config import ANGLE_NAMES, FORCE_NAMES, MUSCLE_NAMES
+        from myocollab.config import ANGLE_NAMES, FORCE_NAMES
         from myocollab.data.recording import Recording
 
         if not self._sig["emg"]:
@@ -708,7 +708,7 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
             fs_hz=fs,
             angles=np.concatenate(self._sig["angles"]),
             force=np.concatenate(self._sig["force"]),
-            emg_names=MUSCLE_NAMES,
+            emg_names=self._participant.emg_names,
             angle_names=ANGLE_NAMES,
             force_names=FORCE_NAMES,
             meta={

@@ -21,7 +21,10 @@ ArmFactory = Callable[[np.random.Generator], ArmModel]
 _REGISTRY: dict[str, ArmFactory] = {}
 
 #: Backends whose module registers them on import (name -> module).
-_LAZY: dict[str, str] = {"myoarm": "myocollab.sim.participant.myoarm"}
+_LAZY: dict[str, str] = {
+    "myoarm": "myocollab.sim.participant.myoarm",
+    "myoarm+bra+trilat": "myocollab.sim.participant.myoarm",  # eight electrodes (issue 12)
+}
 
 
 def register_arm(name: str, factory: ArmFactory) -> None:

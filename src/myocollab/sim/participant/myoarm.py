@@ -113,7 +113,30 @@ CROSSTALK_NEIGHBOURS: Mapping[str, Mapping[str, float]] = {
     "DELT3": {"DELT2": 0.20, "TMIN": 0.10, "INFSP": 0.05},
     "PECM1": {"PECM2": 0.30, "DELT1": 0.10, "PECM3": 0.05},
     "INFSP": {"TMIN": 0.25, "DELT3": 0.05, "TMAJ": 0.05, "SUPSP": 0.03},
+    # the two electrodes of the "paper+bra+trilat" set (issue 12's observability test), chosen
+    # from the anatomy the same way and fixed before any run: brachialis is recorded at the
+    # distal lateral upper arm, beside and under the biceps and next to brachioradialis; the
+    # lateral triceps head at the lateral posterior upper arm, beside the long head, over the
+    # distal medial head
+    "BRA": {"BIClong": 0.20, "BICshort": 0.15, "BRD": 0.15, "TRIlat": 0.03},
+    "TRIlat": {"TRIlong": 0.25, "TRImed": 0.15, "ANC": 0.03, "DELT3": 0.03},
 }
+
+#: Electrode sets of a myoArm participant (name -> myoArm muscle under each electrode, channel
+#: order). ``"paper"`` is the paper's six (:data:`MYOARM_RECORDED`, the default); the
+#: ``"paper+bra+trilat"`` set adds brachialis and the lateral triceps head as emg7 and emg8, to
+#: test whether six electrodes limit how well the hand force (x above all) is observed. The
+#: first six channels of every set are the paper's, in ``config.MUSCLE_NAMES`` order.
+ELECTRODE_SETS: Mapping[str, tuple[str, ...]] = {
+    "paper": MYOARM_RECORDED,
+    "paper+bra+trilat": (*MYOARM_RECORDED, "BRA", "TRIlat"),
+}
+
+#: Channel names of the electrodes beyond the paper's six (model muscle -> recording channel name).
+EXTRA_CHANNEL_NAMES: Mapping[str, str] = {"BRA": "brachialis", "TRIlat": "triceps_lateral"}
+
+#: Arm backend names registered for each electrode set (``"myoarm"`` is the paper's six).
+ARM_NAMES: Mapping[str, str] = {"paper": "myoarm", "paper+bra+trilat": "myoarm+bra+trilat"}
 
 #: Independent model joints driven by the recording's four angles (order of ``q_model``).
 MODEL_JOINTS: tuple[str, ...] = ("elbow_flexion_r", "elv_angle_r", "shoulder_elv_r", "shoulder_rot_r")
@@ -632,19 +655,23 @@ class MyoArmParams:
     strength : tuple of float, length M
         Per-muscle scale of the maximal isometric force F0 (scales active and passive force,
         both of which are proportional to F0 in MuJoCo's muscle model), dimensionless.
-    crosstalk_scale : tuple of float, length 6
+    crosstalk_scale : tuple of float, one per electrode (6 for the paper's set)
         Per-electrode scale of the neighbour crosstalk of :data:`CROSSTALK_NEIGHBOURS`.
     cache_size : int
         Number of distinct postures whose MuJoCo quantities are kept (LRU).
     posture_resolution_rad : float
         Postures are rounded to this grid before MuJoCo is queried (0 = exact). Rounding to
         1e-3 rad (0.06 deg) lets the 1 kHz samples of a slow guiding motion share evaluations.
+    electrodes : str
+        Key of :data:`ELECTRODE_SETS`: ``"paper"`` (the paper's six, default) or
+        ``"paper+bra+trilat"`` (eight).
     """
 
     strength: tuple[float, ...] = field(default_factory=lambda: (1.0,) * len(MYOARM_MUSCLES))
     crosstalk_scale: tuple[float, ...] = (1.0,) * 6
     cache_size: int = 4096
     posture_resolution_rad: float = 0.0
+    electrodes: str = "paper"
 
     def __post_init__(self) -> None:
         if len(self.strength) != len(MYOARM_MUSCLES):
@@ -653,8 +680,16 @@ class MyoArmParams:
             )
         if not all(np.isfinite(s) and s > 0 for s in self.strength):
             raise ValueError(f"MyoArmParams.strength must be finite and > 0, got {self.strength}")
-        if len(self.crosstalk_scale) != len(MYOARM_RECORDED):
-            raise ValueError(f"MyoArmParams.crosstalk_scale needs 6 values, got {len(self.crosstalk_scale)}")
+        if self.electrodes not in ELECTRODE_SETS:
+            raise ValueError(
+                f"MyoArmParams.electrodes must be one of {sorted(ELECTRODE_SETS)}, got {self.electrodes!r}"
+            )
+        n_el = len(ELECTRODE_SETS[self.electrodes])
+        if len(self.crosstalk_scale) != n_el:
+            raise ValueError(
+                f"MyoArmParams.crosstalk_scale needs {n_el} values (one per electrode of the "
+                f"{self.electrodes!r} set), got {len(self.crosstalk_scale)}"
+            )
         if not all(np.isfinite(s) and s >= 0 for s in self.crosstalk_scale):
             raise ValueError(f"MyoArmParams.crosstalk_scale must be finite and >= 0, got {self.crosstalk_scale}")
         if self.cache_size < 1:
@@ -678,11 +713,16 @@ class MyoArmParams:
 
         Strength: a global log-normal factor (sd ``global_strength_sd`` of log) times a
         per-muscle log-normal factor (sd ``strength_sd``), both with median 1; crosstalk scales
-        log-normal with sd ``crosstalk_sd``.
+        log-normal with sd ``crosstalk_sd``, one per electrode of ``kwargs["electrodes"]``
+        (default ``"paper"``). The draws come in that order, so a participant drawn with more
+        electrodes has the same strengths and the same first six crosstalk scales.
         """
+        electrodes = str(kwargs.get("electrodes", "paper"))
+        if electrodes not in ELECTRODE_SETS:
+            raise ValueError(f"MyoArmParams.electrodes must be one of {sorted(ELECTRODE_SETS)}, got {electrodes!r}")
         g = float(np.exp(rng.normal(0.0, global_strength_sd)))
         per = np.exp(rng.normal(0.0, strength_sd, size=len(MYOARM_MUSCLES)))
-        xt = np.exp(rng.normal(0.0, crosstalk_sd, size=len(MYOARM_RECORDED)))
+        xt = np.exp(rng.normal(0.0, crosstalk_sd, size=len(ELECTRODE_SETS[electrodes])))
         return cls(
             strength=tuple(float(v) for v in g * per),
             crosstalk_scale=tuple(float(v) for v in xt),
@@ -710,9 +750,11 @@ class MyoArm:
     """
 
     muscle_names: tuple[str, ...] = MYOARM_MUSCLES
-    #: Electrode names in channel order (``config.MUSCLE_NAMES``, as every backend reports them).
+    #: Electrode names in channel order: ``config.MUSCLE_NAMES`` (as every backend reports them),
+    #: then :data:`EXTRA_CHANNEL_NAMES` of the further electrodes of ``params.electrodes``.
     recorded_muscles: tuple[str, ...] = MUSCLE_NAMES
-    #: The myoArm muscle under each electrode (same order): :data:`MYOARM_RECORDED`.
+    #: The myoArm muscle under each electrode (same order): ``ELECTRODE_SETS[params.electrodes]``
+    #: (:data:`MYOARM_RECORDED` for the paper's six).
     recorded_model_muscles: tuple[str, ...] = MYOARM_RECORDED
 
     def __init__(self, rng_or_params: np.random.Generator | MyoArmParams | None = None) -> None:
@@ -727,6 +769,8 @@ class MyoArm:
                 f"MyoArm takes a numpy Generator, MyoArmParams or None, got {type(rng_or_params).__name__}"
             )
         self.params = params
+        self.recorded_model_muscles = ELECTRODE_SETS[params.electrodes]
+        self.recorded_muscles = (*MUSCLE_NAMES, *(EXTRA_CHANNEL_NAMES[m] for m in self.recorded_model_muscles[6:]))
         self._ev = _Evaluator()
         self._strength = np.asarray(params.strength, dtype=float)
         self._cache: OrderedDict[bytes, PostureQuantities] = OrderedDict()
@@ -822,10 +866,10 @@ class MyoArm:
 
     # -------------------------------------------------------------------- ArmModel protocol
     def crosstalk(self) -> np.ndarray:
-        """Mixing from muscle activations to the six electrodes, shape (6, M), dimensionless."""
-        X = np.zeros((len(MYOARM_RECORDED), len(MYOARM_MUSCLES)))
+        """Mixing from muscle activations to the electrodes, shape (C, M) (C = 6 for the paper's set), dimensionless."""
+        X = np.zeros((len(self.recorded_model_muscles), len(MYOARM_MUSCLES)))
         idx = {n: i for i, n in enumerate(MYOARM_MUSCLES)}
-        for c, name in enumerate(MYOARM_RECORDED):
+        for c, name in enumerate(self.recorded_model_muscles):
             X[c, idx[name]] = 1.0
             for nb, w in CROSSTALK_NEIGHBOURS[name].items():
                 X[c, idx[nb]] = w * self.params.crosstalk_scale[c]
@@ -955,6 +999,16 @@ def make_myoarm(rng: np.random.Generator | None = None) -> MyoArm:
     return MyoArm(rng)
 
 
+def make_myoarm_bra_trilat(rng: np.random.Generator | None = None) -> MyoArm:
+    """Factory of ``"myoarm+bra+trilat"``: the participant of :func:`make_myoarm` with eight electrodes.
+
+    Same draws in the same order (same strengths, same first six crosstalk scales), then two
+    more crosstalk scales for brachialis and the lateral triceps (``ELECTRODE_SETS``).
+    """
+    rng = rng if rng is not None else np.random.default_rng(0)
+    return MyoArm(MyoArmParams.sample(rng, electrodes="paper+bra+trilat"))
+
+
 def _register() -> None:
     try:
         backends = importlib.import_module("myocollab.sim.participant.backends")
@@ -962,7 +1016,8 @@ def _register() -> None:
         return
     register = getattr(backends, "register_arm", None)
     if register is not None:
-        register("myoarm", make_myoarm)
+        register(ARM_NAMES["paper"], make_myoarm)
+        register(ARM_NAMES["paper+bra+trilat"], make_myoarm_bra_trilat)
 
 
 _register()
@@ -971,9 +1026,12 @@ __all__: Sequence[str] = (
     "MYOARM_MUSCLES",
     "MYOARM_RECORDED",
     "CROSSTALK_NEIGHBOURS",
+    "ELECTRODE_SETS",
+    "EXTRA_CHANNEL_NAMES",
     "MODEL_JOINTS",
     "MyoArm",
     "MyoArmParams",
     "PostureQuantities",
     "make_myoarm",
+    "make_myoarm_bra_trilat",
 )

@@ -56,12 +56,15 @@ class Participant:
         self.arm_name = arm
         self.config = config or ParticipantConfig()
         self.arm = make_arm(arm, np.random.default_rng(self._seq(_KEY_ARM)))
-        if tuple(self.arm.recorded_muscles) != MUSCLE_NAMES:
+        #: EMG channel names of this person's electrodes: the paper's six (``config.MUSCLE_NAMES``),
+        #: then any further electrodes of the arm backend (e.g. ``"myoarm+bra+trilat"``).
+        self.emg_names: tuple[str, ...] = tuple(self.arm.recorded_muscles)
+        if self.emg_names[: len(MUSCLE_NAMES)] != MUSCLE_NAMES:
             raise ValueError(
-                f"arm backend {arm!r} records {self.arm.recorded_muscles}, expected {MUSCLE_NAMES}"
+                f"arm backend {arm!r} records {self.arm.recorded_muscles}, expected {MUSCLE_NAMES} first"
             )
         self.traits = NeuromuscularParams.sample(
-            np.random.default_rng(self._seq(_KEY_TRAITS)), len(self.arm.muscle_names), len(MUSCLE_NAMES)
+            np.random.default_rng(self._seq(_KEY_TRAITS)), len(self.arm.muscle_names), len(self.emg_names)
         )
 
     def _seq(self, *key: int) -> np.random.SeedSequence:
@@ -223,7 +226,7 @@ class Participant:
         n_total = int(round(seconds * fs_hz))
         if n_total < 1:
             raise ValueError(f"seconds={seconds} at fs_hz={fs_hz} gives no samples")
-        emg = np.empty((n_total, len(MUSCLE_NAMES)))
+        emg = np.empty((n_total, len(self.emg_names)))
         angles = np.empty((n_total, len(ANGLE_NAMES)))
         force = np.empty((n_total, len(FORCE_NAMES)))
         hand = np.empty((n_total // chunk + 1, 3))
@@ -258,7 +261,7 @@ class Participant:
             fs_hz=fs_hz,
             angles=angles,
             force=force,
-            emg_names=MUSCLE_NAMES,
+            emg_names=self.emg_names,
             angle_names=ANGLE_NAMES,
             force_names=FORCE_NAMES,
             meta={
