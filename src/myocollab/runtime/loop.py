@@ -364,6 +364,8 @@ class OnlineLoop:
         self.guards = {k: InputGuard(f"{k}:{s.name}", s.n_channels) for k, s in self.streams.items()}
         #: (key, source, guard) per stream, in pull order (the cycle's input loop)
         self._inputs = tuple((k, s, self.guards[k]) for k, s in self.streams.items())
+        self._events_ok = dict.fromkeys(self.streams, EVENT_OK)  # copied per pull (input events, refused widths)
+        self._bad_none = dict.fromkeys(self.streams, 0)
         self.hold = SampleHold(angles.n_channels) if angles is not None else None
         self.stats = LoopStats()
         # A classifier that is a bound ``classify`` of an object with ``classify_into`` (the fuzzy
@@ -402,38 +404,33 @@ class OnlineLoop:
         self._pre: _PreIngest | None = None
 
     # ------------------------------------------------------------------ one cycle
-    def _pull(
-        self, key: str, src: SampleSource, guard: InputGuard, raw: dict[str, Chunk], events: dict[str, int],
-        bad: dict[str, int],
-    ) -> GuardResult:
-        """Pull and vet one stream; a lost publisher or a changed channel count latches a fault and
-        yields no samples (``events``/``bad`` record which, ``raw`` what is logged)."""
-        events[key], bad[key] = EVENT_OK, 0
-        try:
-            chunk = src.pull()
-        except StreamLostError as exc:
-            events[key] = EVENT_LOST
-            self.safety.latch(Stop.FAULT, f"stream '{src.name}' ({key}) lost its publisher: {exc}")
-            chunk = Chunk.empty(src.n_channels)
-        raw[key] = chunk
-        try:
-            return guard.check(chunk)
-        except ChannelCountError as exc:
-            events[key] = EVENT_CHANNELS
-            bad[key] = int(np.asarray(chunk.samples).shape[-1]) if np.ndim(chunk.samples) == 2 else -1
-            self.safety.latch(Stop.FAULT, str(exc))
-            raw[key] = Chunk.empty(src.n_channels)
-            return GuardResult(np.empty((0, src.n_channels)), np.empty(0), 0, 0, 0)
-
     def _pull_all(self) -> tuple[dict[str, GuardResult], dict[str, Chunk], dict[str, int], dict[str, int]]:
-        """:meth:`_pull` of every stream in order: (vetted results, raw chunks, input events, refused widths)."""
+        """Pull and vet every stream in order: (vetted results, raw chunks, input events, refused widths).
+
+        A lost publisher or a changed channel count latches a fault and yields no samples
+        (``events``/``bad`` record which, ``raw`` what is logged). Written as one loop (no call
+        per stream beyond the pull and the guard: this runs in every cycle and pre-ingest call).
+        """
         results: dict[str, GuardResult] = {}
         raw: dict[str, Chunk] = {}
-        events: dict[str, int] = {}
-        bad: dict[str, int] = {}
-        pull = self._pull
+        events = self._events_ok.copy()
+        bad = self._bad_none.copy()
         for key, src, guard in self._inputs:
-            results[key] = pull(key, src, guard, raw, events, bad)
+            try:
+                chunk = src.pull()
+            except StreamLostError as exc:
+                events[key] = EVENT_LOST
+                self.safety.latch(Stop.FAULT, f"stream '{src.name}' ({key}) lost its publisher: {exc}")
+                chunk = Chunk.empty(src.n_channels)
+            raw[key] = chunk
+            try:
+                results[key] = guard.check(chunk)
+            except ChannelCountError as exc:
+                events[key] = EVENT_CHANNELS
+                bad[key] = int(np.asarray(chunk.samples).shape[-1]) if np.ndim(chunk.samples) == 2 else -1
+                self.safety.latch(Stop.FAULT, str(exc))
+                raw[key] = Chunk.empty(src.n_channels)
+                results[key] = GuardResult(np.empty((0, src.n_channels)), np.empty(0), 0, 0, 0)
         return results, raw, events, bad
 
     def _estimate(self, x: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -517,17 +514,21 @@ class OnlineLoop:
         pre = self._pre
         if pre is None:
             fresh = {key: r.samples.shape[0] > 0 for key, r in results.items()}
-        else:  # this cycle's earlier pulls (``ingest``): merge, counts summed
+        else:  # this cycle's earlier pulls (``ingest``): counts summed; the raw chunks are
+            # concatenated for the log after the command is sent (they only go to the recorder)
             self._pre = None
             pre.add(results, raw, events, bad)
-            raw, events, bad, fresh = pre.merged_raw(), pre.events, pre.bad, pre.fresh
+            events, bad, fresh = pre.events, pre.bad, pre.fresh
         fault_free = not (self.safety.latched & _FAULT)
         ts[1] = clock.now()
 
         # --- force estimate
         emg_ok = results["emg"]
-        if self.hold is not None:
-            self.hold.push(results["angles"])
+        hold = self.hold
+        if hold is not None:
+            angles_ok = results["angles"]
+            if angles_ok.samples.shape[0]:
+                hold.push(angles_ok)
         try:
             if self.held_force is not None:
                 self.held_force.feed(results["force"])
@@ -538,16 +539,18 @@ class OnlineLoop:
                 force = self.force_n
             else:
                 # the EMG rows still to consume: this pull's, after those pre-ingest held back
-                if pre is not None:
-                    if emg_ok.fresh:
+                fresh_emg = emg_ok.samples.shape[0] > 0
+                rows: tuple[np.ndarray, np.ndarray] | None
+                if pre is not None and pre.pending_t:
+                    if fresh_emg:
                         pre.pending_x.append(emg_ok.samples)
                         pre.pending_t.append(emg_ok.timestamps)
-                    rows = pre.take_pending() if pre.pending_t else None
+                    rows = pre.take_pending()
                 else:
-                    rows = (emg_ok.samples, emg_ok.timestamps) if emg_ok.fresh else None
+                    rows = (emg_ok.samples, emg_ok.timestamps) if fresh_emg else None
                 if rows is None:  # nothing new now: pre-ingest's newest estimate, else the last one
                     force = pre.force if pre is not None and pre.force is not None else self.force_n
-                elif self.hold is None or self.hold.started:
+                elif hold is None or hold.started:
                     force = self._estimate(*rows)
                 else:
                     self.n_waiting_for_angles += rows[0].shape[0]
@@ -617,6 +620,8 @@ class OnlineLoop:
         else:
             self.robot.send_velocity(decision.velocity_m_s)
         ts[6] = clock.now()
+        if pre is not None:
+            raw = pre.merged_raw()
         if self.sinks:
             for name, value in (("force", force), ("velocity", decision.velocity_m_s)):
                 sink = self.sinks.get(name)

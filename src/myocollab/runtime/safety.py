@@ -82,18 +82,21 @@ class OperatorStop:
 
     def __init__(self) -> None:
         self._event = threading.Event()
+        self._set = False  # mirrors the event: read by the loop twice per cycle without a method call
         self.reason = ""
 
     def trigger(self, reason: str = "operator stop") -> None:
         if not self._event.is_set():
             self.reason = reason
         self._event.set()
+        self._set = True
 
     @property
     def triggered(self) -> bool:
-        return self._event.is_set()
+        return self._set
 
     def clear(self) -> None:
+        self._set = False
         self._event.clear()
         self.reason = ""
 

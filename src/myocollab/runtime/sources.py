@@ -23,6 +23,9 @@ from myocollab.runtime.clock import Clock
 log = logging.getLogger("myocollab.runtime")
 
 _F64 = np.dtype(np.float64)
+#: ``tuple.__new__``: builds a named tuple below from its field values in one C call (its
+#: generated ``__new__`` adds a Python-level call; these are built per stream in every cycle)
+_tuple_new = tuple.__new__
 
 
 class StreamLostError(RuntimeError):
@@ -147,7 +150,7 @@ class ArraySource:
         else:
             ts = self.t0_s + np.arange(start, due) / self.fs_hz
         if start // n == (due - 1) // n:  # no wrap-around inside the chunk: a view, no gather
-            return Chunk(self.samples[start % n : (due - 1) % n + 1], ts)
+            return _tuple_new(Chunk, (self.samples[start % n : (due - 1) % n + 1], ts))
         return Chunk(self.samples[np.arange(start, due) % n], ts)
 
     def close(self) -> None:
@@ -291,12 +294,12 @@ class InputGuard:
             )
         m = x.shape[0]
         if m == 0:
-            return GuardResult(x, ts, 0, 0, 0)
+            return _tuple_new(GuardResult, (x, ts, 0, 0, 0))
         # fast path (one compiled pass): every value finite, timestamps finite, strictly
         # increasing and after the newest accepted sample
         if self._vet(x, ts, self.last_t_s):
             self.last_t_s = float(ts[-1])
-            return GuardResult(x, ts, m, 0, 0)
+            return _tuple_new(GuardResult, (x, ts, m, 0, 0))
         finite = np.all(np.isfinite(x), axis=1) & np.isfinite(ts)
         # Timestamps must exceed the running maximum (of earlier chunks and earlier rows).
         prev_max = np.maximum.accumulate(np.concatenate(([self.last_t_s], ts[:-1])))
@@ -399,16 +402,20 @@ class SampleHold:
         """Add accepted samples (timestamps increasing across calls, as the guard ensures)."""
         if not result.fresh:
             return
-        x = result.samples
-        if x.dtype != np.float64 or x.ndim != 2:
+        x, t = result.samples, result.timestamps
+        if x.dtype != _F64 or x.ndim != 2:
             x = np.asarray(x, dtype=np.float64).reshape(-1, self.n_channels)
-        self._n = self._push(self._tb, self._xb, self._n, np.asarray(result.timestamps, dtype=np.float64), x)
+        if type(t) is not np.ndarray or t.dtype != _F64:
+            t = np.asarray(t, dtype=np.float64)
+        self._n = self._push(self._tb, self._xb, self._n, t, x)
 
     def align(self, t_s: np.ndarray) -> np.ndarray:
         """Held values at times ``t_s`` (m,), shape (m, n_channels); drop history no longer needed."""
         if not self.started:
             raise RuntimeError("SampleHold.align called before any sample arrived")
-        t = np.asarray(t_s, dtype=np.float64).reshape(-1)
+        t = t_s
+        if type(t) is not np.ndarray or t.dtype != _F64 or t.ndim != 1:
+            t = np.asarray(t_s, dtype=np.float64).reshape(-1)
         out = np.empty((t.shape[0], self.n_channels))
         self._n = self._align(self._tb, self._xb, self._n, t, out)
         return out
