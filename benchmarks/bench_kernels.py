@@ -103,8 +103,14 @@ def bench_force_step(n: int) -> dict[str, object]:
         d64 = max(d64, float(np.abs(y - y64.numpy()).max()))
         d32 = max(d32, float(np.abs(y - y32.numpy()).max()))
     s0 = st.init_state()
+    carried = [st.init_state()]
+
+    def step_carried() -> None:  # the usual loop: each step gets the state the previous one returned
+        carried[0] = st.step(lag, ang, carried[0])[1]
+
     rows: dict[str, dict[str, float]] = {
         "compiled NumpyStep.step (numba encoder + LSTM cell)": _pct(lambda: st.step(lag, ang, s0), n),
+        "compiled NumpyStep.step, state carried (each step gets the previous step's state)": _pct(step_carried, n),
         "plain numpy step (previous NumpyStep)": _pct(lambda: numpy_step(s0), n),
         "torch eager ForceNet.step (float32)": _pct(torch_step, max(n // 3, 200)),
     }
@@ -186,11 +192,13 @@ def _fused_split(sfe: object, st: object, e10: np.ndarray, a10: np.ndarray, lag:
                  n: int) -> dict[str, dict[str, float]]:
     """Where the fused path's one-model-step update goes: the network step kernel run back to back
     from compiled code (its arithmetic, no call overhead), the same kernel called from Python (25
-    arguments unboxed per call), the features kernel, the whole ``_chunk_update`` call for a
-    10-sample chunk, and ``update`` itself, all in this run (p50/p99 per call, us)."""
+    arguments unboxed per call) and as ``NumpyStep.step`` calls it (``_net_step_packed``, 9
+    arguments), the features kernel, the whole ``_chunk_update`` call for a 10-sample chunk (8
+    arguments), and ``update`` itself, all in this run (p50/p99 per call, us)."""
     import numba
 
-    from myocollab.force.nets import _net_step
+    from myocollab.force.nets import _net_step, _net_step_packed
+    from myocollab.jit import pack_arrays
     from myocollab.signals.features import _fused_chain
 
     kern = _net_step.compiled()
@@ -215,10 +223,15 @@ def _fused_split(sfe: object, st: object, e10: np.ndarray, a10: np.ndarray, lag:
         st_in, st_out, pos = fe.kernel_state(e10)
         return chain(e10, sos, st_in, st_out, pos, period, b0, keep, sfe._fbuf)  # type: ignore[attr-defined]
 
-    def chunk() -> object:  # the compiled call of update() for this chunk (its state not committed)
+    def chunk() -> object:  # the compiled call of update() for this chunk (it advances the stream, as update does)
         s = sfe
-        return s._chunk(e10, a10, *fe.kernel_state(e10), s._fbuf, 0, False, s._obuf, s._buf, s._flat,  # type: ignore[attr-defined]
-                        *s._consts)  # type: ignore[attr-defined]
+        return s._chunk(e10, a10, s._out0, s._fbuf, s._buf, s._flat, s._layout, s._ints)  # type: ignore[attr-defined]
+
+    packed = _net_step_packed.compiled()
+    p_flags = np.array(flags, dtype=np.int64)
+    p_flat, p_layout = pack_arrays(arrays)
+    hc, hc_new = np.zeros((2, n_layers, hsz)), np.zeros((2, n_layers, hsz))
+    p_args = (lag, ang, p_flags, p_flat, p_layout, hc, hc_new, np.zeros(st.n_scratch), np.empty(st.w_f.shape[0]))  # type: ignore[attr-defined]
 
     sfe.reset()  # type: ignore[attr-defined]
     sfe.update(e10, a10)  # type: ignore[attr-defined]  # past the first step's edge padding
@@ -226,8 +239,9 @@ def _fused_split(sfe: object, st: object, e10: np.ndarray, a10: np.ndarray, lag:
         f"network step kernel, back to back in compiled code (per step, {reps} per timed call)":
             {k: (v / reps if k != "n" else v) for k, v in loop.items()},
         "network step kernel called from Python (_net_step, 25 arguments)": _pct(lambda: kern(*args), n),
+        "network step kernel as NumpyStep.step calls it (_net_step_packed, 9 arguments)": _pct(lambda: packed(*p_args), n),
         "features kernel called from Python (_fused_chain, 10 x 6 samples)": _pct(features, n),
-        "chunk kernel called from Python (_chunk_update, 10 samples, one model step)": _pct(chunk, n),
+        "chunk kernel called from Python (_chunk_update, 8 arguments, 10 samples, one model step)": _pct(chunk, n),
         "StreamingForceEstimator.update (10 samples, one model step)": _pct(lambda: sfe.update(e10, a10), n),  # type: ignore[attr-defined]
     }
     sfe.reset()  # type: ignore[attr-defined]
@@ -366,8 +380,8 @@ def main() -> None:
         f"| sum of the stages | {sum(v['p50_us'] for v in split.values()):.1f} | |",
         "",
         "Where the fused path's one-model-step update goes (same run; the same 10-sample chunk each call; the "
-        "difference between the chunk kernel and `update` is `update`'s Python: input checks, the feature and "
-        "decimator state hand-over, the returned copy):",
+        "difference between the chunk kernel and `update` is `update`'s Python: the input type checks and the "
+        "returned copy; shapes, finiteness, the feature and decimator state are handled inside the kernel):",
         "",
         "| piece | p50 us | p99 us |",
         "| --- | ---: | ---: |",

@@ -201,6 +201,32 @@ def test_whole_step_leaves_the_given_state_untouched() -> None:
         np.testing.assert_array_equal(c, c0)
 
 
+def test_whole_step_reads_the_state_it_is_given() -> None:
+    """``NumpyStep.step`` reads a carried state straight from the array of the step that returned
+    it; any other state (two streams alternating on one stepper, a state changed in place or
+    rebuilt by the caller) is read as given: every output equals the separate-call path's."""
+    torch.manual_seed(6)
+    net = build_net("aga-tgnn", 4, 2, 3, NetConfig(lag_d1=3, hidden_size=6, graph_dim=2, aga_hidden=4, num_layers=2))
+    fused, split = NumpyStep(net), NumpyStep(net)
+    split._fuse = False
+    rng = np.random.default_rng(1)
+    sf, ss = [fused.init_state(), fused.init_state()], [split.init_state(), split.init_state()]
+    for t in range(40):
+        k = t % 2 if t < 20 else 0  # two streams alternating, then one
+        lag, ang = rng.standard_normal((4, 3)), rng.standard_normal(2)
+        if t == 25:  # the caller changes the carried state in place
+            sf[0][1][0][:] = 0.5
+            ss[0][1][0][:] = 0.5
+        if t == 30:  # ... or passes an equal state in new arrays
+            sf[0] = [(h.copy(), c.copy()) for h, c in sf[0]]
+        y_f, sf[k] = fused.step(lag, ang, sf[k])
+        y_s, ss[k] = split.step(lag, ang, ss[k])
+        np.testing.assert_array_equal(y_f, y_s)
+        for (h_f, c_f), (h_s, c_s) in zip(sf[k], ss[k], strict=True):
+            np.testing.assert_array_equal(h_f, h_s)
+            np.testing.assert_array_equal(c_f, c_s)
+
+
 @pytest.mark.parametrize("arch", ["lstm-only", "lstm", "deep-lstm"])
 @pytest.mark.parametrize("n_angles", [0, 3])
 def test_compiled_plain_encoder_equals_numpy_encoder(arch: str, n_angles: int) -> None:
@@ -242,11 +268,13 @@ def test_compiled_step_equals_float32_torch_module_on_random_inputs(arch: str) -
 
 
 # ----------------------------------------------------------------------------- issue 14: the step's kernels
-@pytest.mark.parametrize("m,n,transposed", [(1, 1, False), (7, 5, False), (116, 256, False), (9, 6, True)])
+@pytest.mark.parametrize(
+    "m,n,transposed", [(1, 1, False), (7, 5, False), (13, 3, False), (116, 256, False), (9, 6, True), (21, 7, True)]
+)
 def test_gemv_acc_is_the_ordered_sum(m: int, n: int, transposed: bool) -> None:
     """``_gemv_acc`` adds each output's products in ascending input order onto what ``out``
-    holds: equal bit for bit to the plain Python loop of that sum (any layout, m not a multiple
-    of the 4-input pass)."""
+    holds: equal bit for bit to the plain Python loop of that sum (any layout; m with remainders
+    after the 8-input and the 4-input passes)."""
     from myocollab.force.nets import _gemv_acc
 
     rng = np.random.default_rng(m * 31 + n)

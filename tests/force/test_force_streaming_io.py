@@ -269,6 +269,55 @@ def test_warm_up_compiles_the_chunk_kernel_once_for_every_input_kind() -> None:
     assert len(s0._chunk.signatures) == 1
 
 
+def test_compiled_chunk_with_the_denoiser_equals_the_stage_by_stage_path() -> None:
+    """With the band-pass/notch on, the first chunk of a stream sets the denoiser's steady state
+    from its first sample (also when an earlier first chunk was refused), and the features' state
+    then lives in the chunk kernel's own buffer: estimates, newest estimate and step counts equal
+    the stage-by-stage path's bit for bit, through refusals (NaN, shape), growing chunks, chunks
+    shorter than a model step and a reset."""
+    from myocollab.config import FeatureConfig
+
+    key = "aga-tgnn-denoise"
+    if key not in _CACHE:
+        cfg = FeatureConfig(rms_window=16, lpf_zeta=0.05, model_rate_hz=100.0, denoise=True)
+        est = make_estimator("aga-tgnn", feature_config=cfg, **TINY)
+        est.fit([synthetic_recording(10, 0, n_angles=4)])
+        _CACHE[key] = (est, synthetic_recording(2.5, 9, n_angles=4))
+    est, rec = _CACHE[key]
+    fused, ref = StreamingForceEstimator(est), _stage_by_stage(est)
+    assert fused._net is not None and fused._features.denoiser is not None
+    bad = rec.emg[:20].copy()
+    bad[5, 2] = np.nan
+    for s in (fused, ref):  # a refused first chunk leaves the stream unstarted
+        with pytest.raises(ValueError, match="sample 5"):
+            s.update_all(bad, rec.angles[:20])
+        with pytest.raises(ValueError, match="angle chunk has shape"):
+            s.update(rec.emg[:20], rec.angles[:19])
+    bounds = [0, 3, 7, 100, 101, 450, 1300, rec.n_samples]  # 850 samples: longer than the feature buffer
+    for reset_at in (None, 4):
+        for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
+            if i == reset_at:
+                fused.reset()
+                ref.reset()
+            np.testing.assert_array_equal(fused.update_all(rec.emg[a:b], rec.angles[a:b]),
+                                          ref.update_all(rec.emg[a:b], rec.angles[a:b]))
+            np.testing.assert_array_equal(fused.update(rec.emg[b:b + 4], rec.angles[b:b + 4]),
+                                          ref.update(rec.emg[b:b + 4], rec.angles[b:b + 4]))
+            assert fused.steps == ref.steps
+        fused.reset()
+        ref.reset()
+
+
+def test_update_returns_a_new_array_each_call() -> None:
+    """``update``'s estimate is the caller's: a later call does not overwrite a kept one."""
+    est, rec = _fitted("aga-tgnn")
+    s = StreamingForceEstimator(est)
+    q = est.spec_.decimation  # one model step per chunk
+    kept = [s.update(rec.emg[k : k + q], rec.angles[k : k + q]) for k in range(0, 20 * q, q)]
+    want = StreamingForceEstimator(est).update_all(rec.emg[: 20 * q], rec.angles[: 20 * q])
+    np.testing.assert_array_equal(np.array(kept), want)
+
+
 def test_pack_arrays_round_trips_and_refuses_other_ranks() -> None:
     """The constant arrays of the chunk kernel travel as one buffer: every entry comes back as a
     view with its values and shape (1-3 dimensions, empty ones included)."""

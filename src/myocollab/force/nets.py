@@ -348,7 +348,10 @@ class NumpyStep:
         self._empty1, self._empty2 = np.zeros(0), np.zeros((0, 0))
         self._net_kernel: Any = _net_step_packed
         self._params: tuple[tuple[Any, ...], tuple[np.ndarray, ...]] | None = None
-        self._packed: tuple[np.ndarray, np.ndarray] | None = None  # kernel_params' arrays as one buffer
+        # kernel_params as _net_step_packed takes them: (flags as int64, arrays as one buffer, layout)
+        self._packed: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        # the last state step() returned: its (2, L, H) array and its list's (h, c) tuples
+        self._ret: tuple[np.ndarray, tuple[tuple[np.ndarray, np.ndarray], ...]] | None = None
 
     def adjacency(self, ang: np.ndarray) -> np.ndarray:
         if self.static is not None:
@@ -478,17 +481,35 @@ class NumpyStep:
         self, lag: np.ndarray, ang: np.ndarray, state: list[tuple[np.ndarray, np.ndarray]]
     ) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
         """:meth:`step` in one compiled call (:func:`_net_step_packed`: the encoder, cell and head
-        kernels composed; equal to the separate calls bit for bit, tested)."""
-        hs = np.array([h for h, _ in state], dtype=np.float64)  # (L, H) copies: the step is not in place
-        cs = np.array([c for _, c in state], dtype=np.float64)
+        kernels composed; equal to the separate calls bit for bit, tested).
+
+        The new state is one fresh (2, L, H) array (``h`` rows, then ``c`` rows; the returned
+        list holds views of it), written by the kernel from the old one, which is left as it
+        was. When ``state`` holds the very ``(h, c)`` tuples the previous call returned (the
+        usual loop), the kernel reads that call's array directly (views share its memory, so
+        its values are the state's); any other state is first copied into one array.
+        """
+        packed = self._packed
+        if packed is None:
+            flags, arrays = self.kernel_params()
+            packed = self._packed = (np.array(flags, dtype=np.int64), *pack_arrays(arrays))
+        ret, src = self._ret, None
+        if ret is not None and len(state) == len(ret[1]):
+            src = ret[0]
+            for s_i, r_i in zip(state, ret[1], strict=True):
+                if s_i is not r_i:
+                    src = None
+                    break
+        if src is None:
+            src = np.array([[h for h, _ in state], [c for _, c in state]], dtype=np.float64)
+        hc = np.empty_like(src)
         y = np.empty(self.w_f.shape[0])
         lag = np.ascontiguousarray(lag, dtype=np.float64)
         ang = np.ascontiguousarray(ang, dtype=np.float64)
-        flags, arrays = self.kernel_params()
-        if self._packed is None:
-            self._packed = pack_arrays(arrays)
-        self._net_kernel(lag, ang, *flags, *self._packed, hs, cs, self._scratch(), y)
-        return y, [(hs[i], cs[i]) for i in range(hs.shape[0])]
+        self._net_kernel(lag, ang, *packed, src, hc, self._scratch(), y)
+        new = tuple((hc[0, i], hc[1, i]) for i in range(len(state)))
+        self._ret = (hc, new)
+        return y, list(new)
 
     def warm_up(self) -> None:
         """Compile (or load from the on-disk cache) the kernels now, not in the first step."""
@@ -504,12 +525,21 @@ def _gemv_acc(wt: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:  # pragma
     out (n,); the matrix is stored transposed, (inputs, outputs).
 
     Each output's products are added one after the other in ascending ``j``, the order of the
-    written sum (four inputs per pass over ``out``, still in that order); the inner loop runs over
-    the outputs, contiguous in ``wt``'s rows, so LLVM vectorises across ``i`` without
-    reassociating any sum (``fastmath`` off). No BLAS call, nothing allocated.
+    written sum (eight inputs per pass over ``out``, then four, then one, still in that order);
+    the inner loop runs over the outputs, contiguous in ``wt``'s rows, so LLVM vectorises across
+    ``i`` without reassociating any sum (``fastmath`` off). Eight inputs per pass load and store
+    ``out`` half as often as four (the first LSTM layer's 116 x 256 product: 4.4 -> 3.7 us,
+    measured in compiled code, the same bits). No BLAS call, nothing allocated.
     """
     m, n = wt.shape
     j = 0
+    while j + 8 <= m:
+        a0, a1, a2, a3 = v[j], v[j + 1], v[j + 2], v[j + 3]
+        a4, a5, a6, a7 = v[j + 4], v[j + 5], v[j + 6], v[j + 7]
+        for i in range(n):
+            out[i] = (((((((out[i] + wt[j, i] * a0) + wt[j + 1, i] * a1) + wt[j + 2, i] * a2) + wt[j + 3, i] * a3)
+                         + wt[j + 4, i] * a4) + wt[j + 5, i] * a5) + wt[j + 6, i] * a6) + wt[j + 7, i] * a7
+        j += 8
     while j + 4 <= m:
         a0, a1, a2, a3 = v[j], v[j + 1], v[j + 2], v[j + 3]
         for i in range(n):
@@ -783,22 +813,29 @@ def _net_step(
 def _net_step_packed(
     lag: np.ndarray,
     ang: np.ndarray,
-    enc: int,
-    use_mlp: bool,
-    logit_relu: bool,
-    act: int,
-    with_ang: bool,
+    flags: np.ndarray,
     flat: np.ndarray,
     layout: np.ndarray,
-    hs: np.ndarray,
-    cs: np.ndarray,
+    hc_in: np.ndarray,
+    hc_out: np.ndarray,
     work: np.ndarray,
     y: np.ndarray,
 ) -> None:  # pragma: no cover - compiled by numba (tested through NumpyStep.step)
-    """:func:`_net_step` with the network's arrays in one :func:`myocollab.jit.pack_arrays` buffer
-    (``flat``, ``layout``; :func:`_unpack_net` from entry 0): what :meth:`NumpyStep.step` calls
-    from Python, where every array argument costs its unboxing (8 arrays instead of 20)."""
-    _net_step(lag, ang, enc, use_mlp, logit_relu, act, with_ang, *_unpack_net(flat, layout, 0), hs, cs, work, y)
+    """:func:`_net_step` with the network in three arrays, what :meth:`NumpyStep.step` calls from
+    Python (where every argument costs its unboxing, ~0.14 us an array: 9 instead of 25).
+
+    ``flags`` (5,) int64: :meth:`NumpyStep.kernel_params`' flags ``(enc, use_mlp, logit_relu,
+    act, with_ang)``; ``flat``, ``layout``: its arrays as one :func:`myocollab.jit.pack_arrays`
+    buffer (:func:`_unpack_net` from entry 0); ``hc_in`` (2, L, H): the state, ``h`` of every
+    layer then ``c``, read only; ``hc_out`` (2, L, H) receives it, then the step runs on it in
+    place; ``work`` and ``y`` as for :func:`_net_step`.
+    """
+    for r in range(2):
+        for layer in range(hc_in.shape[1]):
+            for k in range(hc_in.shape[2]):
+                hc_out[r, layer, k] = hc_in[r, layer, k]
+    _net_step(lag, ang, flags[0], flags[1] != 0, flags[2] != 0, flags[3], flags[4] != 0, *_unpack_net(flat, layout, 0),
+              hc_out[0], hc_out[1], work, y)
 
 
 @kernel

@@ -22,10 +22,15 @@ import numpy as np
 
 from myocollab.force.base import ForceEstimator
 from myocollab.force.nets import NumpyStep, _net_step, _unpack_net
-from myocollab.jit import kernel, pack_arrays, view1, view2
+from myocollab.jit import kernel, pack_arrays, view1, view2, view3
 from myocollab.signals.features import _fused_chain
 
 _F64 = np.dtype(np.float64)
+# the chunk kernel's int64 block (one per estimator): constants, then the counters it updates
+_I_KS, _I_PERIOD, _I_Q = 0, 1, 2  # first state entry of the layout; features' period; decimation
+_I_FLAGS = 3  # 3-7: the network's flags (enc, use_mlp, logit_relu, act, with_ang)
+_I_PARITY, _I_POS, _I_PHASE, _I_FILLED, _I_STEPS = 8, 9, 10, 11, 12
+_N_INTS = 13
 
 
 class StreamingForceEstimator:
@@ -80,30 +85,38 @@ class StreamingForceEstimator:
         self._no_steps = np.zeros((0, k))
         self._no_steps.setflags(write=False)
         # the neural models: the whole chunk in one compiled call (_chunk_update) on the stepper's
-        # arrays, with the histories, the recurrent state (L, H), the scratch and the newest
-        # estimate in one preallocated buffer, updated in place
+        # arrays, with the histories, the recurrent state (L, H), the scratch, the newest estimate
+        # and the features' filter state in one preallocated buffer, and the counters (feature
+        # stream position, decimation phase, steps) in one int64 array, both updated in place
         stepper = getattr(model, "stepper", None)
         self._net: NumpyStep | None = stepper if fused and isinstance(stepper, NumpyStep) else None
         self._chunk: Any = _chunk_update  # compiled on first use; warm_up() binds the compiled one
+        self._steps = 0  # the stage-by-stage path's count (the fused path's is in its int64 block)
         if self._net is not None:
             net, hsz, n_layers = self._net, self._net.hidden, len(self._net.layers)
             flags, arrays = net.kernel_params()
             sos, period, b0, keep = self._features.kernel_constants
-            # constant and mutable arrays as one buffer each (each array argument costs ~0.1 us
+            self._features.reset()
+            f_st = self._features.kernel_state(np.zeros((1, c)))[0]  # (C, width): the features' state
+            # constant and mutable arrays as one buffer each (each array argument costs ~0.14 us
             # to pass); one layout table for both, the state's entries after the constants'
-            const = (sos, self._mu_e, self._sd_e, self._mu_a, self._sd_a, self._mu_f, self._sd_f, *arrays)
+            const = (sos, self._mu_e, self._sd_e, self._mu_a, self._sd_a, self._mu_f, self._sd_f,
+                     np.array([b0, keep]), *arrays)
             flat, layout = pack_arrays(const)
             state = (self._lag, self._ahist, np.zeros((n_layers, hsz)), np.zeros((n_layers, hsz)),
-                     np.zeros(net.n_scratch + k), np.zeros(k))  # work: the step's scratch, the head's output
+                     np.zeros(net.n_scratch + k), np.zeros(k),  # work: the step's scratch, the head's output
+                     np.zeros((2, *f_st.shape)))  # the features' state and its spare (_fused_chain's in/out)
             self._buf, s_layout = pack_arrays(state)
-            self._lag, self._ahist, self._hs, self._cs, self._work, self._last = (
+            self._lag, self._ahist, self._hs, self._cs, self._work, self._last, self._fst = (
                 self._buf[o : o + v.size].reshape(v.shape) for o, v in zip(s_layout[:, 0], state, strict=True)
             )
-            self._consts = (np.concatenate([layout, s_layout]), len(const), period, self.spec.decimation, b0, keep,
-                            *flags)
-            self._flat = flat
+            self._flat, self._layout = flat, np.concatenate([layout, s_layout])
+            self._ints = np.zeros(_N_INTS, dtype=np.int64)
+            self._ints[[_I_KS, _I_PERIOD, _I_Q]] = len(const), period, self.spec.decimation
+            self._ints[_I_FLAGS : _I_FLAGS + 5] = flags
             self._fbuf = np.empty((64, c))  # the chunk's features; grown to the largest chunk seen
-            self._obuf = np.empty((8, k))  # the estimates of update()'s chunks (and of step-less ones)
+            self._out0 = np.empty((0, k))  # update(): no rows wanted, only the newest estimate
+            self._noang = np.empty((0, 0))  # models without angles: an (m, 0) array, kept for the last m
         self.reset()
 
     @property
@@ -121,11 +134,18 @@ class StreamingForceEstimator:
             self._hs.fill(0.0)
             self._cs.fill(0.0)
             self._last.fill(0.0)  # a view into the state buffer, written by the kernel
+            self._ints[_I_PARITY:] = 0  # feature position, decimation phase, filled, steps
+            self._started = False  # the first chunk of a stream sets the features' initial state
             self._state: Any = None
         else:
             self._state = self.model.init_state()
             self._last = np.zeros(self.spec.n_forces)
-        self.steps = 0
+        self._steps = 0
+
+    @property
+    def steps(self) -> int:
+        """Model steps completed since the last :meth:`reset`."""
+        return int(self._ints[_I_STEPS]) if self._net is not None else self._steps
 
     def warm_up(self) -> None:
         """Run one model step on zeros, then :meth:`reset`: compiled kernels (features, history,
@@ -215,49 +235,60 @@ class StreamingForceEstimator:
         self._state = state
         forces = out * self._sd_f + self._mu_f  # the force normaliser's inverse_transform
         self._last = forces[-1].copy()
-        self.steps += j
+        self._steps += j
         return forces
 
     def _update_compiled(self, emg: Any, angles: Any, fresh: bool) -> np.ndarray:
-        """:meth:`update_all` of a neural model: shapes are checked here, everything else happens
-        in one :func:`_chunk_update` call (which checks finiteness first and leaves every state
-        untouched when a value is not; ``check_chunk`` then raises its message).
+        """:meth:`update_all` of a neural model (``fresh``: the chunk's estimates in a new array),
+        or :meth:`update`'s step (not ``fresh``: no rows are written, only the newest estimate
+        ``_last``, which saves an allocation per call): one :func:`_chunk_update` call, which
+        checks shapes and finiteness first and leaves every state untouched when they fail
+        (``check_chunk`` then raises its message).
 
         The kernel is compiled (by :meth:`warm_up`) for aligned, writable, C-contiguous float64
         arrays; a chunk of another kind goes through ``check_chunk``'s conversion and is copied,
-        so no input compiles a second version in the loop. ``fresh``: return the chunk's
-        estimates in a new array (:meth:`update_all`); otherwise they go to a reused buffer and
-        only ``_last`` is meant to be read (:meth:`update`), which saves an allocation per call.
+        so no input compiles a second version in the loop.
         """
-        fast = self._fast_inputs(emg, angles)
-        e, a = fast if fast is not None else self._converted(emg, angles)
-        m = e.shape[0]
-        if m == 0:
-            return self._no_steps
-        dec = self._dec_e  # the angles follow the same rule (one counter suffices here)
-        start = dec.start()
-        j = len(range(start, m, dec.factor))
-        if fresh and j:
-            out = np.empty((j, self._k))
+        if type(emg) is np.ndarray and emg.dtype is _F64 and emg.ndim == 2 and emg.flags.carray:
+            e = emg
+            if not self._a:
+                a = self._noang if self._noang.shape[0] == e.shape[0] else self._no_angles(e.shape[0])
+            elif type(angles) is np.ndarray and angles.dtype is _F64 and angles.ndim == 2 and angles.flags.carray:
+                a = angles
+            else:
+                e, a = self._converted(emg, angles)
         else:
-            out = self._obuf
-            if out.shape[0] < j:
-                out = self._obuf = np.empty((max(j, 2 * out.shape[0]), self._k))
-        if self._fbuf.shape[0] < m:
-            self._fbuf = np.empty((max(m, 2 * self._fbuf.shape[0]), self._c))
-        fe = self._features
-        pos = self._chunk(e, a, *fe.kernel_state(e), self._fbuf, start, not self._filled, out, self._buf, self._flat,
-                          *self._consts)
-        if pos == -2:  # a NaN/inf in the chunk: nothing was changed
-            self.spec.check_chunk(emg, angles)  # raises, naming the sample and column
-            raise ValueError("chunk holds a non-finite value; it was discarded and the state kept")
-        fe.commit(pos)  # raises (state kept) when a feature overflowed to inf
-        dec.advance(m)
-        if j:
-            self._filled = True
-            self.steps += j
-            return out if fresh else out[:j]
-        return self._no_steps
+            e, a = self._converted(emg, angles)
+        if fresh:
+            ints, q = self._ints, self.spec.decimation
+            j = len(range((q - 1 - int(ints[_I_PHASE])) % q, e.shape[0], q))  # the decimator's rule
+            out = np.empty((j, self._k)) if j else self._out0
+        else:
+            out = self._out0
+        if self._started:
+            got = self._chunk(e, a, out, self._fbuf, self._buf, self._flat, self._layout, self._ints)
+            if got >= 0:
+                return out if out.shape[0] else self._no_steps
+        elif e.shape[0] == 0:
+            return self._no_steps
+        else:  # the first chunk of a stream: the features' initial (steady) state for e[0]
+            self._fst[self._ints[_I_PARITY]] = self._features.kernel_state(e)[0]
+            got = self._chunk(e, a, out, self._fbuf, self._buf, self._flat, self._layout, self._ints)
+        while got == -3:  # a longer chunk than any before: grow the feature buffer, then again
+            self._fbuf = np.empty((max(e.shape[0], 2 * self._fbuf.shape[0]), self._c))
+            got = self._chunk(e, a, out, self._fbuf, self._buf, self._flat, self._layout, self._ints)
+        if got == -1:
+            self._features.commit(-1)  # raises its message (a feature overflowed); the state is kept
+        if got < 0:  # a shape or a NaN/inf: nothing was changed
+            self.spec.check_chunk(emg, angles)  # raises, naming the shape, or the sample and column
+            raise ValueError("chunk refused (shape or non-finite value); it was discarded and the state kept")
+        self._started = True
+        return out if out.shape[0] else self._no_steps
+
+    def _no_angles(self, m: int) -> np.ndarray:
+        """An (m, 0) array for a model without angles (kept: the next chunk is usually as long)."""
+        self._noang = np.empty((m, 0))
+        return self._noang
 
     def _converted(self, emg: Any, angles: Any) -> tuple[np.ndarray, np.ndarray]:
         """``check_chunk`` (converts, or raises naming the problem), then C-contiguous copies."""
@@ -265,7 +296,8 @@ class StreamingForceEstimator:
         return np.require(e, _F64, ["C", "A", "W"]), np.require(a, _F64, ["C", "A", "W"])
 
     def update(self, emg: np.ndarray, angles: np.ndarray | None = None) -> np.ndarray:
-        """ForceSource protocol: consume a chunk and return the newest estimate, shape (K,), N."""
+        """ForceSource protocol: consume a chunk and return the newest estimate, shape (K,), N
+        (a new array, the caller's to keep)."""
         if self._net is not None:
             self._update_compiled(emg, angles, False)
         else:
@@ -332,72 +364,87 @@ def _push_history(
 def _chunk_update(
     e: np.ndarray,
     a: np.ndarray,
-    st_in: np.ndarray,
-    st_out: np.ndarray,
-    pos: int,
-    feats: np.ndarray,
-    start: int,
-    fill: bool,
     out: np.ndarray,
+    feats: np.ndarray,
     buf: np.ndarray,
     flat: np.ndarray,
     layout: np.ndarray,
-    ks: int,
-    period: int,
-    q: int,
-    b0: float,
-    keep: float,
-    enc: int,
-    use_mlp: bool,
-    logit_relu: bool,
-    act: int,
-    with_ang: bool,
+    ints: np.ndarray,
 ) -> int:  # pragma: no cover - compiled by numba (tested through streaming == batch)
     """A whole raw chunk of a neural model, in place: the stage kernels called in sequence.
 
-    ``flat`` and the first ``ks`` rows of ``layout`` (:func:`~myocollab.jit.pack_arrays`) hold
-    the constants: the denoiser's ``sos``, the normalisers ``mu_e, sd_e, mu_a, sd_a, mu_f,
-    sd_f`` and the network's arrays (:meth:`NumpyStep.kernel_params`; ``enc ... with_ang`` are
-    its flags); ``buf`` and the rows from ``ks`` on the mutable state: the histories ``lag``
-    (C, L) and ``ahist`` (L, A), the recurrent state ``hs``/``cs`` (L, H), the scratch ``work``
-    (:func:`~myocollab.force.nets._net_step`'s scratch, then the head's output) and ``last`` (K,).
+    ``flat`` and the first ``ks = ints[0]`` rows of ``layout`` (:func:`~myocollab.jit.pack_arrays`)
+    hold the constants: the denoiser's ``sos``, the normalisers ``mu_e, sd_e, mu_a, sd_a, mu_f,
+    sd_f``, the low-pass weights ``(b0, keep)`` and the network's arrays
+    (:meth:`NumpyStep.kernel_params`); ``buf`` and the rows from ``ks`` on the mutable state: the
+    histories ``lag`` (C, L) and ``ahist`` (L, A), the recurrent state ``hs``/``cs`` (L, H), the
+    scratch ``work`` (:func:`~myocollab.force.nets._net_step`'s scratch, then the head's output),
+    ``last`` (K,) and ``fst`` (2, C, width), the features' state and its spare. ``ints``
+    (int64): ``ks``, the features' recomputation period, the decimation ``q``, the network's five
+    flags, then the counters: which ``fst`` slot is current, the features' stream position, the
+    decimation phase (samples seen, modulo ``q``), whether a step was made, the steps made.
 
-    1. :func:`_all_finite` on ``e`` (m, C) and ``a`` (m, A): if a value is not finite, return -2
-       before anything is written.
-    2. ``_fused_chain`` (features, Eq. 1-2) from ``st_in`` into ``st_out`` and ``feats[:m]``; its
-       return value (the new stream position, or -1 for a non-finite feature, then nothing
-       else is written) is returned, for ``StreamingFeatures.commit``.
-    3. For the decimated rows ``start, start + q, ... < m`` (``StreamingDecimator``'s rule):
-       :func:`_push_history` (normalise, shift; ``fill`` edge-pads at the first step of a
-       stream), :func:`~myocollab.force.nets._net_step` on ``lag`` and the newest normalised
-       angles ``ahist[-1]`` with ``hs``/``cs`` updated in place, then row ``i`` of ``out``
-       (j, K) = ``y * sd_f + mu_f`` (the force normaliser's inverse); ``last`` receives the
-       last row when there is one.
+    1. Refuse, before anything is written: -4 when ``e`` is not (m, C) or ``a`` not (m, A);
+       -3 when ``feats`` has fewer than m rows (the caller grows it and calls again); -2 when a
+       value of ``e`` or ``a`` is not finite (:func:`_all_finite`).
+    2. ``_fused_chain`` (features, Eq. 1-2) from the current ``fst`` slot into the spare and
+       ``feats[:m]``; -1 when a feature is not finite (nothing else is written), else the spare
+       becomes current and the position is stored.
+    3. For the decimated rows ``start, start + q, ... < m`` (``StreamingDecimator``'s rule, from
+       the phase): :func:`_push_history` (normalise, shift; the first step of a stream
+       edge-pads), :func:`~myocollab.force.nets._net_step` on ``lag`` and the newest normalised
+       angles ``ahist[-1]`` with ``hs``/``cs`` updated in place, then ``y * sd_f + mu_f`` (the
+       force normaliser's inverse) into ``last`` and, while ``out`` (rows, K) has rows, into
+       row ``i`` of ``out``.
+
+    Returns the number of model steps made (>= 0), or the negative code of step 1 or 2.
     """
+    ks = ints[_I_KS]
+    lag, ahist = view2(buf, layout, ks), view2(buf, layout, ks + 1)
+    c, n = lag.shape
+    m = e.shape[0]
+    if e.shape[1] != c or a.shape[0] != m or a.shape[1] != ahist.shape[1]:
+        return -4
+    if m == 0:
+        return 0
+    if feats.shape[0] < m or feats.shape[1] != c:
+        return -3
     if not _all_finite(e, a):
         return -2
-    pos = _fused_chain(e, view2(flat, layout, 0), st_in, st_out, pos, period, b0, keep, feats)
+    fst, cur = view3(buf, layout, ks + 6), ints[_I_PARITY]
+    lpf = view1(flat, layout, 7)
+    pos = _fused_chain(e, view2(flat, layout, 0), fst[cur], fst[1 - cur], ints[_I_POS], ints[_I_PERIOD], lpf[0], lpf[1],
+                       feats)
     if pos < 0:
-        return pos
+        return -1
+    ints[_I_PARITY], ints[_I_POS] = 1 - cur, pos
     mu_e, sd_e = view1(flat, layout, 1), view1(flat, layout, 2)
     mu_a, sd_a = view1(flat, layout, 3), view1(flat, layout, 4)
     mu_f, sd_f = view1(flat, layout, 5), view1(flat, layout, 6)
-    net = _unpack_net(flat, layout, 7)
-    lag, ahist = view2(buf, layout, ks), view2(buf, layout, ks + 1)
     hs, cs = view2(buf, layout, ks + 2), view2(buf, layout, ks + 3)
     work, last = view1(buf, layout, ks + 4), view1(buf, layout, ks + 5)
     k_out = last.shape[0]
     scratch, y = work[: work.shape[0] - k_out], work[work.shape[0] - k_out :]
-    n = ahist.shape[0]
+    q, phase = ints[_I_Q], ints[_I_PHASE]
+    ints[_I_PHASE] = (phase + m) % q
+    fl = ints[_I_FLAGS : _I_FLAGS + 5]
+    enc, use_mlp, logit_relu, act, with_ang = fl[0], fl[1] != 0, fl[2] != 0, fl[3], fl[4] != 0
+    net = _unpack_net(flat, layout, 8)
+    fill = ints[_I_FILLED] == 0
     i = 0
-    for r in range(start, e.shape[0], q):
+    for r in range((q - 1 - phase) % q, m, q):
         _push_history(lag, ahist, feats[r], a[r], mu_e, sd_e, mu_a, sd_a, fill and i == 0)
         _net_step(lag, ahist[n - 1], enc, use_mlp, logit_relu, act, with_ang, *net, hs, cs, scratch, y)
         for k in range(k_out):
-            out[i, k] = y[k] * sd_f[k] + mu_f[k]
-            last[k] = out[i, k]
+            last[k] = y[k] * sd_f[k] + mu_f[k]
+        if i < out.shape[0]:
+            for k in range(k_out):
+                out[i, k] = last[k]
         i += 1
-    return pos
+    if i:
+        ints[_I_FILLED] = 1
+        ints[_I_STEPS] += i
+    return i
 
 
 def streaming_factory(
