@@ -105,7 +105,7 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
              reference: bool = False, realtime_gc: bool = True, spin_whole: bool = True,
              rt_priority: int = 0, rt_cpu: int = -1, scheduler_reference: bool = False,
              back_to_back: bool = False, ingest: bool = True,
-             ingest_cfg: dict[str, float] | None = None) -> dict[str, object]:
+             ingest_cfg: dict[str, float] | None = None, warm: bool = True) -> dict[str, object]:
     from myocollab.force.streaming import StreamingForceEstimator
 
     rt = RealtimeConfig(priority=rt_priority, cpu=rt_cpu)
@@ -157,8 +157,9 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
     steal0 = _steal_ms()
     rcfg = RuntimeConfig(cycle_s=cycle_s, **({} if ingest_cfg is None else ingest_cfg))
     ingest_s = rcfg.pre_ingest_s if ingest else 0.0  # what `runtime run` uses
+    warm_stages = rcfg.warm_stages and warm and bool(ingest_s)
     stats = loop.run(duration_s=seconds, on_cycle=on_cycle, realtime_gc=realtime_gc, realtime=rt, ingest_s=ingest_s,
-                     ingest_lead_s=rcfg.ingest_lead_s)
+                     ingest_lead_s=rcfg.ingest_lead_s, warm_stages=warm_stages)
     steal1 = _steal_ms()
     gc.unfreeze()
     if reference and model is not None and hasattr(model, "stepper"):
@@ -173,8 +174,11 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         + ("" if spin_whole or cycle_s > PerfClock.SPIN_WHOLE_CYCLE_S else " [sleeping clock: reference]")
         + (" [normal scheduler: reference]" if scheduler_reference else "")
         + (" [back to back, warm caches: reference]" if back_to_back else "")
-        + ("" if ingest or cycle_s < 2 * RuntimeConfig().ingest_s else " [one pull per cycle: reference]"),
+        + ("" if ingest or cycle_s < 2 * RuntimeConfig().ingest_s else " [one pull per cycle: reference]")
+        + ("" if warm or not ingest_s else " [no warm stages: reference]"),
         "ingest_s": ingest_s,
+        "warm_stages": warm_stages,
+        "warm_work_ms": stats.warm_work.summary_ms(),
         "ingest_lead_s": rcfg.ingest_lead_s if ingest_s else 0.0,
         "deadline_to_command_ms": {"p50": float(np.percentile(d2c, 50)), "p99": float(np.percentile(d2c, 99)),
                                    "max": float(d2c.max())},
@@ -204,13 +208,15 @@ def main() -> None:
     ap.add_argument("--seconds-1ms", type=float, default=10.0)
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results" / "runtime_bench")
     ap.add_argument("--cases", default="stream,fos,aga-tgnn,stream-noclf,aga-tgnn-reference,aga-tgnn-autogc,aga-tgnn-normal,"
-                    "aga-tgnn-sleep,aga-tgnn-warm,aga-tgnn-onepull",
+                    "aga-tgnn-sleep,aga-tgnn-warm,aga-tgnn-onepull,aga-tgnn-nowarm",
                     help="Comma-separated subset of stream, fos, aga-tgnn, stream-noclf, aga-tgnn-reference, "
                     "aga-tgnn-autogc (the loop with Python's automatic garbage collection, as before issue 14), "
                     "aga-tgnn-sleep (1 ms cycles on the sleeping clock, PerfClock() with a 0.2 ms final spin, as "
                     "before issue 14; at 50 ms the same as aga-tgnn), aga-tgnn-normal (the normal scheduler, "
                     "when --realtime-priority > 0), aga-tgnn-warm (the same cycles run back to back, caches warm), "
-                    "aga-tgnn-onepull (50 ms cycles without pre-ingest: one pull per cycle, as before).")
+                    "aga-tgnn-onepull (50 ms cycles without pre-ingest: one pull per cycle, as before), "
+                    "aga-tgnn-nowarm (50 ms cycles with pre-ingest but without warm stages, "
+                    "RuntimeConfig.warm_stages = false, as before).")
     ap.add_argument("--cycles", default="50,1", help="Cycle lengths to run, ms (comma-separated, of 50 and 1).")
     ap.add_argument("--realtime-priority", type=int, default=0,
                     help="SCHED_FIFO priority of the loop's thread for the main rows (0: normal scheduler; "
@@ -260,6 +266,8 @@ def main() -> None:
         plan.append({"force_kind": "aga-tgnn", "model": aga, "back_to_back": True, "rt_priority": rt, "rt_cpu": cpu})
     if "aga-tgnn-onepull" in wanted:
         plan.append({"force_kind": "aga-tgnn", "model": aga, "ingest": False, "rt_priority": rt, "rt_cpu": cpu})
+    if "aga-tgnn-nowarm" in wanted:
+        plan.append({"force_kind": "aga-tgnn", "model": aga, "warm": False, "rt_priority": rt, "rt_cpu": cpu})
     cycles = [(c, s) for c, s in ((0.05, args.seconds_50ms), (0.001, args.seconds_1ms)) if f"{c * 1e3:g}" in args.cycles.split(",")]
     ingest_cfg = {k: v / 1e3 for k, v in (("ingest_s", args.ingest_ms), ("ingest_lead_s", args.ingest_lead_ms))
                   if v is not None}
@@ -271,6 +279,8 @@ def main() -> None:
                 continue  # the same clock as the aga-tgnn row
             if kw.get("ingest") is False and RuntimeConfig(cycle_s=cycle_s).pre_ingest_s == 0:
                 continue  # no pre-ingest at this cycle anyway: the same as the aga-tgnn row
+            if kw.get("warm") is False and (RuntimeConfig(cycle_s=cycle_s).pre_ingest_s == 0 or not RuntimeConfig().warm_stages):
+                continue  # no warm stages at this cycle (they need pre-ingest) or at all: the same as the aga-tgnn row
             res = run_case(test, cycle_s=cycle_s, seconds=seconds, **kw)  # type: ignore[arg-type]
             cases.append(res)
             comp = res["compute_ms"]
@@ -340,7 +350,11 @@ def write_md(out: dict[str, object], path: Path) -> None:
         "handles only its last 0.5 ms of samples; the `[one pull per cycle: reference]` row runs 50 ms cycles without it "
         "(as before). The time of those calls is outside the compute latency and is reported below; a call that runs past "
         "the slot delays the cycle's start, which the `deadline -> command` column (slot time to command sent: wake-up "
-        "delay + compute) includes.",
+        "delay + compute) includes. "
+        "Warm stages (`runtime.warm_stages`, default on, with pre-ingest only): after the last pre-ingest call before each "
+        "slot the loop runs the classifier kernel, a copy of the controller and a scratch safety layer on scratch inputs, so "
+        "the slot's cycle finds that code in the CPU caches (outputs unchanged, tested); the `[no warm stages: reference]` "
+        "row runs without it, and its CPU time per cycle is reported below.",
         f"Load average at the start {load0[0]:.1f}/{load0[1]:.1f}/{load0[2]:.1f}.",
         "",
         (f"Scheduling of the main rows: the loop's thread on SCHED_FIFO priority {rt}"
@@ -388,6 +402,15 @@ def write_md(out: dict[str, object], path: Path) -> None:
                          f"{r.get('ingest_lead_s', 0.0) * 1e3:g} ms before the slot, "
                          f"{iw['n'] / r['cycles']:.1f} calls per cycle, p50 {iw['p50']:.3f} / p99 {iw['p99']:.3f} ms per call, "
                          f"{per_cycle:.3f} ms per cycle in all (outside the compute latency).")
+    for r in cases:
+        ww = r.get("warm_work_ms")
+        if isinstance(ww, dict) and ww.get("n") and r["cycles"]:
+            lines.append(f"{r['force']} at {r['cycle_ms']:g} ms: warm stages (`RuntimeConfig.warm_stages`) after the last "
+                         f"pre-ingest call, p50 {ww['p50']:.3f} / p99 {ww['p99']:.3f} ms per cycle (outside the compute latency).")
+    ca, cn = by.get(("aga-tgnn", 50.0)), by.get(("aga-tgnn [no warm stages: reference]", 50.0))
+    if isinstance(ca, dict) and isinstance(cn, dict):
+        lines.append(f"AGA-TGNN at 50 ms: compute p50 {ca['p50']:.3f} / p99 {ca['p99']:.3f} ms with warm stages, "
+                     f"{cn['p50']:.3f} / {cn['p99']:.3f} ms without.")
     ca, co = by.get(("aga-tgnn", 50.0)), by.get(("aga-tgnn [one pull per cycle: reference]", 50.0))
     if isinstance(ca, dict) and isinstance(co, dict):
         lines.append(f"AGA-TGNN at 50 ms: compute p50 {ca['p50']:.3f} / p99 {ca['p99']:.3f} ms with pre-ingest, "

@@ -134,6 +134,7 @@ def run(
                     realtime=cfg.realtime,
                     ingest_s=cfg.pre_ingest_s,
                     ingest_lead_s=cfg.ingest_lead_s,
+                    warm_stages=cfg.warm_stages,
                 )
             except RealtimeUnavailable as exc:
                 fail(f"realtime.required is set and the system refused real-time scheduling: {exc}")

@@ -357,6 +357,11 @@ class RuntimeConfig:
     ingest_lead_s : float
         One more pre-ingest this long before each cycle (0: none), so the cycle handles at
         most this stretch of samples with its code recently used; in ``[0, ingest_s)``.
+    warm_stages : bool
+        With pre-ingest: after the last pre-ingest call before each cycle, run the classifier,
+        a copy of the controller and a scratch safety layer on scratch inputs, so the cycle
+        finds their code in the CPU caches (``OnlineLoop.run(warm_stages=...)``; outputs
+        unchanged, its CPU time is ``warm_work_ms`` in the run summary).
     """
 
     cycle_s: float = CONTROL_CYCLE_S
@@ -371,6 +376,7 @@ class RuntimeConfig:
     view_every_cycles: int = 5
     ingest_s: float = 0.005
     ingest_lead_s: float = 0.0005
+    warm_stages: bool = True
 
     def __post_init__(self) -> None:
         if not 0.001 - 1e-12 <= self.cycle_s <= 1.0:
@@ -381,6 +387,8 @@ class RuntimeConfig:
             raise ValueError(f"RuntimeConfig.view_every_cycles must be >= 1, got {self.view_every_cycles}")
         if not 0.0 <= self.ingest_s <= 1.0:
             raise ValueError(f"RuntimeConfig.ingest_s must be in [0, 1] s (0 = off), got {self.ingest_s}")
+        if not isinstance(self.warm_stages, bool):
+            raise ValueError(f"RuntimeConfig.warm_stages must be true or false, got {self.warm_stages!r}")
         if self.ingest_s and not 0.0 <= self.ingest_lead_s < self.ingest_s:
             raise ValueError(
                 f"RuntimeConfig.ingest_lead_s must be in [0, ingest_s) = [0, {self.ingest_s:g}) s, got {self.ingest_lead_s}"

@@ -20,6 +20,7 @@ offline objects, called in their streaming form.
 
 from __future__ import annotations
 
+import copy
 import gc
 import logging
 import math
@@ -128,7 +129,7 @@ class _PreIngest:
             if chunk.samples.shape[0]:
                 self.chunks[key].append(chunk)
             self.n_received[key] += result.n_received
-            n = int(result.samples.shape[0])
+            n = result.samples.shape[0]
             self.n_accepted[key] += n
             if event != EVENT_OK and self.events[key] == EVENT_OK:
                 self.events[key], self.bad[key] = event, bad[key]
@@ -243,6 +244,7 @@ class LoopStats:
     compute: LatencyHistogram = field(default_factory=LatencyHistogram)
     cycle_work: LatencyHistogram = field(default_factory=LatencyHistogram)
     ingest_work: LatencyHistogram = field(default_factory=LatencyHistogram)
+    warm_work: LatencyHistogram = field(default_factory=LatencyHistogram)
     wake_jitter: LatencyHistogram = field(default_factory=LatencyHistogram)
     stages: dict[str, LatencyHistogram] = field(
         default_factory=lambda: {name: LatencyHistogram() for name in STAGES[1:]}
@@ -276,6 +278,7 @@ class LoopStats:
             "compute_ms": self.compute.summary_ms(),
             "cycle_work_ms": self.cycle_work.summary_ms(),
             "ingest_work_ms": self.ingest_work.summary_ms(),
+            "warm_work_ms": self.warm_work.summary_ms(),
             "wake_jitter_ms": self.wake_jitter.summary_ms(),
             "stages_ms": {k: v.summary_ms() for k, v in self.stages.items()},
         }
@@ -665,6 +668,7 @@ class OnlineLoop:
         realtime: RealtimeConfig | None = None,
         ingest_s: float | None = None,
         ingest_lead_s: float = 0.0,
+        warm_stages: bool = False,
     ) -> LoopStats:
         """Run cycles on the clock's grid until ``n_cycles``/``duration_s`` or the operator stops.
 
@@ -676,6 +680,14 @@ class OnlineLoop:
         :attr:`LoopStats.ingest_work`; a call that runs past the slot delays the cycle (its
         start is then late: :attr:`LoopStats.wake_jitter`). None or 0: one pull per cycle.
         ``ingest_s`` is at most half a cycle, ``ingest_lead_s`` in ``[0, ingest_s)``.
+
+        Warm stages (``warm_stages``, with pre-ingest only): after the last pre-ingest call
+        before each slot the loop runs the stages after the force estimate on scratch state
+        (:class:`_StageWarmer`: the classifier kernel into a scratch buffer, a copy of the
+        controller, a scratch safety layer with the same limits), so their code and the
+        interpreter's data are in the caches when the slot comes; pre-ingest already does this
+        for the input and force stages. Nothing the cycle reads or writes is touched, so outputs
+        are unchanged; the time is in :attr:`LoopStats.warm_work`.
 
         Deadline policy (what the scheduler does; the safety layer decides what to command):
         a cycle whose work (compute, recording, view) ends after its slot ``t_sched + cycle_s``
@@ -731,7 +743,7 @@ class OnlineLoop:
         with realtime_scheduling(rt) as status:
             self.stats.realtime = status.to_dict()
             return self._run_cycles(limit, on_cycle, stop_on_operator, discard_backlog, realtime_gc, ingest_s or 0.0,
-                                    ingest_lead_s if ingest_s else 0.0)
+                                    ingest_lead_s if ingest_s else 0.0, warm_stages and bool(ingest_s))
 
     def _run_cycles(
         self,
@@ -742,10 +754,12 @@ class OnlineLoop:
         realtime_gc: bool,
         ingest_s: float = 0.0,
         ingest_lead_s: float = 0.0,
+        warm_stages: bool = False,
     ) -> LoopStats:
         """The scheduling loop of :meth:`run` (after its checks, inside its scheduling)."""
         stats = self.stats
         clock = self.clock
+        warmer = _StageWarmer(self) if warm_stages else None
         collector = SlackCollector(clock) if realtime_gc else None
         if collector is not None:
             collector.start()  # the one full collection (~0.1-0.5 s) before the backlog is dropped
@@ -773,6 +787,10 @@ class OnlineLoop:
             while done < limit:
                 if ingest_s:
                     self._ingest_until(t_next, ingest_s, ingest_lead_s)
+                    if warmer is not None and clock.now() < t_next:
+                        t_w = clock.now()
+                        warmer.touch()
+                        stats.warm_work.add(clock.now() - t_w)
                 clock.sleep_until(t_next)
                 result = self.step(t_next, late_streak)
                 rec = result.record
@@ -841,6 +859,56 @@ class OnlineLoop:
             t0 = clock.now()
             self.ingest()
             work.add(clock.now() - t0)
+
+
+class _StageWarmer:
+    """Runs the loop's classify, control and safety code on scratch state before a slot
+    (``OnlineLoop.run(warm_stages=True)``).
+
+    After a sleep of milliseconds the code and data of a cycle are out of the CPU caches (other
+    programs, or the host's other guests, ran on the core): the 3-vector stages then cost 2-4x
+    what they cost back to back. :meth:`touch` calls, with the last finite force estimate and a
+    zero Delta F,
+
+    * the classifier's allocation-free kernel (``classify_into``) into a buffer of its own;
+    * ``act`` of a deep copy of the controller taken when the run starts (a controller with
+      state keeps its state: only the copy's changes); none when the copy fails;
+    * :meth:`SafetyLayer.decide` of a scratch layer with the same configuration, with fresh
+      streams, zero force, contact and request (nothing latches, nothing is logged).
+
+    None of it reads or writes what a cycle uses, so the loop's outputs do not change. An error
+    here switches the warmer off with a warning; the run goes on.
+    """
+
+    def __init__(self, loop: OnlineLoop) -> None:
+        self.loop = loop
+        self.zeros = np.zeros(3)
+        self.submotion = np.empty(3, dtype=np.int64)
+        self.fresh = dict.fromkeys(loop.streams, True)
+        self.safety = SafetyLayer(loop.safety.config)
+        self.controller: object | None
+        try:
+            self.controller = copy.deepcopy(loop.controller)
+        except Exception as exc:  # e.g. an object holding a device handle: warm the rest
+            log.info("warm stages: the controller cannot be copied (%s: %s); its code is not warmed", type(exc).__name__, exc)
+            self.controller = None
+        self.active = True
+
+    def touch(self) -> None:
+        if not self.active:
+            return
+        loop, z = self.loop, self.zeros
+        f = loop._prev_force if loop._prev_force is not None else z
+        try:
+            if loop.classifier is not None and loop._classify_into is not None:
+                loop._classify_into(f, z, self.submotion)
+            ctrl = self.controller
+            if ctrl is not None:
+                ctrl.act(f, z)  # type: ignore[attr-defined]
+            self.safety.decide(z, fresh=self.fresh, force_n=z, contact_force_n=z, late_streak=0, operator_stop=False)
+        except Exception as exc:
+            self.active = False
+            log.warning("warm stages switched off: %s: %s", type(exc).__name__, exc)
 
 
 class SlackCollector:

@@ -14,6 +14,11 @@ import numpy as np
 from myocollab.interfaces import Robot, RobotState
 from myocollab.runtime.clock import Clock
 
+#: The contact force of a robot without a contact model, N (shared and read-only: no array per cycle).
+_NO_CONTACT = np.zeros(3)
+_NO_CONTACT.setflags(write=False)
+#: Builds the per-cycle RobotState named tuple in one C call (see ``runtime.sources``).
+_tuple_new = tuple.__new__
 
 class KinematicRobot:
     """An end effector that tracks the commanded velocity exactly (no dynamics, no contact sensor).
@@ -81,10 +86,10 @@ class KinematicRobot:
         self._integrate()
         position = np.array(self._p)
         if self.contact_force_fn is None:
-            contact = np.zeros(3)
+            contact = _NO_CONTACT
         else:
             contact = np.asarray(self.contact_force_fn(position), dtype=np.float64).reshape(3)
-        return RobotState(self._t_last, position, np.array(self._v), contact, self.stopped)
+        return _tuple_new(RobotState, (self._t_last, position, np.array(self._v), contact, self.stopped))
 
     def stop(self) -> None:
         self._integrate()

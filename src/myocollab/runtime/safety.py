@@ -82,21 +82,19 @@ class OperatorStop:
 
     def __init__(self) -> None:
         self._event = threading.Event()
-        self._set = False  # mirrors the event: read by the loop twice per cycle without a method call
+        #: The button is pressed (a plain attribute mirroring the event: the loop reads it twice
+        #: per cycle, without a call; set only by :meth:`trigger` and :meth:`clear`).
+        self.triggered = False
         self.reason = ""
 
     def trigger(self, reason: str = "operator stop") -> None:
         if not self._event.is_set():
             self.reason = reason
         self._event.set()
-        self._set = True
-
-    @property
-    def triggered(self) -> bool:
-        return self._set
+        self.triggered = True
 
     def clear(self) -> None:
-        self._set = False
+        self.triggered = False
         self._event.clear()
         self.reason = ""
 

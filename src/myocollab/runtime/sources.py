@@ -136,13 +136,14 @@ class ArraySource:
         self.loop = loop
         self.n_channels = int(arr.shape[1])
         self._next = 0
+        self._empty = Chunk.empty(self.n_channels)
 
     def pull(self) -> Chunk:
         due = math.floor((self.clock.now() - self.t0_s) * self.fs_hz + 1e-9) + 1
         if not self.loop:
             due = min(due, self.samples.shape[0])
         if due <= self._next:
-            return Chunk.empty(self.n_channels)
+            return self._empty
         start, n = self._next, self.samples.shape[0]
         self._next = due
         if due - start == 1:  # one sample (1 ms cycles): the same float64 arithmetic without arange

@@ -1,0 +1,164 @@
+"""Warm stages (``OnlineLoop.run(warm_stages=True)``, ``RuntimeConfig.warm_stages``).
+
+After the last pre-ingest call before a slot the loop runs the classifier kernel, a copy of the
+controller and a scratch safety layer on scratch inputs, to bring their code into the caches.
+It must change nothing a cycle computes: every recorded field and every command equal the run
+without it bit for bit, a stateful controller's own state is not advanced, nothing is logged,
+and a failing warm-up switches itself off without touching the run.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+
+import numpy as np
+import pytest
+from runtime_fakes import EMAForce, emg_signal
+
+from myocollab.runtime.clock import FakeClock
+from myocollab.runtime.config import ControllerConfig, RuntimeConfig, config_from_dict
+from myocollab.runtime.factory import build_controller
+from myocollab.runtime.loop import OnlineLoop
+from myocollab.runtime.robot import CommandLog, KinematicRobot
+from myocollab.runtime.sources import ArraySource
+
+FIELDS = ("force_n", "dforce_n", "v_request_m_s", "v_command_m_s", "submotion", "t_stage_s", "robot_position_m")
+
+
+class CountingController:
+    """A controller with state: v = k * F * (number of calls so far), so any extra call to the
+    loop's own controller would change every later command."""
+
+    def __init__(self, k: float = 1e-4) -> None:
+        self.k = k
+        self.calls = 0
+        self.copy_raises = False
+
+    def reset(self) -> None:
+        self.calls = 0
+
+    def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        if self.copy_raises and getattr(self, "is_copy", False):
+            raise RuntimeError("the copy fails")
+        self.calls += 1
+        return self.k * self.calls * np.asarray(force_n, dtype=np.float64)
+
+    def __deepcopy__(self, memo: dict) -> CountingController:
+        other = CountingController(self.k)
+        other.calls, other.copy_raises = self.calls, self.copy_raises
+        other.is_copy = True  # type: ignore[attr-defined]
+        return other
+
+
+class UncopyableController(CountingController):
+    """Holds a lock: ``copy.deepcopy`` fails (as for a controller holding a device handle)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.lock = threading.Lock()
+
+    def __deepcopy__(self, memo: dict) -> CountingController:
+        raise TypeError("cannot pickle '_thread.lock' object")
+
+
+def _world(controller, *, adc: bool = False, seconds: float = 1.2, nan_rows: bool = True, scale: float = 20.0):  # type: ignore[no-untyped-def]
+    """EMG x ``scale`` (20: the estimate passes 50 N after a few cycles and the stop latches; 10: it stays below)."""
+    clock = FakeClock(0.0)
+    n = int(seconds * 1000) + 1
+    x = emg_signal(n, 3) * scale
+    if nan_rows:
+        x[[120, 480, 777], 2] = np.nan  # dropped by the guard
+    ang = np.column_stack([90 + 10 * np.sin(np.arange(n) / 500.0)] + [np.full(n, 5.0)] * 3)
+    adc_ctrl, classifier = build_controller(ControllerConfig(), 0.05, 0.02)
+    robot = CommandLog(KinematicRobot(clock))
+    loop = OnlineLoop(emg=ArraySource(x, 1000.0, clock, name="emg"), angles=ArraySource(ang, 1000.0, clock, name="angles"),
+                      force_source=EMAForce(), controller=adc_ctrl if adc else controller, robot=robot, clock=clock,
+                      cycle_s=0.05, classifier=classifier)
+    return loop, robot
+
+
+def _run(loop: OnlineLoop, warm: bool, n: int = 20, ingest_s: float | None = 0.005, lead_s: float = 0.0005) -> list:
+    out: list = []
+    loop.run(n_cycles=n, ingest_s=ingest_s, ingest_lead_s=lead_s, on_cycle=out.append, realtime_gc=False,
+             warm_stages=warm)
+    return out
+
+
+def _assert_same(a: list, b: list) -> None:
+    assert len(a) == len(b) > 0
+    for ra, rb in zip(a, b, strict=True):
+        x, y = ra.record, rb.record
+        for name in FIELDS:
+            assert getattr(x, name).tobytes() == getattr(y, name).tobytes(), f"cycle {x.cycle}: {name}"
+        assert (x.flags, x.n_received, x.n_accepted, x.input_event, x.bad_width) == (
+            y.flags, y.n_received, y.n_accepted, y.input_event, y.bad_width)
+        for key in ra.raw:
+            assert ra.raw[key].samples.tobytes() == rb.raw[key].samples.tobytes()
+            assert ra.raw[key].timestamps.tobytes() == rb.raw[key].timestamps.tobytes()
+
+
+@pytest.mark.parametrize(("adc", "scale"), [(True, 20.0), (False, 20.0), (True, 10.0)])
+def test_warm_stages_change_no_output_and_not_the_controllers_state(adc: bool, scale: float) -> None:
+    results, commands, calls, warm_n = {}, {}, {}, {}
+    for warm in (False, True):
+        ctrl = CountingController()
+        loop, robot = _world(ctrl, adc=adc, scale=scale)
+        results[warm] = _run(loop, warm)
+        commands[warm] = [c.tobytes() for c in robot.commands]
+        calls[warm] = ctrl.calls
+        warm_n[warm] = loop.stats.warm_work.n
+    _assert_same(results[False], results[True])
+    assert commands[False] == commands[True] and len(commands[True]) > 0
+    assert calls[False] == calls[True]  # the loop's controller was called once per cycle either way
+    assert warm_n == {False: 0, True: 19}  # one warm-up before each slot but the first (no wait before it), timed
+    if not adc:
+        assert calls[True] == 20
+    stopped = [r.record.stopped for r in results[True]]
+    assert any(stopped) == (scale == 20.0)  # the 50 N stop latches in the same cycle with and without
+
+
+def test_warm_stages_log_nothing_and_leave_the_safety_state(caplog: pytest.LogCaptureFixture) -> None:
+    loop, _ = _world(CountingController(), adc=True, nan_rows=False, scale=10.0)
+    with caplog.at_level(logging.DEBUG, logger="myocollab.runtime"):
+        _run(loop, True)
+    assert [r.getMessage() for r in caplog.records if r.levelno >= logging.INFO] == []
+    assert loop.safety.latched == 0 and loop.safety.latch_message == ""
+
+
+def test_warm_stages_need_pre_ingest() -> None:
+    loop, _ = _world(CountingController())
+    _run(loop, True, ingest_s=None)
+    assert loop.stats.warm_work.n == 0
+
+
+def test_an_uncopyable_controller_is_not_warmed_and_the_run_is_the_same(caplog: pytest.LogCaptureFixture) -> None:
+    out = {}
+    for warm in (False, True):
+        loop, _ = _world(UncopyableController())
+        with caplog.at_level(logging.INFO, logger="myocollab.runtime"):
+            out[warm] = _run(loop, warm)
+    _assert_same(out[False], out[True])
+    assert any("cannot be copied" in r.getMessage() for r in caplog.records)
+
+
+def test_a_failing_warm_up_switches_itself_off(caplog: pytest.LogCaptureFixture) -> None:
+    out = {}
+    for warm in (False, True):
+        ctrl = CountingController()
+        ctrl.copy_raises = True
+        loop, _ = _world(ctrl)
+        with caplog.at_level(logging.WARNING, logger="myocollab.runtime"):
+            out[warm] = _run(loop, warm)
+        if warm:
+            assert loop.stats.warm_work.n == 19  # still called and timed; after the failure each returns at once
+    _assert_same(out[False], out[True])
+    assert sum("warm stages switched off: RuntimeError: the copy fails" in r.getMessage() for r in caplog.records) == 1
+    assert out[True][-1].record.flags == out[False][-1].record.flags
+
+
+def test_warm_stages_config() -> None:
+    assert RuntimeConfig().warm_stages is True
+    assert config_from_dict({"warm_stages": False}).warm_stages is False
+    with pytest.raises(ValueError, match=r"config: RuntimeConfig.warm_stages must be true or false, got 'yes'"):
+        config_from_dict({"warm_stages": "yes"})
