@@ -192,13 +192,12 @@ def _fused_split(sfe: object, st: object, e10: np.ndarray, a10: np.ndarray, lag:
                  n: int) -> dict[str, dict[str, float]]:
     """Where the fused path's one-model-step update goes: the network step kernel run back to back
     from compiled code (its arithmetic, no call overhead), the same kernel called from Python (25
-    arguments unboxed per call) and as ``NumpyStep.step`` calls it (``_net_step_packed``, 9
-    arguments), the features kernel, the whole ``_chunk_update`` call for a 10-sample chunk (8
+    arguments unboxed per call) and as ``NumpyStep.step`` calls it (``_net_step_packed``, 10
+    arguments, the weight matrices stored as float32), the features kernel, the whole ``_chunk_update`` call for a 10-sample chunk (8
     arguments), and ``update`` itself, all in this run (p50/p99 per call, us)."""
     import numba
 
     from myocollab.force.nets import _net_step, _net_step_packed
-    from myocollab.jit import pack_arrays
     from myocollab.signals.features import _fused_chain
 
     kern = _net_step.compiled()
@@ -219,19 +218,18 @@ def _fused_split(sfe: object, st: object, e10: np.ndarray, a10: np.ndarray, lag:
     chain = _fused_chain.compiled()
     sos, period, b0, keep = fe.kernel_constants
 
+    f_in, f_out = sfe._fst[0].copy(), sfe._fst[0].copy()  # type: ignore[attr-defined]  # a features state (copies)
+
     def features() -> object:
-        st_in, st_out, pos = fe.kernel_state(e10)
-        return chain(e10, sos, st_in, st_out, pos, period, b0, keep, sfe._fbuf)  # type: ignore[attr-defined]
+        return chain(e10, sos, f_in, f_out, 0, period, b0, keep, sfe._fbuf)  # type: ignore[attr-defined]
 
     def chunk() -> object:  # the compiled call of update() for this chunk (it advances the stream, as update does)
         s = sfe
-        return s._chunk(e10, a10, s._out0, s._fbuf, s._buf, s._flat, s._layout, s._ints)  # type: ignore[attr-defined]
+        return s._chunk(e10, a10, s._out0, s._fbuf, s._buf, s._mats, s._layout, s._ints)  # type: ignore[attr-defined]
 
     packed = _net_step_packed.compiled()
-    p_flags = np.array(flags, dtype=np.int64)
-    p_flat, p_layout = pack_arrays(arrays)
     hc, hc_new = np.zeros((2, n_layers, hsz)), np.zeros((2, n_layers, hsz))
-    p_args = (lag, ang, p_flags, p_flat, p_layout, hc, hc_new, np.zeros(st.n_scratch), np.empty(st.w_f.shape[0]))  # type: ignore[attr-defined]
+    p_args = (lag, ang, *st.packed_params(), hc, hc_new, np.zeros(st.n_scratch), np.empty(st.w_f.shape[0]))  # type: ignore[attr-defined]
 
     sfe.reset()  # type: ignore[attr-defined]
     sfe.update(e10, a10)  # type: ignore[attr-defined]  # past the first step's edge padding
@@ -239,7 +237,7 @@ def _fused_split(sfe: object, st: object, e10: np.ndarray, a10: np.ndarray, lag:
         f"network step kernel, back to back in compiled code (per step, {reps} per timed call)":
             {k: (v / reps if k != "n" else v) for k, v in loop.items()},
         "network step kernel called from Python (_net_step, 25 arguments)": _pct(lambda: kern(*args), n),
-        "network step kernel as NumpyStep.step calls it (_net_step_packed, 9 arguments)": _pct(lambda: packed(*p_args), n),
+        "network step kernel as NumpyStep.step calls it (_net_step_packed, 10 arguments, float32 matrices)": _pct(lambda: packed(*p_args), n),
         "features kernel called from Python (_fused_chain, 10 x 6 samples)": _pct(features, n),
         "chunk kernel called from Python (_chunk_update, 8 arguments, 10 samples, one model step)": _pct(chunk, n),
         "StreamingForceEstimator.update (10 samples, one model step)": _pct(lambda: sfe.update(e10, a10), n),  # type: ignore[attr-defined]

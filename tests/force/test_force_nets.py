@@ -201,6 +201,30 @@ def test_whole_step_leaves_the_given_state_untouched() -> None:
         np.testing.assert_array_equal(c, c0)
 
 
+@pytest.mark.parametrize("noise", [0.0, 0.1])
+def test_packed_weights_are_float32_only_when_exact(noise: float) -> None:
+    """``packed_params`` stores the weight matrices as float32 when each is a float32 value (a
+    float32-trained network), else as float64 (weights moved in float64); either way the step
+    equals the separate-call path bit for bit."""
+    torch.manual_seed(8)
+    net = build_net("aga-tgnn", 4, 2, 3, NetConfig(lag_d1=3, hidden_size=6, graph_dim=2, aga_hidden=4, num_layers=2))
+    net = net.double()
+    with torch.no_grad():
+        net.lstm.weight_hh_l1.add_(noise * torch.randn_like(net.lstm.weight_hh_l1))
+    fused, split = NumpyStep(net), NumpyStep(net)
+    split._fuse = False
+    flags, vecs, mats, layout = fused.packed_params()
+    assert mats.dtype == (np.float64 if noise else np.float32) and vecs.dtype == np.float64
+    assert layout.shape == (14, 4) and mats.size + vecs.size == sum(a.size for a in fused.kernel_params()[1])
+    rng = np.random.default_rng(2)
+    s_f, s_s = fused.init_state(), split.init_state()
+    for _ in range(10):
+        lag, ang = rng.standard_normal((4, 3)), rng.standard_normal(2)
+        y_f, s_f = fused.step(lag, ang, s_f)
+        y_s, s_s = split.step(lag, ang, s_s)
+        np.testing.assert_array_equal(y_f, y_s)
+
+
 def test_whole_step_reads_the_state_it_is_given() -> None:
     """``NumpyStep.step`` reads a carried state straight from the array of the step that returned
     it; any other state (two streams alternating on one stepper, a state changed in place or

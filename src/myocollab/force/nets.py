@@ -33,6 +33,7 @@ angles as section 4.3 says ("both models directly couple EMG and angle signals")
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable
 from typing import Any
 
@@ -348,10 +349,10 @@ class NumpyStep:
         self._empty1, self._empty2 = np.zeros(0), np.zeros((0, 0))
         self._net_kernel: Any = _net_step_packed
         self._params: tuple[tuple[Any, ...], tuple[np.ndarray, ...]] | None = None
-        # kernel_params as _net_step_packed takes them: (flags as int64, arrays as one buffer, layout)
-        self._packed: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._packed: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None  # packed_params()
         # the last state step() returned: its (2, L, H) array and its list's (h, c) tuples
         self._ret: tuple[np.ndarray, tuple[tuple[np.ndarray, np.ndarray], ...]] | None = None
+        self._n_out = int(self.w_f.shape[0])
 
     def adjacency(self, ang: np.ndarray) -> np.ndarray:
         if self.static is not None:
@@ -472,6 +473,39 @@ class NumpyStep:
             self._params = flags, tuple(np.ascontiguousarray(v, dtype=np.float64) for v in arrays)
         return self._params
 
+    #: Positions, in :meth:`kernel_params`' arrays, of the weight matrices (the rest: biases and
+    #: the static adjacency, a softmax of the weights).
+    _MATRICES = (0, 2, 4, 7, 8, 10, 12)
+
+    def packed_params(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`kernel_params` as the packed kernels take them, built once: ``(flags, vecs, mats,
+        layout)``.
+
+        ``flags`` (5,) int64; ``mats`` the weight matrices (``w1t, w2t, w3t, w_g, w0t, wrt, w_ft``)
+        one after the other, as float32 when every one of them is exactly a float32 value (a
+        network trained in float32, whose float64 copy only widens them), else float64;
+        ``vecs`` (float64) the biases (``b0``, ``br`` are sums ``b_ih + b_hh`` rounded in float64)
+        and the static adjacency; ``layout`` (14, 4) int64, one
+        :func:`myocollab.jit.pack_arrays` row per array in :meth:`kernel_params`' order, its
+        offset into ``mats`` for a matrix, into ``vecs`` otherwise (:func:`_unpack_net`).
+
+        Float32 storage gives the same numbers bit for bit (each product widens the weight to
+        float64 exactly, then multiplies and adds in float64 as before) with half the weight
+        memory to read per step (~128 KB instead of ~255 KB for the default AGA-TGNN).
+        """
+        if self._packed is None:
+            flags, arrays = self.kernel_params()
+            mats = [arrays[i] for i in self._MATRICES]
+            vecs = [a for i, a in enumerate(arrays) if i not in self._MATRICES]
+            m_flat, m_layout = pack_arrays(mats)
+            v_flat, v_layout = pack_arrays(vecs)
+            if np.array_equal(m_flat.astype(np.float32), m_flat):
+                m_flat = m_flat.astype(np.float32)
+            rows_m, rows_v = iter(m_layout), iter(v_layout)
+            layout = np.array([next(rows_m) if i in self._MATRICES else next(rows_v) for i in range(len(arrays))])
+            self._packed = (np.array(flags, dtype=np.int64), v_flat, m_flat, layout)
+        return self._packed
+
     @property
     def n_lstm_in(self) -> int:
         """I, the width of the first LSTM layer's input vector."""
@@ -489,27 +523,21 @@ class NumpyStep:
         usual loop), the kernel reads that call's array directly (views share its memory, so
         its values are the state's); any other state is first copied into one array.
         """
-        packed = self._packed
-        if packed is None:
-            flags, arrays = self.kernel_params()
-            packed = self._packed = (np.array(flags, dtype=np.int64), *pack_arrays(arrays))
-        ret, src = self._ret, None
-        if ret is not None and len(state) == len(ret[1]):
+        packed = self._packed if self._packed is not None else self.packed_params()
+        ret = self._ret
+        if ret is not None and len(state) == len(ret[1]) and all(map(operator.is_, state, ret[1])):
             src = ret[0]
-            for s_i, r_i in zip(state, ret[1], strict=True):
-                if s_i is not r_i:
-                    src = None
-                    break
-        if src is None:
+        else:
             src = np.array([[h for h, _ in state], [c for _, c in state]], dtype=np.float64)
-        hc = np.empty_like(src)
-        y = np.empty(self.w_f.shape[0])
+        hc = np.empty(src.shape)
+        y = np.empty(self._n_out)
         lag = np.ascontiguousarray(lag, dtype=np.float64)
         ang = np.ascontiguousarray(ang, dtype=np.float64)
         self._net_kernel(lag, ang, *packed, src, hc, self._scratch(), y)
-        new = tuple((hc[0, i], hc[1, i]) for i in range(len(state)))
-        self._ret = (hc, new)
-        return y, list(new)
+        h_all, c_all = hc[0], hc[1]
+        new = [(h_all[i], c_all[i]) for i in range(len(state))]  # (h, c) row views per layer
+        self._ret = (hc, tuple(new))
+        return y, new
 
     def warm_up(self) -> None:
         """Compile (or load from the on-disk cache) the kernels now, not in the first step."""
@@ -814,42 +842,43 @@ def _net_step_packed(
     lag: np.ndarray,
     ang: np.ndarray,
     flags: np.ndarray,
-    flat: np.ndarray,
+    vecs: np.ndarray,
+    mats: np.ndarray,
     layout: np.ndarray,
     hc_in: np.ndarray,
     hc_out: np.ndarray,
     work: np.ndarray,
     y: np.ndarray,
 ) -> None:  # pragma: no cover - compiled by numba (tested through NumpyStep.step)
-    """:func:`_net_step` with the network in three arrays, what :meth:`NumpyStep.step` calls from
-    Python (where every argument costs its unboxing, ~0.14 us an array: 9 instead of 25).
+    """:func:`_net_step` with the network in four arrays, what :meth:`NumpyStep.step` calls from
+    Python (where every argument costs its unboxing, ~0.14 us an array: 10 instead of 25).
 
-    ``flags`` (5,) int64: :meth:`NumpyStep.kernel_params`' flags ``(enc, use_mlp, logit_relu,
-    act, with_ang)``; ``flat``, ``layout``: its arrays as one :func:`myocollab.jit.pack_arrays`
-    buffer (:func:`_unpack_net` from entry 0); ``hc_in`` (2, L, H): the state, ``h`` of every
-    layer then ``c``, read only; ``hc_out`` (2, L, H) receives it, then the step runs on it in
-    place; ``work`` and ``y`` as for :func:`_net_step`.
+    ``flags``, ``vecs``, ``mats``, ``layout``: :meth:`NumpyStep.packed_params`
+    (:func:`_unpack_net` from entry 0); ``hc_in`` (2, L, H): the state, ``h`` of every layer
+    then ``c``, read only; ``hc_out`` (2, L, H) receives it, then the step runs on it in place;
+    ``work`` and ``y`` as for :func:`_net_step`.
     """
     for r in range(2):
         for layer in range(hc_in.shape[1]):
             for k in range(hc_in.shape[2]):
                 hc_out[r, layer, k] = hc_in[r, layer, k]
-    _net_step(lag, ang, flags[0], flags[1] != 0, flags[2] != 0, flags[3], flags[4] != 0, *_unpack_net(flat, layout, 0),
-              hc_out[0], hc_out[1], work, y)
+    _net_step(lag, ang, flags[0], flags[1] != 0, flags[2] != 0, flags[3], flags[4] != 0,
+              *_unpack_net(vecs, mats, layout, 0), hc_out[0], hc_out[1], work, y)
 
 
 @kernel
-def _unpack_net(flat: np.ndarray, layout: np.ndarray, k: int) -> Any:  # pragma: no cover - compiled by numba
-    """The arrays of :meth:`NumpyStep.kernel_params` from entries ``k, k + 1, ...`` of a
-    :func:`myocollab.jit.pack_arrays` buffer (views), as a tuple in the same order."""
+def _unpack_net(vecs: np.ndarray, mats: np.ndarray, layout: np.ndarray, k: int) -> Any:  # pragma: no cover - numba
+    """The arrays of :meth:`NumpyStep.kernel_params` from entries ``k, k + 1, ...`` of a layout
+    in :meth:`NumpyStep.packed_params`' form (views: the matrices of ``mats``, the rest of
+    ``vecs``), as a tuple in the same order."""
     return (
-        view2(flat, layout, k), view1(flat, layout, k + 1),  # w1, b1
-        view2(flat, layout, k + 2), view1(flat, layout, k + 3),  # w2, b2
-        view2(flat, layout, k + 4), view1(flat, layout, k + 5),  # w3, b3
-        view2(flat, layout, k + 6), view2(flat, layout, k + 7),  # static, w_g
-        view2(flat, layout, k + 8), view1(flat, layout, k + 9),  # w0, b0
-        view3(flat, layout, k + 10), view2(flat, layout, k + 11),  # wr, br
-        view2(flat, layout, k + 12), view1(flat, layout, k + 13),  # w_f, b_f
+        view2(mats, layout, k), view1(vecs, layout, k + 1),  # w1, b1
+        view2(mats, layout, k + 2), view1(vecs, layout, k + 3),  # w2, b2
+        view2(mats, layout, k + 4), view1(vecs, layout, k + 5),  # w3, b3
+        view2(vecs, layout, k + 6), view2(mats, layout, k + 7),  # static, w_g
+        view2(mats, layout, k + 8), view1(vecs, layout, k + 9),  # w0, b0
+        view3(mats, layout, k + 10), view2(vecs, layout, k + 11),  # wr, br
+        view2(mats, layout, k + 12), view1(vecs, layout, k + 13),  # w_f, b_f
     )
 
 

@@ -94,25 +94,31 @@ class StreamingForceEstimator:
         self._steps = 0  # the stage-by-stage path's count (the fused path's is in its int64 block)
         if self._net is not None:
             net, hsz, n_layers = self._net, self._net.hidden, len(self._net.layers)
-            flags, arrays = net.kernel_params()
+            flags, vecs, self._mats, n_layout = net.packed_params()  # the weight matrices: the model's, shared
             sos, period, b0, keep = self._features.kernel_constants
             self._features.reset()
             f_st = self._features.kernel_state(np.zeros((1, c)))[0]  # (C, width): the features' state
-            # constant and mutable arrays as one buffer each (each array argument costs ~0.14 us
-            # to pass); one layout table for both, the state's entries after the constants'
-            const = (sos, self._mu_e, self._sd_e, self._mu_a, self._sd_a, self._mu_f, self._sd_f,
-                     np.array([b0, keep]), *arrays)
-            flat, layout = pack_arrays(const)
+            # the float64 constants and the mutable state as one buffer (each array argument costs
+            # ~0.14 us to pass), one layout table for it and the matrices: the constants' entries,
+            # the network's (NumpyStep.packed_params: its vectors here, its matrices in _mats), the state's
+            const = (sos, self._mu_e, self._sd_e, self._mu_a, self._sd_a, self._mu_f, self._sd_f, np.array([b0, keep]))
+            c_flat, c_layout = pack_arrays(const)
             state = (self._lag, self._ahist, np.zeros((n_layers, hsz)), np.zeros((n_layers, hsz)),
                      np.zeros(net.n_scratch + k), np.zeros(k),  # work: the step's scratch, the head's output
                      np.zeros((2, *f_st.shape)))  # the features' state and its spare (_fused_chain's in/out)
-            self._buf, s_layout = pack_arrays(state)
+            s_flat, s_layout = pack_arrays(state)
+            n_layout = n_layout.copy()
+            is_vec = np.ones(len(n_layout), dtype=bool)
+            is_vec[list(NumpyStep._MATRICES)] = False
+            n_layout[is_vec, 0] += c_flat.size
+            s_layout[:, 0] += c_flat.size + vecs.size
+            self._buf = np.concatenate([c_flat, vecs, s_flat])
+            self._layout = np.concatenate([c_layout, n_layout, s_layout])
             self._lag, self._ahist, self._hs, self._cs, self._work, self._last, self._fst = (
                 self._buf[o : o + v.size].reshape(v.shape) for o, v in zip(s_layout[:, 0], state, strict=True)
             )
-            self._flat, self._layout = flat, np.concatenate([layout, s_layout])
             self._ints = np.zeros(_N_INTS, dtype=np.int64)
-            self._ints[[_I_KS, _I_PERIOD, _I_Q]] = len(const), period, self.spec.decimation
+            self._ints[[_I_KS, _I_PERIOD, _I_Q]] = len(const) + len(n_layout), period, self.spec.decimation
             self._ints[_I_FLAGS : _I_FLAGS + 5] = flags
             self._fbuf = np.empty((64, c))  # the chunk's features; grown to the largest chunk seen
             self._out0 = np.empty((0, k))  # update(): no rows wanted, only the newest estimate
@@ -266,17 +272,17 @@ class StreamingForceEstimator:
         else:
             out = self._out0
         if self._started:
-            got = self._chunk(e, a, out, self._fbuf, self._buf, self._flat, self._layout, self._ints)
+            got = self._chunk(e, a, out, self._fbuf, self._buf, self._mats, self._layout, self._ints)
             if got >= 0:
                 return out if out.shape[0] else self._no_steps
         elif e.shape[0] == 0:
             return self._no_steps
         else:  # the first chunk of a stream: the features' initial (steady) state for e[0]
             self._fst[self._ints[_I_PARITY]] = self._features.kernel_state(e)[0]
-            got = self._chunk(e, a, out, self._fbuf, self._buf, self._flat, self._layout, self._ints)
+            got = self._chunk(e, a, out, self._fbuf, self._buf, self._mats, self._layout, self._ints)
         while got == -3:  # a longer chunk than any before: grow the feature buffer, then again
             self._fbuf = np.empty((max(e.shape[0], 2 * self._fbuf.shape[0]), self._c))
-            got = self._chunk(e, a, out, self._fbuf, self._buf, self._flat, self._layout, self._ints)
+            got = self._chunk(e, a, out, self._fbuf, self._buf, self._mats, self._layout, self._ints)
         if got == -1:
             self._features.commit(-1)  # raises its message (a feature overflowed); the state is kept
         if got < 0:  # a shape or a NaN/inf: nothing was changed
@@ -367,16 +373,17 @@ def _chunk_update(
     out: np.ndarray,
     feats: np.ndarray,
     buf: np.ndarray,
-    flat: np.ndarray,
+    mats: np.ndarray,
     layout: np.ndarray,
     ints: np.ndarray,
 ) -> int:  # pragma: no cover - compiled by numba (tested through streaming == batch)
     """A whole raw chunk of a neural model, in place: the stage kernels called in sequence.
 
-    ``flat`` and the first ``ks = ints[0]`` rows of ``layout`` (:func:`~myocollab.jit.pack_arrays`)
-    hold the constants: the denoiser's ``sos``, the normalisers ``mu_e, sd_e, mu_a, sd_a, mu_f,
-    sd_f``, the low-pass weights ``(b0, keep)`` and the network's arrays
-    (:meth:`NumpyStep.kernel_params`); ``buf`` and the rows from ``ks`` on the mutable state: the
+    ``buf`` and the first ``ks = ints[0]`` rows of ``layout`` (:func:`~myocollab.jit.pack_arrays`
+    rows) hold the constants: the denoiser's ``sos``, the normalisers ``mu_e, sd_e, mu_a, sd_a,
+    mu_f, sd_f``, the low-pass weights ``(b0, keep)``, then the network's arrays from row 8
+    (:meth:`NumpyStep.packed_params`: its matrices in ``mats``, float32 or float64, the rest in
+    ``buf``); ``buf`` and the rows from ``ks`` on hold the mutable state: the
     histories ``lag`` (C, L) and ``ahist`` (L, A), the recurrent state ``hs``/``cs`` (L, H), the
     scratch ``work`` (:func:`~myocollab.force.nets._net_step`'s scratch, then the head's output),
     ``last`` (K,) and ``fst`` (2, C, width), the features' state and its spare. ``ints``
@@ -412,15 +419,15 @@ def _chunk_update(
     if not _all_finite(e, a):
         return -2
     fst, cur = view3(buf, layout, ks + 6), ints[_I_PARITY]
-    lpf = view1(flat, layout, 7)
-    pos = _fused_chain(e, view2(flat, layout, 0), fst[cur], fst[1 - cur], ints[_I_POS], ints[_I_PERIOD], lpf[0], lpf[1],
+    lpf = view1(buf, layout, 7)
+    pos = _fused_chain(e, view2(buf, layout, 0), fst[cur], fst[1 - cur], ints[_I_POS], ints[_I_PERIOD], lpf[0], lpf[1],
                        feats)
     if pos < 0:
         return -1
     ints[_I_PARITY], ints[_I_POS] = 1 - cur, pos
-    mu_e, sd_e = view1(flat, layout, 1), view1(flat, layout, 2)
-    mu_a, sd_a = view1(flat, layout, 3), view1(flat, layout, 4)
-    mu_f, sd_f = view1(flat, layout, 5), view1(flat, layout, 6)
+    mu_e, sd_e = view1(buf, layout, 1), view1(buf, layout, 2)
+    mu_a, sd_a = view1(buf, layout, 3), view1(buf, layout, 4)
+    mu_f, sd_f = view1(buf, layout, 5), view1(buf, layout, 6)
     hs, cs = view2(buf, layout, ks + 2), view2(buf, layout, ks + 3)
     work, last = view1(buf, layout, ks + 4), view1(buf, layout, ks + 5)
     k_out = last.shape[0]
@@ -429,7 +436,7 @@ def _chunk_update(
     ints[_I_PHASE] = (phase + m) % q
     fl = ints[_I_FLAGS : _I_FLAGS + 5]
     enc, use_mlp, logit_relu, act, with_ang = fl[0], fl[1] != 0, fl[2] != 0, fl[3], fl[4] != 0
-    net = _unpack_net(flat, layout, 8)
+    net = _unpack_net(buf, mats, layout, 8)
     fill = ints[_I_FILLED] == 0
     i = 0
     for r in range((q - 1 - phase) % q, m, q):
