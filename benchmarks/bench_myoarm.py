@@ -223,26 +223,45 @@ def workspace_feasibility(grid: int = 3) -> dict[str, Any]:
     return {"grid": grid, "rows": rows}
 
 
-def observability(seconds: float = 120.0, seed: int = 1) -> dict[str, Any]:
-    """How much of the hand force the six electrodes can explain at best, per backend.
+#: Backends of the observability analysis: the light arm, myoArm with the paper's six electrodes,
+#: and myoArm with eight (the paper's six plus brachialis and the lateral triceps, issue 12).
+OBSERVABILITY_BACKENDS: tuple[str, ...] = ("light", "myoarm", "myoarm+bra+trilat")
 
-    Runs the free-guiding protocol through the participant stream (as ``simulate_session`` does)
-    and keeps, per 10 ms sub-step, the true activations of all muscles, the noise-free electrode
-    drive ``crosstalk @ a`` (what the EMG envelope follows, before electrode noise and gain), the
-    joint angles and the produced hand force. Fits ordinary least squares on the first half and
-    reports R^2 per axis on the second half for feature sets of increasing richness. A linear
-    fit is a floor on what a learned model can get from the same inputs, and the "all muscles"
-    row shows what is lost by recording six.
+
+def observability(seconds: float = 120.0, seed: int = 1, protocol: str = "free_guiding") -> dict[str, Any]:
+    """How much of the hand force the electrodes can explain at best, per backend.
+
+    Runs the calibration ``protocol`` (``"free_guiding"`` around the workspace centre, or
+    ``"workstation"``: guiding over the assembly task's workspace, as ``simulate_session`` does)
+    through the participant stream and keeps, per 10 ms sub-step, the true activations of all
+    muscles, the noise-free electrode drive ``crosstalk @ a`` (what the EMG envelope follows, before
+    electrode noise and gain), the joint angles and the produced hand force. Fits ordinary least
+    squares on the first half and reports R^2 per axis on the second half for feature sets of
+    increasing richness. A linear fit is a floor on what a learned model can get from the same
+    inputs, and the "all muscles" row shows what is lost by recording six. For a backend with more
+    than six electrodes the rows of the paper's six are computed from the same session (its first
+    six channels) beside the rows with every electrode, so the two differ only by the electrodes.
     """
-    from myocollab.sim.participant.protocol import AdmittanceRobot, FreeGuidingProtocol
+    from myocollab.sim.participant.protocol import AdmittanceRobot, FreeGuidingProtocol, WorkstationProtocol
 
     out: dict[str, Any] = {}
-    for backend in ("light", "myoarm"):
+    for backend in OBSERVABILITY_BACKENDS:
         p = Participant(seed, arm=backend)
         s = p.stream(0)
-        proto = FreeGuidingProtocol(p.config, np.random.default_rng(seed))
-        robot = AdmittanceRobot(p.config)
-        pos = p.workspace_center_m
+        proto: Any
+        if protocol == "workstation":
+            ws = p.workstation()
+            proto = WorkstationProtocol(p.config, np.random.default_rng(seed), ws)
+            low, high = ws.walls_m()
+            robot = AdmittanceRobot(p.config, ws.admittance_damping_n_s_m, low, high)
+            pos = np.asarray(ws.start_m, dtype=np.float64)
+            s.reset(pos, trial=0)
+        elif protocol == "free_guiding":
+            proto = FreeGuidingProtocol(p.config, np.random.default_rng(seed))
+            robot = AdmittanceRobot(p.config)
+            pos = p.workspace_center_m
+        else:
+            raise ValueError(f"protocol must be free_guiding or workstation, got {protocol!r}")
         n_sub = int(round(seconds * p.config.share_rate_hz))
         chunk = p.config.samples_per_solve(1000.0)
         mix = np.asarray(p.arm.crosstalk())
@@ -250,7 +269,8 @@ def observability(seconds: float = 120.0, seed: int = 1) -> dict[str, Any]:
         for k in range(n_sub):
             demand = proto.demand(k * chunk / 1000.0, pos)
             o = s.step(pos, demand, chunk)
-            pos = robot.move(o.hand_pos_m, o.force_measured_n.mean(axis=0), chunk / 1000.0)
+            if not getattr(proto, "holding", False):
+                pos = robot.move(o.hand_pos_m, o.force_measured_n.mean(axis=0), chunk / 1000.0)
             A.append(o.activation[-1])
             E.append(mix @ o.activation[-1])
             Q.append(o.q_rad)
@@ -259,10 +279,15 @@ def observability(seconds: float = 120.0, seed: int = 1) -> dict[str, Any]:
         rec = [list(p.arm.muscle_names).index(m) for m in getattr(p.arm, "recorded_model_muscles", p.arm.recorded_muscles)]
         sets = {
             "all muscle activations (M)": a,
-            "recorded muscles' activations (6)": a[:, rec],
-            "electrode drive crosstalk @ a (6)": e,
-            "electrode drive and angles (10)": np.hstack([e, q]),
+            "recorded muscles' activations (6)": a[:, rec[:6]],
+            "electrode drive crosstalk @ a (6)": e[:, :6],
+            "electrode drive and angles (10)": np.hstack([e[:, :6], q]),
         }
+        if len(rec) > 6:
+            c = len(rec)
+            sets[f"recorded muscles' activations, all electrodes ({c})"] = a[:, rec]
+            sets[f"electrode drive crosstalk @ a, all electrodes ({c})"] = e
+            sets[f"electrode drive and angles, all electrodes ({c + 4})"] = np.hstack([e, q])
         half = len(f) // 2
         res: dict[str, list[float]] = {}
         for name, x in sets.items():
@@ -272,8 +297,8 @@ def observability(seconds: float = 120.0, seed: int = 1) -> dict[str, Any]:
             ss_res = ((f[half:] - pred) ** 2).sum(axis=0)
             ss_tot = ((f[half:] - f[half:].mean(axis=0)) ** 2).sum(axis=0)
             res[name] = (1.0 - ss_res / ss_tot).round(3).tolist()
-        out[backend] = {"muscles": len(p.arm.muscle_names), "r2_test_half": res}
-    return {"seconds": seconds, "seed": seed, "backends": out}
+        out[backend] = {"muscles": len(p.arm.muscle_names), "electrodes": len(rec), "r2_test_half": res}
+    return {"seconds": seconds, "seed": seed, "protocol": protocol, "backends": out}
 
 
 def moment_arm_figure(path: Path) -> dict[str, Any]:
@@ -357,7 +382,7 @@ def main() -> None:
         print(json.dumps(moment_arm_figure(args.out / "myoarm_moment_arms.png"), indent=2))
         return
     if args.observability_only:
-        ob = observability()
+        ob = {"runs": [observability(protocol=pr) for pr in ("free_guiding", "workstation")]}
         args.out.mkdir(parents=True, exist_ok=True)
         tmp = args.out / "myoarm_observability.json.tmp"
         tmp.write_text(json.dumps(ob, indent=2))
@@ -459,28 +484,47 @@ def _markdown(r: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _observability_markdown(ob: dict[str, Any]) -> str:
+def _observability_markdown(doc: dict[str, Any]) -> str:
     lines = [
-        "# How much hand force do six electrodes see? (light vs myoArm)",
+        "# How much hand force do the electrodes see? (light vs myoArm, six vs eight electrodes)",
         "",
         "Command: `.venv/bin/python benchmarks/bench_myoarm.py --observability-only`",
         "",
-        f"Participant seed {ob['seed']}, session 0, {ob['seconds']:g} s of free guiding, one sample per 10 ms "
-        "sub-step. Ordinary least squares (with intercept) fitted on the first half, R^2 of the produced hand "
-        "force per axis (x, y, z) on the second half. Noise-free signals: this is about what the muscles "
-        "under the electrodes carry, not about EMG noise.",
-        "",
-        "| features | light R^2 (x, y, z) | myoarm R^2 (x, y, z) |",
-        "| --- | --- | --- |",
     ]
-    b = ob["backends"]
-    for name in b["light"]["r2_test_half"]:
-        lines.append(f"| {name} | {b['light']['r2_test_half'][name]} | {b['myoarm']['r2_test_half'][name]} |")
+    for ob in doc["runs"]:
+        b = ob["backends"]
+        lines += [
+            f"## {ob['protocol']}",
+            "",
+            f"Participant seed {ob['seed']}, session 0, {ob['seconds']:g} s of the `{ob['protocol']}` protocol, one "
+            "sample per 10 ms sub-step. Ordinary least squares (with intercept) fitted on the first half, R^2 of the "
+            "produced hand force per axis (x, y, z) on the second half. Noise-free signals: this is about what the "
+            "muscles under the electrodes carry, not about EMG noise.",
+            "",
+            "| features | " + " | ".join(f"{k} R^2 (x, y, z)" for k in b) + " |",
+            "| --- |" + " --- |" * len(b),
+        ]
+        names: list[str] = []
+        for v in b.values():
+            names += [n for n in v["r2_test_half"] if n not in names]
+        for name in names:
+            cells = [str(v["r2_test_half"].get(name, "-")) for v in b.values()]
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        lines += [
+            "",
+            "Muscles / electrodes: " + ", ".join(f"{k} {v['muscles']} / {v['electrodes']}" for k, v in b.items())
+            + ". The `myoarm+bra+trilat` column is the same person as `myoarm` (same strengths and first six "
+            "crosstalk scales) with two more electrodes; its session differs in the noise draws (the simulator "
+            "draws per channel), so its six-electrode rows differ slightly from the `myoarm` column, and the "
+            "six-vs-eight comparison is within that column. Adding the angles as linear terms can lower the "
+            "held-out R^2 (the second half visits postures the first half did not, and a linear posture term "
+            "extrapolates badly); it is shown for completeness.",
+            "",
+        ]
     lines += [
-        "",
-        f"Muscles: light {b['light']['muscles']}, myoarm {b['myoarm']['muscles']}. Adding the angles as linear "
-        "terms can lower the held-out R^2 (the second half visits postures the first half did not, and a "
-        "linear posture term extrapolates badly); it is shown for completeness.",
+        "These are noise-free linear bounds. The test with EMG, the trained models and the closed loop (six vs eight "
+        "electrodes on the same recordings; ADC on the estimated path) is in `force_estimated_path.md`, \"Six or "
+        "eight electrodes on the myoArm\".",
         "",
     ]
     return "\n".join(lines)
