@@ -297,8 +297,8 @@ def test_compiled_step_equals_float32_torch_module_on_random_inputs(arch: str) -
 )
 def test_gemv_acc_is_the_ordered_sum(m: int, n: int, transposed: bool) -> None:
     """``_gemv_acc`` adds each output's products in ascending input order onto what ``out``
-    holds: equal bit for bit to the plain Python loop of that sum (any layout; m with remainders
-    after the 8-input and the 4-input passes)."""
+    holds: equal bit for bit to the plain Python loop of that sum (any layout, m not a multiple
+    of the 4-input pass)."""
     from myocollab.force.nets import _gemv_acc
 
     rng = np.random.default_rng(m * 31 + n)

@@ -553,21 +553,14 @@ def _gemv_acc(wt: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:  # pragma
     out (n,); the matrix is stored transposed, (inputs, outputs).
 
     Each output's products are added one after the other in ascending ``j``, the order of the
-    written sum (eight inputs per pass over ``out``, then four, then one, still in that order);
-    the inner loop runs over the outputs, contiguous in ``wt``'s rows, so LLVM vectorises across
-    ``i`` without reassociating any sum (``fastmath`` off). Eight inputs per pass load and store
-    ``out`` half as often as four (the first LSTM layer's 116 x 256 product: 4.4 -> 3.7 us,
-    measured in compiled code, the same bits). No BLAS call, nothing allocated.
+    written sum (four inputs per pass over ``out``, still in that order); the inner loop runs over
+    the outputs, contiguous in ``wt``'s rows, so LLVM vectorises across ``i`` without
+    reassociating any sum (``fastmath`` off). No BLAS call, nothing allocated. (Eight inputs per
+    pass were measured, issue 14: 17% faster on the 116 x 256 product alone, no difference in
+    the whole step, so not kept.)
     """
     m, n = wt.shape
     j = 0
-    while j + 8 <= m:
-        a0, a1, a2, a3 = v[j], v[j + 1], v[j + 2], v[j + 3]
-        a4, a5, a6, a7 = v[j + 4], v[j + 5], v[j + 6], v[j + 7]
-        for i in range(n):
-            out[i] = (((((((out[i] + wt[j, i] * a0) + wt[j + 1, i] * a1) + wt[j + 2, i] * a2) + wt[j + 3, i] * a3)
-                         + wt[j + 4, i] * a4) + wt[j + 5, i] * a5) + wt[j + 6, i] * a6) + wt[j + 7, i] * a7
-        j += 8
     while j + 4 <= m:
         a0, a1, a2, a3 = v[j], v[j + 1], v[j + 2], v[j + 3]
         for i in range(n):
