@@ -527,8 +527,11 @@ class NumpyStep:
         ret = self._ret
         if ret is not None and len(state) == len(ret[1]) and all(map(operator.is_, state, ret[1])):
             src = ret[0]
-        else:
-            src = np.array([[h for h, _ in state], [c for _, c in state]], dtype=np.float64)
+        else:  # one copy of the given state (element assignment: ~1 us less than np.array of a nested list)
+            src = np.empty((2, len(state), self.hidden))
+            for i, (h, c) in enumerate(state):
+                src[0, i] = h
+                src[1, i] = c
         hc = np.empty(src.shape)
         y = np.empty(self._n_out)
         lag = np.ascontiguousarray(lag, dtype=np.float64)
