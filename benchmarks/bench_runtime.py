@@ -101,11 +101,34 @@ class _BackToBackClock:
         self.t_real = time.perf_counter()
 
 
+class _PhasedSource(ArraySource):
+    """An :class:`ArraySource` whose sample grid starts at its first pull minus ``phase_s``.
+
+    The loop's first pull comes right at its first slot (nothing is pre-ingested before it), so
+    every later slot sees the grid at the same phase: samples due ``phase_s`` (mod the sample
+    period) before each slot. The phase decides whether a 50 ms slot's last 0.5 ms holds a sample
+    (its cycle then consumes it: force stage ~0.015 vs ~0.04 ms); unpinned it is whatever the
+    start-up gives, different per row.
+    """
+
+    def __init__(self, *args, phase_s: float, **kwargs) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(*args, **kwargs)
+        self.phase_s = phase_s
+        self._started = False
+
+    def pull(self):  # type: ignore[no-untyped-def]
+        if not self._started:
+            self._started = True
+            self.t0_s = self.clock.now() - self.phase_s
+        return super().pull()
+
+
 def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classify: bool = True,  # type: ignore[no-untyped-def]
              reference: bool = False, realtime_gc: bool = True, spin_whole: bool = True,
              rt_priority: int = 0, rt_cpu: int = -1, scheduler_reference: bool = False,
              back_to_back: bool = False, ingest: bool = True,
-             ingest_cfg: dict[str, float] | None = None, warm: bool = True) -> dict[str, object]:
+             ingest_cfg: dict[str, float] | None = None, warm: bool = True,
+             phase_ms: float | None = None) -> dict[str, object]:
     from myocollab.force.streaming import StreamingForceEstimator
 
     rt = RealtimeConfig(priority=rt_priority, cpu=rt_cpu)
@@ -123,10 +146,15 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         if model is not None and hasattr(model, "stepper"):
             st = model.stepper
             st.step = lambda lag, ang, state: plain_numpy_step(st, lag, ang, state)  # this instance only
-    force_stream = ArraySource(rec.force, rec.fs_hz, clock, t0, "force", loop=True) if force_kind == "stream" else None
+    def source(x, name):  # type: ignore[no-untyped-def]
+        if phase_ms is None:
+            return ArraySource(x, rec.fs_hz, clock, t0, name, loop=True)
+        return _PhasedSource(x, rec.fs_hz, clock, t0, name, loop=True, phase_s=phase_ms / 1e3)
+
+    force_stream = source(rec.force, "force") if force_kind == "stream" else None
     loop = OnlineLoop(
-        emg=ArraySource(rec.emg, rec.fs_hz, clock, t0, "emg", loop=True),
-        angles=ArraySource(rec.angles, rec.fs_hz, clock, t0, "angles", loop=True),
+        emg=source(rec.emg, "emg"),
+        angles=source(rec.angles, "angles"),
         force_stream=force_stream,
         force_source=force_source,
         controller=ctrl,
@@ -151,7 +179,7 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         gc.collect()
         gc.freeze()
     t_start = clock.now()
-    for src in loop.streams.values():  # start the paced sources now
+    for src in loop.streams.values():  # start the paced sources now (pinned ones at their first pull)
         if isinstance(src, ArraySource):
             src.t0_s = t_start
     steal0 = _steal_ms()
@@ -177,6 +205,7 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         + ("" if ingest or cycle_s < 2 * RuntimeConfig().ingest_s else " [one pull per cycle: reference]")
         + ("" if warm or not ingest_s else " [no warm stages: reference]"),
         "ingest_s": ingest_s,
+        "phase_ms": phase_ms,
         "warm_stages": warm_stages,
         "warm_work_ms": stats.warm_work.summary_ms(),
         "ingest_lead_s": rcfg.ingest_lead_s if ingest_s else 0.0,
@@ -226,6 +255,10 @@ def main() -> None:
                     help="Pre-ingest interval for the rows with pre-ingest, ms (default: RuntimeConfig's, 5).")
     ap.add_argument("--ingest-lead-ms", type=float, default=None,
                     help="Pre-ingest call before each slot, ms (default: RuntimeConfig's, 0.5).")
+    ap.add_argument("--phase-ms", type=float, default=None,
+                    help="Pin the sources' sample grid: samples due this long (mod 1 ms) before each slot. 0.25 puts one "
+                    "sample into every 50 ms slot's last 0.5 ms (the slot's cycle consumes it: the worse case), 0.75 none. "
+                    "Default: unpinned (the phase the start-up gives, different per row).")
     ap.add_argument("--md-only", action="store_true", help="Only rewrite OUT.md from an existing OUT.json.")
     args = ap.parse_args()
     if args.md_only:
@@ -274,6 +307,8 @@ def main() -> None:
     for kw in plan:
         if ingest_cfg:
             kw["ingest_cfg"] = ingest_cfg
+        if args.phase_ms is not None:
+            kw["phase_ms"] = args.phase_ms
         for cycle_s, seconds in cycles:
             if kw.get("spin_whole") is False and cycle_s > PerfClock.SPIN_WHOLE_CYCLE_S:
                 continue  # the same clock as the aga-tgnn row
@@ -329,7 +364,10 @@ def write_md(out: dict[str, object], path: Path) -> None:
         "# Runtime cycle latency",
         "",
         f"Command: `{out['command']}` (run {out['date_utc']}; {os.cpu_count()} CPUs, "
-        f"load average at the end {load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}; torch 1 thread).",
+        f"load average at the end {load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}; torch 1 thread)."
+        + (f" Sample grid pinned: samples due {cases[0].get('phase_ms'):g} ms (mod 1 ms) before each slot (`--phase-ms`)."
+           if cases and cases[0].get("phase_ms") is not None else " Sample grid not pinned (its phase against the slots "
+           "differs per row: a 50 ms slot whose last 0.5 ms holds a sample has a ~0.025 ms dearer force stage)."),
         "",
         "Compute latency = cycle start -> velocity command sent (inputs, force, Delta F, fuzzy, ADC, safety, robot).",
         "In-process sources (no LSL). Target (issue 14): p99 <= 0.25 ms at both cycles with AGA-TGNN, "
