@@ -171,3 +171,13 @@ def test_ridge_part_quadratic_step_equals_the_candidate_by_candidate_step() -> N
         fast, _ = est.ridge_.step_normalised(e[t - lr + 1 : t + 1], a[t - lr + 1 : t + 1], None)
         slow, _ = RidgeEstimator.step_normalised(est.ridge_, e[t - lr + 1 : t + 1], a[t - lr + 1 : t + 1], None)
         np.testing.assert_allclose(fast, slow, atol=1e-10, rtol=0)
+
+
+def test_built_only_when_named_not_in_the_default_comparison() -> None:
+    from myocollab.force import MODEL_NAMES
+    from myocollab.force.registry import ALL_MODEL_NAMES, OPTIONAL_MODELS
+
+    assert NAME in ALL_MODEL_NAMES and NAME in OPTIONAL_MODELS and NAME not in MODEL_NAMES
+    assert MODEL_NAMES[0] == "aga-tgnn" and len(MODEL_NAMES) == 8  # the default set is unchanged
+    with pytest.raises(ValueError, match="aga-tgnn-residual"):
+        make_estimator("aga-tgnn-residul")

@@ -29,6 +29,7 @@ from myocollab.data.recording import Recording
 from myocollab.force import MODEL_NAMES, make_estimator
 from myocollab.force.base import spec_rig
 from myocollab.force.metrics import axis_labels, axis_metrics
+from myocollab.force.registry import ALL_MODEL_NAMES
 
 #: Models of the ablation table (Table 2) and the baseline table (Table 3), paper order.
 #: (``aga-tgnn-residual`` is not in the paper: a row of its own beside the paper's readings.)
@@ -158,9 +159,9 @@ def run_force_compare(
         "table2": {...}, "table3": {...}, "winner": {...}, "files": [...], "figures": [...]}``.
     """
     models = tuple(MODEL_NAMES if models is None else models)
-    unknown = [m for m in models if m not in MODEL_NAMES]
+    unknown = [m for m in models if m not in ALL_MODEL_NAMES]  # the optional ones when named
     if unknown:
-        raise ValueError(f"unknown models {unknown}; choose from {', '.join(MODEL_NAMES)}")
+        raise ValueError(f"unknown models {unknown}; choose from {', '.join(ALL_MODEL_NAMES)}")
     if not seeds:
         raise ValueError("seeds must not be empty")
     if test.force is None:

@@ -32,8 +32,13 @@ ESTIMATORS: dict[str, type[ForceEstimator]] = {
     )
 }
 
-#: All model names.
-MODEL_NAMES: tuple[str, ...] = tuple(ESTIMATORS)
+#: Documented deviations that are built only when named: not in the default comparison (``force
+#: compare`` without ``--models``), the demo or the benchmarks.
+OPTIONAL_MODELS: tuple[str, ...] = ("aga-tgnn-residual",)
+#: The models of the default comparison: the paper's six and the ridge reference, in table order.
+MODEL_NAMES: tuple[str, ...] = tuple(n for n in ESTIMATORS if n not in OPTIONAL_MODELS)
+#: Every model name (:data:`MODEL_NAMES` and :data:`OPTIONAL_MODELS`).
+ALL_MODEL_NAMES: tuple[str, ...] = tuple(ESTIMATORS)
 
 
 def make_estimator(name: str, **hyperparameters: Any) -> ForceEstimator:
@@ -42,12 +47,12 @@ def make_estimator(name: str, **hyperparameters: Any) -> ForceEstimator:
     Parameters
     ----------
     name : str
-        One of :data:`MODEL_NAMES`: ``aga-tgnn, aga-tgnn-literal, fixed-tgnn, lstm-only, fos, lstm,
+        One of :data:`ALL_MODEL_NAMES`: ``aga-tgnn, aga-tgnn-literal, fixed-tgnn, lstm-only, fos, lstm,
         deep-lstm`` (and ``ridge``, ``aga-tgnn-residual``).
     """
     key = name.strip().lower()
     if key not in ESTIMATORS:
-        raise ValueError(f"unknown force model {name!r}; choose one of {', '.join(MODEL_NAMES)}")
+        raise ValueError(f"unknown force model {name!r}; choose one of {', '.join(ALL_MODEL_NAMES)}")
     cls = ESTIMATORS[key]
     try:
         return cls(**hyperparameters)
