@@ -293,6 +293,8 @@ def test_compiled_chunk_with_the_denoiser_equals_the_stage_by_stage_path() -> No
             s.update_all(bad, rec.angles[:20])
         with pytest.raises(ValueError, match="angle chunk has shape"):
             s.update(rec.emg[:20], rec.angles[:19])
+        with pytest.raises(ValueError, match="EMG chunk has shape"):  # (before the denoiser reads it)
+            s.update(np.ascontiguousarray(rec.emg[:20, :-1]), rec.angles[:20])
     bounds = [0, 3, 7, 100, 101, 450, 1300, rec.n_samples]  # 850 samples: longer than the feature buffer
     for reset_at in (None, 4):
         for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):

@@ -278,6 +278,7 @@ class StreamingForceEstimator:
         elif e.shape[0] == 0:
             return self._no_steps
         else:  # the first chunk of a stream: the features' initial (steady) state for e[0]
+            self.spec.check_chunk(emg, angles)  # once per stream: a bad first chunk raises its message here
             self._fst[self._ints[_I_PARITY]] = self._features.kernel_state(e)[0]
             got = self._chunk(e, a, out, self._fbuf, self._buf, self._mats, self._layout, self._ints)
         while got == -3:  # a longer chunk than any before: grow the feature buffer, then again
