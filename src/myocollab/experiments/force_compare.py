@@ -108,7 +108,8 @@ def run_force_compare(
     seeds : sequence of int
         One training run per seed (FOS: once).
     models : sequence of str, optional
-        Subset of :data:`~myocollab.force.MODEL_NAMES` (None: all six).
+        Subset of :data:`~myocollab.force.registry.ALL_MODEL_NAMES` (None: :data:`~myocollab.force.MODEL_NAMES`,
+        the paper's six and ridge; the optional ``aga-tgnn-residual`` only when named).
     epochs : int, optional
         Override the epoch budget of the neural models (a quick demo uses a few).
     max_train_s : float, optional
