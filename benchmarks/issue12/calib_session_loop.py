@@ -5,8 +5,10 @@ Usage: ``.venv/bin/python benchmarks/issue12/calib_session_loop.py ARM SESSION O
 What ``myocollab assembly compare --force-path estimated --arm ARM --trials 30 --controllers ADC
 --train-budget smoke`` runs (participant 1, the 600 s workstation calibration, AGA-TGNN seed 0,
 training seed 0), except that the calibration session is ``SESSION`` instead of
-``experiments.calibration.CALIBRATION_SESSION`` (1). It measures how much the result depends on
-the calibration session's draws (EMG noise, the guided trajectory) with the electrodes fixed.
+``experiments.calibration.CALIBRATION_SESSION`` (1). The trials stay on the rig's session 1, and
+a session is also an electrode placement (``Rig.session``), so another SESSION is a transfer
+across placements without re-referencing: it does not hold the electrodes fixed (see
+docs/results/force_estimated_path.md, "Six or eight electrodes on the myoArm").
 """
 
 from __future__ import annotations
