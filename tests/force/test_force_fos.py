@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from force_testdata import small_feature_config, synthetic_recording
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from myocollab.force.config import FOSConfig
 from myocollab.force.fos import CandidateSet, FOSEstimator, fast_orthogonal_search
@@ -120,3 +122,77 @@ def test_ridge_is_least_squares_on_the_candidates_and_streams_like_batch(tmp_pat
     np.testing.assert_array_equal(back.predict(test).force, est2.predict(test).force)
     with pytest.raises(ValueError, match="alphas"):
         make_estimator("ridge", alphas=(-1.0,))
+
+
+def test_quadratic_form_by_hand() -> None:
+    """Two signals at lags (0, 1): 4 base terms b = (s0[t], s1[t], s0[t-1], s1[t-1])."""
+    cands = CandidateSet.build(["e", "theta"], FOSConfig(lags=(0, 1)))
+    names = ["1", "e[t]", "theta[t-1]", "e[t]*theta[t]", "theta[t-1]*theta[t-1]"]
+    sel = [cands.names.index(n) for n in names]
+    form = cands.quadratic_form([sel], [np.array([2.0, 3.0, -1.0, 0.5, 4.0])])
+    z = np.array([[9.0, 7.0], [1.5, -2.0]])  # oldest first: s[t-1] = (9, 7), s[t] = (1.5, -2)
+    want = 2.0 + 3.0 * 1.5 - 1.0 * 7.0 + 0.5 * 1.5 * -2.0 + 4.0 * 7.0 * 7.0
+    np.testing.assert_allclose(form.step(z), [want], rtol=1e-15)
+    np.testing.assert_allclose(cands.evaluate_step(z, sel) @ [2.0, 3.0, -1.0, 0.5, 4.0], want, rtol=1e-15)
+    bad = CandidateSet(cands.base, [*cands.terms, (0, 1, 2)], [*cands.names, "cubic"])
+    with pytest.raises(ValueError, match="'cubic' is of degree 3"):
+        bad.quadratic_form([[len(bad.terms) - 1]], [np.ones(1)])
+
+
+_FITTED: dict[str, object] = {}
+
+
+def _fitted_poly(name: str):  # type: ignore[no-untyped-def]
+    from myocollab.force import make_estimator
+
+    if name not in _FITTED:
+        hp = {"max_terms": 12} if name == "fos" else {}
+        _FITTED[name] = make_estimator(name, feature_config=small_feature_config(), **hp).fit(
+            [synthetic_recording(6, 0, n_angles=4)]
+        )
+    return _FITTED[name]
+
+
+@pytest.mark.parametrize("name", ["fos", "ridge"])
+def test_fast_step_equals_the_candidate_by_candidate_step_at_every_step(name: str) -> None:
+    est = _fitted_poly(name)
+    _, e, a = est.normalised_inputs(synthetic_recording(1.5, 7, n_angles=4))
+    h = est.history_len
+    e = np.concatenate([np.repeat(e[:1], h - 1, axis=0), e])  # edge-padded as the stream is
+    a = np.concatenate([np.repeat(a[:1], h - 1, axis=0), a])
+    fast = np.stack([est.step_normalised(e[t - h + 1 : t + 1], a[t - h + 1 : t + 1], None)[0] for t in range(h - 1, len(e))])
+    slow = np.stack([est.step_by_candidate(e[t - h + 1 : t + 1], a[t - h + 1 : t + 1], None)[0] for t in range(h - 1, len(e))])
+    assert fast.shape == slow.shape and np.max(np.abs(slow)) > 0.1
+    np.testing.assert_allclose(fast, slow, atol=1e-10, rtol=0)
+    np.testing.assert_allclose(fast, est._predict_normalised(e[h - 1 :], a[h - 1 :]), atol=1e-10, rtol=0)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(name=st.sampled_from(["fos", "ridge"]), cuts=st.lists(st.integers(min_value=0, max_value=600), max_size=10))
+def test_fos_and_ridge_stream_like_batch_for_any_chunking(name: str, cuts: list[int]) -> None:
+    from myocollab.force.streaming import StreamingForceEstimator
+
+    est = _fitted_poly(name)
+    rec = synthetic_recording(1.5, 8, n_angles=4)
+    assert rec.angles is not None
+    s = StreamingForceEstimator(est)
+    bounds = [0, *sorted(set(c for c in cuts if 0 < c < rec.n_samples)), rec.n_samples]
+    out = np.concatenate([s.update_all(rec.emg[i:j], rec.angles[i:j]) for i, j in zip(bounds[:-1], bounds[1:], strict=True)])
+    np.testing.assert_allclose(out, est.predict(rec).force, atol=1e-9, rtol=0)
+
+
+def test_step_form_follows_a_refit_and_a_load(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The cached step form is rebuilt when the coefficients are replaced (fit, load), never stale."""
+    from myocollab.force import load_model
+
+    est = _fitted_poly("ridge")
+    rec = synthetic_recording(1.0, 3, n_angles=4)
+    _, e, a = est.normalised_inputs(rec)
+    h = est.history_len
+    before, _ = est.step_normalised(e[:h], a[:h], None)
+    back = load_model(est.save(tmp_path / "r"))
+    np.testing.assert_allclose(back.step_normalised(e[:h], a[:h], None)[0], before, atol=1e-12, rtol=0)
+    back.fit([synthetic_recording(6, 11, n_angles=4)])
+    ref, _ = back.step_by_candidate(e[:h], a[:h], None)
+    assert np.max(np.abs(ref - before)) > 1e-6
+    np.testing.assert_allclose(back.step_normalised(e[:h], a[:h], None)[0], ref, atol=1e-10, rtol=0)

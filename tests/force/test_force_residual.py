@@ -161,16 +161,29 @@ def test_refusals() -> None:
         _make().predict(rec)
 
 
-def test_ridge_part_quadratic_step_equals_the_candidate_by_candidate_step() -> None:
+def test_onnx_export_refuses_the_residual_model_saying_why(tmp_path: Path) -> None:
+    from myocollab.force.export import export_onnx
+
+    est, _, _ = _fitted()
+    with pytest.raises(ValueError, match="'aga-tgnn-residual' is not supported") as info:
+        export_onnx(est, tmp_path / "m")
+    assert "needs none" not in str(info.value)
+    assert not (tmp_path / "m").exists()  # nothing written
+    with pytest.raises(ValueError, match="'ridge' needs none"):
+        export_onnx(est.ridge_, tmp_path / "r")
+
+
+def test_ridge_part_is_a_plain_ridge_model_with_ridges_own_step() -> None:
     from myocollab.force.fos import RidgeEstimator
 
     est, _, rec = _fitted()
+    assert type(est.ridge_) is RidgeEstimator  # one step for the polynomial: ridge's (force/fos.py)
     _, e, a = est.normalised_inputs(rec)
     lr = est.ridge_.history_len
     for t in (lr - 1, 40, e.shape[0] - 1):
-        fast, _ = est.ridge_.step_normalised(e[t - lr + 1 : t + 1], a[t - lr + 1 : t + 1], None)
-        slow, _ = RidgeEstimator.step_normalised(est.ridge_, e[t - lr + 1 : t + 1], a[t - lr + 1 : t + 1], None)
-        np.testing.assert_allclose(fast, slow, atol=1e-10, rtol=0)
+        got, _ = est.ridge_.step_normalised(e[t - lr + 1 : t + 1], a[t - lr + 1 : t + 1], None)
+        ref, _ = est.ridge_.step_by_candidate(e[t - lr + 1 : t + 1], a[t - lr + 1 : t + 1], None)
+        np.testing.assert_allclose(got, ref, atol=1e-10, rtol=0)
 
 
 def test_built_only_when_named_not_in_the_default_comparison() -> None:

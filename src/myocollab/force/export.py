@@ -50,12 +50,19 @@ def export_onnx(est: ForceEstimator, model_dir: str | os.PathLike[str], *, filen
     Raises
     ------
     ValueError
-        For FOS (closed form: its model directory is already a portable JSON + tensor file).
+        For FOS and ridge (closed form: the model directory is already a portable JSON + tensor
+        file), and for models that are not one network (``aga-tgnn-residual``: ridge + network).
     """
+    from myocollab.force.fos import FOSEstimator
     from myocollab.force.neural import NeuralForceEstimator
 
-    if not isinstance(est, NeuralForceEstimator):
+    if isinstance(est, FOSEstimator):
         raise ValueError(f"ONNX export is for the neural models; {est.name!r} needs none (its coefficients are in weights.pt)")
+    if not isinstance(est, NeuralForceEstimator):
+        raise ValueError(
+            f"ONNX export is for the single neural models; {est.name!r} is not supported (it is not one network:"
+            " serve its model directory with StreamingForceEstimator or its streaming_source())"
+        )
     root = Path(model_dir)
     if not (root / "config.json").is_file():
         est.save(root)

@@ -147,6 +147,34 @@ def _back_substitute(lower: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 # ---------------------------------------------------------------------- candidates
 @dataclass(frozen=True)
+class QuadraticStep:
+    """Per-axis polynomials in the base terms (:meth:`CandidateSet.quadratic_form`).
+
+    Attributes
+    ----------
+    lags, signals : ndarray of int, shape (n_base,)
+        Each base term's lag (model steps) and signal column (features, then angles).
+    c0 : ndarray, shape (K,)
+        Constants.
+    w : ndarray, shape (K, n_base)
+        Linear coefficients.
+    quad : ndarray, shape (K, n_base * n_base)
+        Product coefficients, ``quad[k, i * n_base + j]`` for ``b_i b_j`` (i <= j; the rest 0).
+    """
+
+    lags: np.ndarray
+    signals: np.ndarray
+    c0: np.ndarray
+    w: np.ndarray
+    quad: np.ndarray
+
+    def step(self, z_hist: np.ndarray) -> np.ndarray:
+        """The K outputs at the newest step of the history ``z_hist`` (H, S), oldest first."""
+        b = z_hist[z_hist.shape[0] - 1 - self.lags, self.signals]
+        return self.c0 + self.w @ b + self.quad @ np.outer(b, b).ravel()
+
+
+@dataclass(frozen=True)
 class CandidateSet:
     """Names and structure of the FOS candidates.
 
@@ -196,8 +224,43 @@ class CandidateSet:
             cols.append(col)
         return np.stack(cols, axis=1) if cols else np.zeros((z.shape[0], 0))
 
+    def quadratic_form(self, selected: list[list[int]], coef: list[np.ndarray]) -> QuadraticStep:
+        """The per-axis polynomials ``sum_i coef[k][i] * candidate[selected[k][i]]`` in the base terms.
+
+        Every candidate is a constant, a base term or a product of two base terms, so axis k's
+        polynomial is ``c0[k] + W[k] @ b + b @ Q[k] @ b`` for the base terms ``b`` (n_base,) at the
+        newest step; the streaming step evaluates that form (a few microseconds) instead of each
+        candidate in turn (:meth:`evaluate_step`, ~1.6 ms for ridge's 496 candidates). The same
+        polynomial, so the same numbers to rounding.
+
+        Parameters
+        ----------
+        selected : list (K) of list of int
+            Per force axis, candidate indices.
+        coef : list (K) of ndarray, shape (len(selected[k]),)
+            Their coefficients.
+        """
+        nb, k_out = len(self.base), len(coef)
+        c0, w, quad = np.zeros(k_out), np.zeros((k_out, nb)), np.zeros((k_out, nb * nb))
+        for k, (sel, ck) in enumerate(zip(selected, coef, strict=True)):
+            for i, c in zip(sel, ck, strict=True):
+                t = self.terms[i]
+                if len(t) == 0:
+                    c0[k] += c
+                elif len(t) == 1:
+                    w[k, t[0]] += c
+                elif len(t) == 2:
+                    quad[k, t[0] * nb + t[1]] += c
+                else:  # CandidateSet.build makes no such term
+                    raise ValueError(f"candidate {self.names[i]!r} is of degree {len(t)}; the step form takes at most 2")
+        lags = np.array([lag for _, lag in self.base], dtype=np.intp)
+        sig = np.array([s for s, _ in self.base], dtype=np.intp)
+        return QuadraticStep(lags, sig, c0, w, quad)
+
     def evaluate_step(self, z_hist: np.ndarray, which: list[int]) -> np.ndarray:
-        """Selected candidates at the newest step from a history (H, S), oldest first -> (len(which),)."""
+        """Selected candidates at the newest step from a history (H, S), oldest first -> (len(which),).
+
+        Candidate by candidate: the reference for :meth:`quadratic_form` (tests)."""
         h = z_hist.shape[0]
         out = np.empty(len(which))
         for n, k in enumerate(which):
@@ -348,6 +411,16 @@ class FOSEstimator(ForceEstimator):
         return None
 
     def step_normalised(self, e_hist: np.ndarray, a_hist: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
+        """One model step: the selected polynomial as ``c0 + W b + b^T Q b`` in the base terms
+        (:meth:`CandidateSet.quadratic_form`, built once per fitted/loaded model); the same numbers
+        to rounding as :meth:`step_by_candidate` and the batch prediction."""
+        cache = self.__dict__.get("_step_form")
+        if cache is None or cache[0] is not self.selected_ or cache[1] is not self.coef_:
+            cache = self._step_form = (self.selected_, self.coef_, self.candidates_.quadratic_form(self.selected_, self.coef_))
+        return cache[2].step(np.concatenate([e_hist, a_hist], axis=1)), state
+
+    def step_by_candidate(self, e_hist: np.ndarray, a_hist: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
+        """The step candidate by candidate (the reference :meth:`step_normalised` is tested against)."""
         z = np.concatenate([e_hist, a_hist], axis=1)
         y = np.array(
             [

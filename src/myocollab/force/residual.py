@@ -110,7 +110,7 @@ class ResidualAGATGNNEstimator(ForceEstimator):
         return out
 
     def _make_ridge(self, fcfg: FeatureConfig | None) -> RidgeEstimator:
-        return _QuadraticStepRidge(lags=self.ridge_lags, products=self.ridge_products, alphas=self.ridge_alphas,
+        return RidgeEstimator(lags=self.ridge_lags, products=self.ridge_products, alphas=self.ridge_alphas,
                               val_fraction=self.val_fraction, feature_config=fcfg)
 
     def _make_net(self, fcfg: FeatureConfig | None) -> AGATGNNEstimator:
@@ -243,42 +243,6 @@ class ResidualAGATGNNEstimator(ForceEstimator):
         net._restore({k[len("net."):]: v for k, v in state.items() if k.startswith("net.")}, dict(extra.get("net", {})))
         self.ridge_, self.net_part_ = ridge, net
         self.train_result_ = None
-
-
-class _QuadraticStepRidge(RidgeEstimator):
-    """:class:`~myocollab.force.fos.RidgeEstimator` (the same fit and batch prediction) whose
-    streaming step evaluates the polynomial as ``c0 + W b + b^T Q b`` in the base terms ``b``.
-
-    Ridge keeps every candidate (496 for 6 EMG + 4 angles at 3 lags), and the candidate-by-candidate
-    step of FOS costs about 1.6 ms per model step in Python; this form costs microseconds. The
-    same polynomial, so the same numbers to rounding (tested against :meth:`predict`).
-    """
-
-    def _quadratic(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        q = getattr(self, "_quad", None)
-        if q is None:
-            cands = self.candidates_
-            nb, k_out = len(cands.base), len(self.coef_)
-            c0, w, quad = np.zeros(k_out), np.zeros((k_out, nb)), np.zeros((k_out, nb * nb))
-            for k, (sel, coef) in enumerate(zip(self.selected_, self.coef_, strict=True)):
-                for i, c in zip(sel, coef, strict=True):
-                    t = cands.terms[i]
-                    if len(t) == 0:
-                        c0[k] += c
-                    elif len(t) == 1:
-                        w[k, t[0]] += c
-                    else:
-                        quad[k, t[0] * nb + t[1]] += c
-            lags = np.array([lag for _, lag in cands.base], dtype=np.intp)
-            sig = np.array([s for s, _ in cands.base], dtype=np.intp)
-            q = self._quad = (lags, sig, c0, w, quad)
-        return q
-
-    def step_normalised(self, e_hist: np.ndarray, a_hist: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
-        lags, sig, c0, w, quad = self._quadratic()
-        z = np.concatenate([e_hist, a_hist], axis=1)
-        b = z[z.shape[0] - 1 - lags, sig]
-        return c0 + w @ b + quad @ np.outer(b, b).ravel(), state
 
 
 class SumForceSource:
