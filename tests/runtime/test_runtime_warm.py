@@ -162,3 +162,118 @@ def test_warm_stages_config() -> None:
     assert config_from_dict({"warm_stages": False}).warm_stages is False
     with pytest.raises(ValueError, match=r"config: RuntimeConfig.warm_stages must be true or false, got 'yes'"):
         config_from_dict({"warm_stages": "yes"})
+
+
+class SlowCopyController(CountingController):
+    """Its copy's ``act`` takes ``slow_s`` of the (shared) fake clock: a warm-up that runs long."""
+
+    def __init__(self, clock: FakeClock, slow_s: float) -> None:
+        super().__init__()
+        self.clock, self.slow_s = clock, slow_s
+
+    def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        if getattr(self, "is_copy", False):
+            self.clock.advance(self.slow_s)
+        return super().act(force_n, dforce_n)
+
+    def __deepcopy__(self, memo: dict) -> CountingController:
+        other = SlowCopyController(self.clock, self.slow_s)
+        other.calls = self.calls
+        other.is_copy = True  # type: ignore[attr-defined]
+        return other
+
+
+def test_a_warm_up_longer_than_the_time_left_is_skipped_and_does_not_delay_the_slot() -> None:
+    out, stats = {}, {}
+    for warm in (False, True):
+        loop, _ = _world(CountingController())
+        loop.controller = SlowCopyController(loop.clock, 0.002)  # type: ignore[arg-type, assignment]  # 2 ms > lead 0.5 ms
+        if not warm:  # the warmer's two timed warm-ups when it is made (before the first slot) took 4 ms
+            loop.clock.advance(0.004)
+        out[warm] = _run(loop, warm)
+        stats[warm] = loop.stats
+    _assert_same(out[False], out[True])  # t_stage_s included: no cycle started late
+    assert all(r.record.t_stage_s[0] == r.record.t_sched_s for r in out[True])
+    assert (stats[True].warm_work.n, stats[True].warm_skipped) == (0, 19)
+    # with 5 ms left (no lead call) the same warm-up fits and runs before every slot but the first
+    loop, _ = _world(CountingController())
+    loop.controller = SlowCopyController(loop.clock, 0.002)  # type: ignore[arg-type, assignment]
+    _run(loop, True, lead_s=0.0)
+    assert (loop.stats.warm_work.n, loop.stats.warm_skipped) == (19, 0)
+    assert loop.stats.summary()["warm_skipped"] == 0
+
+
+class MutatingController(CountingController):
+    """Writes into the arrays it is given (a misbehaving controller): the warm-up's must be scratch."""
+
+    def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        v = super().act(force_n, dforce_n)
+        force_n *= 3.0
+        dforce_n += 1.0
+        return v
+
+    def __deepcopy__(self, memo: dict) -> CountingController:
+        other = MutatingController(self.k)
+        other.calls = self.calls
+        return other
+
+
+class OwnRandomController(CountingController):
+    """Draws from its own generator in ``act``: the copy draws from a copy of it."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rng = np.random.default_rng(7)
+
+    def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        return 1e-4 * np.asarray(force_n, dtype=np.float64) * self.rng.uniform(0.5, 1.5, 3)
+
+    __deepcopy__ = None  # type: ignore[assignment]  # the default deep copy (the generator is copied)
+
+
+@pytest.mark.parametrize("make", [MutatingController, OwnRandomController])
+def test_warm_stages_do_not_leak_through_inputs_or_a_random_state(make) -> None:  # type: ignore[no-untyped-def]
+    out = {}
+    for warm in (False, True):
+        loop, _ = _world(make(), scale=10.0)
+        out[warm] = _run(loop, warm)
+        assert loop.stats.warm_work.n == (19 if warm else 0)
+    _assert_same(out[False], out[True])
+
+
+def test_a_warm_session_replays_exactly_through_a_50n_stop_and_an_interrupt(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from myocollab.control.fuzzy import FuzzySubMotionClassifier
+    from myocollab.runtime.config import config_to_json
+    from myocollab.runtime.factory import Pipeline
+    from myocollab.runtime.recorder import SessionRecorder, read_session
+    from myocollab.runtime.replay import replay_log
+    from myocollab.runtime.safety import Stop
+
+    cfg = ControllerConfig()
+    for scale, interrupt_at in ((20.0, None), (10.0, 13)):
+        p = tmp_path / f"s{scale:g}.h5"
+        loop, robot = _world(None, adc=True, scale=scale)
+        loop.recorder = SessionRecorder(p, {"emg": 6, "angles": 4}, config_to_json(RuntimeConfig()), 0.05, 5)
+        if interrupt_at is not None:  # Ctrl-C right after a command is sent, before the cycle's log merge
+            send = robot.send_velocity
+            sent: list[np.ndarray] = []
+
+            def send_then_interrupt(v: np.ndarray, send=send, sent=sent, at: int = interrupt_at) -> None:  # type: ignore[no-untyped-def]
+                send(v)
+                sent.append(v)
+                if len(sent) == at:
+                    raise KeyboardInterrupt
+
+            robot.send_velocity = send_then_interrupt  # type: ignore[method-assign]
+            with pytest.raises(KeyboardInterrupt):
+                _run(loop, True, n=20)
+        else:
+            _run(loop, True, n=20)
+        log_ = read_session(p)  # complete (closed by run's finally) and readable
+        assert log_.n_cycles == (20 if interrupt_at is None else interrupt_at - 1)
+        if interrupt_at is None:
+            assert np.any(log_.cycles["flags"].astype(int) & int(Stop.FORCE))
+        ctrl, _ = build_controller(cfg, 0.05, 0.02)
+        res = replay_log(log_, Pipeline(EMAForce(), ctrl, FuzzySubMotionClassifier(cfg.force_max_n, cfg.dforce_max_n).classify, {}))
+        assert res.n_cycles == log_.n_cycles
+        assert res.ok(0.0), res.max_abs_diff

@@ -24,6 +24,7 @@ import copy
 import gc
 import logging
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -237,6 +238,8 @@ class LoopStats:
     cycles: int = 0
     deadline_misses: int = 0
     skipped_slots: int = 0
+    #: warm-ups (``run(warm_stages=True)``) not run because the slot was nearer than twice their cost
+    warm_skipped: int = 0
     max_late_streak: int = 0
     stopped_cycles: int = 0
     flag_counts: dict[str, int] = field(default_factory=dict)
@@ -271,6 +274,7 @@ class LoopStats:
             "cycles": self.cycles,
             "deadline_misses": self.deadline_misses,
             "skipped_slots": self.skipped_slots,
+            "warm_skipped": self.warm_skipped,
             "max_late_streak": self.max_late_streak,
             "stopped_cycles": self.stopped_cycles,
             "flag_counts": dict(self.flag_counts),
@@ -687,7 +691,9 @@ class OnlineLoop:
         controller, a scratch safety layer with the same limits), so their code and the
         interpreter's data are in the caches when the slot comes; pre-ingest already does this
         for the input and force stages. Nothing the cycle reads or writes is touched, so outputs
-        are unchanged; the time is in :attr:`LoopStats.warm_work`.
+        are unchanged; the time is in :attr:`LoopStats.warm_work`. A warm-up runs only when at
+        least twice its recent cost is left before the slot (else it is counted in
+        :attr:`LoopStats.warm_skipped`), so it does not delay the cycle.
 
         Deadline policy (what the scheduler does; the safety layer decides what to command):
         a cycle whose work (compute, recording, view) ends after its slot ``t_sched + cycle_s``
@@ -787,10 +793,8 @@ class OnlineLoop:
             while done < limit:
                 if ingest_s:
                     self._ingest_until(t_next, ingest_s, ingest_lead_s)
-                    if warmer is not None and clock.now() < t_next:
-                        t_w = clock.now()
-                        warmer.touch()
-                        stats.warm_work.add(clock.now() - t_w)
+                    if warmer is not None:
+                        warmer.maybe_touch(t_next, stats)
                 clock.sleep_until(t_next)
                 result = self.step(t_next, late_streak)
                 rec = result.record
@@ -876,13 +880,24 @@ class _StageWarmer:
     * :meth:`SafetyLayer.decide` of a scratch layer with the same configuration, with fresh
       streams, zero force, contact and request (nothing latches, nothing is logged).
 
-    None of it reads or writes what a cycle uses, so the loop's outputs do not change. An error
-    here switches the warmer off with a warning; the run goes on.
+    None of it reads or writes what a cycle uses, so the loop's outputs do not change: the
+    force and zero vectors handed over are scratch copies (a callee that writes into its inputs
+    writes into those). An error here switches the warmer off with a warning; the run goes on.
+
+    Time (:meth:`maybe_touch`): a warm-up runs only when the time left before the slot is at
+    least twice its cost estimate, the shortest of the last four warm-ups that ran (two run
+    when the warmer is made, before the run's first slot), so a warm-up that takes long does
+    not push the cycle's start past its slot (one preempted warm-up does not switch it off).
+    Skipped warm-ups are counted in :attr:`LoopStats.warm_skipped`.
     """
 
     def __init__(self, loop: OnlineLoop) -> None:
         self.loop = loop
         self.zeros = np.zeros(3)
+        self.force = np.zeros(3)
+        self.dforce = np.zeros(3)
+        self.request = np.zeros(3)
+        self.contact = np.zeros(3)
         self.submotion = np.empty(3, dtype=np.int64)
         self.fresh = dict.fromkeys(loop.streams, True)
         self.safety = SafetyLayer(loop.safety.config)
@@ -893,19 +908,47 @@ class _StageWarmer:
             log.info("warm stages: the controller cannot be copied (%s: %s); its code is not warmed", type(exc).__name__, exc)
             self.controller = None
         self.active = True
+        self.recent_s: deque[float] = deque(maxlen=4)  # durations of the last warm-ups that ran, s
+        clock = loop.clock
+        for _ in range(2):  # before the first slot: the cost is known when the slots come
+            t0 = clock.now()
+            self.touch()
+            self.recent_s.append(clock.now() - t0)
+
+    def maybe_touch(self, t_next: float, stats: LoopStats) -> None:
+        """:meth:`touch` now if at least twice its cost estimate is left before ``t_next`` (its
+        time into ``stats.warm_work``), else count it in ``stats.warm_skipped``."""
+        clock = self.loop.clock
+        t0 = clock.now()
+        left = t_next - t0
+        if left <= 0.0:
+            return  # the slot is due (the run's first, or pre-ingest ran late): nothing to warm for
+        if left < 2.0 * min(self.recent_s):
+            stats.warm_skipped += 1
+            return
+        self.touch()
+        dt = clock.now() - t0
+        self.recent_s.append(dt)
+        stats.warm_work.add(dt)
 
     def touch(self) -> None:
         if not self.active:
             return
-        loop, z = self.loop, self.zeros
-        f = loop._prev_force if loop._prev_force is not None else z
+        loop = self.loop
+        f, df, v, z, c = self.force, self.dforce, self.request, self.zeros, self.contact
+        if loop._prev_force is not None:
+            f[:] = loop._prev_force
+        else:
+            f.fill(0.0)
+        for a in (df, v, z, c):
+            a.fill(0.0)
         try:
             if loop.classifier is not None and loop._classify_into is not None:
-                loop._classify_into(f, z, self.submotion)
+                loop._classify_into(f, df, self.submotion)
             ctrl = self.controller
             if ctrl is not None:
-                ctrl.act(f, z)  # type: ignore[attr-defined]
-            self.safety.decide(z, fresh=self.fresh, force_n=z, contact_force_n=z, late_streak=0, operator_stop=False)
+                ctrl.act(f, df)  # type: ignore[attr-defined]
+            self.safety.decide(v, fresh=self.fresh, force_n=z, contact_force_n=c, late_streak=0, operator_stop=False)
         except Exception as exc:
             self.active = False
             log.warning("warm stages switched off: %s: %s", type(exc).__name__, exc)
