@@ -251,6 +251,23 @@ def test_whole_step_reads_the_state_it_is_given() -> None:
             np.testing.assert_array_equal(c_f, c_s)
 
 
+def test_a_deep_copied_step_reads_the_state_it_is_given() -> None:
+    """A deep copy of a stepper and of the state it returned (copied views own their memory):
+    a change made in place to the copied state is read by the copy's next step."""
+    import copy
+
+    torch.manual_seed(6)
+    net = build_net("aga-tgnn", 4, 2, 3, NetConfig(lag_d1=3, hidden_size=6, graph_dim=2, aga_hidden=4, num_layers=2))
+    fused, split = NumpyStep(net), NumpyStep(net)
+    split._fuse = False
+    rng = np.random.default_rng(1)
+    lag, ang = rng.standard_normal((4, 3)), rng.standard_normal(2)
+    _, state = fused.step(lag, ang, fused.init_state())
+    other, s2 = copy.deepcopy((fused, state))
+    s2[0][0][:] = 0.5
+    np.testing.assert_array_equal(other.step(lag, ang, s2)[0], split.step(lag, ang, s2)[0])
+
+
 @pytest.mark.parametrize("arch", ["lstm-only", "lstm", "deep-lstm"])
 @pytest.mark.parametrize("n_angles", [0, 3])
 def test_compiled_plain_encoder_equals_numpy_encoder(arch: str, n_angles: int) -> None:

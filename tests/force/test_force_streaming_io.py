@@ -320,6 +320,35 @@ def test_update_returns_a_new_array_each_call() -> None:
     np.testing.assert_array_equal(np.array(kept), want)
 
 
+@pytest.mark.parametrize("fused", [True, False])
+def test_deep_copy_mid_stream_continues_on_its_own_state(fused: bool) -> None:
+    """A deep copy of an estimator mid-stream (the runtime copies stages; replay may) continues
+    exactly as the original would, its ``update`` returns its own newest estimate and its
+    ``reset`` restarts it; the original is not affected by the copy's chunks."""
+    import copy
+
+    est, rec = _fitted("aga-tgnn")
+    want = StreamingForceEstimator(est).update_all(rec.emg, rec.angles)
+    s = StreamingForceEstimator(est, fused=fused)
+    head = s.update_all(rec.emg[:700], rec.angles[:700])
+    c = copy.deepcopy(s)
+    tail = c.update_all(rec.emg[700:], rec.angles[700:])
+    np.testing.assert_array_equal(np.concatenate([head, tail]), want)
+    np.testing.assert_array_equal(c.update(rec.emg[:0], rec.angles[:0]), want[-1])
+    assert c.steps == want.shape[0]
+    c.reset()
+    np.testing.assert_array_equal(c.update_all(rec.emg, rec.angles), want)
+    np.testing.assert_array_equal(s.update_all(rec.emg[700:], rec.angles[700:]), want[head.shape[0]:])
+
+
+def test_an_empty_chunk_of_the_wrong_width_is_refused_before_the_stream_starts() -> None:
+    est, rec = _fitted("aga-tgnn")
+    for s in (StreamingForceEstimator(est), _stage_by_stage(est)):
+        with pytest.raises(ValueError, match=r"\(m, 6\)"):
+            s.update(np.zeros((0, 5)), rec.angles[:0])
+        assert s.update_all(rec.emg[:0], rec.angles[:0]).shape == (0, 3)
+
+
 def test_pack_arrays_round_trips_and_refuses_other_ranks() -> None:
     """The constant arrays of the chunk kernel travel as one buffer: every entry comes back as a
     view with its values and shape (1-3 dimensions, empty ones included)."""

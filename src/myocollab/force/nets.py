@@ -354,6 +354,12 @@ class NumpyStep:
         self._ret: tuple[np.ndarray, tuple[tuple[np.ndarray, np.ndarray], ...]] | None = None
         self._n_out = int(self.w_f.shape[0])
 
+    def __getstate__(self) -> dict[str, Any]:
+        """For ``copy.deepcopy``: the copy forgets the last returned state (``_ret``), whose
+        ``(h, c)`` views a copy would detach from their array, so its first :meth:`step` reads
+        the state it is given."""
+        return {**self.__dict__, "_ret": None}
+
     def adjacency(self, ang: np.ndarray) -> np.ndarray:
         if self.static is not None:
             return self.static
@@ -491,7 +497,8 @@ class NumpyStep:
 
         Float32 storage gives the same numbers bit for bit (each product widens the weight to
         float64 exactly, then multiplies and adds in float64 as before) with half the weight
-        memory to read per step (~128 KB instead of ~255 KB for the default AGA-TGNN).
+        memory to read per step (129 KB of matrices instead of 258 KB for the default AGA-TGNN,
+        6 channels and 4 angles).
         """
         if self._packed is None:
             flags, arrays = self.kernel_params()

@@ -14,6 +14,7 @@ Fed a whole recording in any chunking, the sequence of model-step outputs equals
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable
 from typing import Any
@@ -114,16 +115,45 @@ class StreamingForceEstimator:
             s_layout[:, 0] += c_flat.size + vecs.size
             self._buf = np.concatenate([c_flat, vecs, s_flat])
             self._layout = np.concatenate([c_layout, n_layout, s_layout])
-            self._lag, self._ahist, self._hs, self._cs, self._work, self._last, self._fst = (
-                self._buf[o : o + v.size].reshape(v.shape) for o, v in zip(s_layout[:, 0], state, strict=True)
-            )
             self._ints = np.zeros(_N_INTS, dtype=np.int64)
             self._ints[[_I_KS, _I_PERIOD, _I_Q]] = len(const) + len(n_layout), period, self.spec.decimation
+            self._bind_state_views()
             self._ints[_I_FLAGS : _I_FLAGS + 5] = flags
             self._fbuf = np.empty((64, c))  # the chunk's features; grown to the largest chunk seen
             self._out0 = np.empty((0, k))  # update(): no rows wanted, only the newest estimate
             self._noang = np.empty((0, 0))  # models without angles: an (m, 0) array, kept for the last m
         self.reset()
+
+    #: The fused path's state arrays: views into ``_buf`` (rows ``ks, ks + 1, ...`` of ``_layout``), with their ranks.
+    _STATE_VIEWS = (("_lag", 2), ("_ahist", 2), ("_hs", 2), ("_cs", 2), ("_work", 1), ("_last", 1), ("_fst", 3))
+    _hs: np.ndarray
+    _cs: np.ndarray
+    _work: np.ndarray
+    _last: np.ndarray
+    _fst: np.ndarray
+
+    def _bind_state_views(self) -> None:
+        """Set the fused path's state arrays (:attr:`_STATE_VIEWS`) as views into ``_buf``, the
+        buffer the chunk kernel writes (also after a copy: a copied view would own its memory)."""
+        ks = int(self._ints[_I_KS])
+        for i, (name, ndim) in enumerate(self._STATE_VIEWS):
+            off, *shape = (int(v) for v in self._layout[ks + i])
+            setattr(self, name, self._buf[off : off + math.prod(shape)].reshape(shape[3 - ndim :]))
+
+    def __getstate__(self) -> dict[str, Any]:
+        """For ``copy.deepcopy`` (and pickling): the fused path's state views are left out and
+        rebuilt on the copy's own buffer by :meth:`__setstate__`, so the copy's kernel, ``reset``
+        and ``update`` act on one state, independent of the original's."""
+        d = self.__dict__.copy()
+        if self._net is not None:
+            for name, _ in self._STATE_VIEWS:
+                del d[name]
+        return d
+
+    def __setstate__(self, d: dict[str, Any]) -> None:
+        self.__dict__.update(d)
+        if self._net is not None:
+            self._bind_state_views()
 
     @property
     def n_forces(self) -> int:
@@ -171,8 +201,9 @@ class StreamingForceEstimator:
 
     def _fast_inputs(self, emg: Any, angles: Any) -> tuple[np.ndarray, np.ndarray] | None:
         """``(emg, angles)`` as they are when both are C-contiguous float64 arrays of the model's
-        shapes (``angles`` an empty (m, 0) array for models without angles), else None: the one
-        test of both paths for skipping ``check_chunk``'s conversion."""
+        shapes (``angles`` an empty (m, 0) array for models without angles), else None: the
+        stage-by-stage path's test for skipping ``check_chunk``'s conversion (the fused path
+        tests only the types inline and leaves shapes and finiteness to its kernel)."""
         if not (type(emg) is np.ndarray and emg.dtype == _F64 and emg.ndim == 2 and emg.shape[1] == self._c
                 and emg.flags.carray):
             return None
@@ -275,10 +306,10 @@ class StreamingForceEstimator:
             got = self._chunk(e, a, out, self._fbuf, self._buf, self._mats, self._layout, self._ints)
             if got >= 0:
                 return out if out.shape[0] else self._no_steps
-        elif e.shape[0] == 0:
-            return self._no_steps
         else:  # the first chunk of a stream: the features' initial (steady) state for e[0]
             self.spec.check_chunk(emg, angles)  # once per stream: a bad first chunk raises its message here
+            if e.shape[0] == 0:
+                return self._no_steps
             self._fst[self._ints[_I_PARITY]] = self._features.kernel_state(e)[0]
             got = self._chunk(e, a, out, self._fbuf, self._buf, self._mats, self._layout, self._ints)
         while got == -3:  # a longer chunk than any before: grow the feature buffer, then again
