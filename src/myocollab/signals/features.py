@@ -825,10 +825,13 @@ class StreamingFeatures:
         """``_fused_chain``'s per-chunk arguments ``(state_in, state_out, pos)`` for the chunk
         ``x`` (m, C), C-contiguous float64.
 
-        For a caller that runs the kernel inside a larger compiled one (the streaming force
-        estimator); it passes the kernel's return value to :meth:`commit` afterwards. Before the
-        first chunk of a stream the state handed out is a copy carrying the denoiser's steady
-        state for ``x[0]``; this object's own state changes only in :meth:`commit`.
+        :meth:`process` passes the kernel's return value to :meth:`commit` afterwards. Before
+        the first chunk of a stream the state handed out is a copy carrying the denoiser's
+        steady state for ``x[0]``; this object's own state changes only in :meth:`commit`.
+
+        The streaming force estimator's chunk kernel keeps the features' state in its own
+        buffer: it calls this only for the first chunk of a stream (its ``state_in``, the
+        initial state) and :meth:`commit` only with -1, to raise the refusal message.
         """
         st = self._st
         if not self._started and self.denoiser is not None and self._sos.shape[0]:
