@@ -277,3 +277,34 @@ def test_a_warm_session_replays_exactly_through_a_50n_stop_and_an_interrupt(tmp_
         res = replay_log(log_, Pipeline(EMAForce(), ctrl, FuzzySubMotionClassifier(cfg.force_max_n, cfg.dforce_max_n).classify, {}))
         assert res.n_cycles == log_.n_cycles
         assert res.ok(0.0), res.max_abs_diff
+
+
+class NaNAtCalls(EMAForce):
+    """The EMA force, but NaN on given calls (a model gone non-finite for a moment)."""
+
+    def __init__(self, nan_calls: set[int]) -> None:
+        super().__init__()
+        self.nan_calls = nan_calls
+
+    def update(self, emg: np.ndarray, angles: np.ndarray | None) -> np.ndarray:
+        f = super().update(emg, angles)
+        return np.full(3, np.nan) if self.n_calls in self.nan_calls else f
+
+
+@pytest.mark.parametrize("case", ["stale", "nan"])
+def test_warm_stages_keep_the_stale_input_and_non_finite_stops(case: str) -> None:
+    from myocollab.runtime.safety import Stop
+
+    out = {}
+    for warm in (False, True):
+        # stale: the EMG ends at 0.6 s (no fresh sample afterwards); nan: the force is NaN on calls 40-69 (cycles ~4-6)
+        loop, robot = _world(None, adc=True, scale=10.0, nan_rows=False, seconds=0.6 if case == "stale" else 1.2)
+        if case == "nan":
+            loop.force_source = NaNAtCalls(set(range(40, 70)))  # type: ignore[assignment]
+        out[warm] = _run(loop, warm)
+        assert all(np.all(np.isfinite(c)) and np.all(np.abs(c) <= 0.02) for c in robot.commands)
+    _assert_same(out[False], out[True])
+    flags = [r.record.flags for r in out[True]]
+    bit = Stop.WATCHDOG if case == "stale" else Stop.NONFINITE_FORCE
+    assert any(f & int(bit) for f in flags)
+    assert all(not r.record.v_command_m_s.any() for r in out[True] if r.record.flags & int(bit))
