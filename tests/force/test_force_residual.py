@@ -116,6 +116,20 @@ def test_sum_source_protocol_and_ensemble_factory(tmp_path: Path) -> None:
     np.testing.assert_allclose(three.update(rec.emg[:402], rec.angles[:402]), first, atol=1e-12, rtol=0)
     with pytest.raises(ValueError, match="SumForceSource needs at least one"):
         SumForceSource([])
+    # members of different widths are refused naming the shapes (not broadcast or numpy's error)
+    mixed = SumForceSource([_Fixed([1.0, 2.0, 3.0]), _Fixed([1.0, 2.0])])
+    with pytest.raises(ValueError, match=r"different shapes \[\(3,\), \(2,\)\]"):
+        mixed.update(rec.emg[:4], rec.angles[:4])
+    np.testing.assert_array_equal(SumForceSource([_Fixed([1.0, 2.0]), _Fixed([0.5, -4.0])]).update(rec.emg[:4], None),
+                                  [1.5, -2.0])
+
+
+class _Fixed:
+    def __init__(self, v: list[float]) -> None:
+        self.v = np.asarray(v)
+
+    def update(self, emg: np.ndarray, angles: np.ndarray | None = None) -> np.ndarray:
+        return self.v
 
 
 def test_save_load_round_trip_and_corrupted_files(tmp_path: Path) -> None:

@@ -88,3 +88,17 @@ def test_assembly_trial_recording_has_the_eight_channels() -> None:
     rec = env.trial_recording()
     assert rec.emg_names == (*MUSCLE_NAMES, "brachialis", "triceps_lateral")
     assert rec.emg.shape[1] == 8 and rec.emg.shape[0] == rec.angles.shape[0]
+
+
+def test_participant_refuses_an_arm_whose_first_channels_are_not_the_papers() -> None:
+    from myocollab.sim.participant import register_arm
+    from myocollab.sim.participant.light_arm import make_light_arm
+
+    def swapped(rng: np.random.Generator):  # type: ignore[no-untyped-def]
+        arm = make_light_arm(rng)
+        arm.recorded_muscles = (MUSCLE_NAMES[1], MUSCLE_NAMES[0], *MUSCLE_NAMES[2:])
+        return arm
+
+    register_arm("swapped_channels_for_test", swapped)
+    with pytest.raises(ValueError, match=r"records \('triceps', 'biceps'.*expected .* first"):
+        Participant(0, arm="swapped_channels_for_test")

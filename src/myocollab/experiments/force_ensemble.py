@@ -21,11 +21,16 @@ from typing import Any
 
 import numpy as np
 
+from myocollab.force.residual import SumForceSource
+
 __all__ = ["MeanForceSource", "ensemble_factory", "fit_seed_members"]
 
 
-class MeanForceSource:
+class MeanForceSource(SumForceSource):
     """The per-cycle mean of several force sources' estimates (a ForceSource).
+
+    :class:`~myocollab.force.residual.SumForceSource` (reset, warm-up, ``update`` and
+    ``update_all``, the shape check) with the mean in place of the sum.
 
     Parameters
     ----------
@@ -33,21 +38,7 @@ class MeanForceSource:
         At least one; each returns the same number K of force components, N.
     """
 
-    def __init__(self, sources: Sequence[Any]) -> None:
-        if len(sources) < 1:
-            raise ValueError("MeanForceSource needs at least one force source")
-        self.sources = list(sources)
-
-    def reset(self) -> None:
-        """Reset every member (start of a trial)."""
-        for s in self.sources:
-            s.reset()
-
-    def update(self, emg: np.ndarray, angles: np.ndarray | None) -> np.ndarray:
-        """Feed ``emg`` (m, C) mV and ``angles`` (m, A) deg to every member; the mean estimate (K,) N."""
-        outs = [np.asarray(s.update(emg, angles), dtype=np.float64).reshape(-1) for s in self.sources]
-        if len({o.shape for o in outs}) != 1:
-            raise ValueError(f"MeanForceSource: the members return different shapes {[o.shape for o in outs]}")
+    def _reduce(self, outs: list[np.ndarray]) -> np.ndarray:
         return np.mean(outs, axis=0)
 
 

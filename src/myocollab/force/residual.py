@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import inspect
 import os
+from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -248,7 +249,10 @@ class ResidualAGATGNNEstimator(ForceEstimator):
 class SumForceSource:
     """The per-cycle sum of several force sources' estimates (a ForceSource).
 
-    Each member keeps its own filter and recurrent state and is fed the same chunks.
+    Each member keeps its own filter and recurrent state and is fed the same chunks. The one
+    place that combines force sources: the seed ensemble's
+    :class:`~myocollab.experiments.force_ensemble.MeanForceSource` is this class with the mean
+    (:meth:`_reduce`).
 
     Parameters
     ----------
@@ -256,10 +260,19 @@ class SumForceSource:
         At least one; each returns the same number K of force components, N.
     """
 
-    def __init__(self, sources: list[Any]) -> None:
+    def __init__(self, sources: Sequence[Any]) -> None:
         if len(sources) < 1:
-            raise ValueError("SumForceSource needs at least one force source")
+            raise ValueError(f"{type(self).__name__} needs at least one force source")
         self.sources = list(sources)
+
+    def _reduce(self, outs: list[np.ndarray]) -> np.ndarray:
+        """The members' estimates (all of one shape) combined: their sum."""
+        return np.sum(outs, axis=0)
+
+    def _combine(self, outs: list[np.ndarray]) -> np.ndarray:
+        if len({o.shape for o in outs}) != 1:
+            raise ValueError(f"{type(self).__name__}: the members return different shapes {[o.shape for o in outs]}")
+        return self._reduce(outs)
 
     @property
     def n_forces(self) -> int:
@@ -277,11 +290,9 @@ class SumForceSource:
                 s.warm_up()
 
     def update_all(self, emg: np.ndarray, angles: np.ndarray | None = None) -> np.ndarray:
-        """Every model-step estimate the chunk completed, (j, K) N: the members' sum."""
-        outs = [np.asarray(s.update_all(emg, angles), dtype=np.float64) for s in self.sources]
-        return np.sum(outs, axis=0)
+        """Every model-step estimate the chunk completed, (j, K) N: the members' combination."""
+        return self._combine([np.asarray(s.update_all(emg, angles), dtype=np.float64) for s in self.sources])
 
     def update(self, emg: np.ndarray, angles: np.ndarray | None = None) -> np.ndarray:
-        """Feed ``emg`` (m, C) mV and ``angles`` (m, A) deg to every member; the summed estimate (K,) N."""
-        outs = [np.asarray(s.update(emg, angles), dtype=np.float64).reshape(-1) for s in self.sources]
-        return np.sum(outs, axis=0)
+        """Feed ``emg`` (m, C) mV and ``angles`` (m, A) deg to every member; the combined estimate (K,) N."""
+        return self._combine([np.asarray(s.update(emg, angles), dtype=np.float64).reshape(-1) for s in self.sources])
