@@ -208,6 +208,7 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         "phase_ms": phase_ms,
         "warm_stages": warm_stages,
         "warm_work_ms": stats.warm_work.summary_ms(),
+        "warm_skipped": stats.warm_skipped,
         "ingest_lead_s": rcfg.ingest_lead_s if ingest_s else 0.0,
         "deadline_to_command_ms": {"p50": float(np.percentile(d2c, 50)), "p99": float(np.percentile(d2c, 99)),
                                    "max": float(d2c.max())},
@@ -261,6 +262,8 @@ def main() -> None:
                     "Default: unpinned (the phase the start-up gives, different per row).")
     ap.add_argument("--md-only", action="store_true", help="Only rewrite OUT.md from an existing OUT.json.")
     args = ap.parse_args()
+    if args.phase_ms is not None and not 0.0 <= args.phase_ms < 1.0:
+        ap.error(f"--phase-ms must be in [0, 1) ms (the phase against the 1 kHz sample grid), got {args.phase_ms}")
     if args.md_only:
         write_md(json.loads(args.out.with_suffix(".json").read_text()), args.out)
         return
@@ -444,7 +447,9 @@ def write_md(out: dict[str, object], path: Path) -> None:
         ww = r.get("warm_work_ms")
         if isinstance(ww, dict) and ww.get("n") and r["cycles"]:
             lines.append(f"{r['force']} at {r['cycle_ms']:g} ms: warm stages (`RuntimeConfig.warm_stages`) after the last "
-                         f"pre-ingest call, p50 {ww['p50']:.3f} / p99 {ww['p99']:.3f} ms per cycle (outside the compute latency).")
+                         f"pre-ingest call, p50 {ww['p50']:.3f} / p99 {ww['p99']:.3f} ms per cycle (outside the compute latency)"
+                         + (f"; {r['warm_skipped']} skipped (less than twice their cost left before the slot)."
+                            if r.get("warm_skipped") else "."))
     ca, cn = by.get(("aga-tgnn", 50.0)), by.get(("aga-tgnn [no warm stages: reference]", 50.0))
     if isinstance(ca, dict) and isinstance(cn, dict):
         lines.append(f"AGA-TGNN at 50 ms: compute p50 {ca['p50']:.3f} / p99 {ca['p99']:.3f} ms with warm stages, "
