@@ -341,6 +341,33 @@ def test_deep_copy_mid_stream_continues_on_its_own_state(fused: bool) -> None:
     np.testing.assert_array_equal(s.update_all(rec.emg[700:], rec.angles[700:]), want[head.shape[0]:])
 
 
+@pytest.mark.parametrize("fused", [True, False])
+def test_every_refused_chunk_mid_stream_leaves_the_state_as_before(fused: bool) -> None:
+    """Mid-stream, each refusal (NaN EMG, inf angle, wrong width, wrong angle rows, no angles, a
+    NaN at the end of a chunk longer than the feature buffer) names the problem, and the stream
+    then goes on exactly as one that never saw the refused chunks."""
+    est, rec = _fitted("aga-tgnn")
+    want = StreamingForceEstimator(est).update_all(rec.emg, rec.angles)
+    s = StreamingForceEstimator(est, fused=fused)
+    nan_e, inf_a, late = rec.emg[:30].copy(), rec.angles[:30].copy(), rec.emg[:900].copy()
+    nan_e[7, 1], inf_a[2, 3], late[899, 5] = np.nan, np.inf, np.nan
+    bad = [((nan_e, rec.angles[:30]), "emg is not finite at sample 7"),
+           ((rec.emg[:30], inf_a), "angles is not finite at sample 2"),
+           ((rec.emg[:30, :5], rec.angles[:30]), r"\(m, 6\)"),
+           ((rec.emg[:30], rec.angles[:29]), r"angle chunk has shape \(29, 4\)"),
+           ((rec.emg[:30], None), "needs joint angles"),
+           ((late, rec.angles[:900]), "emg is not finite at sample 899")]
+    got, cuts = [], [0, 1, 2, 13, 77, 78, 300, 420, rec.n_samples]
+    for i, (a, b) in enumerate(zip(cuts[:-1], cuts[1:], strict=True)):
+        if 1 <= i <= len(bad):
+            (e, g), msg = bad[i - 1]
+            with pytest.raises(ValueError, match=msg):
+                s.update_all(e, g)
+        got.append(s.update_all(rec.emg[a:b], rec.angles[a:b]))
+    np.testing.assert_array_equal(np.concatenate(got), want)
+    assert s.steps == want.shape[0]
+
+
 def test_an_empty_chunk_of_the_wrong_width_is_refused_before_the_stream_starts() -> None:
     est, rec = _fitted("aga-tgnn")
     for s in (StreamingForceEstimator(est), _stage_by_stage(est)):
