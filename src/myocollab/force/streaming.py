@@ -280,7 +280,9 @@ class StreamingForceEstimator:
         or :meth:`update`'s step (not ``fresh``: no rows are written, only the newest estimate
         ``_last``, which saves an allocation per call): one :func:`_chunk_update` call, which
         checks shapes and finiteness first and leaves every state untouched when they fail
-        (``check_chunk`` then raises its message).
+        (``check_chunk`` then raises its message). The first chunk of a stream goes through
+        ``check_chunk`` before the call, and sets the features' initial state
+        (``StreamingFeatures.kernel_state``: the denoiser's steady state for its first sample).
 
         The kernel is compiled (by :meth:`warm_up`) for aligned, writable, C-contiguous float64
         arrays; a chunk of another kind goes through ``check_chunk``'s conversion and is copied,
