@@ -60,16 +60,17 @@ def plain_numpy_step(stepper, lag, ang, state):  # type: ignore[no-untyped-def]
 
 
 def write_profile(name: str, label: str, setup_note: str, fn: Callable[[], str], out: Path, script: str,
-                  head_chars: int | None = 6000) -> str:
-    """Run ``fn`` under pyinstrument and write ``out/profile_<name>[_<label>].txt``: a header (the
-    command ``nice -n 5 .venv/bin/python benchmarks/<script> <argv>``, date, load before/after,
-    ``setup_note``, ``fn``'s description of the work and its wall time) and the profile text.
-    Prints the header and the first ``head_chars`` characters of the profile (all when None);
-    returns the header."""
+                  head_chars: int | None = 6000, interval_s: float = 0.0002, preamble: str = "") -> str:
+    """Run ``fn`` under pyinstrument (sampling every ``interval_s``) and write
+    ``out/profile_<name>[_<label>].txt``: a header (the command ``nice -n 5 .venv/bin/python
+    benchmarks/<script> <argv>``, date, load before/after, ``setup_note``, ``fn``'s description
+    of the work and its wall time), ``preamble`` (text measured before, e.g. call counts) and the
+    profile text. Prints the header, the preamble and the first ``head_chars`` characters of the
+    profile (all when None); returns the header."""
     from pyinstrument import Profiler
 
     load0 = os.getloadavg()
-    prof = Profiler(interval=0.0002)
+    prof = Profiler(interval=interval_s)
     t0 = time.perf_counter()
     prof.start()
     what = fn()
@@ -84,7 +85,41 @@ def write_profile(name: str, label: str, setup_note: str, fn: Callable[[], str],
         f"# load average before {load0[0]:.2f}, after {load1[0]:.2f} (2 cores shared with other agents)\n"
         f"# {setup_note}\n# profiled work: {what}; wall {wall:.2f} s under the profiler\n\n"
     )
+    pre = f"{preamble}\n\n## pyinstrument\n\n" if preamble else ""
     out.mkdir(parents=True, exist_ok=True)
-    (out / f"profile_{name}{suffix}.txt").write_text(head + text)
-    print(head + (text if head_chars is None else text[:head_chars]))
+    (out / f"profile_{name}{suffix}.txt").write_text(head + pre + text)
+    print(head + pre + (text if head_chars is None else text[:head_chars]))
     return head
+
+
+def profiled_loop(make_clock: Callable[[], object], cycle_s: float):  # type: ignore[no-untyped-def]
+    """The online loop the profiles run, on ``make_clock()`` (made after the fit): an AGA-TGNN force model (3 training epochs
+    on ``Participant(0)``'s 60 s session 0; speed does not depend on accuracy) on looping sources
+    of its 20 s session 1, the fuzzy classifier, ADC, safety and a kinematic robot."""
+    import torch
+
+    from myocollab.force.registry import make_estimator
+    from myocollab.force.streaming import StreamingForceEstimator
+    from myocollab.runtime.config import ControllerConfig
+    from myocollab.runtime.factory import build_controller
+    from myocollab.runtime.loop import OnlineLoop
+    from myocollab.runtime.robot import KinematicRobot
+    from myocollab.runtime.sources import ArraySource
+    from myocollab.sim.participant import Participant
+
+    torch.set_num_threads(1)
+    train = Participant(0).simulate_session(60.0, 0)
+    test = Participant(0).simulate_session(20.0, 1)
+    model = make_estimator("aga-tgnn", epochs=3).fit(train)
+    clock = make_clock()
+    ctrl, classifier = build_controller(ControllerConfig(), cycle_s, 0.02)
+    return OnlineLoop(
+        emg=ArraySource(test.emg, test.fs_hz, clock, 0.0, "emg", loop=True),
+        angles=ArraySource(test.angles, test.fs_hz, clock, 0.0, "angles", loop=True),
+        force_source=StreamingForceEstimator(model),
+        controller=ctrl,
+        classifier=classifier,
+        robot=KinematicRobot(clock),
+        clock=clock,
+        cycle_s=cycle_s,
+    )

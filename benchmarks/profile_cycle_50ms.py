@@ -26,44 +26,20 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
 from collections import Counter  # noqa: E402
 from pathlib import Path  # noqa: E402
+
+from _common import profiled_loop, write_profile  # noqa: E402  (benchmarks/ is on sys.path when a script runs)
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "docs" / "results"
 
 
 def build(cycle_s: float = 0.05):  # type: ignore[no-untyped-def]
-    import torch
-    from bench_runtime import _BackToBackClock  # benchmarks/ is on sys.path when a script runs
+    """The profiles' loop (``_common.profiled_loop``) on ``bench_runtime``'s back-to-back clock."""
+    from bench_runtime import _BackToBackClock
 
-    from myocollab.force.registry import make_estimator
-    from myocollab.force.streaming import StreamingForceEstimator
-    from myocollab.runtime.config import ControllerConfig
-    from myocollab.runtime.factory import build_controller
-    from myocollab.runtime.loop import OnlineLoop
-    from myocollab.runtime.robot import KinematicRobot
-    from myocollab.runtime.sources import ArraySource
-    from myocollab.sim.participant import Participant
-
-    torch.set_num_threads(1)
-    train = Participant(0).simulate_session(60.0, 0)
-    test = Participant(0).simulate_session(20.0, 1)
-    model = make_estimator("aga-tgnn", epochs=3).fit(train)
-    clock = _BackToBackClock()
-    ctrl, classifier = build_controller(ControllerConfig(), cycle_s, 0.02)
-    loop = OnlineLoop(
-        emg=ArraySource(test.emg, test.fs_hz, clock, 0.0, "emg", loop=True),
-        angles=ArraySource(test.angles, test.fs_hz, clock, 0.0, "angles", loop=True),
-        force_source=StreamingForceEstimator(model),
-        controller=ctrl,
-        classifier=classifier,
-        robot=KinematicRobot(clock),
-        clock=clock,
-        cycle_s=cycle_s,
-    )
-    return loop
+    return profiled_loop(_BackToBackClock, cycle_s)
 
 
 def count_calls(loop, cycles: int, ingest_s: float, lead_s: float) -> str:  # type: ignore[no-untyped-def]
@@ -142,35 +118,21 @@ def main() -> None:
     ap.add_argument("--label", default="")
     ap.add_argument("--cycles", type=int, default=500, help="Cycles profiled by pyinstrument.")
     args = ap.parse_args()
-    from pyinstrument import Profiler
-
     from myocollab.runtime.config import RuntimeConfig
 
     cfg = RuntimeConfig()
     ingest_s, lead_s = cfg.pre_ingest_s, cfg.ingest_lead_s
     loop = build()
     loop.run(n_cycles=50, ingest_s=ingest_s, ingest_lead_s=lead_s)  # warm-up
-    load0 = os.getloadavg()
     calls = count_calls(loop, 200, ingest_s, lead_s)
-    prof = Profiler(interval=2e-5)
-    t0 = time.perf_counter()
-    prof.start()
-    loop.run(n_cycles=args.cycles, ingest_s=ingest_s, ingest_lead_s=lead_s)
-    prof.stop()
-    wall = time.perf_counter() - t0
-    load1 = os.getloadavg()
-    text = prof.output_text(unicode=False, color=False, show_all=False)
-    suffix = f"_{args.label}" if args.label else ""
-    cmd = "OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python benchmarks/profile_cycle_50ms.py " + " ".join(sys.argv[1:])
-    head = (f"# profile: 50 ms cycle with pre-ingest{suffix}\n# command: {cmd}\n"
-            f"# date: {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}\n"
-            f"# load average before {load0[0]:.2f}, after {load1[0]:.2f} (2 cores shared with other agents)\n"
-            "# OnlineLoop, AGA-TGNN (3 epochs), fuzzy classifier, ADC, safety, KinematicRobot; back-to-back clock\n"
-            f"# pyinstrument: {args.cycles} cycles, wall {wall:.2f} s under the profiler (interval 20 us)\n\n")
-    OUT.mkdir(parents=True, exist_ok=True)
-    body = head + calls + "\n\n## pyinstrument\n\n" + text
-    (OUT / f"profile_cycle50{suffix}.txt").write_text(body)
-    print(head + calls + "\n\n" + text[:8000])
+
+    def work() -> str:
+        loop.run(n_cycles=args.cycles, ingest_s=ingest_s, ingest_lead_s=lead_s)
+        return f"{args.cycles} cycles (pyinstrument, interval 20 us)"
+
+    write_profile("cycle50", args.label, "50 ms cycle with pre-ingest: OnlineLoop, AGA-TGNN (3 epochs), fuzzy "
+                  "classifier, ADC, safety, KinematicRobot; back-to-back clock", work, OUT, "profile_cycle_50ms.py",
+                  head_chars=8000, interval_s=2e-5, preamble=calls)
 
 
 if __name__ == "__main__":

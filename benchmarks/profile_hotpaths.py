@@ -26,7 +26,7 @@ import argparse  # noqa: E402
 from collections.abc import Callable  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from _common import write_profile  # noqa: E402  (benchmarks/ is on sys.path when a script runs)
+from _common import profiled_loop, write_profile  # noqa: E402  (benchmarks/ is on sys.path when a script runs)
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "docs" / "results"
@@ -37,34 +37,9 @@ def _profile(name: str, label: str, setup_note: str, fn: Callable[[], str]) -> N
 
 
 def profile_cycle(label: str, cycles: int) -> None:
-    import torch
-
-    from myocollab.force.registry import make_estimator
-    from myocollab.force.streaming import StreamingForceEstimator
     from myocollab.runtime.clock import FakeClock
-    from myocollab.runtime.config import ControllerConfig
-    from myocollab.runtime.factory import build_controller
-    from myocollab.runtime.loop import OnlineLoop
-    from myocollab.runtime.robot import KinematicRobot
-    from myocollab.runtime.sources import ArraySource
-    from myocollab.sim.participant import Participant
 
-    torch.set_num_threads(1)
-    train = Participant(0).simulate_session(60.0, 0)
-    test = Participant(0).simulate_session(20.0, 1)
-    model = make_estimator("aga-tgnn", epochs=3).fit(train)
-    clock = FakeClock()
-    ctrl, classifier = build_controller(ControllerConfig(), 0.001, 0.02)
-    loop = OnlineLoop(
-        emg=ArraySource(test.emg, test.fs_hz, clock, 0.0, "emg", loop=True),
-        angles=ArraySource(test.angles, test.fs_hz, clock, 0.0, "angles", loop=True),
-        force_source=StreamingForceEstimator(model),
-        controller=ctrl,
-        classifier=classifier,
-        robot=KinematicRobot(clock),
-        clock=clock,
-        cycle_s=0.001,
-    )
+    loop = profiled_loop(FakeClock, 0.001)
     loop.run(n_cycles=200)  # warm-up (first model steps, caches)
 
     def work() -> str:
