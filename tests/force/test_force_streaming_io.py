@@ -368,6 +368,24 @@ def test_every_refused_chunk_mid_stream_leaves_the_state_as_before(fused: bool) 
     assert s.steps == want.shape[0]
 
 
+def test_two_estimators_of_one_model_interleaved_share_no_state() -> None:
+    """Two streams of one model, fed chunk by chunk in turn (and a third, stage-by-stage, on the
+    same stepper), each equal their run alone; the weight matrices they share are not written."""
+    est, rec = _fitted("aga-tgnn")
+    other = synthetic_recording(2.5, 3, n_angles=4)
+    recs = (rec, other, other)
+    alone = [StreamingForceEstimator(est).update_all(r.emg, r.angles) for r in recs]
+    streams = [StreamingForceEstimator(est), StreamingForceEstimator(est), _stage_by_stage(est)]
+    mats = streams[0]._mats.copy()
+    got: list[list[np.ndarray]] = [[], [], []]
+    for k in range(0, rec.n_samples, 37):
+        for s, r, g in zip(streams, recs, got, strict=True):
+            g.append(s.update_all(r.emg[k : k + 37], r.angles[k : k + 37]))
+    for g, want in zip(got, alone, strict=True):
+        np.testing.assert_array_equal(np.concatenate(g), want)
+    assert streams[0]._mats is streams[1]._mats and np.array_equal(streams[1]._mats, mats)
+
+
 def test_an_empty_chunk_of_the_wrong_width_is_refused_before_the_stream_starts() -> None:
     est, rec = _fitted("aga-tgnn")
     for s in (StreamingForceEstimator(est), _stage_by_stage(est)):
