@@ -308,3 +308,55 @@ def test_warm_stages_keep_the_stale_input_and_non_finite_stops(case: str) -> Non
     bit = Stop.WATCHDOG if case == "stale" else Stop.NONFINITE_FORCE
     assert any(f & int(bit) for f in flags)
     assert all(not r.record.v_command_m_s.any() for r in out[True] if r.record.flags & int(bit))
+
+
+class FileLoggingController(CountingController):
+    """Writes one line per ``act`` to an open file (a real handle: ``copy.deepcopy`` refuses it)."""
+
+    def __init__(self, fh) -> None:  # type: ignore[no-untyped-def]
+        super().__init__()
+        self.fh = fh
+
+    def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        self.fh.write(f"{force_n[0]!r}\n")
+        return super().act(force_n, dforce_n)
+
+    __deepcopy__ = None  # type: ignore[assignment]  # the default deep copy
+
+
+class TorchController(CountingController):
+    """``act`` through a small torch module (deep-copied with its parameters)."""
+
+    def __init__(self) -> None:
+        import torch
+
+        super().__init__()
+        torch.manual_seed(0)
+        self.net = torch.nn.Linear(3, 3, dtype=torch.float64)
+
+    def act(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        import torch
+
+        with torch.no_grad():
+            return 1e-4 * self.net(torch.from_numpy(np.ascontiguousarray(force_n))).numpy()
+
+    __deepcopy__ = None  # type: ignore[assignment]
+
+
+def test_controllers_with_a_file_handle_or_a_torch_module(tmp_path, caplog: pytest.LogCaptureFixture) -> None:  # type: ignore[no-untyped-def]
+    out, text = {}, {}
+    for warm in (False, True):
+        p = tmp_path / f"log{warm}.txt"
+        with open(p, "w") as fh, caplog.at_level(logging.INFO, logger="myocollab.runtime"):
+            loop, _ = _world(FileLoggingController(fh), scale=10.0)
+            out[warm] = _run(loop, warm)
+        text[warm] = p.read_text()
+    _assert_same(out[False], out[True])
+    assert text[False] == text[True] and text[True].count("\n") == 20  # the loop's 20 calls only
+    assert any("cannot be copied" in r.getMessage() for r in caplog.records)
+    for warm in (False, True):
+        loop, _ = _world(TorchController(), scale=10.0)
+        out[warm] = _run(loop, warm)
+        assert loop.stats.warm_work.n == (19 if warm else 0)
+    _assert_same(out[False], out[True])
+    assert np.any(np.array([r.record.v_request_m_s for r in out[True]]))
