@@ -110,10 +110,13 @@ def main() -> None:
             for label, path in trees:
                 root = Path(path).resolve()
                 env = dict(os.environ, PYTHONPATH=str(root / "src"))
-                subprocess.run([sys.executable, __file__, "--row", "--tree", str(root), "--label", label, "--model", model,
-                                "--seconds", str(args.seconds), "--phase-ms", phase, "--out", str(args.out),
-                                "--realtime-priority", str(args.realtime_priority), "--realtime-cpu", str(args.realtime_cpu)],
-                               env=env, check=True, stderr=subprocess.DEVNULL)
+                done = subprocess.run([sys.executable, __file__, "--row", "--tree", str(root), "--label", label, "--model",
+                                       model, "--seconds", str(args.seconds), "--phase-ms", phase, "--out", str(args.out),
+                                       "--realtime-priority", str(args.realtime_priority), "--realtime-cpu",
+                                       str(args.realtime_cpu)], env=env, stderr=subprocess.PIPE, text=True)
+                if done.returncode:  # the row's log is noise when it works, the reason when it fails
+                    sys.exit(f"row {label}@{phase or 'unpinned'} ({root}) failed with exit code {done.returncode}:\n"
+                             + "\n".join(done.stderr.splitlines()[-20:]))
 
 
 if __name__ == "__main__":
