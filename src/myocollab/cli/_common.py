@@ -36,6 +36,10 @@ def fail(message: str, code: int = EXIT_INVALID) -> NoReturn:
 
 
 #: Help of every command's ``--rig`` option.
+ARM_NAMES_HELP = (
+    "light (4-DoF model), myoarm (myo-sim MyoArm, the paper's six electrodes) or myoarm+bra+trilat "
+    "(the same arm with two more electrodes: emg7 brachialis, emg8 lateral triceps; docs/myoarm.md)"
+)
 RIG_HELP = "Rig JSON (rates, safety limits, participant; `myocollab rig write`, docs/rig.md). Default: the built-in rig."
 
 

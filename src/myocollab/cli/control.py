@@ -7,7 +7,7 @@ from typing import Any
 
 import typer
 
-from myocollab.cli._common import RIG_HELP, console, fail, load_rig, seed_everything
+from myocollab.cli._common import ARM_NAMES_HELP, RIG_HELP, console, fail, load_rig, seed_everything
 
 app = typer.Typer(no_args_is_help=True)
 assembly_app = typer.Typer(no_args_is_help=True)
@@ -202,7 +202,7 @@ def compare(
              "'estimated' and no --force-model, each participant is first calibrated at the workstation "
              "(--calibration-s of the workstation protocol, AGA-TGNN; models in OUT/calibration/participant_N).",
     ),
-    arm: str | None = typer.Option(None, "--arm", help="Participant arm backend: light or myoarm (default: the rig's, light)."),
+    arm: str | None = typer.Option(None, "--arm", help=f"Participant arm backend: {ARM_NAMES_HELP}. Default: the rig's (light)."),
     calibration_s: float = typer.Option(600.0, "--calibration-s", help="Length of each calibration session, s."),
     calibration_seeds: int = typer.Option(
         1, "--calibration-seeds",

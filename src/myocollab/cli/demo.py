@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 
 from myocollab.cli._common import (
+    ARM_NAMES_HELP,
     RIG_HELP,
     cell_progress,
     console,
@@ -23,7 +24,7 @@ def demo(
     quick: bool = typer.Option(False, "--quick", help="CI-sized protocol (about 2 minutes on 2 cores)."),
     force: bool = typer.Option(False, "--force", help="Drop the cached cells and redo every one."),
     seed: int = typer.Option(0, "--seed", help="Master seed."),
-    arm: str = typer.Option("light", "--arm", help="Participant arm backend: light or myoarm."),
+    arm: str = typer.Option("light", "--arm", help=f"Participant arm backend: {ARM_NAMES_HELP}."),
     trials: int | None = typer.Option(None, "--trials", help="Assembly trials per controller and force path "
                                       "(default 30; quick 4)."),
     calibration_s: float | None = typer.Option(

@@ -13,6 +13,7 @@ from rich.table import Table
 
 from myocollab.atomic import atomic_path, write_json_atomic
 from myocollab.cli._common import (
+    ARM_NAMES_HELP,
     RIG_HELP,
     console,
     drop_or_refuse_flat,
@@ -410,7 +411,7 @@ def record_trials(
     out: Path = typer.Option(..., "--out", help="Folder for trial_00.npz, trial_01.npz, ..."),
     participant: int = typer.Option(1, "--participant", help="Simulated participant seed."),
     n: int = typer.Option(10, "--n", help="Number of assembly trials."),
-    arm: str = typer.Option("light", "--arm", help="Arm backend: light or myoarm."),
+    arm: str = typer.Option("light", "--arm", help=f"Arm backend: {ARM_NAMES_HELP}."),
     seed_base: int = typer.Option(2_000_000, "--seed-base", help="Trial i uses env.reset(seed=seed_base + i)."),
 ) -> None:
     """Record a simulated participant's EMG, angles and force during assembly trials (test data of a force model).

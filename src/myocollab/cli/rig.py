@@ -13,7 +13,7 @@ from typing import Any
 import typer
 from rich.markup import escape
 
-from myocollab.cli._common import console, err_console, fail, load_rig
+from myocollab.cli._common import ARM_NAMES_HELP, console, err_console, fail, load_rig
 from myocollab.config import (
     ANGLE_FS_HZ,
     CONTROL_CYCLE_S,
@@ -40,7 +40,7 @@ def write(
     f_stop_n: float = typer.Option(F_STOP_N, "--f-stop", help="Force that stops motion, N."),
     watchdog_cycles: int = typer.Option(WATCHDOG_CYCLES, "--watchdog-cycles", help="Stale cycles that stop motion."),
     participant: int = typer.Option(0, "--participant", help="Participant seed / number."),
-    arm: str = typer.Option("light", "--arm", help="Arm backend: light or myoarm."),
+    arm: str = typer.Option("light", "--arm", help=f"Arm backend: {ARM_NAMES_HELP}."),
     session: int = typer.Option(1, "--session", help="Recording session the run uses."),
 ) -> None:
     """Build a rig (validated: rates nest, limits positive) and write it as JSON."""

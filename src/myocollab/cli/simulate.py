@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 from rich.markup import escape
 
-from myocollab.cli._common import console, err_console, fail, seed_everything
+from myocollab.cli._common import ARM_NAMES_HELP, console, err_console, fail, seed_everything
 from myocollab.config import EMG_FS_HZ
 
 app = typer.Typer(no_args_is_help=True)
@@ -21,7 +21,7 @@ def participant(
     seconds: float = typer.Option(..., "--seconds", help="Session duration, s."),
     out: Path = typer.Option(..., "--out", help="Output file: .csv (with a .csv.json sidecar), .npz or .h5."),
     session: int = typer.Option(0, "--session", help="Session of this person (>= 0): electrode placement, noise."),
-    arm: str = typer.Option("light", "--arm", help="Arm backend: light (4-DoF model) or myoarm (myo-sim MyoArm)."),
+    arm: str = typer.Option("light", "--arm", help=f"Arm backend: {ARM_NAMES_HELP}."),
     fs: float = typer.Option(EMG_FS_HZ, "--fs", help="Sample rate, Hz (a multiple of the 100 Hz sharing rate)."),
     plot: Path | None = typer.Option(
         None, "--plot", help="Also draw force, angles and EMG of the first --plot-seconds to this .png/.pdf/.svg."
