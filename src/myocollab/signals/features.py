@@ -843,7 +843,8 @@ class StreamingFeatures:
         """Adopt the state ``_fused_chain`` wrote (its return value ``pos``), or raise when it
         returned -1 (a non-finite output: the chunk is discarded and the old state kept)."""
         if pos < 0:  # the new state went to the spare buffer only: the old one is kept
-            raise ValueError("chunk holds a non-finite EMG value; it was discarded and the state kept")
+            raise ValueError("chunk holds or squares to a non-finite EMG value; it was discarded and the state kept "
+                             "(finite samples of order 1e150 or more overflow the RMS: check the EMG unit)")
         self._st, self._st_next = self._st_next, self._st
         self._pos = pos
         self._started = True
