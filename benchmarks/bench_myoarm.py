@@ -382,9 +382,9 @@ def main() -> None:
         print(json.dumps(moment_arm_figure(args.out / "myoarm_moment_arms.png"), indent=2))
         return
     if args.observability_only:
-        # free guiding only: on the workstation protocol (sweeps, holds, pushes in phases) a
-        # chronological half split of 120 s gave held-out R^2 of x from -38.6 to +0.03 for every
-        # feature set on both myoArm participants (the halves hold different phases)
+        # free guiding only: the workstation protocol runs in phases (sweeps, holds, pushes), so a
+        # chronological half split of it fits on some phases and tests on others (not a held-out
+        # test of the electrodes); observability(protocol="workstation") stays for such analyses
         ob = {"runs": [observability(protocol="free_guiding")]}
         args.out.mkdir(parents=True, exist_ok=True)
         tmp = args.out / "myoarm_observability.json.tmp"
@@ -525,9 +525,8 @@ def _observability_markdown(doc: dict[str, Any]) -> str:
             "",
         ]
     lines += [
-        "The workstation protocol is not tabulated: a chronological half split of 120 s of it gave held-out R^2 of x "
-        "from -38.6 to +0.03 for every feature set on both myoArm participants (its phases differ between the "
-        "halves), which says nothing about the electrodes. "
+        "The workstation protocol is not tabulated: it runs in phases (sweeps, holds, pushes), so a chronological "
+        "half split of it fits on some phases and tests on others, which says nothing about the electrodes. "
         "These are noise-free linear bounds. The test with EMG, the trained models and the closed loop (six vs eight "
         "electrodes on the same recordings; ADC on the estimated path) is in `force_estimated_path.md`, \"Six or "
         "eight electrodes on the myoArm\".",
