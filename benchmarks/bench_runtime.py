@@ -448,7 +448,7 @@ def write_md(out: dict[str, object], path: Path) -> None:
         if isinstance(ww, dict) and ww.get("n") and r["cycles"]:
             lines.append(f"{r['force']} at {r['cycle_ms']:g} ms: warm stages (`RuntimeConfig.warm_stages`) after the last "
                          f"pre-ingest call, p50 {ww['p50']:.3f} / p99 {ww['p99']:.3f} ms per cycle (outside the compute latency)"
-                         + (f"; {r['warm_skipped']} skipped (less than twice their cost left before the slot)."
+                         + (f"; {r['warm_skipped']} skipped (less than their cost left before the slot)."
                             if r.get("warm_skipped") else "."))
     ca, cn = by.get(("aga-tgnn", 50.0)), by.get(("aga-tgnn [no warm stages: reference]", 50.0))
     if isinstance(ca, dict) and isinstance(cn, dict):

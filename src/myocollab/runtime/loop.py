@@ -238,7 +238,7 @@ class LoopStats:
     cycles: int = 0
     deadline_misses: int = 0
     skipped_slots: int = 0
-    #: warm-ups (``run(warm_stages=True)``) not run because the slot was nearer than twice their cost
+    #: warm-ups (``run(warm_stages=True)``) not run because less time than their cost was left before the slot
     warm_skipped: int = 0
     max_late_streak: int = 0
     stopped_cycles: int = 0
@@ -692,7 +692,7 @@ class OnlineLoop:
         interpreter's data are in the caches when the slot comes; pre-ingest already does this
         for the input and force stages. Nothing the cycle reads or writes is touched, so outputs
         are unchanged; the time is in :attr:`LoopStats.warm_work`. A warm-up runs only when at
-        least twice its recent cost is left before the slot (else it is counted in
+        least its recent cost is left before the slot (else it is counted in
         :attr:`LoopStats.warm_skipped`), so it does not delay the cycle.
 
         Deadline policy (what the scheduler does; the safety layer decides what to command):
@@ -885,9 +885,10 @@ class _StageWarmer:
     writes into those). An error here switches the warmer off with a warning; the run goes on.
 
     Time (:meth:`maybe_touch`): a warm-up runs only when the time left before the slot is at
-    least twice its cost estimate, the shortest of the last four warm-ups that ran (two run
-    when the warmer is made, before the run's first slot), so a warm-up that takes long does
-    not push the cycle's start past its slot (one preempted warm-up does not switch it off).
+    least its cost estimate, the shortest of the last four warm-ups that ran (two run when
+    the warmer is made, before the run's first slot), so a warm-up that takes long does not
+    push the cycle's start past its slot by more than its own jitter (one preempted warm-up
+    does not switch it off).
     Skipped warm-ups are counted in :attr:`LoopStats.warm_skipped`.
     """
 
@@ -916,14 +917,14 @@ class _StageWarmer:
             self.recent_s.append(clock.now() - t0)
 
     def maybe_touch(self, t_next: float, stats: LoopStats) -> None:
-        """:meth:`touch` now if at least twice its cost estimate is left before ``t_next`` (its
+        """:meth:`touch` now if at least its cost estimate is left before ``t_next`` (its
         time into ``stats.warm_work``), else count it in ``stats.warm_skipped``."""
         clock = self.loop.clock
         t0 = clock.now()
         left = t_next - t0
         if left <= 0.0:
             return  # the slot is due (the run's first, or pre-ingest ran late): nothing to warm for
-        if left < 2.0 * min(self.recent_s):
+        if left < min(self.recent_s):
             stats.warm_skipped += 1
             return
         self.touch()
