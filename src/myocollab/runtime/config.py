@@ -361,7 +361,8 @@ class RuntimeConfig:
         With pre-ingest: after the last pre-ingest call before each cycle, run the classifier,
         a copy of the controller and a scratch safety layer on scratch inputs, so the cycle
         finds their code in the CPU caches (``OnlineLoop.run(warm_stages=...)``; outputs
-        unchanged, its CPU time is ``warm_work_ms`` in the run summary). Switch it off for a
+        unchanged, its CPU time is ``warm_work_ms`` in the run summary; a warm-up that would not
+        fit in the time left before the slot is skipped, ``warm_skipped``). Switch it off for a
         controller whose ``act`` draws from a global random state (the copy's calls would shift it).
     """
 
