@@ -14,11 +14,20 @@ def test_version() -> None:
 
 
 def test_arm_help_names_every_arm_backend() -> None:
-    """The ``--arm`` help of every command lists each registered arm backend (no stale list)."""
+    """The ``--arm`` help of every command lists each arm backend the package ships (no stale list).
+
+    The backends are listed in a fresh interpreter: other tests register throw-away arms in this one.
+    """
+    import json
     import re
+    import subprocess
+    import sys
 
     from myocollab.cli._common import ARM_NAMES_HELP
-    from myocollab.sim.participant import available_arms
 
-    missing = [a for a in available_arms() if not re.search(rf"(?<![\w+]){re.escape(a)}(?![\w+])", ARM_NAMES_HELP)]
+    code = "import json; from myocollab.sim.participant import available_arms; print(json.dumps(available_arms()))"
+    arms = json.loads(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True,
+                                     timeout=120).stdout)
+    assert "light" in arms and "myoarm" in arms
+    missing = [a for a in arms if not re.search(rf"(?<![\w+]){re.escape(a)}(?![\w+])", ARM_NAMES_HELP)]
     assert missing == [], f"--arm help does not name {missing}"
