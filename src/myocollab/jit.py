@@ -106,6 +106,25 @@ def kernel(fn: Callable[..., Any]) -> Kernel:
     return Kernel(fn)
 
 
+class BufferViews:
+    """Mixin for objects that keep named numpy views of their own flat buffer(s).
+
+    A deep copy or an unpickled copy gets its own copy of the buffer, but views copied beside it
+    would be detached arrays, no longer part of that buffer (the kernels write the buffer, the
+    Python side reads the views). :meth:`__setstate__` therefore rebinds the views on the copy's
+    buffer by calling :meth:`_bind_views`, which the class defines (and also calls once it has
+    made its buffer).
+    """
+
+    def _bind_views(self) -> None:
+        raise NotImplementedError
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickled or deep-copied: the views are bound to the copy's own buffer again."""
+        self.__dict__.update(state)
+        self._bind_views()
+
+
 def pack_arrays(arrays: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """One flat float64 copy of ``arrays`` (each of 1 to 3 dimensions, any may be empty) and its layout.
 

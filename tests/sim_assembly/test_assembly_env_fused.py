@@ -218,3 +218,15 @@ def test_a_copied_env_mid_trial_continues_like_the_original(how: str) -> None:
         np.testing.assert_array_equal(o1, o2)
         assert r1 == r2 and i1["reward_terms"] == i2["reward_terms"]
     assert env.trial_record().to_dict() == env2.trial_record().to_dict()
+
+
+def test_follower_copy_acts_on_its_own_state() -> None:
+    import copy
+
+    f = HumanFollower()
+    push = np.array([8.0, -3.0, 1.0])
+    for _ in range(3):
+        f.act(push, np.zeros(3))
+    g = copy.deepcopy(f)
+    expect = [f.act(push, np.zeros(3)).copy() for _ in range(4)]
+    assert np.array_equal(np.array([g.act(push, np.zeros(3)) for _ in range(4)]), np.array(expect))

@@ -37,7 +37,7 @@ from gymnasium import spaces
 
 from myocollab.config import EMG_FS_HZ, SafetyLimits
 from myocollab.interfaces import ForceSource, ObsLayout
-from myocollab.jit import kernel
+from myocollab.jit import BufferViews, kernel
 from myocollab.rig import Rig, RigParticipant, Timing
 from myocollab.safety import SafetyRule, Stop
 from myocollab.sim.assembly._draws import NormalDraws, draws_size, take_draw
@@ -266,7 +266,7 @@ def _world_kernel(
     return code
 
 
-class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
+class CollabAssemblyEnv(BufferViews, gym.Env[np.ndarray, np.ndarray]):
     """Human-robot collaborative peg-in-hole with a simulated operator.
 
     Parameters
@@ -478,11 +478,6 @@ class CollabAssemblyEnv(gym.Env[np.ndarray, np.ndarray]):
         self._obs_buf = st[_OBS:_OBS + self.obs_layout.size]
         self._logbuf = st[_LOG:].reshape(-1, _L_N)
         self._qpos, self._qvel = self.physics.data.qpos, self.physics.data.qvel  # views of MjData
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        """Unpickled or deep-copied: the views are bound to the copy's own buffers again."""
-        self.__dict__.update(state)
-        self._bind_views()
 
     def _warm_kernels(self) -> None:
         """Compile (or load from numba's cache) the step's kernels for this environment's argument

@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from myocollab.config import CONTROL_CYCLE_S, V_MAX_M_S
-from myocollab.jit import kernel
+from myocollab.jit import BufferViews, kernel
 
 __all__ = ["FollowerParams", "HumanFollower"]
 
@@ -97,7 +96,7 @@ class FollowerParams:
         )
 
 
-class HumanFollower:
+class HumanFollower(BufferViews):
     """Admittance-with-smoothing follower, a :class:`~myocollab.interfaces.Controller`.
 
     Parameters
@@ -126,11 +125,6 @@ class HumanFollower:
         buf = self._buf
         self._v = buf[_V:_OUT]  # smoothed velocity, m/s
         self._arg, self._tanh, self._out = buf[_ARG:_TANH], buf[_TANH:_V], buf[_OUT:_BUF_N]
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        """Unpickled or deep-copied: the views are bound to the copy's own buffer again."""
-        self.__dict__.update(state)
-        self._bind_views()
 
     def reset(self) -> None:
         """Start at rest."""

@@ -36,7 +36,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from myocollab.jit import kernel
+from myocollab.jit import BufferViews, kernel
 from myocollab.sim.assembly._draws import NormalDraws, draws_size, take_draw
 from myocollab.sim.assembly.config import AssemblyConfig
 
@@ -477,7 +477,7 @@ class OperatorOutput(NamedTuple):
     stage: str
 
 
-class SimulatedOperator:
+class SimulatedOperator(BufferViews):
     """A person guiding the robot through the assembly (or the X-axis pre-training strokes).
 
     The planner and the force law run as two compiled kernels per cycle (:func:`_plan_kernel`,
@@ -532,11 +532,6 @@ class SimulatedOperator:
         self._s, self._prm = b[:_BUF_PRM], b[_BUF_PRM:_BUF_SEEN]
         self._seen = b[_BUF_SEEN:_BUF_DRAWS].reshape(3, 3)
         self._hist = b[_BUF_HIST:].reshape(3, -1, 3)  # position, velocity, contact force
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        """Unpickled or deep-copied: the views are bound to the copy's own buffer again."""
-        self.__dict__.update(state)
-        self._bind_views()
 
     # ------------------------------------------------------------------ set-up
     def reset(self, position_m: np.ndarray, rng: np.random.Generator | None = None) -> None:
