@@ -50,13 +50,11 @@ def ensemble_factory(paths: Sequence[str | os.PathLike[str]], fs_hz: float | Non
     ``ValueError`` names the first one that differs.
     """
     from myocollab.force.io import load_model
-    from myocollab.force.streaming import StreamingForceEstimator, streaming_factory
+    from myocollab.force.streaming import StreamingForceEstimator
 
     if len(paths) < 1:
         raise ValueError("ensemble_factory: no model path given")
     models = [load_model(p) for p in paths]
-    if len(paths) == 1 and not hasattr(models[0], "streaming_source"):
-        return streaming_factory(paths[0], fs_hz=fs_hz)
     ref = models[0].spec_
 
     def key(spec: Any) -> tuple[Any, ...]:
