@@ -86,7 +86,7 @@ def main() -> None:
     ap.add_argument("--row", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--tree", default="", help=argparse.SUPPRESS)
     ap.add_argument("--label", default="", help=argparse.SUPPRESS)
-    args, _ = ap.parse_known_args()
+    args = ap.parse_args()
     if args.row:
         args.phase_ms = float(args.phase_ms) if args.phase_ms not in ("", "None") else None
         _row(args)
