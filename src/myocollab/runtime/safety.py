@@ -24,7 +24,6 @@ Every transition into a stop is logged once with its reason.
 from __future__ import annotations
 
 import logging
-import threading
 
 import numpy as np
 
@@ -81,21 +80,19 @@ class OperatorStop:
     """
 
     def __init__(self) -> None:
-        self._event = threading.Event()
-        #: The button is pressed (a plain attribute mirroring the event: the loop reads it twice
-        #: per cycle, without a call; set only by :meth:`trigger` and :meth:`clear`).
+        #: The button is pressed (a plain attribute: the loop reads it twice per cycle without a
+        #: call, and a single assignment is atomic, so a signal handler or thread may set it;
+        #: set only by :meth:`trigger` and :meth:`clear`).
         self.triggered = False
         self.reason = ""
 
     def trigger(self, reason: str = "operator stop") -> None:
-        if not self._event.is_set():
+        if not self.triggered:
             self.reason = reason
-        self._event.set()
         self.triggered = True
 
     def clear(self) -> None:
         self.triggered = False
-        self._event.clear()
         self.reason = ""
 
 
