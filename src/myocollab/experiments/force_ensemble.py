@@ -50,7 +50,6 @@ def ensemble_factory(paths: Sequence[str | os.PathLike[str]], fs_hz: float | Non
     ``ValueError`` names the first one that differs.
     """
     from myocollab.force.io import load_model
-    from myocollab.force.streaming import StreamingForceEstimator
 
     if len(paths) < 1:
         raise ValueError("ensemble_factory: no model path given")
@@ -64,14 +63,11 @@ def ensemble_factory(paths: Sequence[str | os.PathLike[str]], fs_hz: float | Non
         if key(m.spec_) != key(ref):
             raise ValueError(f"ensemble_factory: {p} has inputs {key(m.spec_)}, {paths[0]} has {key(ref)}; "
                              "an ensemble needs models of one calibration rig")
-    def source(m: Any) -> Any:  # a model with its own online form (aga-tgnn-residual: a sum of two) uses it
-        return m.streaming_source(fs_hz) if hasattr(m, "streaming_source") else StreamingForceEstimator(m, fs_hz)
-
     for m in models:
-        source(m)  # refuse a rate mismatch now, not at the first call
+        m.streaming_source(fs_hz)  # refuse a rate mismatch now, not at the first call
     if len(models) == 1:
-        return lambda: source(models[0])
-    return lambda: MeanForceSource([source(m) for m in models])
+        return lambda: models[0].streaming_source(fs_hz)
+    return lambda: MeanForceSource([m.streaming_source(fs_hz) for m in models])
 
 
 def fit_seed_members(

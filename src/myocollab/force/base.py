@@ -303,6 +303,15 @@ class ForceEstimator:
         """
         raise NotImplementedError
 
+    def streaming_source(self, fs_hz: float | None = None) -> Any:
+        """A fresh online estimator of this fitted model (a ForceSource): here
+        ``StreamingForceEstimator(self, fs_hz)``; a model with a faster online form of its own
+        overrides it (``aga-tgnn-residual``: the sum of its parts' estimators). ``fs_hz`` is
+        checked against the model's rate."""
+        from myocollab.force.streaming import StreamingForceEstimator
+
+        return StreamingForceEstimator(self, fs_hz)
+
     def _state_for_save(self) -> dict[str, Any]:
         """Tensors for ``weights.pt``."""
         raise NotImplementedError
