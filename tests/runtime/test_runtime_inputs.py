@@ -187,3 +187,30 @@ def test_array_source_rows_equal_the_modular_rule(steps: list[float], loop: bool
     np.testing.assert_array_equal(np.array(stamps), 0.3 + np.arange(idx.size) / 1000.0)
     if idx.size:
         np.testing.assert_array_equal(np.array(rows), x[idx % 37])
+
+
+def test_warm_up_loads_the_kernels_for_the_types_a_pull_delivers(monkeypatch: pytest.MonkeyPatch) -> None:
+    """numba loads a kernel's machine code for the argument types of its first call (~3 ms from
+    the cache): ``warm_up`` must make that call, so the first cycle's guard and hold calls find
+    their code loaded. Fresh kernels (no signature yet) stand in for the module's."""
+    from myocollab import jit
+    from myocollab.runtime import sources
+
+    for name in ("_chunk_in_order", "_hold_push", "_hold_align"):
+        monkeypatch.setattr(sources, name, jit.Kernel(getattr(sources, name).py_func))
+    guard, ang_guard, hold = InputGuard("emg", 6), InputGuard("angles", 3), SampleHold(3)
+    for part in (guard, ang_guard, hold):
+        part.warm_up()
+    kernels = (sources._chunk_in_order, sources._hold_push, sources._hold_align)
+    loaded = [len(k.compiled().signatures) for k in kernels]
+    assert all(n >= 1 for n in loaded)
+    assert not hold.started  # the warm-up used scratch buffers
+    clock = FakeClock(0.0)
+    emg = ArraySource(np.ones((100, 6)), 1000.0, clock)
+    ang = ArraySource(np.ones((100, 3)), 1000.0, clock)
+    for _ in range(3):  # a one-sample and a many-sample pull, as at 1 ms and 50 ms cycles
+        res = guard.check(emg.pull())
+        hold.push(ang_guard.check(ang.pull()))
+        hold.align(res.timestamps)
+        clock.advance(0.02)
+    assert [len(k.compiled().signatures) for k in kernels] == loaded

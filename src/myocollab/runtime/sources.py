@@ -261,8 +261,13 @@ class InputGuard:
         self.reset()
 
     def warm_up(self) -> None:
-        """Compile (or load from the on-disk cache) the vetting kernel now, not in the first cycle."""
+        """Compile (or load from the on-disk cache) the vetting kernel now, not in the first cycle.
+
+        numba loads a kernel's machine code for the argument types of its first call, so the
+        kernel is called here once with the types a pull delivers (float64, C order; ~3 ms
+        from the cache, which would otherwise land in the run's first cycle)."""
         self._vet = _chunk_in_order.compiled()
+        self._vet(np.zeros((1, self.n_channels)), np.zeros(1), -math.inf)
 
     def reset(self) -> None:
         self.last_t_s = -np.inf
@@ -372,9 +377,15 @@ class SampleHold:
         self.reset()
 
     def warm_up(self) -> None:
-        """Compile (or load from the on-disk cache) the kernels now, not in the first cycle."""
+        """Compile (or load from the on-disk cache) the kernels now, not in the first cycle.
+
+        As :meth:`InputGuard.warm_up`: each kernel is called once with the argument types of
+        the cycle's calls, on scratch buffers (the held samples are not touched)."""
         self._push = _hold_push.compiled()
         self._align = _hold_align.compiled()
+        tb, xb = np.empty(2), np.empty((2, self.n_channels))
+        n = self._push(tb, xb, 0, np.zeros(1), np.zeros((1, self.n_channels)))
+        self._align(tb, xb, n, np.zeros(1), np.empty((1, self.n_channels)))
 
     def reset(self) -> None:
         self._n = 0
