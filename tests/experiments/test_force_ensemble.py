@@ -117,6 +117,29 @@ def test_fit_seed_members_keeps_type_hyperparameters_features_and_rig(models: di
                                atol=1e-9)
 
 
+def test_fit_seed_members_trains_on_every_file_of_a_list(models: dict[str, Path], tmp_path: Path) -> None:
+    """A calibration with rehearsal trials has two files: a member is trained on both, in order."""
+    from myocollab.data.io import write_recording
+    from myocollab.experiments.force_ensemble import fit_seed_members
+    from myocollab.force import make_estimator
+    from myocollab.force.base import ForceEstimator
+
+    recs = [synthetic_recording(6, 0), synthetic_recording(4, 1)]
+    files = [tmp_path / "cal.npz", tmp_path / "reh.npz"]
+    for r, f in zip(recs, files, strict=True):
+        write_recording(r, f)
+    (member,), _ = fit_seed_members(models["b"], files, [3], tmp_path)
+    base = ForceEstimator.load(models["b"])
+    both = make_estimator(base.name, **{**base.get_params(), "seed": 3}, feature_config=base.spec_.feature_config)
+    both.fit(recs)
+    first_only = make_estimator(base.name, **{**base.get_params(), "seed": 3}, feature_config=base.spec_.feature_config)
+    first_only.fit(recs[:1])
+    test = synthetic_recording(3, 5)
+    got = ForceEstimator.load(member).predict(test).force
+    np.testing.assert_allclose(got, both.predict(test).force, atol=1e-9)
+    assert np.abs(got - first_only.predict(test).force).max() > 1e-6  # the second file changed the fit
+
+
 def test_cli_calibration_seeds_is_refused_without_the_calibration_path_or_below_one(tmp_path: Path) -> None:
     from typer.testing import CliRunner
 

@@ -87,6 +87,54 @@ def test_calibrate_participant_warns_when_the_task_is_not_covered(tmp_path: Path
     assert doc["protocol"] == "workstation" and doc["seconds"] == 3.0
 
 
+def test_calibration_with_rehearsal_trials_trains_on_the_session_and_the_trials(tmp_path: Path) -> None:
+    """``rehearsal_trials``: follower trials on seeds REHEARSAL_SEED_BASE + i are written beside the
+    session and the model is the one fitted on both; bad counts are refused before anything is written."""
+    from myocollab.experiments.calibration import (
+        REHEARSAL_SEED_BASE,
+        TASK_TRIAL_SEED_BASE,
+        calibrate_participant,
+        record_task_trials,
+    )
+    from myocollab.force import make_estimator
+    from myocollab.force.base import ForceEstimator
+
+    hp = {"products": False}
+    with pytest.warns(UserWarning):
+        cal = calibrate_participant(1, tmp_path / "r", seconds=3.0, model="ridge", hyperparameters=hp, rehearsal_trials=1)
+    with pytest.warns(UserWarning):
+        plain = calibrate_participant(1, tmp_path / "p", seconds=3.0, model="ridge", hyperparameters=hp)
+    assert cal.data_files == [tmp_path / "r" / "calibration.npz", tmp_path / "r" / "rehearsal.npz"]
+    assert plain.data_files == [tmp_path / "p" / "calibration.npz"] and plain.rehearsal_trials == 0
+    session, reh = (read_recording(f) for f in cal.data_files)
+    trial = record_task_trials(1, 1, seed_base=REHEARSAL_SEED_BASE)[0]
+    np.testing.assert_array_equal(reh.emg, trial.emg)
+    np.testing.assert_array_equal(reh.force, trial.force)
+    assert REHEARSAL_SEED_BASE not in (1_000_000, TASK_TRIAL_SEED_BASE) and abs(cal.rehearsal_s - trial.duration_s) < 1e-9
+    np.testing.assert_array_equal(session.emg, read_recording(plain.data_files[0]).emg)  # the same session
+    both = make_estimator("ridge", **hp).fit([session, reh])
+    test = trial
+    np.testing.assert_allclose(ForceEstimator.load(cal.model_dir).predict(test).force, both.predict(test).force, atol=1e-9)
+    assert cal.coverage["angles"]["outside_any"] < plain.coverage["angles"]["outside_any"]  # the trials' postures
+    doc = json.loads(json.dumps(cal.to_dict()))
+    assert doc["rehearsal_trials"] == 1 and doc["data_files"][1].endswith("rehearsal.npz")
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="rehearsal_trials must be an integer >= 0"):
+            calibrate_participant(1, tmp_path / "bad", seconds=3.0, model="ridge", rehearsal_trials=bad)  # type: ignore[arg-type]
+    assert not (tmp_path / "bad").exists()
+
+
+def test_assembly_compare_rehearsal_trials_refusals(tmp_path: Path) -> None:
+    runner = CliRunner()
+    for extra, msg in ((["--force-path", "estimated", "--rehearsal-trials", "-1"], "--rehearsal-trials must be >= 0"),
+                       (["--rehearsal-trials", "2"], "needs --force-path estimated without --force-model"),
+                       (["--rehearsal-trials", "2", "--force-model", str(tmp_path)],
+                        "needs --force-path estimated without --force-model")):
+        res = runner.invoke(app, ["assembly", "compare", "--out", str(tmp_path / "o"), *extra])
+        assert res.exit_code == 2 and msg in res.output, res.output
+    assert not (tmp_path / "o").exists()
+
+
 def test_assembly_compare_force_path_refusals(tmp_path: Path) -> None:
     runner = CliRunner()
     res = runner.invoke(app, ["assembly", "compare", "--out", str(tmp_path / "a"), "--force-path", "guess"])

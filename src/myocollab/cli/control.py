@@ -210,6 +210,12 @@ def compare(
              "calibration session and put their ensemble in the loop (estimates averaged; a deviation, "
              "docs/assembly.md; K trainings). Default 1: one model (the paper).",
     ),
+    rehearsal_trials: int = typer.Option(
+        0, "--rehearsal-trials",
+        help="With --force-path estimated and no --force-model: after each calibration session the participant "
+             "also does N assembly trials with the reference follower on the true-force path, and the model is "
+             "trained on both (a deviation, docs/force.md; episode seeds 3 000 000 + i). Default 0: the session only.",
+    ),
     calibration_protocol: str = typer.Option(
         "workstation", "--calibration-protocol",
         help="workstation (issue 12), workstation-insertion (plus insertion pushes at the hole; docs/force.md) "
@@ -295,6 +301,10 @@ def compare(
     if calibration_seeds > 1 and (path != "estimated" or force_models):
         fail("--calibration-seeds K trains the ensemble of each calibration: it needs --force-path estimated "
              "without --force-model (give an ensemble there as --force-model A,B,C)")
+    if rehearsal_trials < 0:
+        fail(f"--rehearsal-trials must be >= 0, got {rehearsal_trials}")
+    if rehearsal_trials and (path != "estimated" or force_models):
+        fail("--rehearsal-trials N is part of the calibration: it needs --force-path estimated without --force-model")
     if path == "true" and force_models:
         fail("--force-model puts a force model in the loop: it needs --force-path estimated (or no --force-path)")
     from myocollab.experiments.calibration import CALIBRATION_PROTOCOLS
@@ -366,17 +376,20 @@ def compare(
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
                     cal = calibrate_participant(p, out / "calibration" / f"participant_{p}", arm=arm, seconds=calibration_s,
-                                                protocol=calibration_protocol)
+                                                protocol=calibration_protocol, rehearsal_trials=rehearsal_trials)
             for w in caught:
                 console.print(f"[yellow]warning:[/] {w.message}", highlight=False, soft_wrap=True)
             cov = cal.coverage["angles"]["outside_any"]
+            if cal.rehearsal_trials:
+                console.print(f"participant {p}: {cal.rehearsal_trials} rehearsal trials ({cal.rehearsal_s:.0f} s) "
+                              "recorded and trained on beside the session")
             console.print(f"participant {p}: calibrated in {cal.simulate_s:.0f} s + {cal.train_s:.0f} s of training; "
                           f"{100 * cov:.1f} % of the task's postures outside the calibrated range; model {cal.model_dir}")
             members = [cal.model_dir]
             if calibration_seeds > 1:
                 with console.status(f"participant {p}: training seeds 1..{calibration_seeds - 1} on the same session"):
-                    more, secs = fit_seed_members(cal.model_dir, cal.model_dir.parent / "calibration.npz",
-                                                  range(1, calibration_seeds), cal.model_dir.parent)
+                    more, secs = fit_seed_members(cal.model_dir, cal.data_files, range(1, calibration_seeds),
+                                                  cal.model_dir.parent)
                 members += more
                 console.print(f"participant {p}: ensemble of {len(members)} seeds; the further trainings took "
                               f"{', '.join(f'{x:.0f}' for x in secs)} s")

@@ -26,6 +26,9 @@ from myocollab.interfaces import OBS_LAYOUT
 
 #: Episode seeds of recorded task trials (disjoint from the controller comparison's 1_000_000 + i).
 TASK_TRIAL_SEED_BASE = 2_000_000
+#: Episode seeds of rehearsal trials recorded for calibration (``rehearsal_trials``): disjoint from the
+#: comparison's evaluation trials (1_000_000 + i) and the offline task-trial test set (2_000_000 + i).
+REHEARSAL_SEED_BASE = 3_000_000
 #: Session whose electrodes stay on from calibration to the task (the environment's default).
 CALIBRATION_SESSION = 1
 #: Default calibration length, s.
@@ -116,12 +119,19 @@ class Calibration:
     simulate_s: float
     train_s: float
     fit_info: dict[str, Any] = field(default_factory=dict)
+    #: Rehearsal trials recorded and trained on beside the session (0: none, the issue-12 protocol).
+    rehearsal_trials: int = 0
+    #: Their length, s (warm-ups included).
+    rehearsal_s: float = 0.0
+    #: The recordings the model was trained on, in order (``calibration.npz``, then ``rehearsal.npz``).
+    data_files: list[Path] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return {"participant_seed": self.participant_seed, "arm": self.arm, "model_dir": str(self.model_dir),
                 "protocol": self.protocol, "seconds": self.seconds, "coverage": self.coverage,
                 "warning": self.warning, "simulate_s": self.simulate_s, "train_s": self.train_s,
-                "fit_info": self.fit_info}
+                "fit_info": self.fit_info, "rehearsal_trials": self.rehearsal_trials,
+                "rehearsal_s": self.rehearsal_s, "data_files": [str(p) for p in self.data_files]}
 
 
 def calibrate_participant(
@@ -136,17 +146,28 @@ def calibrate_participant(
     hyperparameters: dict[str, Any] | None = None,
     session: int = CALIBRATION_SESSION,
     max_outside: float = MAX_OUTSIDE,
+    rehearsal_trials: int = 0,
 ) -> Calibration:
     """Simulate the calibration session, check its coverage of the task, fit and save ``model``.
 
     ``protocol``: one of :data:`CALIBRATION_PROTOCOLS` (``workstation``: the issue-12 protocol;
     ``workstation-insertion``: plus insertion pushes at the hole, see :func:`calibration_workstation`).
 
+    ``rehearsal_trials`` (a deviation, default 0): after the session, the participant also does
+    this many assembly trials with the reference follower on the true-force path (the force sensor
+    a calibration needs is still on; same session, electrodes unchanged; episode seeds
+    :data:`REHEARSAL_SEED_BASE` + i, disjoint from the evaluation trials and the offline
+    task-trial test set), written back to back to ``out_dir/rehearsal.npz``; the model is trained
+    on the session and the rehearsal (each split chronologically into training and validation),
+    and the coverage is that of both.
+
     The model goes to ``out_dir/model``, the session to ``out_dir/calibration.npz``, the coverage
     (against the task's postures by inverse kinematics over the task box) to the result. A
     calibration that leaves more than ``max_outside`` of the task's postures outside the
     calibrated range raises a :class:`UserWarning` naming the numbers (and still returns).
     """
+    if isinstance(rehearsal_trials, bool) or not isinstance(rehearsal_trials, int) or rehearsal_trials < 0:
+        raise ValueError(f"rehearsal_trials must be an integer >= 0, got {rehearsal_trials!r}")
     from myocollab.data.coverage import posture_coverage
     from myocollab.data.io import write_recording
     from myocollab.force import make_estimator
@@ -160,18 +181,27 @@ def calibrate_participant(
     t0 = time.perf_counter()
     rec = person.simulate_session(seconds, session, protocol="free_guiding" if ws is None else "workstation",
                                   workstation=ws)
+    data = [rec]
+    files = [out / "calibration.npz"]
+    write_recording(rec, files[0])
+    if rehearsal_trials:
+        trials = record_task_trials(participant_seed, rehearsal_trials, arm=arm, seed_base=REHEARSAL_SEED_BASE,
+                                    session=session)
+        data.append(concat_recordings(trials, "rehearsal"))
+        files.append(out / "rehearsal.npz")
+        write_recording(data[1], files[1])
     sim_s = time.perf_counter() - t0
-    write_recording(rec, out / "calibration.npz")
     task, names = person.task_postures()
-    assert rec.angles is not None
-    rep = posture_coverage(rec.angles, task, names)
+    assert all(r.angles is not None for r in data)
+    rep = posture_coverage(np.concatenate([r.angles for r in data if r.angles is not None]), task, names)
     msg = rep.warning(max_outside)
     if msg:
         warnings.warn(f"participant {participant_seed}: {msg}", UserWarning, stacklevel=2)
     est = make_estimator(model, seed=seed, **(hyperparameters or {}))
     t1 = time.perf_counter()
-    est.fit([rec])
+    est.fit(data)
     train_s = time.perf_counter() - t1
     path = est.save(out / "model", rig=spec_rig(est, rec.rig))  # the calibration session's participant
     info = {k: v for k, v in est.fit_info_.items() if k != "history"}
-    return Calibration(participant_seed, arm, path, protocol, float(seconds), rep.to_dict(), msg, sim_s, train_s, info)
+    return Calibration(participant_seed, arm, path, protocol, float(seconds), rep.to_dict(), msg, sim_s, train_s, info,
+                       rehearsal_trials, float(data[1].duration_s) if rehearsal_trials else 0.0, files)

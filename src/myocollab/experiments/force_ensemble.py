@@ -71,9 +71,15 @@ def ensemble_factory(paths: Sequence[str | os.PathLike[str]], fs_hz: float | Non
 
 
 def fit_seed_members(
-    base_model: str | os.PathLike[str], calibration: str | os.PathLike[str], seeds: Sequence[int], out_dir: str | os.PathLike[str]
+    base_model: str | os.PathLike[str],
+    calibration: str | os.PathLike[str] | Sequence[str | os.PathLike[str]],
+    seeds: Sequence[int],
+    out_dir: str | os.PathLike[str],
 ) -> tuple[list[Any], list[float]]:
     """Train the model of ``base_model`` again on ``calibration`` with each of ``seeds``.
+
+    ``calibration``: the recording file the base model was trained on, or the list of them in
+    the same order (a calibration with rehearsal trials: ``Calibration.data_files``).
 
     The same model type, hyperparameters, feature settings and rig as the saved ``base_model``;
     only the seed differs. Member ``s`` is saved to ``out_dir/model_seed{s}``.
@@ -91,13 +97,14 @@ def fit_seed_members(
     from myocollab.force.base import ForceEstimator
 
     base = ForceEstimator.load(base_model)
-    rec = read_recording(Path(calibration))
+    files = [calibration] if isinstance(calibration, (str, os.PathLike)) else list(calibration)
+    recs = [read_recording(Path(f)) for f in files]
     params = base.get_params()
     paths, secs = [], []
     for s in seeds:
         est = make_estimator(base.name, **{**params, "seed": int(s)}, feature_config=base.spec_.feature_config)
         t0 = time.perf_counter()
-        est.fit([rec])
+        est.fit(recs)
         secs.append(time.perf_counter() - t0)
         paths.append(est.save(Path(out_dir) / f"model_seed{int(s)}", rig=base.rig_))
     return paths, secs
