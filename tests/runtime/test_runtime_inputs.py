@@ -214,3 +214,31 @@ def test_warm_up_loads_the_kernels_for_the_types_a_pull_delivers(monkeypatch: py
         hold.align(res.timestamps)
         clock.advance(0.02)
     assert [len(k.compiled().signatures) for k in kernels] == loaded
+
+
+def test_the_loop_loads_the_actor_critic_kernel_before_the_first_cycle(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The trained actor's kernel (``runtime run`` with ``controller.kind = actor_critic``) is
+    loaded by the loop's constructor (``ImitationACController.warm_up``), not in the first cycle
+    (~5 ms from the cache there: a deadline miss at 1 ms). A fresh kernel stands in for the module's."""
+    from myocollab import jit
+    from myocollab.control import actor_critic
+    from myocollab.control.actor_critic import ACConfig, ImitationACController, ImitationActorCritic
+    from myocollab.runtime.factory import NullForceSource
+    from myocollab.runtime.loop import OnlineLoop
+    from myocollab.runtime.robot import KinematicRobot
+
+    monkeypatch.setattr(actor_critic, "_actor_mean", jit.Kernel(actor_critic._actor_mean.py_func))
+    agent = ImitationActorCritic(ACConfig(buffer_capacity=64), seed=3)
+    clock = FakeClock(0.0)
+    force = 5.0 * np.sin(np.linspace(0.0, 3.0, 200))[:, None] * np.ones(3)
+    loop = OnlineLoop(emg=ArraySource(np.ones((200, 6)), 1000.0, clock), force_stream=ArraySource(force, 1000.0, clock),
+                      force_source=NullForceSource(), controller=ImitationACController(agent),
+                      robot=KinematicRobot(clock), clock=clock, cycle_s=0.001)
+    kernel = actor_critic._actor_mean.compiled()
+    loaded = len(kernel.signatures)
+    assert loaded >= 1
+    for _ in range(5):
+        clock.advance(0.001)
+        v = loop.step().record.v_request_m_s
+    assert np.all(np.isfinite(v)) and np.any(v != 0.0)  # the actor ran in the cycles
+    assert len(kernel.signatures) == loaded

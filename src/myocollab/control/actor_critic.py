@@ -882,6 +882,13 @@ class ImitationACController:
     def reset(self) -> None:
         """Stateless between cycles; nothing to reset."""
 
+    def warm_up(self) -> None:
+        """Compile (or load from the on-disk cache) the actor kernel now, not in the first cycle.
+
+        numba loads machine code for the argument types of a kernel's first call (~5 ms from the
+        cache), so :meth:`mean_np` is called once on zeros (float64 (3,), as the loop passes)."""
+        self.mean_np(np.zeros(3), np.zeros(3))
+
     def _mean_weights(self) -> tuple[np.ndarray, ...]:
         """Numpy views (no copy) of the actor's body and mean-head parameters.
 
