@@ -5,7 +5,8 @@ Usage: ``.venv/bin/python benchmarks/issue12/rehearsal_fit.py CALIBRATION.npz PS
 ``N_TRIALS`` assembly trials of the reference follower on the true-force path (the force sensor a
 calibration needs anyway is on) are recorded with ``record_task_trials(PSEED, N_TRIALS,
 seed_base=REHEARSAL_SEED_BASE)`` (seeds disjoint from the evaluation trials, 1 000 000 + i, and the
-offline task-trial test set, 2 000 000 + i), concatenated (``concat_recordings``) and written to
+offline task-trial test set, 2 000 000 + i), in the calibration recording's session, concatenated
+(``record_rehearsal``, the function ``calibrate_participant`` uses) and written to
 ``OUT_DIR/rehearsal.npz``; then AGA-TGNN (default hyperparameters) is trained with each of
 ``SEEDS`` (comma-separated) on ``[calibration, rehearsal]`` and saved to ``OUT_DIR/seed{s}``, as
 ``calibrate_participant(..., rehearsal_trials=N)`` does for seed 0. One JSON line per training.
@@ -21,7 +22,7 @@ from pathlib import Path
 import torch
 
 from myocollab.data.io import read_recording, write_recording
-from myocollab.experiments.calibration import REHEARSAL_SEED_BASE, concat_recordings, record_task_trials
+from myocollab.experiments.calibration import CALIBRATION_SESSION, record_rehearsal
 from myocollab.force import make_estimator
 from myocollab.force.base import spec_rig
 
@@ -29,11 +30,10 @@ from myocollab.force.base import spec_rig
 def main() -> None:
     torch.set_num_threads(1)
     calib, pseed, n, seeds, out = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4], Path(sys.argv[5])
-    out.mkdir(parents=True, exist_ok=True)
-    rec = read_recording(Path(calib))
+    rec = read_recording(Path(calib))  # before anything is written
     t = time.time()
-    trials = record_task_trials(pseed, n, arm=str(rec.meta.get("arm", "light")), seed_base=REHEARSAL_SEED_BASE)
-    reh = concat_recordings(trials, "rehearsal")
+    reh, trials = record_rehearsal(pseed, n, arm=str(rec.meta.get("arm", "light")),
+                                   session=int(rec.meta.get("seeds", {}).get("session", CALIBRATION_SESSION)))
     write_recording(reh, out / "rehearsal.npz")
     ok = sum(bool(r.meta["trial"]["success"]) for r in trials)
     print(json.dumps({"participant": pseed, "rehearsal_trials": n, "assembled": ok, "rehearsal_s": reh.duration_s,

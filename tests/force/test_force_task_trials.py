@@ -157,3 +157,66 @@ def test_assembly_compare_calibrates_each_participant_on_the_estimated_path(tmp_
     assert doc["participants"]["1"]["force_path"].startswith("estimated")
     assert (tmp_path / "calibration" / "participant_1" / "model" / "config.json").is_file()
     assert "n_stop_estimated_force" in doc["participants"]["1"]["controllers"]["ADC"]["summary"]
+    assert doc["protocol"]["calibration"] == {"seconds": 20.0}  # the non-default calibration option, recorded
+
+
+def test_assembly_compare_passes_rehearsal_trials_to_every_calibration_and_records_them(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The CLI's plumbing (calibration, further seeds and run replaced by recorders: no simulation)."""
+    import myocollab.experiments.assembly_compare as ac
+    import myocollab.experiments.calibration as calib
+    import myocollab.experiments.force_ensemble as fe
+
+    seen: dict[str, list] = {"cal": [], "seeds": [], "run": []}
+
+    def fake_calibrate(p: int, out_dir: Path, **kw: object) -> calib.Calibration:
+        seen["cal"].append((p, kw["rehearsal_trials"]))
+        files = [Path(out_dir) / "calibration.npz", Path(out_dir) / "rehearsal.npz"]
+        return calib.Calibration(p, "light", Path(out_dir) / "model", "workstation", 600.0,
+                                 {"angles": {"outside_any": 0.1}}, None, 1.0, 2.0, {}, 4, 100.0, files)
+
+    def fake_seeds(base: Path, files: object, seeds: object, out: Path) -> tuple[list, list]:
+        seen["seeds"].append(files)
+        return [Path(out) / f"model_seed{s}" for s in seeds], [1.0 for _ in seeds]  # type: ignore[attr-defined]
+
+    def fake_run(out: Path, **kw: object) -> dict:
+        seen["run"].append(kw["calibration"])
+        Path(out).mkdir(parents=True, exist_ok=True)
+        (Path(out) / "assembly_compare.md").write_text("ok\n")
+        return {"wall_seconds": 0.0}
+
+    monkeypatch.setattr(calib, "calibrate_participant", fake_calibrate)
+    monkeypatch.setattr(fe, "fit_seed_members", fake_seeds)
+    monkeypatch.setattr(fe, "ensemble_factory", lambda members, fs_hz=None: None)
+    monkeypatch.setattr(ac, "run_assembly_compare", fake_run)
+    args = ["assembly", "compare", "--out", str(tmp_path / "o"), "--force-path", "estimated", "--participants", "2"]
+    res = CliRunner().invoke(app, [*args, "--rehearsal-trials", "4", "--calibration-seeds", "2"])
+    assert res.exit_code == 0, res.output
+    assert seen["cal"] == [(1, 4), (2, 4)] and "4 rehearsal trials (100 s)" in res.output
+    assert [[Path(f).name for f in fs] for fs in seen["seeds"]] == [["calibration.npz", "rehearsal.npz"]] * 2
+    assert seen["run"] == [{"seeds": 2, "rehearsal_trials": 4, "rehearsal_seed_base": calib.REHEARSAL_SEED_BASE}]
+    res = CliRunner().invoke(app, args)  # the defaults: nothing recorded (default results keep their exact JSON)
+    assert res.exit_code == 0, res.output
+    assert seen["cal"][-2:] == [(1, 0), (2, 0)] and seen["run"][-1] == {}
+
+
+def test_record_rehearsal_refuses_a_bad_count_and_calibration_record_keeps_only_non_defaults() -> None:
+    from myocollab.experiments.calibration import CALIBRATION_S, calibration_record, record_rehearsal
+
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="n_trials must be an integer >= 1"):
+            record_rehearsal(1, bad)  # type: ignore[arg-type]
+    assert calibration_record() == {} and calibration_record(seconds=CALIBRATION_S, seeds=1, rehearsal_trials=0) == {}
+    assert calibration_record(seconds=20, protocol="free_guiding") == {"seconds": 20.0, "protocol": "free_guiding"}
+
+
+def test_run_assembly_compare_records_the_calibration_only_when_given(tmp_path: Path) -> None:
+    from myocollab.experiments.assembly_compare import run_assembly_compare
+
+    rec = {"rehearsal_trials": 2, "rehearsal_seed_base": 3_000_000}
+    res = run_assembly_compare(tmp_path / "c", trials=1, budget="smoke", include=["ADC"], calibration=rec)
+    assert res["protocol"]["calibration"] == rec
+    assert json.loads((tmp_path / "c" / "assembly_compare.json").read_text())["protocol"]["calibration"] == rec
+    res = run_assembly_compare(tmp_path / "d", trials=1, budget="smoke", include=["ADC"])
+    assert "calibration" not in res["protocol"]  # the default: the JSON as before

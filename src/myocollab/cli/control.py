@@ -362,14 +362,17 @@ def compare(
         factories = [_force_source_factory(p, rig) for p in force_models]
     seed_everything(seed)
     torch.set_num_threads(1)
+    calibration = None  # the calibration's non-default options, for the results' protocol
     if path == "estimated" and factories is None:
         import warnings
 
-        from myocollab.experiments.calibration import calibrate_participant
+        from myocollab.experiments.calibration import calibrate_participant, calibration_record
         from myocollab.experiments.force_ensemble import ensemble_factory, fit_seed_members
 
         if not calibration_s > 0:
             fail(f"--calibration-s must be > 0, got {calibration_s}")
+        calibration = calibration_record(seconds=calibration_s, protocol=calibration_protocol, seeds=calibration_seeds,
+                                         rehearsal_trials=rehearsal_trials)
         factories = []
         for p in plist:
             with console.status(f"calibrating participant {p} ({arm}): {calibration_s:g} s {calibration_protocol} session, AGA-TGNN"):
@@ -387,7 +390,8 @@ def compare(
                           f"{100 * cov:.1f} % of the task's postures outside the calibrated range; model {cal.model_dir}")
             members = [cal.model_dir]
             if calibration_seeds > 1:
-                with console.status(f"participant {p}: training seeds 1..{calibration_seeds - 1} on the same session"):
+                on = "session and rehearsal" if cal.rehearsal_trials else "session"
+                with console.status(f"participant {p}: training seeds 1..{calibration_seeds - 1} on the same {on}"):
                     more, secs = fit_seed_members(cal.model_dir, cal.data_files, range(1, calibration_seeds),
                                                   cal.model_dir.parent)
                 members += more
@@ -401,7 +405,8 @@ def compare(
                                           force_source_factories=factories, reward=reading, arm=arm, rig=rig,
                                           demos=demos, criteria=criteria, eval_workers=eval_workers,
                                           descent_deadband=deadband, deadband_in_training=deadband_in_training,
-                                          force_lowpass=lowpass, lowpass_in_training=lowpass_in_training)
+                                          force_lowpass=lowpass, lowpass_in_training=lowpass_in_training,
+                                          calibration=calibration)
         except RigMismatch as exc:
             fail(str(exc))
     from rich.markdown import Markdown

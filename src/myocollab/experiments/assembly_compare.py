@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -226,6 +226,7 @@ def run_assembly_compare(
     deadband_in_training: bool = False,
     force_lowpass: ForceLowPass | None = None,
     lowpass_in_training: bool = False,
+    calibration: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Train every controller and evaluate them on the same seeded trials (Table 4 / Table 5).
 
@@ -287,6 +288,12 @@ def run_assembly_compare(
         A further deviation (needs ``force_lowpass``): the learned controllers are also trained
         seeing the force through it (:class:`~myocollab.control.lowpass.LowPassObservation`, inside
         the deadband's wrapper when ``deadband_in_training``). Default off.
+    calibration : mapping, optional
+        How the caller calibrated the force models behind ``force_source_factories``: its
+        options that differ from their defaults
+        (:func:`~myocollab.experiments.calibration.calibration_record`, e.g. ``rehearsal_trials``).
+        Stored as ``protocol["calibration"]`` only when non-empty (default results keep their
+        exact JSON).
 
     Returns
     -------
@@ -355,6 +362,8 @@ def run_assembly_compare(
         result["protocol"]["force_lowpass"] = force_lowpass.to_dict()
     if lowpass_in_training:
         result["protocol"]["lowpass_in_training"] = True
+    if calibration:
+        result["protocol"]["calibration"] = dict(calibration)
     traces: dict[str, Trace] = {}
     for k, p in enumerate(plist):
         fsf = force_source_factories[k] if force_source_factories is not None else None

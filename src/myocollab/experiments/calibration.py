@@ -5,7 +5,9 @@
   ``CollabAssemblyEnv(record_signals=True)``): the data on which a force model must work.
 * :func:`calibrate_participant` — simulate the calibration session (workstation protocol by
   default), check its posture coverage of the task, fit a force model, save it; warns when the
-  task would leave the calibrated range.
+  task would leave the calibrated range; with ``rehearsal_trials`` also records
+  :func:`record_rehearsal` and trains on both.
+* :func:`calibration_record` — a run's non-default calibration options for its results.
 
 No algorithm logic lives here: the protocol is :mod:`myocollab.sim.participant.protocol`, the
 coverage :mod:`myocollab.data.coverage`, the models :mod:`myocollab.force`.
@@ -105,6 +107,46 @@ def concat_recordings(recs: list[Recording], label: str) -> Recording:
                            "trial_samples": [r.n_samples for r in recs]})
 
 
+def record_rehearsal(
+    participant_seed: int, n_trials: int, *, arm: str = "light", session: int = CALIBRATION_SESSION
+) -> tuple[Recording, list[Recording]]:
+    """The rehearsal of a calibration (a deviation, ``calibrate_participant(rehearsal_trials=N)``).
+
+    ``n_trials`` (>= 1) reference-follower trials on the true-force path on episode seeds
+    :data:`REHEARSAL_SEED_BASE` + i (:func:`record_task_trials`), in ``session`` (the
+    calibration's: electrodes unchanged). Returns the trials back to back as one 1 kHz Recording
+    labelled ``rehearsal`` (:func:`concat_recordings`; the file ``rehearsal.npz``) and the trials
+    themselves (``meta["trial"]["success"]`` per trial).
+    """
+    if isinstance(n_trials, bool) or not isinstance(n_trials, int) or n_trials < 1:
+        raise ValueError(f"record_rehearsal: n_trials must be an integer >= 1, got {n_trials!r}")
+    trials = record_task_trials(participant_seed, n_trials, arm=arm, seed_base=REHEARSAL_SEED_BASE, session=session)
+    return concat_recordings(trials, "rehearsal"), trials
+
+
+def calibration_record(
+    *, seconds: float = CALIBRATION_S, protocol: str = "workstation", seeds: int = 1, rehearsal_trials: int = 0
+) -> dict[str, Any]:
+    """The calibration options of a run that differ from their defaults, for its results' ``protocol``.
+
+    ``seconds``: session length, s; ``protocol``: one of :data:`CALIBRATION_PROTOCOLS`; ``seeds``:
+    ensemble members trained on each calibration (``assembly compare --calibration-seeds``);
+    ``rehearsal_trials``: ``calibrate_participant(rehearsal_trials=N)`` (then also
+    ``rehearsal_seed_base``). Empty for the defaults, so that default results keep their exact JSON.
+    """
+    rec: dict[str, Any] = {}
+    if float(seconds) != CALIBRATION_S:
+        rec["seconds"] = float(seconds)
+    if protocol != "workstation":
+        rec["protocol"] = protocol
+    if seeds != 1:
+        rec["seeds"] = int(seeds)
+    if rehearsal_trials:
+        rec["rehearsal_trials"] = int(rehearsal_trials)
+        rec["rehearsal_seed_base"] = REHEARSAL_SEED_BASE
+    return rec
+
+
 @dataclass
 class Calibration:
     """Result of :func:`calibrate_participant`."""
@@ -116,7 +158,9 @@ class Calibration:
     seconds: float
     coverage: dict[str, Any]
     warning: str | None
+    #: Wall time of the simulation (session, then rehearsal trials), s; file writes excluded.
     simulate_s: float
+    #: Wall time of the model's fit, s.
     train_s: float
     fit_info: dict[str, Any] = field(default_factory=dict)
     #: Rehearsal trials recorded and trained on beside the session (0: none, the issue-12 protocol).
@@ -154,10 +198,11 @@ def calibrate_participant(
     ``workstation-insertion``: plus insertion pushes at the hole, see :func:`calibration_workstation`).
 
     ``rehearsal_trials`` (a deviation, default 0): after the session, the participant also does
-    this many assembly trials with the reference follower on the true-force path (the force sensor
-    a calibration needs is still on; same session, electrodes unchanged; episode seeds
-    :data:`REHEARSAL_SEED_BASE` + i, disjoint from the evaluation trials and the offline
-    task-trial test set), written back to back to ``out_dir/rehearsal.npz``; the model is trained
+    this many assembly trials with the reference follower on the true-force path
+    (:func:`record_rehearsal`: the force sensor a calibration needs is still on; same session,
+    electrodes unchanged; episode seeds :data:`REHEARSAL_SEED_BASE` + i, disjoint from the
+    evaluation trials and the offline task-trial test set), written back to back to
+    ``out_dir/rehearsal.npz``; the model is trained
     on the session and the rehearsal (each split chronologically into training and validation),
     and the coverage is that of both.
 
@@ -182,15 +227,12 @@ def calibrate_participant(
     rec = person.simulate_session(seconds, session, protocol="free_guiding" if ws is None else "workstation",
                                   workstation=ws)
     data = [rec]
-    files = [out / "calibration.npz"]
-    write_recording(rec, files[0])
     if rehearsal_trials:
-        trials = record_task_trials(participant_seed, rehearsal_trials, arm=arm, seed_base=REHEARSAL_SEED_BASE,
-                                    session=session)
-        data.append(concat_recordings(trials, "rehearsal"))
-        files.append(out / "rehearsal.npz")
-        write_recording(data[1], files[1])
+        data.append(record_rehearsal(participant_seed, rehearsal_trials, arm=arm, session=session)[0])
     sim_s = time.perf_counter() - t0
+    files = [out / "calibration.npz", out / "rehearsal.npz"][: len(data)]
+    for r, f in zip(data, files, strict=True):
+        write_recording(r, f)
     task, names = person.task_postures()
     assert all(r.angles is not None for r in data)
     rep = posture_coverage(np.concatenate([r.angles for r in data if r.angles is not None]), task, names)
