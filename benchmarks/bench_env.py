@@ -55,15 +55,17 @@ from myocollab.sim.assembly import AssemblyConfig, HumanFollower  # noqa: E402
 from myocollab.sim.assembly.env import CollabAssemblyEnv, NullReward  # noqa: E402
 
 
-def run_case(env: CollabAssemblyEnv, trials: int, after_trial: Callable[[list[np.ndarray]], None] | None = None) -> dict[str, Any]:
-    """Run ``trials`` episodes with the human follower; ``after_trial`` (if given) is called after
-    each trial, outside its timing, with the sanitised velocities the environment sent to the
-    physics in each cycle (the physics-only reference replays them there, interleaved with the
-    environment's trials so that both see the same load on the shared machine)."""
-    ctrl = HumanFollower()
+def run_case(env: CollabAssemblyEnv, trials: int, after_trial: Callable[[list[np.ndarray]], None] | None = None,
+             controller: Any = None, first_seed: int = 0) -> dict[str, Any]:
+    """Run ``trials`` episodes (seeds ``first_seed``, ``first_seed + 1``, ...) with the human follower
+    (or ``controller``, an object with ``reset()`` and ``act(force, dforce)``); ``after_trial`` (if
+    given) is called after each trial, outside its timing, with the sanitised velocities the
+    environment sent to the physics in each cycle (the physics-only reference replays them there,
+    interleaved with the environment's trials so that both see the same load on the shared machine)."""
+    ctrl = HumanFollower() if controller is None else controller
     steps, wall, cpu, trial_walls, sim_s = 0, 0.0, 0.0, [], []
     for i in range(trials):
-        obs, _ = env.reset(seed=i)
+        obs, _ = env.reset(seed=first_seed + i)
         ctrl.reset()
         sent: list[np.ndarray] = []
         t0 = time.perf_counter()

@@ -4,8 +4,8 @@
 physics-only loop (``AssemblyPhysics.step_cycle`` replaying the same commands). The difference,
 ~27 us per step, is not what the pieces cost in a micro-benchmark (~10 us): right after MuJoCo's
 25 physics steps each piece runs from cold caches and predictors. This script measures each
-piece *in the loop*, by removing it: every variant runs the same ``bench_env``-style trial loop
-and its own physics-only replay of the commands it sent, and reports
+piece *in the loop*, by removing it: every variant runs ``bench_env.run_case`` (one trial, the
+variant's controller) with ``bench_env.PhysicsOnly.replay`` of the commands it sent, and reports
 
     overhead = (CPU of the env trial - CPU of the replay) / steps   [us per control step]
 
@@ -36,7 +36,6 @@ import re
 import statistics
 import sys
 import textwrap
-import time
 from pathlib import Path
 from typing import Any
 
@@ -47,9 +46,11 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_env as be  # noqa: E402
+
 import myocollab.sim.assembly.env as E  # noqa: E402
 from myocollab.sim.assembly import AssemblyConfig, HumanFollower  # noqa: E402
-from myocollab.sim.assembly.physics import AssemblyPhysics  # noqa: E402
 
 
 class ConstController:
@@ -75,6 +76,18 @@ class MinimalStepEnv(E.CollabAssemblyEnv):
         self.physics.step_cycle(v_cmd)
         self._k += 1
         return self._obs_buf.copy(), 0.0, False, self._k >= self._max_cycles, {"velocity_cmd": v_cmd.copy()}
+
+
+def _cleared_class(clear: int) -> type:
+    """A subclass of the environment whose ``reset`` clears the bits ``clear`` of ``st[_WHAT]``
+    (the world kernel then skips the expert reward or the operator)."""
+
+    def reset(self: Any, *args: Any, **kwargs: Any) -> Any:
+        out = E.CollabAssemblyEnv.reset(self, *args, **kwargs)
+        self._st[E._WHAT] = int(self._st[E._WHAT]) & ~clear
+        return out
+
+    return type("ClearedEnv", (E.CollabAssemblyEnv,), {"reset": reset})
 
 
 def _variant_class(edits: list[tuple[str, str]]) -> type:
@@ -113,41 +126,25 @@ def main() -> None:
     args = ap.parse_args()
     cfg = AssemblyConfig()
     plain = E.CollabAssemblyEnv
-    variants: dict[str, tuple[Any, Any, int]] = {
-        "full": (plain(force_path="true", config=cfg), HumanFollower(), 0),
-        "const_controller": (plain(force_path="true", config=cfg), ConstController(), 0),
+    variants: dict[str, tuple[Any, Any]] = {
+        "full": (plain(force_path="true", config=cfg), HumanFollower()),
+        "const_controller": (plain(force_path="true", config=cfg), ConstController()),
     }
     for name, edits in _edits().items():
-        variants[name] = (_variant_class(edits)(force_path="true", config=cfg), ConstController(), 0)
-    variants["no_reward"] = (plain(force_path="true", config=cfg), ConstController(), E._DO_REWARD)
-    variants["no_operator"] = (plain(force_path="true", config=cfg), ConstController(), E._DO_OPERATOR)
-    variants["minimal_step"] = (MinimalStepEnv(force_path="true", config=cfg), ConstController(), 0)
-    ref = AssemblyPhysics(cfg)
-    pt = time.process_time
+        variants[name] = (_variant_class(edits)(force_path="true", config=cfg), ConstController())
+    variants["no_reward"] = (_cleared_class(E._DO_REWARD)(force_path="true", config=cfg), ConstController())
+    variants["no_operator"] = (_cleared_class(E._DO_OPERATOR)(force_path="true", config=cfg), ConstController())
+    variants["minimal_step"] = (MinimalStepEnv(force_path="true", config=cfg), ConstController())
+    ref = be.PhysicsOnly(cfg)
 
-    def trial(env: Any, ctrl: Any, clear: int, seed: int) -> float:
-        obs, _ = env.reset(seed=seed)
-        ctrl.reset()
-        if clear:
-            env._st[E._WHAT] = int(env._st[E._WHAT]) & ~clear
-        sent = []
-        c0 = pt()
-        n = 0
-        for _ in range(env.config.max_cycles):
-            obs, _, term, trunc, info = env.step(ctrl.act(obs[:3], obs[3:]))
-            n += 1
-            sent.append(info["velocity_cmd"])
-            if term or trunc:
-                break
-        t_env = pt() - c0
-        ref.reset()
-        c0 = pt()
-        for v in sent:
-            ref.step_cycle(v)
-        return (t_env - (pt() - c0)) / n * 1e6
+    def trial(env: Any, ctrl: Any, seed: int) -> float:
+        """Overhead of one trial: (env CPU - replay CPU) / steps, us."""
+        steps0, cpu0 = ref.steps, ref.cpu
+        r = be.run_case(env, 1, ref.replay, controller=ctrl, first_seed=seed)
+        return (1.0 / r["steps_per_s"] - (ref.cpu - cpu0) / (ref.steps - steps0)) * 1e6
 
-    for env, ctrl, clear in variants.values():
-        trial(env, ctrl, clear, 0)  # warm-up
+    for env, ctrl in variants.values():
+        trial(env, ctrl, 0)  # warm-up
     rows: dict[str, list[float]] = {k: [] for k in variants}
     load0 = os.getloadavg()[0]
     for rep in range(args.reps):
