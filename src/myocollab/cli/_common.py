@@ -35,11 +35,12 @@ def fail(message: str, code: int = EXIT_INVALID) -> NoReturn:
     raise typer.Exit(code)
 
 
-#: Help of every command's ``--rig`` option.
+#: The arm backends, for every command's ``--arm`` help.
 ARM_NAMES_HELP = (
     "light (4-DoF model), myoarm (myo-sim MyoArm, the paper's six electrodes) or myoarm+bra+trilat "
     "(the same arm with two more electrodes: emg7 brachialis, emg8 lateral triceps; docs/myoarm.md)"
 )
+#: Help of every command's ``--rig`` option.
 RIG_HELP = "Rig JSON (rates, safety limits, participant; `myocollab rig write`, docs/rig.md). Default: the built-in rig."
 
 
