@@ -132,6 +132,13 @@ ELECTRODE_SETS: Mapping[str, tuple[str, ...]] = {
     "paper+bra+trilat": (*MYOARM_RECORDED, "BRA", "TRIlat"),
 }
 
+def _electrode_set(name: str) -> tuple[str, ...]:
+    """The myoArm muscles of electrode set ``name`` (:data:`ELECTRODE_SETS`); a clear error for another name."""
+    if name not in ELECTRODE_SETS:
+        raise ValueError(f"MyoArmParams.electrodes must be one of {sorted(ELECTRODE_SETS)}, got {name!r}")
+    return ELECTRODE_SETS[name]
+
+
 #: Channel names of the electrodes beyond the paper's six (model muscle -> recording channel name).
 EXTRA_CHANNEL_NAMES: Mapping[str, str] = {"BRA": "brachialis", "TRIlat": "triceps_lateral"}
 
@@ -680,11 +687,7 @@ class MyoArmParams:
             )
         if not all(np.isfinite(s) and s > 0 for s in self.strength):
             raise ValueError(f"MyoArmParams.strength must be finite and > 0, got {self.strength}")
-        if self.electrodes not in ELECTRODE_SETS:
-            raise ValueError(
-                f"MyoArmParams.electrodes must be one of {sorted(ELECTRODE_SETS)}, got {self.electrodes!r}"
-            )
-        n_el = len(ELECTRODE_SETS[self.electrodes])
+        n_el = len(_electrode_set(self.electrodes))
         if len(self.crosstalk_scale) != n_el:
             raise ValueError(
                 f"MyoArmParams.crosstalk_scale needs {n_el} values (one per electrode of the "
@@ -717,12 +720,10 @@ class MyoArmParams:
         (default ``"paper"``). The draws come in that order, so a participant drawn with more
         electrodes has the same strengths and the same first six crosstalk scales.
         """
-        electrodes = str(kwargs.get("electrodes", "paper"))
-        if electrodes not in ELECTRODE_SETS:
-            raise ValueError(f"MyoArmParams.electrodes must be one of {sorted(ELECTRODE_SETS)}, got {electrodes!r}")
+        n_el = len(_electrode_set(str(kwargs.get("electrodes", "paper"))))
         g = float(np.exp(rng.normal(0.0, global_strength_sd)))
         per = np.exp(rng.normal(0.0, strength_sd, size=len(MYOARM_MUSCLES)))
-        xt = np.exp(rng.normal(0.0, crosstalk_sd, size=len(ELECTRODE_SETS[electrodes])))
+        xt = np.exp(rng.normal(0.0, crosstalk_sd, size=n_el))
         return cls(
             strength=tuple(float(v) for v in g * per),
             crosstalk_scale=tuple(float(v) for v in xt),
