@@ -944,8 +944,9 @@ class _StageWarmer:
         for a in (df, v, z, c):
             a.fill(0.0)
         try:
-            if loop.classifier is not None and loop._classify_into is not None:
-                loop._classify_into(f, df, self.submotion)
+            classify_into = loop._classify_into  # None when there is no classifier
+            if classify_into is not None:
+                classify_into(f, df, self.submotion)
             ctrl = self.controller
             if ctrl is not None:
                 ctrl.act(f, df)  # type: ignore[attr-defined]
