@@ -23,7 +23,7 @@ import numpy as np
 
 from myocollab.force.base import ForceEstimator
 from myocollab.force.nets import NumpyStep, _net_step, _unpack_net
-from myocollab.jit import kernel, pack_arrays, view1, view2, view3
+from myocollab.jit import BufferViews, kernel, pack_arrays, view1, view2, view3
 from myocollab.signals.features import _fused_chain
 
 _F64 = np.dtype(np.float64)
@@ -34,7 +34,7 @@ _I_PARITY, _I_POS, _I_PHASE, _I_FILLED, _I_STEPS = 8, 9, 10, 11, 12
 _N_INTS = 13
 
 
-class StreamingForceEstimator:
+class StreamingForceEstimator(BufferViews):
     """Causal, stateful force estimate for the online loop.
 
     Parameters
@@ -117,7 +117,7 @@ class StreamingForceEstimator:
             self._layout = np.concatenate([c_layout, n_layout, s_layout])
             self._ints = np.zeros(_N_INTS, dtype=np.int64)
             self._ints[[_I_KS, _I_PERIOD, _I_Q]] = len(const) + len(n_layout), period, self.spec.decimation
-            self._bind_state_views()
+            self._bind_views()
             self._ints[_I_FLAGS : _I_FLAGS + 5] = flags
             self._fbuf = np.empty((64, c))  # the chunk's features; grown to the largest chunk seen
             self._out0 = np.empty((0, k))  # update(): no rows wanted, only the newest estimate
@@ -132,9 +132,12 @@ class StreamingForceEstimator:
     _last: np.ndarray
     _fst: np.ndarray
 
-    def _bind_state_views(self) -> None:
+    def _bind_views(self) -> None:
         """Set the fused path's state arrays (:attr:`_STATE_VIEWS`) as views into ``_buf``, the
-        buffer the chunk kernel writes (also after a copy: a copied view would own its memory)."""
+        buffer the chunk kernel writes (also after a copy, from :meth:`BufferViews.__setstate__`:
+        a copied view would own its memory); nothing on the stage-by-stage path."""
+        if self._net is None:
+            return
         ks = int(self._ints[_I_KS])
         for i, (name, ndim) in enumerate(self._STATE_VIEWS):
             off, *shape = (int(v) for v in self._layout[ks + i])
@@ -142,18 +145,13 @@ class StreamingForceEstimator:
 
     def __getstate__(self) -> dict[str, Any]:
         """For ``copy.deepcopy`` (and pickling): the fused path's state views are left out and
-        rebuilt on the copy's own buffer by :meth:`__setstate__`, so the copy's kernel, ``reset``
-        and ``update`` act on one state, independent of the original's."""
+        rebuilt on the copy's own buffer by :meth:`BufferViews.__setstate__`, so the copy's
+        kernel, ``reset`` and ``update`` act on one state, independent of the original's."""
         d = self.__dict__.copy()
         if self._net is not None:
             for name, _ in self._STATE_VIEWS:
                 del d[name]
         return d
-
-    def __setstate__(self, d: dict[str, Any]) -> None:
-        self.__dict__.update(d)
-        if self._net is not None:
-            self._bind_state_views()
 
     @property
     def n_forces(self) -> int:
