@@ -5,20 +5,22 @@ Usage: ``OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python benchmarks/issue12/poly_st
 for 6 EMG + 4 angles at 3 lags) and ``fos`` (its default settings) on the tests' synthetic 6 s
 recording, then times ``step_normalised`` (``c0 + W b + b^T Q b`` in the 30 base terms,
 ``CandidateSet.quadratic_form``) and ``step_by_candidate`` (the reference) on one history: min and
-median of 7 repeats of n calls. Also prints the largest difference of the two steps over 1 s of
-steps. Machine load (``uptime``) is written beside the numbers.
+median of 7 repeats of n calls (``_common.per_call_us``, after its warm-up). Also prints the
+largest difference of the two steps over 1 s of steps. Machine load (``uptime``) is written beside the numbers.
 """
 
 from __future__ import annotations
 
 import os
 import sys
-import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests" / "force"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from _common import per_call_us  # noqa: E402
 from force_testdata import small_feature_config, synthetic_recording  # noqa: E402
 
 from myocollab.atomic import write_text_atomic  # noqa: E402
@@ -37,14 +39,7 @@ def main() -> None:
                    for t in range(h - 1, e.shape[0]))
         eh, ah = e[:h], a[:h]
         for step, n in ((est.step_normalised, 500), (est.step_by_candidate, 20)):
-            step(eh, ah, None)
-            ts = []
-            for _ in range(7):
-                t0 = time.perf_counter()
-                for _ in range(n):
-                    step(eh, ah, None)
-                ts.append((time.perf_counter() - t0) / n * 1e6)
-            ts.sort()
+            ts = sorted(per_call_us(partial(step, eh, ah, None), n, 7)[0])  # wall us per call
             rows.append(f"| {name} | {step.__name__} | {[len(s) for s in est.selected_]} | {ts[0]:.1f} | {ts[3]:.1f} | {diff:.1e} |")
     load = os.getloadavg()
     text = "\n".join([
