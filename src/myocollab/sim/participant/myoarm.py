@@ -771,7 +771,7 @@ class MyoArm:
             )
         self.params = params
         self.recorded_model_muscles = ELECTRODE_SETS[params.electrodes]
-        self.recorded_muscles = (*MUSCLE_NAMES, *(EXTRA_CHANNEL_NAMES[m] for m in self.recorded_model_muscles[6:]))
+        self.recorded_muscles = (*MUSCLE_NAMES, *(EXTRA_CHANNEL_NAMES[m] for m in self.recorded_model_muscles[len(MUSCLE_NAMES) :]))
         self._ev = _Evaluator()
         self._strength = np.asarray(params.strength, dtype=float)
         self._cache: OrderedDict[bytes, PostureQuantities] = OrderedDict()

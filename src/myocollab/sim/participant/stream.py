@@ -40,8 +40,9 @@ class StreamChunk(NamedTuple):
 
     Attributes
     ----------
-    emg : ndarray, shape (n, 6), mV
-        Raw EMG of the six electrodes (channel order ``config.MUSCLE_NAMES``).
+    emg : ndarray, shape (n, C), mV
+        Raw EMG of the arm's electrodes (channel order ``arm.recorded_muscles``: the six of
+        ``config.MUSCLE_NAMES``, then any further ones, e.g. ``"myoarm+bra+trilat"``'s two).
     angles_deg : ndarray, shape (n, 4), deg
         Goniometer (elbow) and IMU (shoulder_x, shoulder_y, shoulder_z) readings.
     force_measured_n : ndarray, shape (n, 3), N
