@@ -20,6 +20,7 @@ _NO_CONTACT.setflags(write=False)
 #: Builds the per-cycle RobotState named tuple in one C call (see ``runtime.sources``).
 _tuple_new = tuple.__new__
 
+
 class KinematicRobot:
     """An end effector that tracks the commanded velocity exactly (no dynamics, no contact sensor).
 
