@@ -684,7 +684,7 @@ class CollabAssemblyEnv(BufferViews, gym.Env[np.ndarray, np.ndarray]):
     def trial_recording(self) -> Any:
         """The participant's signals of the current (or just finished) trial as a Recording.
 
-        Raw EMG (n, 6) mV, joint angles (n, 4) deg and the force-sensor reading (n, 3) N at
+        Raw EMG (n, C) mV (the participant's ``emg_names``: 6, or 8 for ``"myoarm+bra+trilat"``), joint angles (n, 4) deg and the force-sensor reading (n, 3) N at
         the rig's EMG rate (``meta["rig"]``), from the start of the warm-up (``meta["warmup_s"]``) to the last cycle. Needs
         ``record_signals=True``.
         """
