@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from myocollab.atomic import write_json_atomic
 from myocollab.data.io import read_recording
 from myocollab.experiments.force_compare import _pooled_metrics
 from myocollab.force import make_estimator
@@ -82,10 +83,7 @@ def main() -> int:
                 print(json.dumps(row), flush=True)
     doc = {"command": " ".join(sys.argv), "calibration": str(a.calib), "calibration_samples": len(calib8.t),
            "calibration_fit_part": ntr, "trials": [str(p) for p in a.trials], "skip_s": a.skip_s, "rows": rows}
-    a.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = a.out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(doc, indent=2))
-    tmp.replace(a.out)
+    write_json_atomic(a.out, doc, sort_keys=False, default=None)  # the same text as json.dumps(doc, indent=2)
     print("\n| model | seed | electrodes | task-trial MAE x, y, z (N) | task-trial R² x, y, z | calibration validation MAE x, y, z (N) | fit, s |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:
