@@ -24,6 +24,7 @@ import numpy as np
 import torch
 from aug_choose import score  # benchmarks/issue12 is on sys.path when a script runs
 
+from myocollab.atomic import write_json_atomic
 from myocollab.data.io import read_any
 from myocollab.force import make_estimator
 
@@ -49,8 +50,7 @@ def main() -> None:
     res = [r["criterion"] for r in rows if r["model"] == "aga-tgnn-residual"]
     doc = {"data": d, "reference_s": ref_s, "rows": rows,
            "residual_criterion": {"per_seed": res, "mean": float(np.mean(res)), "std": float(np.std(res))}}
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(doc, indent=2))
+    write_json_atomic(out, doc, sort_keys=False, default=None)  # the same text as json.dumps(doc, indent=2)
     print("aga-tgnn-residual criterion", doc["residual_criterion"])
 
 
