@@ -642,7 +642,7 @@ class OnlineLoop:
             late_streak=int(late_streak),
             operator_stop=op,
             n_received={k: r.n_received for k, r in results.items()} if pre is None else pre.n_received,
-            n_accepted={k: int(r.samples.shape[0]) for k, r in results.items()} if pre is None else pre.n_accepted,
+            n_accepted={k: r.samples.shape[0] for k, r in results.items()} if pre is None else pre.n_accepted,
             input_event=events,
             bad_width=bad,
             force_n=force.copy(),
