@@ -97,8 +97,7 @@ class StreamingForceEstimator(BufferViews):
             net, hsz, n_layers = self._net, self._net.hidden, len(self._net.layers)
             flags, vecs, self._mats, n_layout = net.packed_params()  # the weight matrices: the model's, shared
             sos, period, b0, keep = self._features.kernel_constants
-            self._features.reset()
-            f_st = self._features.kernel_state(np.zeros((1, c)))[0]  # (C, width): the features' state
+            f_st = self._features.kernel_state(np.zeros((1, c)))[0]  # (C, width): the (fresh) features' state
             # the float64 constants and the mutable state as one buffer (each array argument costs
             # ~0.14 us to pass), one layout table for it and the matrices: the constants' entries,
             # the network's (NumpyStep.packed_params: its vectors here, its matrices in _mats), the state's
