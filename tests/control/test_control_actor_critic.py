@@ -185,3 +185,14 @@ def test_save_load_round_trip_and_config_mismatch(tmp_path: Path) -> None:
     (tmp_path / "bad" / "model.pt").write_bytes(b"")
     with pytest.raises(ValueError, match="kind"):
         ImitationActorCritic.load(tmp_path / "bad")
+
+
+def test_controller_warm_up_binds_the_kernel_and_changes_no_command() -> None:
+    """``warm_up`` compiles the actor kernel before the first cycle and leaves the commands as they are."""
+    agent = ImitationActorCritic(SMALL, seed=3)
+    warm, cold = ImitationACController(agent), ImitationACController(agent)
+    assert warm._kernel is None
+    warm.warm_up()
+    assert warm._kernel is not None and warm.nonfinite_commands_ == 0
+    f, df = np.array([12.0, -4.0, 2.5]), np.array([30.0, 0.0, -8.0])
+    np.testing.assert_array_equal(warm.act(f, df), cold.act(f, df))
