@@ -179,8 +179,7 @@ def main() -> None:
                 )
                 next_sample[0] += 10.0
 
-        stats = session.loop.run(duration_s=seconds, on_cycle=on_cycle, ingest_s=cfg.pre_ingest_s,
-                                 ingest_lead_s=cfg.ingest_lead_s, warm_stages=cfg.warm_stages)  # as `runtime run`
+        stats = session.loop.run(duration_s=seconds, on_cycle=on_cycle, **cfg.run_options())  # as `runtime run`
         wall = time.perf_counter() - t_start
         session.close()
     finally:

@@ -242,3 +242,15 @@ def test_the_loop_loads_the_actor_critic_kernel_before_the_first_cycle(monkeypat
         v = loop.step().record.v_request_m_s
     assert np.all(np.isfinite(v)) and np.any(v != 0.0)  # the actor ran in the cycles
     assert len(kernel.signatures) == loaded
+
+
+def test_run_options_are_the_loop_keywords_of_the_configuration() -> None:
+    """``runtime run`` and the soak pass ``RuntimeConfig.run_options()`` to ``OnlineLoop.run``."""
+    import inspect
+
+    from myocollab.runtime.loop import OnlineLoop
+
+    slow, fast = RuntimeConfig(cycle_s=0.05, warm_stages=False), RuntimeConfig(cycle_s=0.001)
+    assert slow.run_options() == {"ingest_s": slow.ingest_s, "ingest_lead_s": slow.ingest_lead_s, "warm_stages": False}
+    assert fast.run_options()["ingest_s"] == 0.0 and fast.run_options()["warm_stages"] is True  # 1 ms: no pre-ingest
+    assert set(slow.run_options()) <= set(inspect.signature(OnlineLoop.run).parameters)

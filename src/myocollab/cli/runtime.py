@@ -132,9 +132,7 @@ def run(
                     duration_s=duration,
                     on_cycle=on_cycle,
                     realtime=cfg.realtime,
-                    ingest_s=cfg.pre_ingest_s,
-                    ingest_lead_s=cfg.ingest_lead_s,
-                    warm_stages=cfg.warm_stages,
+                    **cfg.run_options(),
                 )
             except RealtimeUnavailable as exc:
                 fail(f"realtime.required is set and the system refused real-time scheduling: {exc}")

@@ -402,6 +402,11 @@ class RuntimeConfig:
         twice as long, else 0 (off; a 1 ms cycle pulls once per cycle)."""
         return self.ingest_s if 0 < self.ingest_s <= 0.5 * self.cycle_s else 0.0
 
+    def run_options(self) -> dict[str, Any]:
+        """The scheduling keywords of :meth:`~myocollab.runtime.loop.OnlineLoop.run` this
+        configuration sets: ``ingest_s`` (:attr:`pre_ingest_s`), ``ingest_lead_s``, ``warm_stages``."""
+        return {"ingest_s": self.pre_ingest_s, "ingest_lead_s": self.ingest_lead_s, "warm_stages": self.warm_stages}
+
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict (JSON-serialisable; sequences as lists, as JSON reads them back), the
         inverse of :func:`config_from_dict`."""
