@@ -81,6 +81,8 @@ class ResidualAGATGNNEstimator(ForceEstimator):
     ridge_: RidgeEstimator
     net_part_: AGATGNNEstimator
     residual_scaler_: AffineScaler
+    #: ``residual_scaler_.affine()``, (mean, scale) each (K,): set with it, read by every step.
+    _residual_affine: tuple[np.ndarray, np.ndarray]
 
     def __init__(
         self,
@@ -153,6 +155,7 @@ class ResidualAGATGNNEstimator(ForceEstimator):
 
         r_train, r_val = residual(data.train), residual(data.val)
         self.residual_scaler_ = AffineScaler.fit(np.concatenate([r for _, _, r in r_train]))
+        self._residual_affine = self.residual_scaler_.affine()
         tr = self.residual_scaler_.transform
         net_data = PreparedData(train=[(e, a, tr(r)) for e, a, r in r_train], val=[(e, a, tr(r)) for e, a, r in r_val])
         net = self._make_net(fcfg)
@@ -195,7 +198,7 @@ class ResidualAGATGNNEstimator(ForceEstimator):
         lr, ln = self.ridge_.history_len, self.net_part_.history_len
         y_r, s_r = self.ridge_.step_normalised(e_hist[-lr:], a_hist[-lr:], state[0])
         z_n, s_n = self.net_part_.step_normalised(e_hist[-ln:], a_hist[-ln:], state[1])
-        m, s = self.residual_scaler_.affine()
+        m, s = self._residual_affine
         return np.asarray(y_r) + np.asarray(z_n) * s + m, (s_r, s_n)
 
     def adjacency(self, angles_deg: np.ndarray) -> np.ndarray | None:
@@ -235,6 +238,7 @@ class ResidualAGATGNNEstimator(ForceEstimator):
         if rs.width != self.spec_.n_forces:
             raise ValueError(f"residual normaliser has {rs.width} columns, the spec {self.spec_.n_forces} force axes")
         self.residual_scaler_ = rs
+        self._residual_affine = rs.affine()
         fcfg = self.spec_.feature_config
         ridge = self._make_ridge(fcfg)
         self._adopt(ridge, self.scalers_["force"])
