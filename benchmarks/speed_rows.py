@@ -99,7 +99,7 @@ def rows() -> dict[str, str]:
     out["online loop compute at a 1 ms cycle"] = (
         f"| online loop compute at a 1 ms cycle (AGA-TGNN) | p99 ≤ 0.25 ms, 0 misses in 60 s | {_sched(rb, 1.0)}{ok1}; "
         f"60 s run ({r60['date_utc'][:16]}Z): {_sched(r60, 1.0)} (load {lr:.1f} / {r60['load_avg_start'][0]:.1f}; "
-        f"misses follow the hypervisor's steal time) | `runtime_bench.md` |"
+        f"the hypervisor's steal time per row in the results files) | `runtime_bench.md` |"
     )
     a50 = _case(rb, "aga-tgnn", 50.0)
     extra50 = ""
