@@ -201,6 +201,29 @@ def test_assembly_compare_passes_rehearsal_trials_to_every_calibration_and_recor
     assert seen["cal"][-2:] == [(1, 0), (2, 0)] and seen["run"][-1] == {}
 
 
+def test_assembly_compare_records_the_saved_force_models_per_participant(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--force-model`` folders (one value per participant, ``A,B`` an ensemble) reach ``protocol.calibration``."""
+    import myocollab.cli.control as cc
+    import myocollab.experiments.assembly_compare as ac
+
+    runs: list = []
+
+    def fake_run(out: Path, **kw: object) -> dict:
+        runs.append((kw["participants"], kw["calibration"]))
+        Path(out).mkdir(parents=True, exist_ok=True)
+        (Path(out) / "assembly_compare.md").write_text("ok\n")
+        return {"wall_seconds": 0.0}
+
+    monkeypatch.setattr(cc, "_force_source_factory", lambda p, rig=None: None)  # no model loaded: plumbing only
+    monkeypatch.setattr(ac, "run_assembly_compare", fake_run)
+    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "o"), "--participants", "4,6",
+                                   "--force-model", "m/p4/seed0, m/p4/seed1", "--force-model", "m/p6/seed0"])
+    assert res.exit_code == 0, res.output
+    assert runs == [([4, 6], {"force_models": {"4": ["m/p4/seed0", "m/p4/seed1"], "6": ["m/p6/seed0"]}})]
+
+
 def test_record_rehearsal_refuses_a_bad_count_and_calibration_record_keeps_only_non_defaults() -> None:
     from myocollab.experiments.calibration import CALIBRATION_S, calibration_record, record_rehearsal
 
@@ -209,6 +232,8 @@ def test_record_rehearsal_refuses_a_bad_count_and_calibration_record_keeps_only_
             record_rehearsal(1, bad)  # type: ignore[arg-type]
     assert calibration_record() == {} and calibration_record(seconds=CALIBRATION_S, seeds=1, rehearsal_trials=0) == {}
     assert calibration_record(seconds=20, protocol="free_guiding") == {"seconds": 20.0, "protocol": "free_guiding"}
+    assert calibration_record(force_models={}) == {}
+    assert calibration_record(force_models={2: [Path("a/m0"), "a/m1"]}) == {"force_models": {"2": ["a/m0", "a/m1"]}}
 
 
 def test_run_assembly_compare_records_the_calibration_only_when_given(tmp_path: Path) -> None:

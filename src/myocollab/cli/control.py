@@ -46,7 +46,7 @@ def _force_source_factory(force_model: Path | None, rig: Any = None) -> Any:
     from myocollab.experiments.force_ensemble import ensemble_factory
     from myocollab.force.base import ForceEstimator
 
-    paths = [Path(p.strip()) for p in str(force_model).split(",") if p.strip()]
+    paths = _model_members(force_model)
     try:
         if not paths:
             raise ValueError("no model folder named")
@@ -56,6 +56,11 @@ def _force_source_factory(force_model: Path | None, rig: Any = None) -> Any:
         return ensemble_factory(paths, fs_hz=None if rig is None else rig.timing.emg_fs_hz)
     except (OSError, ValueError) as exc:
         fail(f"--force-model {force_model}: cannot load the force model: {exc}")
+
+
+def _model_members(force_model: Path) -> list[Path]:
+    """The model folders of one ``--force-model`` value (``A,B,C``: a seed ensemble; blanks dropped)."""
+    return [Path(p.strip()) for p in str(force_model).split(",") if p.strip()]
 
 
 #: ``assembly compare``'s Table 4 controllers (participant 1) when ``--controllers`` is not given.
@@ -362,7 +367,12 @@ def compare(
         factories = [_force_source_factory(p, rig) for p in force_models]
     seed_everything(seed)
     torch.set_num_threads(1)
-    calibration = None  # the calibration's non-default options, for the results' protocol
+    calibration = None  # the calibration's non-default options (or the saved models), for the results' protocol
+    if force_models:
+        from myocollab.experiments.calibration import calibration_record
+
+        calibration = calibration_record(force_models={p: _model_members(m) for p, m in zip(plist, force_models,
+                                                                                             strict=True)})
     if path == "estimated" and factories is None:
         import warnings
 

@@ -290,8 +290,9 @@ def run_assembly_compare(
         the deadband's wrapper when ``deadband_in_training``). Default off.
     calibration : mapping, optional
         How the caller calibrated the force models behind ``force_source_factories``: its
-        options that differ from their defaults
-        (:func:`~myocollab.experiments.calibration.calibration_record`, e.g. ``rehearsal_trials``).
+        options that differ from their defaults, or the saved model folders it loaded
+        (:func:`~myocollab.experiments.calibration.calibration_record`, e.g. ``rehearsal_trials``,
+        ``force_models``).
         Stored as ``protocol["calibration"]`` only when non-empty (default results keep their
         exact JSON).
 

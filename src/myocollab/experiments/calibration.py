@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -125,14 +126,18 @@ def record_rehearsal(
 
 
 def calibration_record(
-    *, seconds: float = CALIBRATION_S, protocol: str = "workstation", seeds: int = 1, rehearsal_trials: int = 0
+    *, seconds: float = CALIBRATION_S, protocol: str = "workstation", seeds: int = 1, rehearsal_trials: int = 0,
+    force_models: Mapping[int, Sequence[str | Path]] | None = None,
 ) -> dict[str, Any]:
     """The calibration options of a run that differ from their defaults, for its results' ``protocol``.
 
     ``seconds``: session length, s; ``protocol``: one of :data:`CALIBRATION_PROTOCOLS`; ``seeds``:
     ensemble members trained on each calibration (``assembly compare --calibration-seeds``);
     ``rehearsal_trials``: ``calibrate_participant(rehearsal_trials=N)`` (then also
-    ``rehearsal_seed_base``). Empty for the defaults, so that default results keep their exact JSON.
+    ``rehearsal_seed_base``); ``force_models``: saved models used instead of a calibration
+    (``assembly compare --force-model``), participant seed -> its model folders (several: a seed
+    ensemble), stored as ``{"<seed>": ["folder", ...]}`` with the paths as given. Empty for the
+    defaults, so that default results keep their exact JSON.
     """
     rec: dict[str, Any] = {}
     if float(seconds) != CALIBRATION_S:
@@ -144,6 +149,8 @@ def calibration_record(
     if rehearsal_trials:
         rec["rehearsal_trials"] = int(rehearsal_trials)
         rec["rehearsal_seed_base"] = REHEARSAL_SEED_BASE
+    if force_models:
+        rec["force_models"] = {str(int(p)): [str(m) for m in ms] for p, ms in force_models.items()}
     return rec
 
 
