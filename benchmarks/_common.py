@@ -7,6 +7,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -23,6 +24,20 @@ def per_call_us(fn: Callable[[], object], calls: int, repeats: int) -> tuple[lis
         wall.append((time.perf_counter() - t0) / calls * 1e6)
         cpu.append((time.process_time() - c0) / calls * 1e6)
     return wall, cpu
+
+
+def steal_ms() -> float:
+    """CPU time the hypervisor gave to others while this VM's CPUs wanted to run (the ``steal``
+    column of ``/proc/stat``, all CPUs, cumulative), ms; -1 where unavailable. ``/proc/stat``
+    counts in clock ticks (10 ms here), so a difference over a short run is quantised to 10 ms. A
+    guest cannot schedule around it: a cycle during which the host runs something else is late
+    whatever the loop does."""
+    try:
+        with open("/proc/stat") as fh:
+            fields = fh.readline().split()
+        return float(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return -1.0
 
 
 class RmsForceSource:
@@ -92,7 +107,7 @@ def write_profile(name: str, label: str, setup_note: str, fn: Callable[[], str],
     return head
 
 
-def profiled_loop(make_clock: Callable[[], object], cycle_s: float):  # type: ignore[no-untyped-def]
+def profiled_loop(make_clock: Callable[[], Any], cycle_s: float):  # type: ignore[no-untyped-def]
     """The online loop the profiles run, on ``make_clock()`` (made after the fit): an AGA-TGNN force model (3 training epochs
     on ``Participant(0)``'s 60 s session 0; speed does not depend on accuracy) on looping sources
     of its 20 s session 1, the fuzzy classifier, ADC, safety and a kinematic robot."""
@@ -115,7 +130,7 @@ def profiled_loop(make_clock: Callable[[], object], cycle_s: float):  # type: ig
     ctrl, classifier = build_controller(ControllerConfig(), cycle_s, 0.02)
     return OnlineLoop(
         emg=ArraySource(test.emg, test.fs_hz, clock, 0.0, "emg", loop=True),
-        angles=ArraySource(test.angles, test.fs_hz, clock, 0.0, "angles", loop=True),
+        angles=ArraySource(test.angles, test.fs_hz, clock, 0.0, "angles", loop=True),  # type: ignore[arg-type]
         force_source=StreamingForceEstimator(model),
         controller=ctrl,
         classifier=classifier,

@@ -19,17 +19,20 @@ Writes ``docs/results/runtime_bench.json`` and ``docs/results/runtime_bench.md``
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gc
 import json
 import os
 import platform
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
-from _common import plain_numpy_step  # benchmarks/ is on sys.path when a script runs
+from _common import plain_numpy_step, steal_ms  # benchmarks/ is on sys.path when a script runs
+from pause_probe import Canary, overlapping
 
 from myocollab.runtime.clock import PerfClock
 from myocollab.runtime.config import ControllerConfig, RealtimeConfig, RuntimeConfig
@@ -67,18 +70,6 @@ def _numpy_classifier(fmax: float, dfmax: float):  # type: ignore[no-untyped-def
         return out
 
     return classify
-
-
-def _steal_ms() -> float:
-    """CPU time the hypervisor gave to others while this VM's CPUs wanted to run (the ``steal``
-    column of ``/proc/stat``, all CPUs), ms; -1 where unavailable. A guest cannot schedule around
-    it: a cycle during which the host runs something else is late whatever the loop does."""
-    try:
-        with open("/proc/stat") as fh:
-            fields = fh.readline().split()
-        return float(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK")
-    except (OSError, IndexError, ValueError):
-        return -1.0
 
 
 class _BackToBackClock:
@@ -128,7 +119,11 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
              rt_priority: int = 0, rt_cpu: int = -1, scheduler_reference: bool = False,
              back_to_back: bool = False, ingest: bool = True,
              ingest_cfg: dict[str, float] | None = None, warm: bool = True,
-             phase_ms: float | None = None) -> dict[str, object]:
+             phase_ms: float | None = None, canary_cpu: int = -1) -> dict[str, object]:
+    """One row. ``canary_cpu`` >= 0 (the ``aga-tgnn-probed`` case): a ``pause_probe.py`` canary runs on
+    that CPU beside the loop, and each cycle also reads the thread's CPU time and run-queue delay
+    (``/proc/thread-self/schedstat``), so every command sent after its deadline is attributed:
+    other CPU also stalled (the VM paused) / the thread waited for another guest task / neither."""
     from myocollab.force.streaming import StreamingForceEstimator
 
     rt = RealtimeConfig(priority=rt_priority, cpu=rt_cpu)
@@ -167,12 +162,21 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
     stage: list[np.ndarray] = []
 
     late: list[float] = []
+    sched: list[float] = []
+    probed = canary_cpu >= 0
+    sstat = os.open("/proc/thread-self/schedstat", os.O_RDONLY) if probed else -1
+    cpu_ns: list[int] = []
+    delay_ns: list[int] = []
 
     def on_cycle(result) -> None:  # type: ignore[no-untyped-def]
         rec = result.record
         comp.append(rec.compute_s)
         late.append(float(rec.t_stage_s[-1] - rec.t_sched_s))
+        sched.append(float(rec.t_sched_s))
         stage.append(np.diff(rec.t_stage_s))
+        if probed:
+            cpu_ns.append(time.thread_time_ns())
+            delay_ns.append(int(os.pread(sstat, 128, 0).split()[1]))
 
     clock.sleep_until(t0 + 0.05)  # after the kernels' warm-up in the loop's constructor
     if realtime_gc:  # run() collects and freezes once more: ~0.1 ms after this, not ~0.1-0.5 s
@@ -182,13 +186,36 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
     for src in loop.streams.values():  # start the paced sources now (pinned ones at their first pull)
         if isinstance(src, ArraySource):
             src.t0_s = t_start
-    steal0 = _steal_ms()
-    rcfg = RuntimeConfig(cycle_s=cycle_s, **({} if ingest_cfg is None else ingest_cfg))
+    steal0 = steal_ms()
+    base = RuntimeConfig(cycle_s=cycle_s)
+    rcfg = replace(base, ingest_s=(ingest_cfg or {}).get("ingest_s", base.ingest_s),
+                   ingest_lead_s=(ingest_cfg or {}).get("ingest_lead_s", base.ingest_lead_s))
     ingest_s = rcfg.pre_ingest_s if ingest else 0.0  # what `runtime run` uses
     warm_stages = rcfg.warm_stages and warm and bool(ingest_s)
-    stats = loop.run(duration_s=seconds, on_cycle=on_cycle, realtime_gc=realtime_gc, realtime=rt, ingest_s=ingest_s,
-                     ingest_lead_s=rcfg.ingest_lead_s, warm_stages=warm_stages)
-    steal1 = _steal_ms()
+    canary = Canary(canary_cpu, Path(f"/tmp/bench_runtime_canary_{os.getpid()}.json")) if probed else None
+    with canary if canary is not None else contextlib.nullcontext():
+        stats = loop.run(duration_s=seconds, on_cycle=on_cycle, realtime_gc=realtime_gc, realtime=rt, ingest_s=ingest_s,
+                         ingest_lead_s=rcfg.ingest_lead_s, warm_stages=warm_stages)
+    steal1 = steal_ms()
+    if probed:
+        os.close(sstat)
+    # every command sent after its slot's deadline (the loop's own count also includes a cycle whose
+    # bookkeeping after the command ran past the deadline)
+    late_cmds: list[dict[str, object]] = []
+    for i in np.flatnonzero(np.array(late) > cycle_s):
+        wake = late[i] - comp[i]  # slot -> cycle start
+        row: dict[str, object] = {"cycle": int(i), "slot_to_command_ms": late[i] * 1e3, "wake_late_ms": wake * 1e3,
+                                  "compute_ms": comp[i] * 1e3}
+        if probed and i > 0:
+            assert canary is not None
+            row["other_cpu_late_ms"] = overlapping(sched[i] - cycle_s, late[i] + cycle_s, canary.events) * 1e3
+            row["since_last_cycle"] = {"thread_cpu_ms": (cpu_ns[i] - cpu_ns[i - 1]) / 1e6,
+                                       "run_queue_wait_ms": (delay_ns[i] - delay_ns[i - 1]) / 1e6}
+            o, w = float(row["other_cpu_late_ms"]), (delay_ns[i] - delay_ns[i - 1]) / 1e6  # type: ignore[arg-type]
+            row["cause"] = ("both virtual CPUs stalled (VM paused)" if o > 0 else
+                            "waited for another guest task" if w > 0.1 else
+                            "this CPU alone stalled, no guest task ran (host or interrupt)")
+        late_cmds.append(row)
     gc.unfreeze()
     if reference and model is not None and hasattr(model, "stepper"):
         model._stepper = None  # a fresh (compiled) stepper for later cases
@@ -203,7 +230,8 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         + (" [normal scheduler: reference]" if scheduler_reference else "")
         + (" [back to back, warm caches: reference]" if back_to_back else "")
         + ("" if ingest or cycle_s < 2 * RuntimeConfig().ingest_s else " [one pull per cycle: reference]")
-        + ("" if warm or not ingest_s else " [no warm stages: reference]"),
+        + ("" if warm or not ingest_s else " [no warm stages: reference]")
+        + (f" [canary on CPU {canary_cpu}, misses attributed: reference]" if probed else ""),
         "ingest_s": ingest_s,
         "phase_ms": phase_ms,
         "warm_stages": warm_stages,
@@ -220,6 +248,9 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         "cycle_ms": cycle_s * 1e3,
         "cycles": stats.cycles,
         "deadline_misses": stats.deadline_misses,
+        "commands_after_deadline": late_cmds,
+        **({"canary": {k: canary.row[k] for k in ("cycle_ms", "wakes", "late_ms", "late_over_ms", "realtime")}}
+           if canary is not None else {}),
         "skipped_slots": stats.skipped_slots,
         "compute_ms": {
             "p50": float(np.percentile(c, 50)),
@@ -246,7 +277,8 @@ def main() -> None:
                     "when --realtime-priority > 0), aga-tgnn-warm (the same cycles run back to back, caches warm), "
                     "aga-tgnn-onepull (50 ms cycles without pre-ingest: one pull per cycle, as before), "
                     "aga-tgnn-nowarm (50 ms cycles with pre-ingest but without warm stages, "
-                    "RuntimeConfig.warm_stages = false, as before).")
+                    "RuntimeConfig.warm_stages = false, as before), aga-tgnn-probed (the main row with a pause_probe.py "
+                    "canary on the other CPU and each command sent after its deadline attributed; not in the default set).")
     ap.add_argument("--cycles", default="50,1", help="Cycle lengths to run, ms (comma-separated, of 50 and 1).")
     ap.add_argument("--realtime-priority", type=int, default=0,
                     help="SCHED_FIFO priority of the loop's thread for the main rows (0: normal scheduler; "
@@ -304,6 +336,9 @@ def main() -> None:
         plan.append({"force_kind": "aga-tgnn", "model": aga, "ingest": False, "rt_priority": rt, "rt_cpu": cpu})
     if "aga-tgnn-nowarm" in wanted:
         plan.append({"force_kind": "aga-tgnn", "model": aga, "warm": False, "rt_priority": rt, "rt_cpu": cpu})
+    if "aga-tgnn-probed" in wanted:
+        other = 0 if cpu != 0 else 1
+        plan.append({"force_kind": "aga-tgnn", "model": aga, "canary_cpu": other, "rt_priority": rt, "rt_cpu": cpu})
     cycles = [(c, s) for c, s in ((0.05, args.seconds_50ms), (0.001, args.seconds_1ms)) if f"{c * 1e3:g}" in args.cycles.split(",")]
     ingest_cfg = {k: v / 1e3 for k, v in (("ingest_s", args.ingest_ms), ("ingest_lead_s", args.ingest_lead_ms))
                   if v is not None}
@@ -482,6 +517,27 @@ def write_md(out: dict[str, object], path: Path) -> None:
                 f"stages ({ref_c['p50'] / new_c['p50']:.1f}x), p99 {new_c['p99']:.3f} vs {ref_c['p99']:.3f} ms "
                 f"({ref_c['p99'] / new_c['p99']:.1f}x)."
             )
+    for r in cases:
+        lc = r.get("commands_after_deadline")
+        if not isinstance(lc, list) or not lc:
+            continue
+        parts = []
+        for m in lc:
+            txt = (f"cycle {m['cycle']}: command {m['slot_to_command_ms'] - r['cycle_ms']:.2f} ms after the deadline "
+                   f"(wake-up {m['wake_late_ms']:.2f} ms late, compute {m['compute_ms']:.2f} ms)")
+            if "cause" in m:
+                sl = m["since_last_cycle"]
+                txt += (f"; other CPU late {m['other_cpu_late_ms']:.2f} ms, run-queue wait {sl['run_queue_wait_ms']:.2f} ms, "
+                        f"thread CPU {sl['thread_cpu_ms']:.2f} ms since the last cycle: {m['cause']}")
+            parts.append(txt)
+        lines.append(f"{r['force']} at {r['cycle_ms']:g} ms, commands sent after the deadline: " + "; ".join(parts) + ".")
+    for r in cases:
+        can = r.get("canary")
+        if isinstance(can, dict):
+            lines.append(f"{r['force']} at {r['cycle_ms']:g} ms: its canary (`pause_probe.py canary`, "
+                         f"{can['cycle_ms']:g} ms sleeps, {can['realtime']['policy']} on CPUs {can['realtime']['cpus']}) woke "
+                         f"{can['wakes']} times, late p99 {can['late_ms']['p99']:.3f} / max {can['late_ms']['max']:.3f} ms, "
+                         f"{can['late_over_ms']['0.5']} wakes > 0.5 ms late.")
     lines.append("")
     path.with_suffix(".md").write_text("\n".join(lines))
     print("\n".join(lines))
