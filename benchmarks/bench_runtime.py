@@ -92,6 +92,35 @@ class _BackToBackClock:
         self.t_real = time.perf_counter()
 
 
+class _WakeStampClock(PerfClock):
+    """The loop's clock, stamping the thread's CPU time and run-queue wait when each wait ends.
+
+    The last ``sleep_until`` before a cycle is its slot's wait, so in ``on_cycle`` the difference
+    to these stamps covers the cycle's work: wall time minus thread CPU time (which excludes the
+    hypervisor's steal: ``CONFIG_PARAVIRT_TIME_ACCOUNTING``; interrupts are charged to the thread
+    here, no ``IRQ_TIME_ACCOUNTING``) minus the run-queue wait (another guest task ran) is the time
+    the virtual CPU did not run at all. One ``pread`` of ``/proc/thread-self/schedstat`` (~2 us)
+    per wait: only in the probed row."""
+
+    def __init__(self, spin_s: float, schedstat_fd: int) -> None:
+        super().__init__(spin_s=spin_s)
+        self.fd = schedstat_fd
+        self.wake_wall = 0.0
+        self.wake_cpu_ns = 0
+        self.wake_wait_ns = 0
+
+    def sleep_until(self, t_s: float) -> None:
+        super().sleep_until(t_s)
+        self.wake_wait_ns = run_queue_wait_ns(self.fd)
+        self.wake_cpu_ns = time.thread_time_ns()
+        self.wake_wall = time.perf_counter()
+
+
+def run_queue_wait_ns(fd: int) -> int:
+    """Time this thread has waited on a run queue while runnable (``/proc/thread-self/schedstat``, 2nd field), ns."""
+    return int(os.pread(fd, 128, 0).split()[1])
+
+
 class _PhasedSource(ArraySource):
     """An :class:`ArraySource` whose sample grid starts at its first pull minus ``phase_s``.
 
@@ -127,11 +156,15 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
     from myocollab.force.streaming import StreamingForceEstimator
 
     rt = RealtimeConfig(priority=rt_priority, cpu=rt_cpu)
+    probed = canary_cpu >= 0
+    sstat = os.open("/proc/thread-self/schedstat", os.O_RDONLY) if probed else -1  # the thread that runs the loop
     clock: PerfClock | _BackToBackClock
     if back_to_back:
         clock = _BackToBackClock()
     else:
         clock = PerfClock.for_cycle(cycle_s, realtime=rt.enabled) if spin_whole else PerfClock()
+        if probed:
+            clock = _WakeStampClock(clock.spin_s, sstat)
     t0 = clock.now() + 0.01
     ctrl, classifier = build_controller(ControllerConfig(), cycle_s, 0.02)
     force_source = NullForceSource() if model is None else StreamingForceEstimator(model, fused=not reference)
@@ -163,10 +196,9 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
 
     late: list[float] = []
     sched: list[float] = []
-    probed = canary_cpu >= 0
-    sstat = os.open("/proc/thread-self/schedstat", os.O_RDONLY) if probed else -1
-    cpu_ns: list[int] = []
-    delay_ns: list[int] = []
+    work_wall: list[float] = []  # probed: wake -> on_cycle, wall s / thread CPU s / run-queue wait s
+    work_cpu: list[float] = []
+    work_wait: list[float] = []
 
     def on_cycle(result) -> None:  # type: ignore[no-untyped-def]
         rec = result.record
@@ -174,9 +206,11 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         late.append(float(rec.t_stage_s[-1] - rec.t_sched_s))
         sched.append(float(rec.t_sched_s))
         stage.append(np.diff(rec.t_stage_s))
-        if probed:
-            cpu_ns.append(time.thread_time_ns())
-            delay_ns.append(int(os.pread(sstat, 128, 0).split()[1]))
+        if isinstance(clock, _WakeStampClock):
+            wait, cpu = run_queue_wait_ns(sstat), time.thread_time_ns()
+            work_wall.append(time.perf_counter() - clock.wake_wall)
+            work_cpu.append((cpu - clock.wake_cpu_ns) / 1e9)
+            work_wait.append((wait - clock.wake_wait_ns) / 1e9)
 
     clock.sleep_until(t0 + 0.05)  # after the kernels' warm-up in the loop's constructor
     if realtime_gc:  # run() collects and freezes once more: ~0.1 ms after this, not ~0.1-0.5 s
@@ -199,6 +233,7 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
     steal1 = steal_ms()
     if probed:
         os.close(sstat)
+    assert len(comp) == len(late) == len(sched)
     # every command sent after its slot's deadline (the loop's own count also includes a cycle whose
     # bookkeeping after the command ran past the deadline)
     late_cmds: list[dict[str, object]] = []
@@ -206,16 +241,30 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         wake = late[i] - comp[i]  # slot -> cycle start
         row: dict[str, object] = {"cycle": int(i), "slot_to_command_ms": late[i] * 1e3, "wake_late_ms": wake * 1e3,
                                   "compute_ms": comp[i] * 1e3}
-        if probed and i > 0:
+        if probed:
             assert canary is not None
-            row["other_cpu_late_ms"] = overlapping(sched[i] - cycle_s, late[i] + cycle_s, canary.events) * 1e3
-            row["since_last_cycle"] = {"thread_cpu_ms": (cpu_ns[i] - cpu_ns[i - 1]) / 1e6,
-                                       "run_queue_wait_ms": (delay_ns[i] - delay_ns[i - 1]) / 1e6}
-            o, w = float(row["other_cpu_late_ms"]), (delay_ns[i] - delay_ns[i - 1]) / 1e6  # type: ignore[arg-type]
+            o = overlapping(sched[i] - cycle_s, late[i] + cycle_s, canary.events)
+            row["other_cpu_late_ms"] = o * 1e3
+            row["work"] = {"wall_ms": work_wall[i] * 1e3, "thread_cpu_ms": work_cpu[i] * 1e3,
+                           "run_queue_wait_ms": work_wait[i] * 1e3}
             row["cause"] = ("both virtual CPUs stalled (VM paused)" if o > 0 else
-                            "waited for another guest task" if w > 0.1 else
-                            "this CPU alone stalled, no guest task ran (host or interrupt)")
+                            "late wake-up, the other CPU on time" if wake > 0.5 * cycle_s else
+                            "slow cycle work")
         late_cmds.append(row)
+    probe_rows: dict[str, object] = {}
+    if probed:
+        assert canary is not None
+        ww, wc, wq = (np.array(x[1:]) * 1e3 for x in (work_wall, work_cpu, work_wait))
+        gone = ww - wc - wq  # the virtual CPU did not run (steal), ms
+        slow = np.flatnonzero(np.array(comp[1:]) * 1e3 > 0.25)  # compute above the target
+        probe_rows = {
+            "canary": {k: canary.row[k] for k in ("cycle_ms", "wakes", "late_ms", "late_over_ms", "realtime")},
+            "work_ms": {"wall_p99": float(np.percentile(ww, 99)), "thread_cpu_p99": float(np.percentile(wc, 99)),
+                        "not_running_p99": float(np.percentile(gone, 99)), "not_running_max": float(gone.max())},
+            "compute_over_target": [{"cycle": int(j + 1), "compute_ms": float(comp[j + 1] * 1e3), "work_wall_ms": float(ww[j]),
+                                     "work_thread_cpu_ms": float(wc[j]), "run_queue_wait_ms": float(wq[j]),
+                                     "not_running_ms": float(gone[j])} for j in slow[:50]],
+        }
     gc.unfreeze()
     if reference and model is not None and hasattr(model, "stepper"):
         model._stepper = None  # a fresh (compiled) stepper for later cases
@@ -249,8 +298,7 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         "cycles": stats.cycles,
         "deadline_misses": stats.deadline_misses,
         "commands_after_deadline": late_cmds,
-        **({"canary": {k: canary.row[k] for k in ("cycle_ms", "wakes", "late_ms", "late_over_ms", "realtime")}}
-           if canary is not None else {}),
+        **probe_rows,
         "skipped_slots": stats.skipped_slots,
         "compute_ms": {
             "p50": float(np.percentile(c, 50)),
@@ -526,12 +574,22 @@ def write_md(out: dict[str, object], path: Path) -> None:
             txt = (f"cycle {m['cycle']}: command {m['slot_to_command_ms'] - r['cycle_ms']:.2f} ms after the deadline "
                    f"(wake-up {m['wake_late_ms']:.2f} ms late, compute {m['compute_ms']:.2f} ms)")
             if "cause" in m:
-                sl = m["since_last_cycle"]
-                txt += (f"; other CPU late {m['other_cpu_late_ms']:.2f} ms, run-queue wait {sl['run_queue_wait_ms']:.2f} ms, "
-                        f"thread CPU {sl['thread_cpu_ms']:.2f} ms since the last cycle: {m['cause']}")
+                w = m["work"]
+                txt += (f"; other CPU late {m['other_cpu_late_ms']:.2f} ms; work {w['wall_ms']:.2f} ms wall, "
+                        f"{w['thread_cpu_ms']:.2f} ms thread CPU, {w['run_queue_wait_ms']:.2f} ms run-queue wait: {m['cause']}")
             parts.append(txt)
         lines.append(f"{r['force']} at {r['cycle_ms']:g} ms, commands sent after the deadline: " + "; ".join(parts) + ".")
     for r in cases:
+        over = r.get("compute_over_target")
+        wk = r.get("work_ms")
+        if isinstance(over, list) and isinstance(wk, dict):
+            lines.append(f"{r['force']} at {r['cycle_ms']:g} ms: cycle work (wake-up to the end of the cycle's bookkeeping) "
+                         f"p99 {wk['wall_p99']:.3f} ms wall, {wk['thread_cpu_p99']:.3f} ms thread CPU; time the virtual CPU did "
+                         f"not run (wall - thread CPU - run-queue wait) p99 {wk['not_running_p99']:.3f} / max {wk['not_running_max']:.3f} ms. "
+                         f"{len(over)} cycle(s) with compute above 0.25 ms"
+                         + (": " + "; ".join(f"cycle {o['cycle']} compute {o['compute_ms']:.3f} ms, work {o['work_wall_ms']:.3f} ms wall / "
+                                            f"{o['work_thread_cpu_ms']:.3f} ms CPU, not running {o['not_running_ms']:.3f} ms"
+                                            for o in over[:10]) if over else "") + ".")
         can = r.get("canary")
         if isinstance(can, dict):
             lines.append(f"{r['force']} at {r['cycle_ms']:g} ms: its canary (`pause_probe.py canary`, "
