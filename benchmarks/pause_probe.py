@@ -14,7 +14,10 @@ Two uses:
   stages), written to ``OUT.json`` / ``OUT.md`` with the lateness percentiles, the count of wakes
   later than 0.5 / 0.75 / 1 ms, every late event, the hypervisor steal over the run and the machine
   load. ``--repeat N`` runs it N times, one row each.
-* ``canary``: the same on another CPU with a short period (0.1 ms), started by ``bench_runtime.py``
+* ``spin``: a thread pinned to ``--cpu`` on the normal scheduler spins reading the clock for
+  ``--seconds``; wall time minus its CPU time minus its run-queue wait is the time its virtual
+  CPU did not run (the hypervisor ran something else), with every gap longer than the threshold.
+* ``canary``: the same as ``bare`` on another CPU with a short period (0.1 ms), started by ``bench_runtime.py``
   beside a loop (``--cases aga-tgnn-probed``) and stopped with SIGTERM; it writes its late events
   (slot time on ``time.perf_counter``, which is CLOCK_MONOTONIC and shared across processes, and the
   lateness) to ``--events``. A loop miss that overlaps a canary event happened while both virtual
@@ -92,6 +95,38 @@ def periodic(cycle_s: float, seconds: float, threshold_s: float, rt: RealtimeCon
         gc.unfreeze()
     return {"late_s": late[:i], "events": events, "realtime": status.to_dict(), "spin_ms": clock.spin_s * 1e3,
             "steal_ms": s1 - s0 if s0 >= 0 and s1 >= 0 else None}
+
+
+def spin(seconds: float, threshold_s: float, cpu: int) -> dict[str, Any]:
+    """Spin on ``cpu`` (normal scheduler: a SCHED_FIFO spinner is throttled) for ``seconds``, reading
+    the clock; every gap longer than ``threshold_s`` between two reads is time this thread did not
+    run. Of the whole run: wall, thread CPU time (which excludes the hypervisor's steal here:
+    ``CONFIG_PARAVIRT_TIME_ACCOUNTING``), run-queue wait (another guest task ran instead,
+    ``/proc/thread-self/schedstat``), and their rest, the time the virtual CPU itself did not run."""
+    fd = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
+    gaps: list[tuple[float, float]] = []
+    saved = os.sched_getaffinity(0)
+    gc.collect()
+    gc.disable()
+    try:
+        if cpu >= 0:
+            os.sched_setaffinity(0, {cpu})
+        s0, w0, c0 = steal_ms(), int(os.pread(fd, 128, 0).split()[1]), time.thread_time()
+        t0 = last = time.perf_counter()
+        while last - t0 < seconds:
+            t = time.perf_counter()
+            if t - last > threshold_s:
+                gaps.append((last, t - last))
+            last = t
+        w1, c1, s1 = int(os.pread(fd, 128, 0).split()[1]), time.thread_time(), steal_ms()
+    finally:
+        gc.enable()
+        os.close(fd)
+        os.sched_setaffinity(0, saved)
+    wall, cpu_s, wait = last - t0, c1 - c0, (w1 - w0) / 1e9
+    return {"mode": "spin", "cpu": cpu, "wall_ms": wall * 1e3, "thread_cpu_ms": cpu_s * 1e3, "run_queue_wait_ms": wait * 1e3,
+            "not_running_ms": (wall - cpu_s - wait) * 1e3, "steal_ms": s1 - s0 if s0 >= 0 and s1 >= 0 else None,
+            "gaps": [{"t_s": t, "ms": d * 1e3} for t, d in gaps]}
 
 
 def summarise(res: dict[str, Any], cycle_s: float) -> dict[str, Any]:
@@ -208,9 +243,31 @@ def write_md(out: dict[str, Any], path: Path) -> None:
     write_text_atomic(path, "\n".join(lines) + "\n")
 
 
+def write_spin_md(out: dict[str, Any], path: Path) -> None:
+    lines = [
+        "# Time a spinning thread's virtual CPU did not run", "",
+        f"Command: `{out['command']}` (run {out['date_utc']}; {out['machine']['cpus']} CPUs, load average "
+        f"at the start {'/'.join(f'{x:.1f}' for x in out['load_avg_start'])}, at the end "
+        f"{'/'.join(f'{x:.1f}' for x in out['machine']['load_avg_end'])}).", "",
+        "A thread pinned to one CPU on the normal scheduler reads the clock in a tight loop. Wall time = its thread CPU "
+        "time (which excludes the hypervisor's steal: paravirtual time accounting) + its run-queue wait (another guest "
+        "task ran) + the rest, the time the virtual CPU itself was not running. Gaps: intervals between two clock "
+        "reads longer than the threshold.", "",
+        "| run | CPU | wall ms | thread CPU ms | run-queue wait ms | not running ms | gaps | gap max ms | gaps > 0.5 / 1 ms | steal (/proc/stat, 10 ms ticks), ms |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for k, r in enumerate(out["runs"]):
+        g = [x["ms"] for x in r["gaps"]]
+        steal = "n/a" if r["steal_ms"] is None else f"{r['steal_ms']:.0f}"
+        lines.append(f"| {k + 1} | {r['cpu']} | {r['wall_ms']:.0f} | {r['thread_cpu_ms']:.1f} | {r['run_queue_wait_ms']:.1f} | "
+                     f"{r['not_running_ms']:.1f} | {len(g)} | {max(g) if g else 0:.2f} | {sum(x > 0.5 for x in g)} / "
+                     f"{sum(x > 1 for x in g)} | {steal} |")
+    write_text_atomic(path, "\n".join(lines) + "\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mode", choices=("bare", "canary"))
+    ap.add_argument("mode", choices=("bare", "canary", "spin"))
     ap.add_argument("--cycle-ms", type=float, default=None, help="Period, ms (bare: 1; canary: 0.1).")
     ap.add_argument("--seconds", type=float, default=60.0, help="Length of each run (canary: the longest it runs).")
     ap.add_argument("--priority", type=int, default=50, help="SCHED_FIFO priority (0: normal scheduler).")
@@ -250,6 +307,9 @@ def main() -> None:
     load0 = list(os.getloadavg())
     runs = []
     for k in range(args.repeat):
+        if args.mode == "spin":
+            runs.append(spin(args.seconds, threshold_s, args.cpu))
+            continue
         clock = None if args.spin_ms is None else PerfClock(spin_s=args.spin_ms / 1e3)
         if args.canary_cpu < 0:
             runs.append(summarise(periodic(cycle_s, args.seconds, threshold_s, rt, clock=clock), cycle_s))
@@ -271,6 +331,12 @@ def main() -> None:
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(args.out.with_suffix(".json"), json.dumps(out, indent=1))
+    if args.mode == "spin":
+        write_spin_md(out, args.out.with_suffix(".md"))
+        for k, r in enumerate(runs):
+            print(f"run {k + 1}: not running {r['not_running_ms']:.1f} ms of {r['wall_ms']:.0f}, run-queue wait "
+                  f"{r['run_queue_wait_ms']:.1f} ms, {len(r['gaps'])} gaps, steal {r['steal_ms']} ms")
+        return
     write_md(out, args.out.with_suffix(".md"))
     for k, r in enumerate(runs):
         print(f"run {k + 1}: {r['wakes']} wakes, late p99 {r['late_ms']['p99']:.3f} ms, max {r['late_ms']['max']:.3f} ms, "
