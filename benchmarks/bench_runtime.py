@@ -297,6 +297,7 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         "cycle_ms": cycle_s * 1e3,
         "cycles": stats.cycles,
         "deadline_misses": stats.deadline_misses,
+        "deadline_misses_late_start": stats.late_start_misses,
         "commands_after_deadline": late_cmds,
         **probe_rows,
         "skipped_slots": stats.skipped_slots,
@@ -430,6 +431,12 @@ def _d2c(row: dict[str, object]) -> str:
     return f"{d['p50']:.3f} / {d['p99']:.3f}" if isinstance(d, dict) else "n/a"
 
 
+def _misses(row: dict[str, object]) -> str:
+    """'N' or 'N (K late start)': the deadline misses, and those whose cycle started more than half a cycle late."""
+    k = row.get("deadline_misses_late_start")
+    return f"{row['deadline_misses']}" + (f" ({k} late start)" if k else "")
+
+
 def write_md(out: dict[str, object], path: Path) -> None:
     """Write the Markdown report of a results dict (``path.md``) from its JSON content."""
     cases = out["cases"]
@@ -501,7 +508,7 @@ def write_md(out: dict[str, object], path: Path) -> None:
         assert isinstance(c, dict) and isinstance(s50, dict) and isinstance(s99, dict)
         lines.append(
             f"| {r['force']} | {r['cycle_ms']:g} ms | {r['cycles']} | {c['p50']:.3f} | {c['p99']:.3f} | {c['max']:.3f} | "
-            f"{_d2c(r)} | {r['deadline_misses']} | {'n/a' if r.get('steal_ms') is None else format(r['steal_ms'], '.0f')} | " + " / ".join(f"{s50[k]:.3f}" for k in ("inputs", "force", "classify", "control", "safety", "sent")) + " |"
+            f"{_d2c(r)} | {_misses(r)} | {'n/a' if r.get('steal_ms') is None else format(r['steal_ms'], '.0f')} | " + " / ".join(f"{s50[k]:.3f}" for k in ("inputs", "force", "classify", "control", "safety", "sent")) + " |"
         )
     lines.append("")
     by = {(r["force"], r["cycle_ms"]): r["compute_ms"] for r in cases}

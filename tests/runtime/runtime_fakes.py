@@ -66,8 +66,8 @@ def chunk(x: np.ndarray, t0: float, fs: float = 1000.0) -> Chunk:
 
 
 def tiny_world(seconds: float = 2.0, seed: int = 0, cycle_s: float = 0.05, with_angles: bool = True, **kw):
-    """A loop over paced arrays on a fake clock; returns (loop, clock, robot)."""
-    clock = FakeClock(0.0)
+    """A loop over paced arrays on a fake clock (``clock=``, default ``FakeClock(0.0)``); returns (loop, clock, robot)."""
+    clock = kw.pop("clock", None) or FakeClock(0.0)
     n = int(seconds * 1000) + 1
     emg = ArraySource(emg_signal(n, seed), 1000.0, clock, name="emg")
     angles = None

@@ -264,6 +264,36 @@ def test_deadline_misses_counted_and_policy_stops(caplog: pytest.LogCaptureFixtu
     assert stats.stages["control"].max_s == pytest.approx(0.07)
 
 
+def test_deadline_miss_of_a_late_start_is_told_apart(caplog: pytest.LogCaptureFixture) -> None:
+    """A cycle woken 60 ms after its 50 ms slot misses its deadline with no work of its own: it is
+    counted as a late start; an overrun of the cycle's own work is not."""
+
+    class LateWake(FakeClock):
+        def sleep_until(self, t_s: float) -> None:
+            super().sleep_until(t_s)
+            if abs(t_s - 0.15) < 1e-9:  # slot 3
+                self.advance(0.06)
+
+    loop, _, _ = tiny_world(3.0, clock=LateWake(0.0))
+    with caplog.at_level(logging.WARNING, logger="myocollab.runtime"):
+        stats = loop.run(n_cycles=8)
+    assert stats.deadline_misses == 1 and stats.late_start_misses == 1
+    assert stats.summary()["deadline_misses_late_start"] == 1
+    assert "started 60.00 ms after its slot" in caplog.text
+
+
+def test_overrun_of_own_work_is_not_a_late_start() -> None:
+    class Slow(ProportionalController):
+        def act(self, f, df):
+            if loop.stats.cycles == 2:
+                clock.advance(0.06)  # this cycle's own work overruns
+            return super().act(f, df)
+
+    loop, clock, robot = tiny_world(3.0, controller=Slow())
+    stats = loop.run(n_cycles=8)
+    assert stats.deadline_misses == 1 and stats.late_start_misses == 0
+
+
 def test_operator_stop_ends_run_and_stops_robot(caplog: pytest.LogCaptureFixture) -> None:
     loop, clock, robot = tiny_world(3.0)
 

@@ -152,7 +152,8 @@ def run(
     comp = summ["compute_ms"]
     assert isinstance(comp, dict)
     console.print(
-        f"[bold]{summ['cycles']}[/] cycles, {summ['deadline_misses']} deadline misses, "
+        f"[bold]{summ['cycles']}[/] cycles, {summ['deadline_misses']} deadline misses "
+        f"({summ['deadline_misses_late_start']} started more than half a cycle late), "
         f"compute p50 {comp['p50']:.3f} ms p99 {comp['p99']:.3f} ms max {comp['max']:.3f} ms; "
         f"stops: {summ['flag_counts'] or 'none'}"
     )

@@ -237,6 +237,10 @@ class LoopStats:
 
     cycles: int = 0
     deadline_misses: int = 0
+    #: of the deadline misses, those whose cycle started more than half a cycle after its slot: the
+    #: time went before the cycle's own work (the thread was woken late: another process, the
+    #: hypervisor, an interrupt; or the previous cycle or a pre-ingest call ran past the slot)
+    late_start_misses: int = 0
     skipped_slots: int = 0
     #: warm-ups (``run(warm_stages=True)``) not run because less time than their cost was left before the slot
     warm_skipped: int = 0
@@ -273,6 +277,7 @@ class LoopStats:
         return {
             "cycles": self.cycles,
             "deadline_misses": self.deadline_misses,
+            "deadline_misses_late_start": self.late_start_misses,
             "skipped_slots": self.skipped_slots,
             "warm_skipped": self.warm_skipped,
             "max_late_streak": self.max_late_streak,
@@ -809,13 +814,17 @@ class OnlineLoop:
                 deadline = t_next + self.cycle_s
                 if t_end > deadline:
                     stats.deadline_misses += 1
+                    start_late = float(rec.t_stage_s[0]) - t_next
+                    if start_late > 0.5 * self.cycle_s:
+                        stats.late_start_misses += 1
                     late_streak += 1
                     stats.max_late_streak = max(stats.max_late_streak, late_streak)
                     if stats.deadline_misses <= 5 or stats.deadline_misses % 100 == 0:
                         log.warning(
-                            "cycle %d missed its deadline by %.2f ms (%d misses so far)",
+                            "cycle %d missed its deadline by %.2f ms (started %.2f ms after its slot; %d misses so far)",
                             rec.cycle,
                             (t_end - deadline) * 1e3,
+                            start_late * 1e3,
                             stats.deadline_misses,
                         )
                 else:

@@ -26,7 +26,7 @@ def render(rec: CycleRecord | None, stats: LoopStats, cycle_s: float, title: str
     comp = stats.compute.summary_ms()
     t.add_row("cycle", f"{rec.cycle}  ({cycle_s * 1e3:.0f} ms target)")
     t.add_row("compute ms", f"last {rec.compute_s * 1e3:.3f}  p50 {comp['p50']:.3f}  p99 {comp['p99']:.3f}  max {comp['max']:.3f}")
-    t.add_row("deadline misses", f"{stats.deadline_misses}  (skipped slots {stats.skipped_slots})")
+    t.add_row("deadline misses", f"{stats.deadline_misses}  (started late {stats.late_start_misses}, skipped slots {stats.skipped_slots})")
     t.add_row("force N", _vec(rec.force_n))
     t.add_row("dF N/cycle", _vec(rec.dforce_n))
     t.add_row("sub-motion x y z", " ".join(_SUB.get(int(s), str(s)) for s in rec.submotion))
