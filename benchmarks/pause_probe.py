@@ -200,12 +200,17 @@ def overlapping(t_s: float, late_s: float, events: list[tuple[float, float]], ma
     return best
 
 
+def _command_line(out: dict[str, Any]) -> str:
+    """The results file's 'Command: ... (run ...; CPUs, load)' line."""
+    load = lambda xs: "/".join(f"{x:.1f}" for x in xs)  # noqa: E731
+    return (f"Command: `{out['command']}` (run {out['date_utc']}; {out['machine']['cpus']} CPUs, load average "
+            f"at the start {load(out['load_avg_start'])}, at the end {load(out['machine']['load_avg_end'])}).")
+
+
 def write_md(out: dict[str, Any], path: Path) -> None:
     lines = [
         "# Wake-up lateness of an empty periodic thread (the platform's floor under the loop)", "",
-        f"Command: `{out['command']}` (run {out['date_utc']}; {out['machine']['cpus']} CPUs, load average "
-        f"at the start {'/'.join(f'{x:.1f}' for x in out['load_avg_start'])}, at the end "
-        f"{'/'.join(f'{x:.1f}' for x in out['machine']['load_avg_end'])}).", "",
+        _command_line(out), "",
         "The loop's clock (`PerfClock.for_cycle`: sleep, then spin the last 0.2 ms on SCHED_FIFO) and its "
         "scheduling (`realtime_scheduling`), with no work in the cycle: lateness = wake-up time - slot time. "
         "A 1 ms loop cycle whose work takes ~0.07 ms misses its deadline when its wake-up is ~0.9 ms late; "
@@ -246,9 +251,7 @@ def write_md(out: dict[str, Any], path: Path) -> None:
 def write_spin_md(out: dict[str, Any], path: Path) -> None:
     lines = [
         "# Time a spinning thread's virtual CPU did not run", "",
-        f"Command: `{out['command']}` (run {out['date_utc']}; {out['machine']['cpus']} CPUs, load average "
-        f"at the start {'/'.join(f'{x:.1f}' for x in out['load_avg_start'])}, at the end "
-        f"{'/'.join(f'{x:.1f}' for x in out['machine']['load_avg_end'])}).", "",
+        _command_line(out), "",
         "A thread pinned to one CPU on the normal scheduler reads the clock in a tight loop. Wall time = its thread CPU "
         "time (which excludes the hypervisor's steal: paravirtual time accounting) + its run-queue wait (another guest "
         "task ran) + the rest, the time the virtual CPU itself was not running. Gaps: intervals between two clock "
