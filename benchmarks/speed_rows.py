@@ -1,7 +1,7 @@
 """Regenerate the issue-14 rows of the README's "Measured speed" table from the results files.
 
 Reads ``docs/results/{bench_features,bench_kernels,bench_compare,runtime_bench,runtime_bench_1ms_60s,bench_env,
-bench_env_model}.json``
+bench_env_model,pause_probe_1ms}.json``
 and replaces, in ``README.md``, the table rows whose first cell starts with one of the row labels
 below (rows of other benchmarks are left alone). Prints the rows.
 
@@ -23,6 +23,20 @@ def _load(name: str) -> dict:  # type: ignore[type-arg]
 
 def _case(rb: dict, force: str, cycle_ms: float) -> dict:  # type: ignore[type-arg]
     return next(c for c in rb["cases"] if c["force"] == force and c["cycle_ms"] == cycle_ms)
+
+
+def _floor() -> str:
+    """'; an empty thread ...' from ``pause_probe_1ms.json`` (the platform's floor), '' when absent."""
+    path = RES / "pause_probe_1ms.json"
+    if not path.exists():
+        return ""
+    pp = json.loads(path.read_text())
+    runs = pp["runs"]
+    over = sum(r["late_over_ms"]["1"] for r in runs)
+    secs = sum(r["wakes"] for r in runs) * runs[0]["cycle_ms"] / 1e3
+    return (f"; the platform's floor: an empty thread on the same clock and scheduling woke > 1 ms late {over} times in "
+            f"{secs:.0f} s ({' / '.join(str(r['late_over_ms']['1']) for r in runs)} per run, `pause_probe_1ms.md`, "
+            f"{pp['date_utc'][:16]}Z)")
 
 
 def rows() -> dict[str, str]:
@@ -99,7 +113,7 @@ def rows() -> dict[str, str]:
     out["online loop compute at a 1 ms cycle"] = (
         f"| online loop compute at a 1 ms cycle (AGA-TGNN) | p99 ≤ 0.25 ms, 0 misses in 60 s | {_sched(rb, 1.0)}{ok1}; "
         f"60 s run ({r60['date_utc'][:16]}Z): {_sched(r60, 1.0)} (load {lr:.1f} / {r60['load_avg_start'][0]:.1f}; "
-        f"the hypervisor's steal time per row in the results files) | `runtime_bench.md` |"
+        f"the hypervisor's steal time per row in the results files){_floor()} | `runtime_bench.md` |"
     )
     a50 = _case(rb, "aga-tgnn", 50.0)
     extra50 = ""
