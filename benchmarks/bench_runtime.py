@@ -95,12 +95,16 @@ class _BackToBackClock:
 class _WakeStampClock(PerfClock):
     """The loop's clock, stamping the thread's CPU time and run-queue wait when each wait ends.
 
-    The last ``sleep_until`` before a cycle is its slot's wait, so in ``on_cycle`` the difference
-    to these stamps covers the cycle's work: wall time minus thread CPU time (which excludes the
-    hypervisor's steal: ``CONFIG_PARAVIRT_TIME_ACCOUNTING``; interrupts are charged to the thread
-    here, no ``IRQ_TIME_ACCOUNTING``) minus the run-queue wait (another guest task ran) is the time
-    the virtual CPU did not run at all. One ``pread`` of ``/proc/thread-self/schedstat`` (~2 us)
-    per wait: only in the probed row."""
+    The last ``sleep_until`` before a cycle is its slot's wait (``OnlineLoop._run_cycles``: the
+    pre-ingest waits come before it, nothing sleeps between it and the cycle), so in ``on_cycle``
+    the difference to these stamps covers the cycle's work: wall time minus thread CPU time minus
+    the run-queue wait (another guest task ran) is, as the cycle's work does not block, the steal
+    the hypervisor reported for this virtual CPU in that interval (thread CPU time excludes steal:
+    KVM steal clock with ``CONFIG_PARAVIRT_TIME_ACCOUNTING``). It is a lower bound on the time the
+    virtual CPU did not run the guest: time spent in the host handling VM exits, or a stop the
+    host does not report as steal, is charged to the thread as CPU time, and so are the guest's
+    interrupts (no ``IRQ_TIME_ACCOUNTING``). One ``pread`` of ``/proc/thread-self/schedstat``
+    (~2 us) per wait: only in the probed row."""
 
     def __init__(self, spin_s: float, schedstat_fd: int) -> None:
         super().__init__(spin_s=spin_s)
@@ -150,9 +154,13 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
              ingest_cfg: dict[str, float] | None = None, warm: bool = True,
              phase_ms: float | None = None, canary_cpu: int = -1) -> dict[str, object]:
     """One row. ``canary_cpu`` >= 0 (the ``aga-tgnn-probed`` case): a ``pause_probe.py`` canary runs on
-    that CPU beside the loop, and each cycle also reads the thread's CPU time and run-queue delay
-    (``/proc/thread-self/schedstat``), so every command sent after its deadline is attributed:
-    other CPU also stalled (the VM paused) / the thread waited for another guest task / neither."""
+    that CPU beside the loop, and each cycle's work (from the slot's wake-up to ``on_cycle``) is
+    split into thread CPU time, run-queue wait (``/proc/thread-self/schedstat``) and the rest (the
+    steal on this CPU); every command sent after its deadline is classed by what was measured: the
+    canary also late in the window [slot - 1 cycle, command] / the cycle woke more than half a
+    cycle late / neither (its work split tells where the time went). The wake-up's own lateness is
+    not split. Only the probed row does this per-cycle work; the other rows' ``on_cycle`` is as
+    before."""
     from myocollab.force.streaming import StreamingForceEstimator
 
     rt = RealtimeConfig(priority=rt_priority, cpu=rt_cpu)
@@ -204,13 +212,17 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
         rec = result.record
         comp.append(rec.compute_s)
         late.append(float(rec.t_stage_s[-1] - rec.t_sched_s))
-        sched.append(float(rec.t_sched_s))
         stage.append(np.diff(rec.t_stage_s))
-        if isinstance(clock, _WakeStampClock):
-            wait, cpu = run_queue_wait_ns(sstat), time.thread_time_ns()
-            work_wall.append(time.perf_counter() - clock.wake_wall)
-            work_cpu.append((cpu - clock.wake_cpu_ns) / 1e9)
-            work_wait.append((wait - clock.wake_wait_ns) / 1e9)
+
+    def on_cycle_probed(result) -> None:  # type: ignore[no-untyped-def]
+        """:func:`on_cycle` plus the probe's stamps (only in the probed row: the main rows' cycles do what they did)."""
+        wait, cpu = run_queue_wait_ns(sstat), time.thread_time_ns()
+        assert isinstance(clock, _WakeStampClock)
+        work_wall.append(time.perf_counter() - clock.wake_wall)
+        work_cpu.append((cpu - clock.wake_cpu_ns) / 1e9)
+        work_wait.append((wait - clock.wake_wait_ns) / 1e9)
+        on_cycle(result)
+        sched.append(float(result.record.t_sched_s))
 
     clock.sleep_until(t0 + 0.05)  # after the kernels' warm-up in the loop's constructor
     if realtime_gc:  # run() collects and freezes once more: ~0.1 ms after this, not ~0.1-0.5 s
@@ -228,12 +240,12 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
     warm_stages = rcfg.warm_stages and warm and bool(ingest_s)
     canary = Canary(canary_cpu, Path(f"/tmp/bench_runtime_canary_{os.getpid()}.json")) if probed else None
     with canary if canary is not None else contextlib.nullcontext():
-        stats = loop.run(duration_s=seconds, on_cycle=on_cycle, realtime_gc=realtime_gc, realtime=rt, ingest_s=ingest_s,
+        stats = loop.run(duration_s=seconds, on_cycle=on_cycle_probed if probed else on_cycle, realtime_gc=realtime_gc, realtime=rt, ingest_s=ingest_s,
                          ingest_lead_s=rcfg.ingest_lead_s, warm_stages=warm_stages)
     steal1 = steal_ms()
     if probed:
         os.close(sstat)
-    assert len(comp) == len(late) == len(sched)
+    assert not probed or len(comp) == len(sched) == len(work_wall)
     # every command sent after its slot's deadline (the loop's own count also includes a cycle whose
     # bookkeeping after the command ran past the deadline)
     late_cmds: list[dict[str, object]] = []
@@ -247,7 +259,7 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
             row["other_cpu_late_ms"] = o * 1e3
             row["work"] = {"wall_ms": work_wall[i] * 1e3, "thread_cpu_ms": work_cpu[i] * 1e3,
                            "run_queue_wait_ms": work_wait[i] * 1e3}
-            row["cause"] = ("both virtual CPUs stalled (VM paused)" if o > 0 else
+            row["cause"] = ("the other CPU's canary also late in the window (both CPUs held up: VM-wide?)" if o > 0 else
                             "late wake-up, the other CPU on time" if wake > 0.5 * cycle_s else
                             "slow cycle work")
         late_cmds.append(row)
@@ -255,7 +267,7 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
     if probed:
         assert canary is not None
         ww, wc, wq = (np.array(x[1:]) * 1e3 for x in (work_wall, work_cpu, work_wait))
-        gone = ww - wc - wq  # the virtual CPU did not run (steal), ms
+        gone = ww - wc - wq  # steal on this CPU in the cycle (a lower bound on the time its virtual CPU did not run), ms
         slow = np.flatnonzero(np.array(comp[1:]) * 1e3 > 0.25)  # compute above the target
         probe_rows = {
             "canary": {k: canary.row[k] for k in ("cycle_ms", "wakes", "late_ms", "late_over_ms", "realtime")},
@@ -345,6 +357,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.phase_ms is not None and not 0.0 <= args.phase_ms < 1.0:
         ap.error(f"--phase-ms must be in [0, 1) ms (the phase against the 1 kHz sample grid), got {args.phase_ms}")
+    if "aga-tgnn-probed" in args.cases.split(",") and args.realtime_cpu < 0:
+        ap.error("--cases aga-tgnn-probed needs --realtime-cpu N (its canary runs on another CPU than the loop's)")
     if args.md_only:
         write_md(json.loads(args.out.with_suffix(".json").read_text()), args.out)
         return
@@ -591,11 +605,12 @@ def write_md(out: dict[str, object], path: Path) -> None:
         wk = r.get("work_ms")
         if isinstance(over, list) and isinstance(wk, dict):
             lines.append(f"{r['force']} at {r['cycle_ms']:g} ms: cycle work (wake-up to the end of the cycle's bookkeeping) "
-                         f"p99 {wk['wall_p99']:.3f} ms wall, {wk['thread_cpu_p99']:.3f} ms thread CPU; time the virtual CPU did "
-                         f"not run (wall - thread CPU - run-queue wait) p99 {wk['not_running_p99']:.3f} / max {wk['not_running_max']:.3f} ms. "
+                         f"p99 {wk['wall_p99']:.3f} ms wall, {wk['thread_cpu_p99']:.3f} ms thread CPU; steal on this CPU (wall - thread "
+                         f"CPU - run-queue wait: a lower bound on the time the virtual CPU did not run) p99 {wk['not_running_p99']:.3f} / "
+                         f"max {wk['not_running_max']:.3f} ms. "
                          f"{len(over)} cycle(s) with compute above 0.25 ms"
                          + (": " + "; ".join(f"cycle {o['cycle']} compute {o['compute_ms']:.3f} ms, work {o['work_wall_ms']:.3f} ms wall / "
-                                            f"{o['work_thread_cpu_ms']:.3f} ms CPU, not running {o['not_running_ms']:.3f} ms"
+                                            f"{o['work_thread_cpu_ms']:.3f} ms CPU, steal {o['not_running_ms']:.3f} ms"
                                             for o in over[:10]) if over else "") + ".")
         can = r.get("canary")
         if isinstance(can, dict):

@@ -15,13 +15,16 @@ Two uses:
   later than 0.5 / 0.75 / 1 ms, every late event, the hypervisor steal over the run and the machine
   load. ``--repeat N`` runs it N times, one row each.
 * ``spin``: a thread pinned to ``--cpu`` on the normal scheduler spins reading the clock for
-  ``--seconds``; wall time minus its CPU time minus its run-queue wait is the time its virtual
-  CPU did not run (the hypervisor ran something else), with every gap longer than the threshold.
+  ``--seconds``; wall time minus its CPU time minus its run-queue wait is the steal the
+  hypervisor reported for its virtual CPU (a lower bound on the time that CPU did not run the
+  guest: see :func:`spin`), with every gap longer than the threshold.
 * ``canary``: the same as ``bare`` on another CPU with a short period (0.1 ms), started by ``bench_runtime.py``
   beside a loop (``--cases aga-tgnn-probed``) and stopped with SIGTERM; it writes its late events
   (slot time on ``time.perf_counter``, which is CLOCK_MONOTONIC and shared across processes, and the
-  lateness) to ``--events``. A loop miss that overlaps a canary event happened while both virtual
-  CPUs stalled: the whole VM was paused.
+  lateness) to ``--events``. A late wake of the loop whose interval overlaps a canary event had
+  both virtual CPUs held up at the same moment: what a pause of the whole VM looks like from
+  inside (two separate stalls that happen to overlap look the same); one with the canary on time
+  was this CPU alone.
 
 Usage::
 
@@ -62,7 +65,9 @@ def periodic(cycle_s: float, seconds: float, threshold_s: float, rt: RealtimeCon
     ``clock`` defaults to the loop's (``PerfClock.for_cycle(cycle_s, realtime=rt.enabled)``).
     Returns the lateness of every wake (s, as a float64 array), the late events
     ``[(slot time s, lateness s), ...]`` above ``threshold_s``, the realtime status applied and
-    the steal over the run. Slots already past are skipped as the loop skips them."""
+    the steal over the run. After a late wake the next wake is the first slot still ahead: the
+    loop would run the slot it woke in at once, late, which for an empty cycle only measures the
+    same stall again (a stall longer than a cycle is one late wake here)."""
     if clock is None:
         clock = PerfClock.for_cycle(cycle_s, realtime=rt.enabled)
     n_max = int(seconds / cycle_s) + 2
@@ -99,10 +104,14 @@ def periodic(cycle_s: float, seconds: float, threshold_s: float, rt: RealtimeCon
 
 def spin(seconds: float, threshold_s: float, cpu: int) -> dict[str, Any]:
     """Spin on ``cpu`` (normal scheduler: a SCHED_FIFO spinner is throttled) for ``seconds``, reading
-    the clock; every gap longer than ``threshold_s`` between two reads is time this thread did not
-    run. Of the whole run: wall, thread CPU time (which excludes the hypervisor's steal here:
-    ``CONFIG_PARAVIRT_TIME_ACCOUNTING``), run-queue wait (another guest task ran instead,
-    ``/proc/thread-self/schedstat``), and their rest, the time the virtual CPU itself did not run."""
+    the clock; every gap longer than ``threshold_s`` between two reads is time this thread's code
+    did not run (another task, an interrupt, or the virtual CPU not running). Of the whole run:
+    wall, thread CPU time (which excludes the steal the hypervisor reports through the KVM steal
+    clock: ``CONFIG_PARAVIRT_TIME_ACCOUNTING``), run-queue wait (another guest task ran instead,
+    ``/proc/thread-self/schedstat``), and their rest, that steal. The rest is a lower bound on the
+    time the virtual CPU did not run the guest: time the host spends handling VM exits, or a stop
+    it does not report as steal, is charged to the thread as CPU time, as are interrupts (no
+    ``IRQ_TIME_ACCOUNTING``)."""
     fd = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
     gaps: list[tuple[float, float]] = []
     saved = os.sched_getaffinity(0)
@@ -152,13 +161,20 @@ class Canary:
     ``priority``, and records every wake later than ``threshold_s``. ``events`` (after the block):
     ``[(slot time s, lateness s), ...]`` on ``time.perf_counter`` (CLOCK_MONOTONIC, the same in
     every process); ``row``: its :func:`summarise` row.
+
+    It never outlives its run: leaving the block (also by an exception, in ``__enter__`` too) stops
+    it (SIGTERM, SIGKILL after 30 s) and removes its events file; it ignores SIGINT (a Ctrl-C
+    reaches the parent, whose block stops it); PR_SET_PDEATHSIG ends it with the parent (it
+    exits at once if the parent is already gone; the signal comes when the *thread* that made it
+    ends: make it in one that outlives the block), and it stops by itself after ``max_s``.
     """
 
     def __init__(self, cpu: int, events_path: Path, priority: int = 50, period_s: float = 1e-4,
                  threshold_s: float = 2e-4, max_s: float = 3600.0) -> None:
         self.args = [sys.executable, str(Path(__file__).resolve()), "canary", "--cpu", str(cpu),
                      "--priority", str(priority), "--cycle-ms", f"{period_s * 1e3:g}",
-                     "--threshold-ms", f"{threshold_s * 1e3:g}", "--seconds", f"{max_s:g}", "--events", str(events_path)]
+                     "--threshold-ms", f"{threshold_s * 1e3:g}", "--seconds", f"{max_s:g}", "--events", str(events_path),
+                     "--parent-pid", str(os.getpid())]
         self.events_path = events_path
         self.events: list[tuple[float, float]] = []
         self.row: dict[str, Any] = {}
@@ -166,27 +182,52 @@ class Canary:
 
     def __enter__(self) -> Canary:
         self.events_path.unlink(missing_ok=True)
-        self._proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
-        assert self._proc.stdout is not None
-        line = self._proc.stdout.readline()  # blocks until the canary runs (or dies)
-        if line.strip() != "ready":
-            self._proc.kill()
-            raise RuntimeError(f"pause_probe canary did not start (exit {self._proc.wait(10)}): {' '.join(self.args)}")
-        time.sleep(0.05)  # its first wakes
+        self._proc = proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, text=True,
+                                             env={**os.environ, "OMP_NUM_THREADS": "1"})
+        try:
+            assert proc.stdout is not None
+            line = proc.stdout.readline()  # blocks until the canary runs (or dies)
+            if line.strip() != "ready":
+                raise RuntimeError(f"pause_probe canary did not start (exit {self._stop()}): {' '.join(self.args)}")
+            time.sleep(0.05)  # its first wakes
+        except BaseException:
+            self._stop()
+            self.events_path.unlink(missing_ok=True)
+            raise
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        assert self._proc is not None
-        self._proc.send_signal(signal.SIGTERM)
+    def _stop(self) -> int | None:
+        """SIGTERM, then SIGKILL after 30 s; the exit code (None: it had to be killed)."""
+        proc = self._proc
+        assert proc is not None
+        rc: int | None
         try:
-            rc = self._proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            self._proc.kill()
-            raise RuntimeError("pause_probe canary did not stop within 30 s of SIGTERM") from None
-        if rc != 0 or not self.events_path.exists():
-            raise RuntimeError(f"pause_probe canary failed (exit {rc}; no {self.events_path})")
-        self.row = json.loads(self.events_path.read_text())
-        self.events = [(e["t_s"], e["late_ms"] / 1e3) for e in self.row["events"]]
+            proc.send_signal(signal.SIGTERM)  # nothing when it has already exited
+            try:
+                rc = proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                rc = None
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+            if proc.stdout is not None:
+                proc.stdout.close()
+        return rc
+
+    def __exit__(self, exc_type: type[BaseException] | None, *_: object) -> None:
+        try:
+            rc = self._stop()
+            if exc_type is not None:
+                return  # the block's own error goes on; the canary is stopped
+            if rc is None:
+                raise RuntimeError("pause_probe canary did not stop within 30 s of SIGTERM (killed)")
+            if rc != 0 or not self.events_path.exists():
+                raise RuntimeError(f"pause_probe canary failed (exit {rc}; no {self.events_path})")
+            self.row = json.loads(self.events_path.read_text())
+            self.events = [(e["t_s"], e["late_ms"] / 1e3) for e in self.row["events"]]
+        finally:
+            self.events_path.unlink(missing_ok=True)
 
 
 def overlapping(t_s: float, late_s: float, events: list[tuple[float, float]], margin_s: float = 1e-4) -> float:
@@ -207,17 +248,21 @@ def _command_line(out: dict[str, Any]) -> str:
             f"at the start {load(out['load_avg_start'])}, at the end {load(out['machine']['load_avg_end'])}).")
 
 
+def _head(title: str, out: dict[str, Any], note: str, columns: tuple[str, ...]) -> list[str]:
+    """A results file's title, command line, note and table header (``columns``: the header cells)."""
+    return [f"# {title}", "", _command_line(out), "", note, "", "| " + " | ".join(columns) + " |", "|" + " --- |" * len(columns)]
+
+
 def write_md(out: dict[str, Any], path: Path) -> None:
-    lines = [
-        "# Wake-up lateness of an empty periodic thread (the platform's floor under the loop)", "",
-        _command_line(out), "",
+    lines = _head(
+        "Wake-up lateness of an empty periodic thread (the platform's floor under the loop)", out,
         "The loop's clock (`PerfClock.for_cycle`: sleep, then spin the last 0.2 ms on SCHED_FIFO) and its "
         "scheduling (`realtime_scheduling`), with no work in the cycle: lateness = wake-up time - slot time. "
         "A 1 ms loop cycle whose work takes ~0.07 ms misses its deadline when its wake-up is ~0.9 ms late; "
-        "`bench_runtime.py` counts those misses for the loop itself.", "",
-        "| run | cycle | wakes | late p50 ms | p99 ms | p99.9 ms | max ms | wakes > 0.5 / 0.75 / 1 ms late | steal during the run, ms | scheduling |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
+        "`bench_runtime.py` counts those misses for the loop itself.",
+        ("run", "cycle", "wakes", "late p50 ms", "p99 ms", "p99.9 ms", "max ms", "wakes > 0.5 / 0.75 / 1 ms late",
+         "steal during the run, ms", "scheduling"),
+    )
     for k, r in enumerate(out["runs"]):
         lm = r["late_ms"]
         over = " / ".join(str(r["late_over_ms"][f"{b:g}"]) for b in LATE_BINS_MS)
@@ -237,9 +282,10 @@ def write_md(out: dict[str, Any], path: Path) -> None:
         lines.append(f"- run {k + 1}: " + (", ".join(_fmt(e) for e in ev) if ev else "none"))
     if any("canary" in r for r in out["runs"]):
         lines += ["", "Canary on the other CPU (a thread sleeping 0.1 ms steps, SCHED_FIFO, pinned): a late wake of the probe "
-                  "that overlaps a late wake of the canary happened while both virtual CPUs stalled, i.e. the whole VM was "
-                  "not running; one with the canary on time stalled this CPU alone (the host ran something else on it, or "
-                  "an interrupt). Canary per run: wakes, late p99 / max ms, wakes > 0.5 / 0.75 / 1 ms late:", ""]
+                  "whose interval overlaps a late wake of the canary had both virtual CPUs held up at the same moment, which is "
+                  "what a pause of the whole VM looks like (two separate stalls that overlap look the same); one with the canary "
+                  "on time stalled this CPU alone (the host ran something else on it, or an interrupt). Canary per run: wakes, "
+                  "late p99 / max ms, wakes > 0.5 / 0.75 / 1 ms late:", ""]
         for k, r in enumerate(out["runs"]):
             c = r.get("canary")
             if c:
@@ -249,16 +295,16 @@ def write_md(out: dict[str, Any], path: Path) -> None:
 
 
 def write_spin_md(out: dict[str, Any], path: Path) -> None:
-    lines = [
-        "# Time a spinning thread's virtual CPU did not run", "",
-        _command_line(out), "",
+    lines = _head(
+        "Where a spinning thread's wall time went: thread CPU, run-queue wait, steal", out,
         "A thread pinned to one CPU on the normal scheduler reads the clock in a tight loop. Wall time = its thread CPU "
-        "time (which excludes the hypervisor's steal: paravirtual time accounting) + its run-queue wait (another guest "
-        "task ran) + the rest, the time the virtual CPU itself was not running. Gaps: intervals between two clock "
-        "reads longer than the threshold.", "",
-        "| run | CPU | wall ms | thread CPU ms | run-queue wait ms | not running ms | gaps | gap max ms | gaps > 0.5 / 1 ms | steal (/proc/stat, 10 ms ticks), ms |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
+        "time (which excludes the steal the hypervisor reports: paravirtual time accounting) + its run-queue wait (another "
+        "guest task ran) + the rest, that steal (\"not running\"). The rest is a lower bound on the time the virtual CPU "
+        "did not run the guest: host time spent on VM exits, or a stop not reported as steal, counts as thread CPU time, "
+        "as do interrupts. Gaps: intervals between two clock reads longer than the threshold.",
+        ("run", "CPU", "wall ms", "thread CPU ms", "run-queue wait ms", "rest (steal, \"not running\") ms", "gaps", "gap max ms",
+         "gaps > 0.5 / 1 ms", "steal (/proc/stat, all CPUs, 10 ms ticks), ms"),
+    )
     for k, r in enumerate(out["runs"]):
         g = [x["ms"] for x in r["gaps"]]
         steal = "n/a" if r["steal_ms"] is None else f"{r['steal_ms']:.0f}"
@@ -284,6 +330,7 @@ def main() -> None:
                          "that overlap one of its own (both virtual CPUs stalled: the VM was paused). -1: none.")
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results" / "pause_probe_1ms")
     ap.add_argument("--events", type=Path, default=None, help="canary: write the late events here (JSON).")
+    ap.add_argument("--parent-pid", type=int, default=0, help="canary: the process that started it (it exits when that is gone).")
     args = ap.parse_args()
     canary = args.mode == "canary"
     cycle_s = (args.cycle_ms if args.cycle_ms is not None else (0.1 if canary else 1.0)) / 1e3
@@ -296,12 +343,12 @@ def main() -> None:
             ap.error("canary needs --events FILE")
         stop = [False]
         signal.signal(signal.SIGTERM, lambda *_: stop.__setitem__(0, True))
-        try:  # end with the parent (PR_SET_PDEATHSIG): a killed benchmark leaves no real-time canary behind
-            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)
-        except (OSError, AttributeError):
-            pass
-        if os.getppid() == 1:
-            return  # the parent is already gone
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops it (a Ctrl-C reaches the whole group)
+        # end with the parent (PR_SET_PDEATHSIG = 1): a killed benchmark leaves no real-time canary behind
+        if ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0) != 0:
+            sys.exit(f"pause_probe canary: prctl(PR_SET_PDEATHSIG) failed: {os.strerror(ctypes.get_errno())}")
+        if os.getppid() != (args.parent_pid or os.getppid()) or os.getppid() == 1:
+            return  # the parent is already gone (this process was re-parented before the prctl)
         print("ready", flush=True)  # the parent waits for this line before it starts its loop
         res = periodic(cycle_s, args.seconds, threshold_s, rt, stop=stop, clock=PerfClock(spin_s=0.0))
         row = summarise(res, cycle_s)
@@ -323,7 +370,6 @@ def main() -> None:
         for e in row["events"]:
             e["other_cpu_late_ms"] = overlapping(e["t_s"], e["late_ms"] / 1e3, can.events) * 1e3
         row["canary"] = {k2: can.row[k2] for k2 in ("cycle_ms", "wakes", "late_ms", "late_over_ms", "realtime")}
-        can.events_path.unlink(missing_ok=True)
         runs.append(row)
     out = {
         "command": "OMP_NUM_THREADS=1 .venv/bin/python benchmarks/pause_probe.py " + " ".join(sys.argv[1:]),
@@ -337,7 +383,7 @@ def main() -> None:
     if args.mode == "spin":
         write_spin_md(out, args.out.with_suffix(".md"))
         for k, r in enumerate(runs):
-            print(f"run {k + 1}: not running {r['not_running_ms']:.1f} ms of {r['wall_ms']:.0f}, run-queue wait "
+            print(f"run {k + 1}: rest (steal) {r['not_running_ms']:.1f} ms of {r['wall_ms']:.0f}, run-queue wait "
                   f"{r['run_queue_wait_ms']:.1f} ms, {len(r['gaps'])} gaps, steal {r['steal_ms']} ms")
         return
     write_md(out, args.out.with_suffix(".md"))
