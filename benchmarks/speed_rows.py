@@ -34,7 +34,9 @@ def _floor() -> str:
     runs = pp["runs"]
     over = sum(r["late_over_ms"]["1"] for r in runs)
     secs = sum(r["wakes"] for r in runs) * runs[0]["cycle_ms"] / 1e3
-    return (f"; the platform's floor: an empty thread on the same clock and scheduling woke > 1 ms late {over} times in "
+    rt = runs[0]["realtime"]  # stated, not assumed to be the loop row's
+    return (f"; the platform's floor: an empty thread on the loop's clock ({rt['policy']} {rt['priority']}, CPUs {rt['cpus']}) "
+            f"woke > 1 ms late {over} times in "
             f"{secs:.0f} s ({' / '.join(str(r['late_over_ms']['1']) for r in runs)} per run, `pause_probe_1ms.md`, "
             f"{pp['date_utc'][:16]}Z)")
 
