@@ -294,6 +294,22 @@ def test_overrun_of_own_work_is_not_a_late_start() -> None:
     assert stats.deadline_misses == 1 and stats.late_start_misses == 0
 
 
+def test_late_start_after_the_previous_cycle_overran_past_the_slot() -> None:
+    """Cycle 2 (slot 0.10 s) runs 80 ms: it ends at 0.18 s, 30 ms into slot 3, which starts at
+    once; its own 30 ms then end at 0.21 s, past its 0.20 s deadline. Both miss; only cycle 3
+    started more than half a cycle (25 ms) after its slot."""
+
+    class Slow(ProportionalController):
+        def act(self, f, df):
+            extra = {2: 0.08, 3: 0.03}.get(loop.stats.cycles, 0.0)
+            clock.advance(extra)
+            return super().act(f, df)
+
+    loop, clock, robot = tiny_world(3.0, controller=Slow())
+    stats = loop.run(n_cycles=8)
+    assert stats.deadline_misses == 2 and stats.late_start_misses == 1 and stats.skipped_slots == 0
+
+
 def test_operator_stop_ends_run_and_stops_robot(caplog: pytest.LogCaptureFixture) -> None:
     loop, clock, robot = tiny_world(3.0)
 
