@@ -1,14 +1,15 @@
 """How late this machine wakes a periodic thread that does nothing: the platform's floor under the loop.
 
-A deadline miss of the 1 ms loop (``bench_runtime.py``) is a cycle whose command went out after its
-slot ended. When the cycle's own work is ~0.07 ms, a miss means the thread did not run for most of a
-millisecond. This probe runs the loop's clock (``PerfClock.for_cycle``, the same sleep-then-spin
-wait) and its scheduling (``realtime_scheduling``: SCHED_FIFO, pinned) with no work at all, and
-records every wake-up later than ``--threshold-ms``: if an empty cycle is as late as a missed one,
-as often, the misses are the platform's (the hypervisor descheduling the virtual CPU, an interrupt),
-not the loop's code.
+A deadline miss of the 1 ms loop (``bench_runtime.py``) is a cycle that ended after its slot did
+(``bench_runtime.py`` also lists the commands sent after it). When the cycle's own work is
+~0.07 ms, a miss means the cycle lost most of a millisecond to something other than its work.
+This probe runs the loop's clock (``PerfClock.for_cycle``, the same sleep-then-spin wait) and
+its scheduling (``realtime_scheduling``: SCHED_FIFO, pinned) with no work at all, and records
+every wake-up later than ``--threshold-ms``: if an empty cycle is as late as a missed one, as
+often, the misses are explained by the platform (the hypervisor descheduling the virtual CPU,
+an interrupt) without the loop's code.
 
-Two uses:
+Three modes:
 
 * ``bare``: a periodic thread of ``--cycle-ms`` for ``--seconds`` (the 1 ms loop without its
   stages), written to ``OUT.json`` / ``OUT.md`` with the lateness percentiles, the count of wakes
