@@ -207,6 +207,13 @@ def compare(
              "'estimated' and no --force-model, each participant is first calibrated at the workstation "
              "(--calibration-s of the workstation protocol, AGA-TGNN; models in OUT/calibration/participant_N).",
     ),
+    train_force_path: str | None = typer.Option(
+        None, "--train-force-path",
+        help="The force path the learned controllers are trained on: true or estimated. Default: the --force-path "
+             "(the paper). 'true' with --force-path estimated is a deviation (docs/assembly.md): train on the true "
+             "force + sensor noise, evaluate on the estimate; with --deadband-in-training it trains through the "
+             "deadband on the true force. 'estimated' needs --force-path estimated.",
+    ),
     arm: str | None = typer.Option(None, "--arm", help=f"Participant arm backend: {ARM_NAMES_HELP}. Default: the rig's (light)."),
     calibration_s: float = typer.Option(600.0, "--calibration-s", help="Length of each calibration session, s."),
     calibration_seeds: int = typer.Option(
@@ -301,6 +308,11 @@ def compare(
     path = force_path if force_path is not None else ("estimated" if force_models else "true")
     if path not in ("true", "estimated"):
         fail(f"--force-path must be 'true' or 'estimated', got {force_path!r}")
+    if train_force_path is not None and train_force_path not in ("true", "estimated"):
+        fail(f"--train-force-path must be 'true' or 'estimated', got {train_force_path!r}")
+    if train_force_path == "estimated" and path != "estimated":
+        fail("--train-force-path estimated trains on the EMG-estimated force: it needs --force-path estimated "
+             "(or --force-model)")
     if calibration_seeds < 1:
         fail(f"--calibration-seeds must be >= 1, got {calibration_seeds}")
     if calibration_seeds > 1 and (path != "estimated" or force_models):
@@ -416,7 +428,7 @@ def compare(
                                           demos=demos, criteria=criteria, eval_workers=eval_workers,
                                           descent_deadband=deadband, deadband_in_training=deadband_in_training,
                                           force_lowpass=lowpass, lowpass_in_training=lowpass_in_training,
-                                          calibration=calibration)
+                                          calibration=calibration, train_force_path=train_force_path)
         except RigMismatch as exc:
             fail(str(exc))
     from rich.markdown import Markdown

@@ -227,6 +227,7 @@ def run_assembly_compare(
     force_lowpass: ForceLowPass | None = None,
     lowpass_in_training: bool = False,
     calibration: Mapping[str, Any] | None = None,
+    train_force_path: str | None = None,
 ) -> dict[str, Any]:
     """Train every controller and evaluate them on the same seeded trials (Table 4 / Table 5).
 
@@ -295,6 +296,17 @@ def run_assembly_compare(
         ``force_models``).
         Stored as ``protocol["calibration"]`` only when non-empty (default results keep their
         exact JSON).
+    train_force_path : {None, "true", "estimated"}
+        The force path the learned controllers are *trained* on. ``None`` (default): each
+        participant's evaluation path (its entry of ``force_source_factories``), today's
+        behaviour. ``"true"``: a documented deviation for the estimated path: the training envs
+        get the true force plus sensor noise (the force sensor a calibration needs is on during
+        training in simulation) while the trials still run on the estimate; the deadband and
+        low-pass training wrappers apply on top as before (``deadband_in_training`` then trains
+        through the deadband on the true force). ``"estimated"``: every participant needs a
+        force-source factory (``ValueError`` otherwise); the same as the default. A value equal
+        to a participant's evaluation path is a no-op; ``protocol["train_force_path"]`` is
+        written only when training differs from evaluation for some participant.
 
     Returns
     -------
@@ -317,6 +329,12 @@ def run_assembly_compare(
         raise ValueError("run_assembly_compare: deadband_in_training=True needs a descent_deadband")
     if lowpass_in_training and force_lowpass is None:
         raise ValueError("run_assembly_compare: lowpass_in_training=True needs a force_lowpass")
+    if train_force_path not in (None, "true", "estimated"):
+        raise ValueError(f"run_assembly_compare: train_force_path must be None, 'true' or 'estimated', "
+                         f"got {train_force_path!r}")
+    if train_force_path == "estimated" and (force_source_factories is None or None in force_source_factories):
+        raise ValueError("run_assembly_compare: train_force_path='estimated' needs a force-source factory (a force "
+                         "model) for every participant")
     rig = rig if rig is not None else Rig.build(arm=arm)
     arm = rig.participant.arm
     if force_lowpass is not None and abs(force_lowpass.cycle_s - rig.timing.control_cycle_s) > 1e-12:
@@ -365,6 +383,9 @@ def run_assembly_compare(
         result["protocol"]["lowpass_in_training"] = True
     if calibration:
         result["protocol"]["calibration"] = dict(calibration)
+    if train_force_path == "true" and force_source_factories is not None and any(
+            f is not None for f in force_source_factories):  # only when training differs from evaluation
+        result["protocol"]["train_force_path"] = "true"
     traces: dict[str, Trace] = {}
     for k, p in enumerate(plist):
         fsf = force_source_factories[k] if force_source_factories is not None else None
@@ -373,6 +394,10 @@ def run_assembly_compare(
         names = list(include) if p == 1 else list(table5_controllers)
         pdir = out / f"participant_{p}"
         train_setup = setup  # evaluation below keeps setup's own envs (the filters wrap the controllers there)
+        if train_force_path == "true" and fsf is not None:  # train on the true force, evaluate on the estimate
+            true_setup = prepare_participant(participant_seed=p, force_source_factory=None, reward=reward, arm=arm,
+                                             demos=demos, criteria=criteria, rig=rig.with_participant(seed=p))
+            train_setup = replace(setup, env_factory=true_setup.env_factory, force_path_label=true_setup.force_path_label)
         if lowpass_in_training and force_lowpass is not None:
             train_setup = replace(train_setup, env_factory=lowpass_env_factory(train_setup.env_factory, force_lowpass))
         if deadband_in_training and descent_deadband is not None:
@@ -399,6 +424,8 @@ def run_assembly_compare(
             "controllers": per,
             "eval_seconds": time.perf_counter() - eval_t0,
         }
+        if train_setup.force_path_label != setup.force_path_label:  # only then: default results keep their JSON
+            result["participants"][str(p)]["training_force_path"] = train_setup.force_path_label
     result["wall_seconds"] = time.perf_counter() - t_start
     result["figure13_traces"] = {k: asdict(v) for k, v in traces.items()}
 
