@@ -157,7 +157,7 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
     that CPU beside the loop, and each cycle's work (from the slot's wake-up to ``on_cycle``) is
     split into thread CPU time, run-queue wait (``/proc/thread-self/schedstat``) and the rest (the
     steal on this CPU); every command sent after its deadline is classed by what was measured: the
-    canary also late in the window [slot - 1 cycle, command] / the cycle woke more than half a
+    canary also late in the window [slot - the clock's final spin (0.2 ms), command] / the cycle woke more than half a
     cycle late / neither (its work split tells where the time went). The wake-up's own lateness is
     not split. Only the probed row does this per-cycle work; the other rows' ``on_cycle`` is as
     before."""
@@ -255,7 +255,10 @@ def run_case(rec, force_kind: str, model, cycle_s: float, seconds: float, classi
                                   "compute_ms": comp[i] * 1e3}
         if probed:
             assert canary is not None
-            o = overlapping(sched[i] - cycle_s, late[i] + cycle_s, canary.events)
+            # the window: from when the thread should have been running (its clock spins the last
+            # spin_s before the slot) to the command
+            lead = min(cycle_s, clock.spin_s) if isinstance(clock, PerfClock) else cycle_s
+            o = overlapping(sched[i] - lead, late[i] + lead, canary.events)
             row["other_cpu_late_ms"] = o * 1e3
             row["work"] = {"wall_ms": work_wall[i] * 1e3, "thread_cpu_ms": work_cpu[i] * 1e3,
                            "run_queue_wait_ms": work_wait[i] * 1e3}

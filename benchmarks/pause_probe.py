@@ -171,7 +171,7 @@ class Canary:
     """
 
     def __init__(self, cpu: int, events_path: Path, priority: int = 50, period_s: float = 1e-4,
-                 threshold_s: float = 2e-4, max_s: float = 3600.0) -> None:
+                 threshold_s: float = 2e-4, max_s: float = 900.0) -> None:
         self.args = [sys.executable, str(Path(__file__).resolve()), "canary", "--cpu", str(cpu),
                      "--priority", str(priority), "--cycle-ms", f"{period_s * 1e3:g}",
                      "--threshold-ms", f"{threshold_s * 1e3:g}", "--seconds", f"{max_s:g}", "--events", str(events_path),
