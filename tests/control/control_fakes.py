@@ -71,3 +71,24 @@ def compare_wiring(monkeypatch: Any, out: Path, **kw: Any) -> tuple[dict[str, An
     monkeypatch.setattr(ac, "evaluate_controller", spy_eval)
     res = ac.run_assembly_compare(out, trials=1, budget="smoke", include=["ADC"], **kw)
     return res, train_envs, eval_envs
+
+
+def captured_compare(monkeypatch: Any, tmp_path: Path, *args: str) -> tuple[Any, dict[str, Any]]:
+    """Invoke `assembly compare --out tmp_path/o ARGS` with run_assembly_compare replaced by a recorder (no
+    training): ``(CLI result, the keyword arguments it was called with)``."""
+    from typer.testing import CliRunner
+
+    import myocollab.experiments.assembly_compare as ac
+    from myocollab.cli import app
+
+    seen: dict[str, Any] = {}
+
+    def fake(out: Path, **kw: Any) -> dict[str, Any]:
+        seen.update(kw)
+        Path(out).mkdir(parents=True, exist_ok=True)
+        (Path(out) / "assembly_compare.md").write_text("ok\n")
+        return {"wall_seconds": 0.0}
+
+    monkeypatch.setattr(ac, "run_assembly_compare", fake)
+    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "o"), *args])
+    return res, seen

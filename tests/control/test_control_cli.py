@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from control_fakes import captured_compare as _captured_compare
 from typer.testing import CliRunner
 
 from myocollab.cli import app
@@ -39,23 +40,6 @@ def test_bad_reward_window_and_participants_are_refused(tmp_path: Path) -> None:
     res = CliRunner().invoke(app, ["control", "train", "--out", str(tmp_path / "t"), "--variant", "magic"])
     assert res.exit_code == 2 and "--variant" in res.output
     assert not (tmp_path / "o").exists() and not (tmp_path / "t").exists()  # nothing half-written
-
-
-def _captured_compare(monkeypatch: Any, tmp_path: Path, *args: str) -> tuple[Any, dict[str, Any]]:
-    """Invoke `assembly compare` with run_assembly_compare replaced by a recorder (no training)."""
-    import myocollab.experiments.assembly_compare as ac
-
-    seen: dict[str, Any] = {}
-
-    def fake(out: Path, **kw: Any) -> dict[str, Any]:
-        seen.update(kw)
-        Path(out).mkdir(parents=True, exist_ok=True)
-        (Path(out) / "assembly_compare.md").write_text("ok\n")
-        return {"wall_seconds": 0.0}
-
-    monkeypatch.setattr(ac, "run_assembly_compare", fake)
-    res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "o"), *args])
-    return res, seen
 
 
 def test_participants_takes_n_or_a_list(monkeypatch: Any, tmp_path: Path) -> None:

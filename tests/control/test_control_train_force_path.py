@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from control_fakes import compare_wiring
+from control_fakes import captured_compare, compare_wiring
 from typer.testing import CliRunner
 
 from myocollab.control.deadband import DeadbandObservation, DescentDeadband
@@ -125,19 +125,9 @@ def test_cli_refuses_bad_values(tmp_path: Path) -> None:
 def test_cli_passes_the_option_through(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
                                        args: list[str], expected: str | None) -> None:
     import myocollab.cli.control as cc
-    import myocollab.experiments.assembly_compare as ac
 
-    seen: dict[str, Any] = {}
-
-    def fake_run(out: Path, **kw: Any) -> dict[str, Any]:
-        seen.update(kw)
-        Path(out).mkdir(parents=True, exist_ok=True)
-        (Path(out) / "assembly_compare.md").write_text("table\n")
-        return {"wall_seconds": 0.0}
-
-    monkeypatch.setattr(ac, "run_assembly_compare", fake_run)
     monkeypatch.setattr(cc, "_force_source_factory", lambda p, rig=None: ZeroForce)
-    res = _cli(["--out", str(tmp_path / "o"), "--force-path", "estimated", "--force-model", str(tmp_path / "m"),
-                "--controllers", "proposed", *args])
+    res, seen = captured_compare(monkeypatch, tmp_path, "--force-path", "estimated", "--force-model", str(tmp_path / "m"),
+                                 "--controllers", "proposed", *args)
     assert res.exit_code == 0, res.output
     assert seen["train_force_path"] == expected and seen["force_source_factories"] == [ZeroForce]
