@@ -1,7 +1,7 @@
 """Regenerate the issue-14 rows of the README's "Measured speed" table from the results files.
 
 Reads ``docs/results/{bench_features,bench_kernels,bench_compare,runtime_bench,runtime_bench_1ms_60s,bench_env,
-bench_env_model,pause_probe_1ms}.json``
+bench_env_model,pause_probe_1ms,pause_probe_spin}.json``
 and replaces, in ``README.md``, the table rows whose first cell starts with one of the row labels
 below (rows of other benchmarks are left alone). Prints the rows.
 
@@ -26,19 +26,28 @@ def _case(rb: dict, force: str, cycle_ms: float) -> dict:  # type: ignore[type-a
 
 
 def _floor() -> str:
-    """'; an empty thread ...' from ``pause_probe_1ms.json`` (the platform's floor), '' when absent."""
+    """'; the platform's floor: ...' from ``pause_probe_1ms.json`` (an empty periodic thread) and
+    ``pause_probe_spin.json`` (a spinning thread's lost CPU), each where present; '' when neither is."""
+    parts = []
     path = RES / "pause_probe_1ms.json"
-    if not path.exists():
-        return ""
-    pp = json.loads(path.read_text())
-    runs = pp["runs"]
-    over = sum(r["late_over_ms"]["1"] for r in runs)
-    secs = sum(r["wakes"] for r in runs) * runs[0]["cycle_ms"] / 1e3
-    rt = runs[0]["realtime"]  # stated, not assumed to be the loop row's
-    return (f"; the platform's floor: an empty thread on the loop's clock ({rt['policy']} {rt['priority']}, CPUs {rt['cpus']}) "
-            f"woke > 1 ms late {over} times in "
-            f"{secs:.0f} s ({' / '.join(str(r['late_over_ms']['1']) for r in runs)} per run, `pause_probe_1ms.md`, "
-            f"{pp['date_utc'][:16]}Z)")
+    if path.exists():
+        pp = json.loads(path.read_text())
+        runs = pp["runs"]
+        over = sum(r["late_over_ms"]["1"] for r in runs)
+        secs = sum(r["wakes"] for r in runs) * runs[0]["cycle_ms"] / 1e3
+        rt = runs[0]["realtime"]  # stated, not assumed to be the loop row's
+        canary = " beside a canary on the other CPU" if "canary" in runs[0] else ""
+        parts.append(f"an empty thread on the loop's clock ({rt['policy']} {rt['priority']}, CPUs {rt['cpus']}){canary} "
+                     f"woke > 1 ms late {over} times in {secs:.0f} s ({' / '.join(str(r['late_over_ms']['1']) for r in runs)} "
+                     f"per run, `pause_probe_1ms.md`, {pp['date_utc'][:16]}Z)")
+    path = RES / "pause_probe_spin.json"
+    if path.exists():
+        sp = json.loads(path.read_text())
+        gaps = [g["ms"] for r in sp["runs"] for g in r["gaps"]]
+        secs = sum(r["wall_ms"] for r in sp["runs"]) / 1e3
+        parts.append(f"a thread spinning on CPU {sp['runs'][0]['cpu']} lost it for > 1 ms {sum(g > 1 for g in gaps)} times in "
+                     f"{secs:.0f} s, the longest {max(gaps, default=0):.1f} ms (`pause_probe_spin.md`)")
+    return "; the platform's floor: " + "; ".join(parts) if parts else ""
 
 
 def rows() -> dict[str, str]:
@@ -110,12 +119,16 @@ def rows() -> dict[str, str]:
     # the target row is the main one (pre-ingest when the results have it), on FIFO or on the normal scheduler
     best50 = min(c["compute_ms"]["p99"] for c in rb["cases"] if c["cycle_ms"] == 50.0 and c["force"] in ("aga-tgnn", normal))
     miss60 = min(c["deadline_misses"] for c in r60["cases"] if c["cycle_ms"] == 1.0 and c["force"] in ("aga-tgnn", normal))
+    a60 = _case(r60, "aga-tgnn", 1.0)
+    late60 = (f"; of its {a60['deadline_misses']} FIFO misses {a60['deadline_misses_late_start']} late starts (the cycle began "
+              f"more than half a cycle after its slot)" if a60.get("deadline_misses_late_start") is not None
+              and a60["deadline_misses"] else "")
     ok1 = "" if best1 <= 0.25 and miss60 == 0 else " — **not met**"
     ok50 = "" if best50 <= 0.25 else " — **not met**"
     out["online loop compute at a 1 ms cycle"] = (
         f"| online loop compute at a 1 ms cycle (AGA-TGNN) | p99 ≤ 0.25 ms, 0 misses in 60 s | {_sched(rb, 1.0)}{ok1}; "
         f"60 s run ({r60['date_utc'][:16]}Z): {_sched(r60, 1.0)} (load {lr:.1f} / {r60['load_avg_start'][0]:.1f}; "
-        f"the hypervisor's steal time per row in the results files){_floor()} | `runtime_bench.md` |"
+        f"the hypervisor's steal time per row in the results files){late60}{_floor()} | `runtime_bench.md` |"
     )
     a50 = _case(rb, "aga-tgnn", 50.0)
     extra50 = ""
