@@ -40,6 +40,12 @@ def steal_ms() -> float:
         return -1.0
 
 
+def run_queue_wait_ns(fd: int) -> int:
+    """Time the thread whose ``/proc/thread-self/schedstat`` ``fd`` is open on has waited on a run
+    queue while runnable (the file's 2nd field), ns."""
+    return int(os.pread(fd, 128, 0).split()[1])
+
+
 class RmsForceSource:
     """Trivial ForceSource: force = W @ RMS(emg chunk). For timing the EMG path only."""
 

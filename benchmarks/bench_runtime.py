@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from _common import plain_numpy_step, steal_ms  # benchmarks/ is on sys.path when a script runs
+from _common import plain_numpy_step, run_queue_wait_ns, steal_ms  # benchmarks/ is on sys.path
 from pause_probe import Canary, overlapping
 
 from myocollab.runtime.clock import PerfClock
@@ -118,11 +118,6 @@ class _WakeStampClock(PerfClock):
         self.wake_wait_ns = run_queue_wait_ns(self.fd)
         self.wake_cpu_ns = time.thread_time_ns()
         self.wake_wall = time.perf_counter()
-
-
-def run_queue_wait_ns(fd: int) -> int:
-    """Time this thread has waited on a run queue while runnable (``/proc/thread-self/schedstat``, 2nd field), ns."""
-    return int(os.pread(fd, 128, 0).split()[1])
 
 
 class _PhasedSource(ArraySource):

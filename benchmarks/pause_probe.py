@@ -48,7 +48,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _common import steal_ms  # benchmarks/ is on sys.path when a script runs
+from _common import run_queue_wait_ns, steal_ms  # benchmarks/ is on sys.path when a script runs
 
 from myocollab.atomic import write_text_atomic
 from myocollab.runtime.clock import PerfClock
@@ -121,14 +121,14 @@ def spin(seconds: float, threshold_s: float, cpu: int) -> dict[str, Any]:
     try:
         if cpu >= 0:
             os.sched_setaffinity(0, {cpu})
-        s0, w0, c0 = steal_ms(), int(os.pread(fd, 128, 0).split()[1]), time.thread_time()
+        s0, w0, c0 = steal_ms(), run_queue_wait_ns(fd), time.thread_time()
         t0 = last = time.perf_counter()
         while last - t0 < seconds:
             t = time.perf_counter()
             if t - last > threshold_s:
                 gaps.append((last, t - last))
             last = t
-        w1, c1, s1 = int(os.pread(fd, 128, 0).split()[1]), time.thread_time(), steal_ms()
+        w1, c1, s1 = run_queue_wait_ns(fd), time.thread_time(), steal_ms()
     finally:
         gc.enable()
         os.close(fd)
