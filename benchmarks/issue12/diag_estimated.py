@@ -15,15 +15,43 @@ from __future__ import annotations
 
 import sys
 from collections import defaultdict
+from typing import Any
 
 import numpy as np
 import torch
 
 from myocollab.control.evaluation import EVAL_SEED_BASE
 from myocollab.control.registry import BUDGETS, BuildContext, build_controller
-from myocollab.experiments.assembly_compare import prepare_participant
+from myocollab.experiments.assembly_compare import ParticipantSetup, prepare_participant
 from myocollab.experiments.force_ensemble import ensemble_factory
 from myocollab.sim.assembly.follower import HumanFollower
+
+
+def spied_env(setup: ParticipantSetup, pseed: int, arm: str, true_path: bool) -> tuple[Any, dict[str, Any]]:
+    """The participant's assembly env and a dict whose ``"chunk"`` is the participant stream's last chunk.
+
+    On the true-force path (``true_path``) the env is built with ``record_signals=True`` so the
+    participant's stream exists and the arm's produced force is logged too; otherwise it is
+    ``setup.env_factory("assembly")`` (the estimated path). The stream's ``step`` is wrapped to keep
+    each returned chunk; nothing else changes.
+    """
+    if true_path:
+        from myocollab.sim.assembly.env import CollabAssemblyEnv
+
+        env = CollabAssemblyEnv(participant_seed=pseed, participant_arm=arm, criteria=setup.criteria, record_signals=True)
+    else:
+        env = setup.env_factory("assembly")
+    stream = env._stream
+    last: dict[str, Any] = {}
+    orig = stream.step
+
+    def spy(pos, f, n):  # type: ignore[no-untyped-def]
+        ch = orig(pos, f, n)
+        last["chunk"] = ch
+        return ch
+
+    stream.step = spy
+    return env, last
 
 
 def main() -> None:
@@ -43,22 +71,7 @@ def main() -> None:
         from myocollab.control.deadband import DeadbandController, DescentDeadband
 
         ctl = DeadbandController(ctl, DescentDeadband(deadband_n, down_n=onset_n))
-    if fsf is None:  # true-force path; record_signals builds the participant's stream to log
-        from myocollab.sim.assembly.env import CollabAssemblyEnv
-
-        env = CollabAssemblyEnv(participant_seed=pseed, participant_arm=arm, criteria=setup.criteria, record_signals=True)
-    else:
-        env = setup.env_factory("assembly")
-    stream = env._stream
-    last: dict[str, object] = {}
-    orig = stream.step
-
-    def spy(pos, f, n):  # type: ignore[no-untyped-def]
-        ch = orig(pos, f, n)
-        last["chunk"] = ch
-        return ch
-
-    stream.step = spy
+    env, last = spied_env(setup, pseed, arm, true_path=fsf is None)
     logs = defaultdict(list)
     for i in range(trials):
         obs, _ = env.reset(seed=EVAL_SEED_BASE + i)

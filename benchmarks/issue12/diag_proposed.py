@@ -28,6 +28,7 @@ from collections import defaultdict
 
 import numpy as np
 import torch
+from diag_estimated import spied_env  # benchmarks/issue12 is on sys.path when a script runs
 
 from myocollab.control.actor_critic import ImitationACController
 from myocollab.control.deadband import DeadbandController, DescentDeadband
@@ -69,23 +70,7 @@ def main() -> None:
     clf = FuzzySubMotionClassifier(cfg.force_max_n, cfg.dforce_max_n)
     ctx = BuildContext(setup.samples, setup.env_factory, BUDGETS["quick"], 0, None, None, setup.reward, setup.rig)
     inner = {"proposed": policy, "ADC": build_controller("ADC", ctx)[0]}
-    if fsf is None:  # the true path: record_signals builds the participant's stream, so the arm's force is logged too
-        from myocollab.sim.assembly.env import CollabAssemblyEnv
-
-        env = CollabAssemblyEnv(participant_seed=pseed, participant_arm="light", criteria=setup.criteria,
-                                record_signals=True)
-    else:
-        env = setup.env_factory("assembly")
-    stream = env._stream
-    last: dict[str, object] = {}
-    orig = stream.step
-
-    def spy(pos, f, n):  # type: ignore[no-untyped-def]
-        ch = orig(pos, f, n)
-        last["chunk"] = ch
-        return ch
-
-    stream.step = spy
+    env, last = spied_env(setup, pseed, "light", true_path=fsf is None)
     logs: dict[str, list[object]] = defaultdict(list)
     ref = None
     if check is not None:
