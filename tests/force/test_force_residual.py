@@ -132,6 +132,19 @@ class _Fixed:
         return self.v
 
 
+def test_a_loaded_model_streams_as_the_fitted_one(tmp_path: Path) -> None:
+    """Load sets the residual normaliser with the (mean, scale) every generic-path step reads."""
+    est, _, rec = _fitted()
+    back = load_model(est.save(tmp_path / "m"))
+    assert isinstance(back, ResidualAGATGNNEstimator)
+    for got, want in zip(back._residual_affine, back.residual_scaler_.affine(), strict=True):
+        np.testing.assert_array_equal(got, want)
+    assert rec.angles is not None
+    emg, ang = rec.emg[:1200], rec.angles[:1200]
+    np.testing.assert_array_equal(StreamingForceEstimator(back).update_all(emg, ang),
+                                  StreamingForceEstimator(est).update_all(emg, ang))
+
+
 def test_save_load_round_trip_and_corrupted_files(tmp_path: Path) -> None:
     est, _, rec = _fitted()
     path = est.save(tmp_path / "m")

@@ -81,7 +81,8 @@ class ResidualAGATGNNEstimator(ForceEstimator):
     ridge_: RidgeEstimator
     net_part_: AGATGNNEstimator
     residual_scaler_: AffineScaler
-    #: ``residual_scaler_.affine()``, (mean, scale) each (K,): set with it, read by every step.
+    #: ``residual_scaler_.affine()``, (mean, scale) each (K,): set with it by
+    #: :meth:`_set_residual_scaler`, read by every step.
     _residual_affine: tuple[np.ndarray, np.ndarray]
 
     def __init__(
@@ -127,6 +128,12 @@ class ResidualAGATGNNEstimator(ForceEstimator):
         part.fit_info_ = {k: v for k, v in getattr(self, "fit_info_", {}).items()
                           if k in ("n_recordings", "train_steps", "val_steps")}
 
+    def _set_residual_scaler(self, rs: AffineScaler) -> None:
+        """The one place ``residual_scaler_`` is set (fit, load), with its ``(mean, scale)``
+        kept beside it for :meth:`step_normalised` (no array copies per step)."""
+        self.residual_scaler_ = rs
+        self._residual_affine = rs.affine()
+
     def _net_force_scaler(self) -> AffineScaler:
         """Network output -> residual in N: ``z * (s_r s_f) + m_r s_f`` (no force mean: ridge has it)."""
         _, s_f = self.scalers_["force"].affine()
@@ -154,8 +161,7 @@ class ResidualAGATGNNEstimator(ForceEstimator):
             return [(e, a, f - ridge._predict_normalised(e, a)) for e, a, f in parts]
 
         r_train, r_val = residual(data.train), residual(data.val)
-        self.residual_scaler_ = AffineScaler.fit(np.concatenate([r for _, _, r in r_train]))
-        self._residual_affine = self.residual_scaler_.affine()
+        self._set_residual_scaler(AffineScaler.fit(np.concatenate([r for _, _, r in r_train])))
         tr = self.residual_scaler_.transform
         net_data = PreparedData(train=[(e, a, tr(r)) for e, a, r in r_train], val=[(e, a, tr(r)) for e, a, r in r_val])
         net = self._make_net(fcfg)
@@ -237,8 +243,7 @@ class ResidualAGATGNNEstimator(ForceEstimator):
         rs = AffineScaler.from_dict(extra["residual_scaler"])
         if rs.width != self.spec_.n_forces:
             raise ValueError(f"residual normaliser has {rs.width} columns, the spec {self.spec_.n_forces} force axes")
-        self.residual_scaler_ = rs
-        self._residual_affine = rs.affine()
+        self._set_residual_scaler(rs)
         fcfg = self.spec_.feature_config
         ridge = self._make_ridge(fcfg)
         self._adopt(ridge, self.scalers_["force"])
