@@ -132,6 +132,7 @@ ELECTRODE_SETS: Mapping[str, tuple[str, ...]] = {
     "paper+bra+trilat": (*MYOARM_RECORDED, "BRA", "TRIlat"),
 }
 
+
 def _electrode_set(name: str) -> tuple[str, ...]:
     """The myoArm muscles of electrode set ``name`` (:data:`ELECTRODE_SETS`); a clear error for another name."""
     if name not in ELECTRODE_SETS:
