@@ -324,7 +324,7 @@ def compare(
         fail("--rehearsal-trials N is part of the calibration: it needs --force-path estimated without --force-model")
     if path == "true" and force_models:
         fail("--force-model puts a force model in the loop: it needs --force-path estimated (or no --force-path)")
-    from myocollab.experiments.calibration import CALIBRATION_PROTOCOLS
+    from myocollab.experiments.calibration import CALIBRATION_PROTOCOLS, calibration_record
 
     if calibration_protocol not in CALIBRATION_PROTOCOLS:
         fail(f"--calibration-protocol must be one of {list(CALIBRATION_PROTOCOLS)}, got {calibration_protocol!r}")
@@ -381,14 +381,12 @@ def compare(
     torch.set_num_threads(1)
     calibration = None  # the calibration's non-default options (or the saved models), for the results' protocol
     if force_models:
-        from myocollab.experiments.calibration import calibration_record
-
         calibration = calibration_record(force_models={p: _model_members(m) for p, m in zip(plist, force_models,
                                                                                              strict=True)})
     if path == "estimated" and factories is None:
         import warnings
 
-        from myocollab.experiments.calibration import calibrate_participant, calibration_record
+        from myocollab.experiments.calibration import calibrate_participant
         from myocollab.experiments.force_ensemble import ensemble_factory, fit_seed_members
 
         if not calibration_s > 0:
