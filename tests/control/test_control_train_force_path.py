@@ -74,6 +74,11 @@ def test_true_training_reaches_the_training_envs_only(monkeypatch: pytest.Monkey
     part = res["participants"]["1"]
     assert part["force_path"] == "estimated (EMG force model)"
     assert part["training_force_path"] == "true force + sensor noise"
+    # the Markdown written beside the JSON states the deviations (tests/experiments/test_assembly_compare_protocol_md.py)
+    md = (tmp_path / "t" / "assembly_compare.md").read_text()
+    assert "- Force path in the trials: estimated (EMG force model)" in md
+    assert "- Force path in training (a deviation): true force + sensor noise; " in md
+    assert "- Descent deadband (a deviation): " in md and "- Deadband in training (a further deviation): " in md
 
 
 def test_default_and_explicit_same_path_are_the_old_run(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,

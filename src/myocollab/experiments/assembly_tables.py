@@ -34,8 +34,8 @@ METRIC_LABELS: dict[str, str] = {
     "success_rate": "Assembly success rate",
 }
 
-__all__ = ["METRICS", "METRIC_LABELS", "PAPER_TABLE4", "PAPER_TABLE5", "format_stat", "table4_rows", "table5_rows",
-           "table_csv", "table_markdown"]
+__all__ = ["METRICS", "METRIC_LABELS", "PAPER_TABLE4", "PAPER_TABLE5", "format_stat", "protocol_lines", "table4_rows",
+           "table5_rows", "table_csv", "table_markdown"]
 
 
 def _label(name: str) -> str:
@@ -112,8 +112,106 @@ def _table4_markdown(result: dict[str, Any]) -> list[str]:
     return lines
 
 
+#: ``protocol["train_force_path"]`` values in words (as the participants' force-path labels).
+_TRAIN_PATHS = {"true": "true force + sensor noise", "estimated": "estimated (EMG force model)"}
+
+
+def _by_participant(values: dict[str, str]) -> str:
+    """One value if every participant has it, else ``participant K: value`` for each."""
+    if len(set(values.values())) == 1:
+        return next(iter(values.values()))
+    return "; ".join(f"participant {k}: {v}" for k, v in values.items())
+
+
+def _calibration_items(cal: dict[str, Any]) -> list[str]:
+    """The calibration record (``calibration_record``) in words; unknown keys as ``key: value``."""
+    items: list[str] = []
+    rest = dict(cal)
+    if "seconds" in rest:
+        items.append(f"{float(rest.pop('seconds')):g} s session")
+    if "protocol" in rest:
+        items.append(f"{rest.pop('protocol')} protocol")
+    if "seeds" in rest:
+        items.append(f"an ensemble of {int(rest.pop('seeds'))} AGA-TGNN seeds per participant (estimates averaged)")
+    if "rehearsal_trials" in rest:
+        n = int(rest.pop("rehearsal_trials"))
+        base = rest.pop("rehearsal_seed_base", None)
+        seeds = f", episode seeds {base} + i" if base is not None else ""
+        items.append(f"{n} rehearsal trials (reference follower on the true force{seeds}) trained on beside the session")
+    rest.pop("force_models", None)  # a line of its own
+    items += [f"{k}: {v}" for k, v in rest.items()]
+    return items
+
+
+def protocol_lines(result: dict[str, Any]) -> list[str]:
+    """The run's protocol in words, as a Markdown list (``### Protocol``), from the saved result only.
+
+    States the arm, the force path of the trials and of the training, the trials and training budget,
+    and each documented deviation stored in ``result["protocol"]`` (``descent_deadband``,
+    ``deadband_in_training``, ``force_lowpass``, ``lowpass_in_training``, ``calibration``,
+    ``train_force_path``), each only when present, so that two runs' Markdown can be told apart and an
+    older result without these keys still renders (fewer lines). Empty when nothing is known.
+    """
+    proto: dict[str, Any] = result.get("protocol", {})
+    parts: dict[str, Any] = result.get("participants", {})
+    items: list[str] = []
+    if "arm" in proto:
+        items.append(f"Participant arm: {proto['arm']}")
+    paths = {k: str(p["force_path"]) for k, p in parts.items() if "force_path" in p}
+    if paths:
+        items.append(f"Force path in the trials: {_by_participant(paths)}")
+    train = {k: str(p.get("training_force_path", p["force_path"])) for k, p in parts.items() if "force_path" in p}
+    if train != paths or "train_force_path" in proto:
+        what = _by_participant(train) if train else _TRAIN_PATHS.get(proto["train_force_path"], proto["train_force_path"])
+        items.append(f"Force path in training (a deviation): {what}; the learned controllers are trained on it, "
+                     "the trials run on the path above")
+    run = []
+    if "trials" in proto:
+        run.append(f"{proto['trials']} trials per controller")
+    if "budget" in proto:
+        run.append(f"training budget {proto['budget']}")
+    if "seed" in proto:
+        run.append(f"training seed {proto['seed']}")
+    if "reward_reading" in proto:
+        run.append(f"reward reading {proto['reward_reading']}")
+    if run:
+        items.append("Run: " + ", ".join(run))
+    db = proto.get("descent_deadband")
+    if db:
+        down = float(db.get("down_n", 4.0))
+        lat = float(db["lateral_n"])
+        items.append(f"Descent deadband (a deviation): while the operator pushes down, lateral forces up to {lat:g} N "
+                     f"are removed (larger ones reduced by {lat:g} N); it starts at a {down:g} N downward push and "
+                     f"is full at {2 * down:g} N; every controller sees the force through it in the trials")
+    if proto.get("deadband_in_training"):
+        items.append("Deadband in training (a further deviation): the learned controllers are also trained seeing "
+                     "the force through the descent deadband")
+    lp = proto.get("force_lowpass")
+    if lp:
+        axes = ", ".join(str(lp.get("axes", "xyz")))
+        items.append(f"Force low-pass (a deviation): first-order, time constant {float(lp['tau_s']):g} s on the "
+                     f"{axes} axes (before the deadband); every controller sees the force through it in the trials")
+    if proto.get("lowpass_in_training"):
+        items.append("Low-pass in training (a further deviation): the learned controllers are also trained seeing "
+                     "the force through the low-pass")
+    cal = proto.get("calibration")
+    if cal:
+        cal_items = _calibration_items(cal)
+        if cal_items:
+            items.append("Calibration (options that differ from the defaults): " + "; ".join(cal_items))
+        models = cal.get("force_models")
+        if models:
+            per = "; ".join(f"participant {k}: " + ", ".join(f"`{m}`" for m in ms)
+                            + (f" ({len(ms)}-seed ensemble, estimates averaged)" if len(ms) > 1 else "")
+                            for k, ms in models.items())
+            items.append(f"Force models (saved folders, --force-model): {per}")
+    if not items:
+        return []
+    return ["### Protocol", "", *[f"- {it}" for it in items], ""]
+
+
 def table_markdown(result: dict[str, Any]) -> str:
-    """Table 4 (and Table 5) as Markdown: ours (mean ± std [95 % CI]) beside the paper's."""
+    """Table 4 (and Table 5) as Markdown: ours (mean ± std [95 % CI]) beside the paper's, then the protocol."""
     lines: list[str] = []
     if "1" in result["participants"]:  # a run of other participants only (e.g. 4, 5, 6) has no Table 4
         lines += _table4_markdown(result)
@@ -123,6 +221,7 @@ def table_markdown(result: dict[str, Any]) -> str:
                   "| " + " | ".join(cols5) + " |", "|---|" + "---|" * (len(cols5) - 1)]
         lines += ["| " + " | ".join(r) + " |" for r in rows5]
         lines.append("")
+    lines += protocol_lines(result)
     return "\n".join(lines) + "\n"
 
 
