@@ -81,6 +81,30 @@ def test_true_training_reaches_the_training_envs_only(monkeypatch: pytest.Monkey
     assert "- Descent deadband (a deviation): " in md and "- Deadband in training (a further deviation): " in md
 
 
+def test_the_training_setup_reuses_the_evaluation_setup(demos_criteria: tuple[Any, Any]) -> None:
+    """The true-path training setup is the evaluation's with a new env factory: nothing prepared twice."""
+    from dataclasses import replace
+
+    from myocollab.experiments.assembly_compare import _with_force_path, prepare_participant
+    from myocollab.rig import Rig
+
+    demos, criteria = demos_criteria
+    rig = Rig.build(arm="light").with_participant(seed=2)
+    ev = prepare_participant(2, force_source_factory=ZeroForce, demos=demos, criteria=criteria, rig=rig)
+    tr = _with_force_path(ev, None)
+    assert tr.samples is ev.samples and tr.criteria is ev.criteria and tr.rig is ev.rig and tr.reward is ev.reward
+    assert tr.force_path_label == "true force + sensor noise" and ev.force_path_label == "estimated (EMG force model)"
+    env = tr.env_factory("assembly")
+    assert env.force_path == "true" and env.force_source is None and env.criteria is criteria
+    # what a second full preparation on the true path gives: the same world, the same first observation
+    fresh = prepare_participant(2, force_source_factory=None, demos=demos, criteria=criteria, rig=rig)
+    ref = fresh.env_factory("assembly")
+    np.testing.assert_array_equal(env.reset(seed=7)[0], ref.reset(seed=7)[0])
+    np.testing.assert_array_equal(env.step(np.full(3, 0.01))[0], ref.step(np.full(3, 0.01))[0])
+    with pytest.raises(ValueError, match="the setup has no rig"):
+        _with_force_path(replace(ev, rig=None), None)
+
+
 def test_default_and_explicit_same_path_are_the_old_run(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
                                                         demos_criteria: tuple[Any, Any]) -> None:
     demos, criteria = demos_criteria

@@ -149,12 +149,38 @@ def prepare_participant(
     else:
         criteria.check_rig(rig, what="the skill criteria passed in")
     samples = resample_demos(demos, cfg.control_cycle_s)
+    factory, label = _force_path_env(participant_seed, criteria, cfg, force_source_factory, reward, rig)
+    return ParticipantSetup(participant_seed, criteria, samples, factory, label, reward, rig)
+
+
+def _force_path_env(
+    participant_seed: int, criteria: Any, cfg: Any, force_source_factory: Callable[[], Any] | None,
+    reward: RewardReading, rig: Rig,
+) -> tuple[EnvFactory, str]:
+    """The environment factory of one participant's world on a force path, and that path's label.
+
+    ``force_source_factory`` None: the true force plus sensor noise; else the estimate of the
+    ForceSource it returns. The one place both are made (:func:`prepare_participant`,
+    :func:`_with_force_path`).
+    """
     factory = assembly_env_factory(
         participant_seed, criteria=criteria, config=cfg, force_source_factory=force_source_factory, reward_reading=reward,
         rig=rig,
     )
     label = "estimated (EMG force model)" if force_source_factory is not None else "true force + sensor noise"
-    return ParticipantSetup(participant_seed, criteria, samples, factory, label, reward, rig)
+    return factory, label
+
+
+def _with_force_path(setup: ParticipantSetup, force_source_factory: Callable[[], Any] | None) -> ParticipantSetup:
+    """``setup`` on another force path: its criteria, demonstration samples, reward and rig reused
+    (nothing resampled or re-checked); only the environment factory and its label are new."""
+    from myocollab.sim.assembly.config import AssemblyConfig
+
+    if setup.rig is None:
+        raise ValueError("_with_force_path: the setup has no rig (prepare_participant always sets one)")
+    factory, label = _force_path_env(setup.participant_seed, setup.criteria, AssemblyConfig.from_rig(setup.rig),
+                                     force_source_factory, setup.reward, setup.rig)
+    return replace(setup, env_factory=factory, force_path_label=label)
 
 
 def build_controllers(
@@ -395,9 +421,7 @@ def run_assembly_compare(
         pdir = out / f"participant_{p}"
         train_setup = setup  # evaluation below keeps setup's own envs (the filters wrap the controllers there)
         if train_force_path == "true" and fsf is not None:  # train on the true force, evaluate on the estimate
-            true_setup = prepare_participant(participant_seed=p, force_source_factory=None, reward=reward, arm=arm,
-                                             demos=demos, criteria=criteria, rig=rig.with_participant(seed=p))
-            train_setup = replace(setup, env_factory=true_setup.env_factory, force_path_label=true_setup.force_path_label)
+            train_setup = _with_force_path(setup, None)
         if lowpass_in_training and force_lowpass is not None:
             train_setup = replace(train_setup, env_factory=lowpass_env_factory(train_setup.env_factory, force_lowpass))
         if deadband_in_training and descent_deadband is not None:
