@@ -54,6 +54,9 @@ FIELDS: dict[str, tuple[Any, str]] = {
                       "deadband); every controller sees the force through it in the trials"),
     "lowpass_in_training": (True, "- Low-pass in training (a further deviation): the learned controllers are also "
                                   "trained seeing the force through the low-pass"),
+    "policy_damping": ({"scale": 1.0, "controllers": ["proposed"]},
+                       "- Policy damping (a deviation): proposed evaluated with 1 x ADC's derivative term (Eq. 28's "
+                       "k_d dF/dt) added to its command; training unchanged"),
     "calibration": (calibration_record(seconds=300.0, protocol="free_guiding", seeds=3, rehearsal_trials=10),
                     "- Calibration (options that differ from the defaults): 300 s session; free_guiding protocol; an "
                     "ensemble of 3 AGA-TGNN seeds per participant (estimates averaged); 10 rehearsal trials "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -259,6 +260,12 @@ def compare(
         help="A further deviation (needs --force-lowpass): the learned controllers are also trained seeing the "
              "force through the low-pass. Default: off (evaluation only).",
     ),
+    policy_damping: float = typer.Option(
+        0.0, "--policy-damping",
+        help="A deviation (docs/results/force_estimated_path.md): evaluate the proposed controller with this multiple "
+             "of ADC's derivative term (Eq. 28's k_d dF/dt, ADC fitted to the same demonstrations) added to its "
+             "command (control.damping). 0: off (the paper).",
+    ),
     eval_workers: int = typer.Option(
         1, "--eval-workers", min=1,
         help="Processes evaluating each controller's trials (results equal the serial ones; 2 on a 2-core machine).",
@@ -340,6 +347,8 @@ def compare(
         fail("--deadband-down sets the descent deadband's onset: it needs --descent-deadband N (N > 0)")
     if deadband_in_training and deadband is None:
         fail("--deadband-in-training trains through the descent deadband: it needs --descent-deadband N (N > 0)")
+    if policy_damping != 0 and not (math.isfinite(policy_damping) and policy_damping > 0):
+        fail(f"--policy-damping must be a finite number > 0 (or 0: off), got {policy_damping}")
     if lowpass_in_training and force_lowpass == 0:
         fail("--lowpass-in-training trains through the force low-pass: it needs --force-lowpass TAU (TAU > 0)")
     from myocollab.rig import Rig, RigMismatch
@@ -426,7 +435,8 @@ def compare(
                                           demos=demos, criteria=criteria, eval_workers=eval_workers,
                                           descent_deadband=deadband, deadband_in_training=deadband_in_training,
                                           force_lowpass=lowpass, lowpass_in_training=lowpass_in_training,
-                                          calibration=calibration, train_force_path=train_force_path)
+                                          calibration=calibration, train_force_path=train_force_path,
+                                          policy_damping=policy_damping if policy_damping != 0 else None)
         except RigMismatch as exc:
             fail(str(exc))
     from rich.markdown import Markdown

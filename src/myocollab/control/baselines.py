@@ -111,6 +111,11 @@ class AdaptiveAdmittanceController:
         kp = np.clip((self.kp_max_mm_s_n - self.kp_min_mm_s_n) * frac + self.kp_min_mm_s_n, self.kp_min_mm_s_n, self.kp_max_mm_s_n)
         return kp, 0.2 * np.sqrt(kp)
 
+    def derivative_m_s(self, force_n: np.ndarray, dforce_n: np.ndarray) -> np.ndarray:
+        """Eq. 28's derivative part alone, ``k_d(F) dF / dt / 1000`` (3,) m/s, unclamped (:meth:`gains`)."""
+        _, kd = self.gains(np.asarray(force_n, dtype=np.float64).reshape(3))
+        return np.asarray(kd * np.asarray(dforce_n, dtype=np.float64).reshape(3) / self.cycle_s / 1000.0)
+
     def reset(self) -> None:
         """Stateless; nothing to reset."""
 

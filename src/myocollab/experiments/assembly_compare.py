@@ -23,6 +23,7 @@ noise unless a force-source factory is given per participant — labelled in eve
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, replace
@@ -30,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from myocollab.atomic import write_text_atomic
+from myocollab.control.damping import DampedController
 from myocollab.control.deadband import DeadbandController, DescentDeadband, deadband_env_factory
 from myocollab.control.demo_data import DemoSamples, resample_demos
 from myocollab.control.evaluation import (
@@ -65,10 +67,13 @@ N_DEMOS = DEFAULT_CRITERIA_N
 DEMO_SEED = DEFAULT_CRITERIA_SEED
 #: Controllers of Table 5 (participants 2..N).
 TABLE5_CONTROLLERS: tuple[str, ...] = ("proposed", "ADC")
+# the controllers ``policy_damping`` applies to (the deviation was screened on the proposed controller only)
+DAMPED_CONTROLLERS: tuple[str, ...] = ("proposed",)
 
 __all__ = [
     "BUDGETS",
     "CONTROLLER_ORDER",
+    "DAMPED_CONTROLLERS",
     "EVAL_SEED_BASE",
     "METRICS",
     "METRIC_LABELS",
@@ -254,6 +259,7 @@ def run_assembly_compare(
     lowpass_in_training: bool = False,
     calibration: Mapping[str, Any] | None = None,
     train_force_path: str | None = None,
+    policy_damping: float | None = None,
 ) -> dict[str, Any]:
     """Train every controller and evaluate them on the same seeded trials (Table 4 / Table 5).
 
@@ -334,6 +340,13 @@ def run_assembly_compare(
         to a participant's evaluation path is a no-op; ``protocol["train_force_path"]`` is
         written only when training differs from evaluation for some participant.
 
+    policy_damping : float, optional
+        A documented deviation (:mod:`myocollab.control.damping`): the controllers in
+        :data:`DAMPED_CONTROLLERS` (the proposed controller) are evaluated with this multiple of
+        ADC's derivative term (Eq. 28's ``k_d(F) dF/dt``, ADC fitted to the same demonstrations)
+        added to their command, inside the deadband and low-pass (training is unchanged). Default:
+        none (the paper's controller). Stored in ``protocol`` only when given.
+
     Returns
     -------
     dict
@@ -355,6 +368,9 @@ def run_assembly_compare(
         raise ValueError("run_assembly_compare: deadband_in_training=True needs a descent_deadband")
     if lowpass_in_training and force_lowpass is None:
         raise ValueError("run_assembly_compare: lowpass_in_training=True needs a force_lowpass")
+    if policy_damping is not None and not (isinstance(policy_damping, (int, float)) and not isinstance(policy_damping, bool)
+                                           and math.isfinite(policy_damping) and policy_damping > 0):
+        raise ValueError(f"run_assembly_compare: policy_damping must be a finite number > 0 (or None), got {policy_damping!r}")
     if train_force_path not in (None, "true", "estimated"):
         raise ValueError(f"run_assembly_compare: train_force_path must be None, 'true' or 'estimated', "
                          f"got {train_force_path!r}")
@@ -407,6 +423,8 @@ def run_assembly_compare(
         result["protocol"]["force_lowpass"] = force_lowpass.to_dict()
     if lowpass_in_training:
         result["protocol"]["lowpass_in_training"] = True
+    if policy_damping is not None:
+        result["protocol"]["policy_damping"] = {"scale": float(policy_damping), "controllers": list(DAMPED_CONTROLLERS)}
     if calibration:
         result["protocol"]["calibration"] = dict(calibration)
     if train_force_path == "true" and force_source_factories is not None and any(
@@ -431,7 +449,12 @@ def run_assembly_compare(
         per: dict[str, Any] = {}
         for name in names:
             t0 = time.perf_counter()
-            ctl = wrap_controller(controllers[name], descent_deadband, force_lowpass)
+            ctl = controllers[name]
+            if policy_damping is not None and name in DAMPED_CONTROLLERS:
+                adc = build_controller("ADC", BuildContext(setup.samples, setup.env_factory, b, seed, None, None,
+                                                           setup.reward, setup.rig))[0]  # the ADC row's constants
+                ctl = DampedController(ctl, adc, policy_damping)
+            ctl = wrap_controller(ctl, descent_deadband, force_lowpass)
             res, trace = evaluate_controller(name, ctl, setup.env_factory, setup.criteria, trials, progress,
                                              workers=eval_workers)
             per[name] = {

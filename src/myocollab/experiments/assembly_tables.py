@@ -148,8 +148,8 @@ def protocol_lines(result: dict[str, Any]) -> list[str]:
 
     States the arm, the force path of the trials and of the training, the trials and training budget,
     and each documented deviation stored in ``result["protocol"]`` (``descent_deadband``,
-    ``deadband_in_training``, ``force_lowpass``, ``lowpass_in_training``, ``calibration``,
-    ``train_force_path``), each only when present, so that two runs' Markdown can be told apart and an
+    ``deadband_in_training``, ``force_lowpass``, ``lowpass_in_training``, ``policy_damping``,
+    ``calibration``, ``train_force_path``), each only when present, so that two runs' Markdown can be told apart and an
     older result without these keys still renders (fewer lines). Empty when nothing is known.
     """
     proto: dict[str, Any] = result.get("protocol", {})
@@ -194,6 +194,11 @@ def protocol_lines(result: dict[str, Any]) -> list[str]:
     if proto.get("lowpass_in_training"):
         items.append("Low-pass in training (a further deviation): the learned controllers are also trained seeing "
                      "the force through the low-pass")
+    dmp = proto.get("policy_damping")
+    if dmp:
+        who = ", ".join(str(c) for c in dmp.get("controllers", ["proposed"]))
+        items.append(f"Policy damping (a deviation): {who} evaluated with {float(dmp['scale']):g} x ADC's derivative "
+                     "term (Eq. 28's k_d dF/dt) added to its command; training unchanged")
     cal = proto.get("calibration")
     if cal:
         cal_items = _calibration_items(cal)
