@@ -15,13 +15,14 @@ proposed controller's policy as ``assembly compare`` saved it. Each ``VARIANT`` 
 * ``ADC:kp=S`` / ``ADC:kd=S`` / ``ADC:kp=S:kd=T`` — ADC with its proportional and/or derivative part
   scaled by S / T (``kd=0`` drops the derivative term);
 * ``proposed`` — the saved policy;
-* ``proposed+kd=S`` — the policy's command plus S times ADC's derivative term ``k_d(F) dF/dt``.
+* ``proposed+kd=S`` — the policy's command plus S times ADC's derivative term ``k_d(F) dF/dt``
+  (what ``assembly compare --policy-damping S`` does: ``myocollab.control.damping.DampedController``).
 
 Every variant sees the force through the same descent deadband (default 3 N at onset 2.5 N, as
 ``assembly compare --descent-deadband 3 --deadband-down 2.5``) and runs the trials as
 ``evaluate_controller`` does (``env.reset(seed=EVAL_SEED_BASE + i)``, ``controller.reset()``), so the
-``ADC`` and ``proposed`` rows must equal ``assembly compare``'s. Writes per variant the successes and
-the failures' stop reasons. No package behaviour is changed.
+``ADC`` and ``proposed`` rows must equal ``assembly compare``'s. Writes per variant the successes, the
+failures' stop reasons, per-trial success / time / duration and the mean comfort and smoothness. No package behaviour is changed.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ import torch
 from myocollab.atomic import write_text_atomic
 from myocollab.control.actor_critic import ImitationACController
 from myocollab.control.baselines import AdaptiveAdmittanceController
+from myocollab.control.damping import DampedController
 from myocollab.control.deadband import DeadbandController, DescentDeadband
 from myocollab.control.evaluation import evaluate_controller
 from myocollab.experiments.assembly_compare import prepare_participant
@@ -45,22 +47,19 @@ from myocollab.safety import sanitize_velocity
 
 
 class Variant:
-    """``kp_scale * k_p F + kd_scale * k_d dF/dt`` (ADC's parts, Eq. 28) plus ``base`` 's command, clamped."""
+    """ADC with its parts scaled: ``(kp_scale * k_p F + kd_scale * k_d dF/dt) / 1000`` (Eq. 28), clamped."""
 
-    def __init__(self, adc: AdaptiveAdmittanceController, kp_scale: float, kd_scale: float, base: Any | None) -> None:
-        self.adc, self.kp_scale, self.kd_scale, self.base = adc, kp_scale, kd_scale, base
+    def __init__(self, adc: AdaptiveAdmittanceController, kp_scale: float, kd_scale: float) -> None:
+        self.adc, self.kp_scale, self.kd_scale = adc, kp_scale, kd_scale
 
     def reset(self) -> None:
-        if self.base is not None:
-            self.base.reset()
+        """Stateless."""
 
     def act(self, f: np.ndarray, df: np.ndarray) -> np.ndarray:
         f = np.asarray(f, dtype=np.float64).reshape(3)
         df = np.asarray(df, dtype=np.float64).reshape(3)
         kp, kd = self.adc.gains(f)
         v = (self.kp_scale * kp * f + self.kd_scale * kd * df / self.adc.cycle_s) / 1000.0
-        if self.base is not None:
-            v = v + np.asarray(self.base.act(f, df), dtype=np.float64)
         return sanitize_velocity(v).velocity_m_s
 
 
@@ -71,13 +70,13 @@ def build(spec: str, adc: AdaptiveAdmittanceController, policy_dir: str) -> Any:
     if spec == "proposed":
         return ImitationACController.load(policy_dir)
     if spec.startswith("proposed+kd="):
-        return Variant(adc, 0.0, float(spec.split("=", 1)[1]), ImitationACController.load(policy_dir))
+        return DampedController(ImitationACController.load(policy_dir), adc, float(spec.split("=", 1)[1]))
     if spec.startswith("ADC:"):
         opts = dict(kv.split("=") for kv in spec.split(":")[1:])
         bad = set(opts) - {"kp", "kd"}
         if bad:
             raise SystemExit(f"variant {spec!r}: unknown option(s) {sorted(bad)} (kp, kd)")
-        return Variant(adc, float(opts.get("kp", 1.0)), float(opts.get("kd", 1.0)), None)
+        return Variant(adc, float(opts.get("kp", 1.0)), float(opts.get("kd", 1.0)))
     raise SystemExit(f"unknown variant {spec!r} (ADC, ADC:kp=S:kd=T, proposed, proposed+kd=S)")
 
 
@@ -101,8 +100,12 @@ def main() -> None:
         result["variants"][spec] = {"successes": sum(r.success for r in res), "failures": dict(fails),
                                     "success_by_trial": [bool(r.success) for r in res],
                                     "time_by_trial": [r.time_s for r in res],
-                                    "duration_by_trial": [r.duration_s for r in res]}
-        print(f"participant {pseed} {spec}: {sum(r.success for r in res)}/{trials} {dict(fails)}", flush=True)
+                                    "duration_by_trial": [r.duration_s for r in res],
+                                    "comfort_mean": float(np.mean([r.comfort for r in res])),
+                                    "smoothness_mean": float(np.mean([r.smoothness for r in res]))}
+        print(f"participant {pseed} {spec}: {sum(r.success for r in res)}/{trials} {dict(fails)} comfort "
+              f"{result['variants'][spec]['comfort_mean']:.2f} smoothness {result['variants'][spec]['smoothness_mean']:.2f}",
+              flush=True)
     write_text_atomic(out, json.dumps(result, indent=1))
 
 
