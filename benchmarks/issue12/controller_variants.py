@@ -3,7 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/issue12/controller_variants.py PARTICIPANT MODEL POLICY_DIR TRIALS OUT.json \
-        VARIANT[,VARIANT...] [DEADBAND_N:ONSET_N]
+        VARIANT[,VARIANT...] [DEADBAND_N:ONSET_N [ARM]]
 
 Tests the diagnosis of "Why the proposed controller fails on the estimate where ADC does not"
 (``docs/results/force_estimated_path.md``): whether ADC's lower lateral gain and its derivative
@@ -43,6 +43,7 @@ from myocollab.control.deadband import DeadbandController, DescentDeadband
 from myocollab.control.evaluation import evaluate_controller
 from myocollab.experiments.assembly_compare import prepare_participant
 from myocollab.experiments.force_ensemble import ensemble_factory
+from myocollab.rig import Rig
 from myocollab.safety import sanitize_velocity
 
 
@@ -88,10 +89,12 @@ def main() -> None:
     specs = sys.argv[6].split(",")
     db = (sys.argv[7] if len(sys.argv) > 7 else "3:2.5").split(":")
     deadband = DescentDeadband(float(db[0]), down_n=float(db[1]))
-    fsf = None if model == "true" else ensemble_factory(model.split("+"), fs_hz=1000.0)
-    setup = prepare_participant(pseed, force_source_factory=fsf, arm="light")
+    arm = sys.argv[8] if len(sys.argv) > 8 else "light"
+    fs_hz = Rig.build(arm=arm).timing.emg_fs_hz
+    fsf = None if model == "true" else ensemble_factory(model.split("+"), fs_hz=fs_hz)
+    setup = prepare_participant(pseed, force_source_factory=fsf, arm=arm)
     adc = AdaptiveAdmittanceController.from_demonstrations(setup.samples)
-    result: dict[str, Any] = {"participant": pseed, "model": model, "policy": policy_dir, "trials": trials,
+    result: dict[str, Any] = {"participant": pseed, "arm": arm, "model": model, "policy": policy_dir, "trials": trials,
                               "deadband": deadband.to_dict(), "adc": adc.to_json(), "variants": {}}
     for spec in specs:
         ctl = DeadbandController(build(spec, adc, policy_dir), deadband)
