@@ -75,7 +75,7 @@ def test_reset_and_attributes_pass_through() -> None:
     assert ctl.to_dict()["scale"] == 1.0
 
 
-@pytest.mark.parametrize("scale", [0.0, -1.0, float("nan"), float("inf"), "1"])
+@pytest.mark.parametrize("scale", [0.0, -1.0, float("nan"), float("inf"), "1", True])
 def test_bad_scale_is_refused(scale: object) -> None:
     with pytest.raises(ValueError, match="scale must be a finite number > 0"):
         DampedController(Const([0.0, 0.0, 0.0]), _adc(), scale=scale)  # type: ignore[arg-type]

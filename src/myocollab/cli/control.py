@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -347,7 +346,9 @@ def compare(
         fail("--deadband-down sets the descent deadband's onset: it needs --descent-deadband N (N > 0)")
     if deadband_in_training and deadband is None:
         fail("--deadband-in-training trains through the descent deadband: it needs --descent-deadband N (N > 0)")
-    if policy_damping != 0 and not (math.isfinite(policy_damping) and policy_damping > 0):
+    from myocollab.control.damping import is_damping_scale
+
+    if policy_damping != 0 and not is_damping_scale(policy_damping):
         fail(f"--policy-damping must be a finite number > 0 (or 0: off), got {policy_damping}")
     if lowpass_in_training and force_lowpass == 0:
         fail("--lowpass-in-training trains through the force low-pass: it needs --force-lowpass TAU (TAU > 0)")

@@ -26,7 +26,17 @@ import numpy as np
 from myocollab.control.baselines import AdaptiveAdmittanceController
 from myocollab.safety import sanitize_velocity
 
-__all__ = ["DampedController"]
+__all__ = ["DampedController", "is_damping_scale"]
+
+
+def is_damping_scale(scale: object) -> bool:
+    """Whether ``scale`` is a valid multiplier of the derivative term: a finite number > 0 (not a bool).
+
+    The one check, used by :class:`DampedController`, ``run_assembly_compare(policy_damping=...)``
+    and the CLI's ``--policy-damping``, each with its own message.
+    """
+    return (isinstance(scale, (int, float)) and not isinstance(scale, bool) and math.isfinite(scale)
+            and scale > 0)
 
 
 class DampedController:
@@ -43,7 +53,7 @@ class DampedController:
     """
 
     def __init__(self, inner: Any, adc: AdaptiveAdmittanceController, scale: float = 1.0) -> None:
-        if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
+        if not is_damping_scale(scale):
             raise ValueError(f"DampedController: scale must be a finite number > 0, got {scale!r}")
         self.inner = inner
         self.adc = adc

@@ -23,7 +23,6 @@ noise unless a force-source factory is given per participant — labelled in eve
 from __future__ import annotations
 
 import json
-import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, replace
@@ -31,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from myocollab.atomic import write_text_atomic
-from myocollab.control.damping import DampedController
+from myocollab.control.damping import DampedController, is_damping_scale
 from myocollab.control.deadband import DeadbandController, DescentDeadband, deadband_env_factory
 from myocollab.control.demo_data import DemoSamples, resample_demos
 from myocollab.control.evaluation import (
@@ -368,8 +367,7 @@ def run_assembly_compare(
         raise ValueError("run_assembly_compare: deadband_in_training=True needs a descent_deadband")
     if lowpass_in_training and force_lowpass is None:
         raise ValueError("run_assembly_compare: lowpass_in_training=True needs a force_lowpass")
-    if policy_damping is not None and not (isinstance(policy_damping, (int, float)) and not isinstance(policy_damping, bool)
-                                           and math.isfinite(policy_damping) and policy_damping > 0):
+    if policy_damping is not None and not is_damping_scale(policy_damping):
         raise ValueError(f"run_assembly_compare: policy_damping must be a finite number > 0 (or None), got {policy_damping!r}")
     if train_force_path not in (None, "true", "estimated"):
         raise ValueError(f"run_assembly_compare: train_force_path must be None, 'true' or 'estimated', "
