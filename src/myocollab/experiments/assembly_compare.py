@@ -46,6 +46,7 @@ from myocollab.control.lowpass import ForceLowPass, LowPassController, lowpass_e
 from myocollab.control.registry import BUDGETS, CONTROLLER_ORDER, Budget, BuildContext, build_controller
 from myocollab.control.train import assembly_env_factory, write_json_atomic
 from myocollab.experiments.assembly_tables import (
+    FORCE_PATH_LABELS,
     METRIC_LABELS,
     METRICS,
     PAPER_TABLE4,
@@ -171,7 +172,7 @@ def _force_path_env(
         participant_seed, criteria=criteria, config=cfg, force_source_factory=force_source_factory, reward_reading=reward,
         rig=rig,
     )
-    label = "estimated (EMG force model)" if force_source_factory is not None else "true force + sensor noise"
+    label = FORCE_PATH_LABELS["estimated" if force_source_factory is not None else "true"]
     return factory, label
 
 

@@ -34,8 +34,8 @@ METRIC_LABELS: dict[str, str] = {
     "success_rate": "Assembly success rate",
 }
 
-__all__ = ["METRICS", "METRIC_LABELS", "PAPER_TABLE4", "PAPER_TABLE5", "format_stat", "protocol_lines", "table4_rows",
-           "table5_rows", "table_csv", "table_markdown"]
+__all__ = ["FORCE_PATH_LABELS", "METRICS", "METRIC_LABELS", "PAPER_TABLE4", "PAPER_TABLE5", "format_stat",
+           "protocol_lines", "table4_rows", "table5_rows", "table_csv", "table_markdown"]
 
 
 def _label(name: str) -> str:
@@ -112,8 +112,9 @@ def _table4_markdown(result: dict[str, Any]) -> list[str]:
     return lines
 
 
-#: ``protocol["train_force_path"]`` values in words (as the participants' force-path labels).
-_TRAIN_PATHS = {"true": "true force + sensor noise", "estimated": "estimated (EMG force model)"}
+#: Force path -> its label in the saved result (each participant's ``force_path`` and ``training_force_path``,
+#: written by ``assembly_compare``; here also ``protocol["train_force_path"]`` in words).
+FORCE_PATH_LABELS: dict[str, str] = {"true": "true force + sensor noise", "estimated": "estimated (EMG force model)"}
 
 
 def _by_participant(values: dict[str, str]) -> str:
@@ -162,7 +163,7 @@ def protocol_lines(result: dict[str, Any]) -> list[str]:
         items.append(f"Force path in the trials: {_by_participant(paths)}")
     train = {k: str(p.get("training_force_path", p["force_path"])) for k, p in parts.items() if "force_path" in p}
     if train != paths or "train_force_path" in proto:
-        what = _by_participant(train) if train else _TRAIN_PATHS.get(proto["train_force_path"], proto["train_force_path"])
+        what = _by_participant(train) if train else FORCE_PATH_LABELS.get(proto["train_force_path"], proto["train_force_path"])
         items.append(f"Force path in training (a deviation): {what}; the learned controllers are trained on it, "
                      "the trials run on the path above")
     run = []
