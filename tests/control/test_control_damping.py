@@ -113,6 +113,7 @@ def test_compare_refuses_a_bad_policy_damping(tmp_path, bad: object) -> None:  #
 
     with pytest.raises(ValueError, match="policy_damping must be a finite number > 0"):
         run_assembly_compare(tmp_path / "x", trials=1, budget="smoke", include=["ADC"], policy_damping=bad)  # type: ignore[arg-type]
+    assert not (tmp_path / "x").exists()  # refused before anything is written
 
 
 def test_cli_passes_policy_damping(monkeypatch: pytest.MonkeyPatch, tmp_path) -> None:  # type: ignore[no-untyped-def]
