@@ -40,6 +40,8 @@ CONTROLLER_KINDS: tuple[str, ...] = ("adc", "actor_critic", "zero")
 FORCE_KINDS: tuple[str, ...] = ("model", "stream")
 #: Robot kinds understood by :func:`myocollab.runtime.factory.build_robot`.
 ROBOT_KINDS: tuple[str, ...] = ("kinematic", "mujoco")
+#: Default onset of the descent deadband, N (``DescentDeadband.down_n``; the CLI's ``--deadband-down``).
+DEADBAND_DOWN_DEFAULT_N = 4.0
 
 
 @dataclass(frozen=True)
@@ -186,6 +188,23 @@ class ControllerConfig:
         Classify the sub-motion every cycle (logged and shown; the deployed controllers do not
         need it). It is the largest single cost of a cycle without a model (~0.25 ms here, see
         ``docs/results/runtime_bench.md``); switch it off for 1 ms cycles.
+    descent_deadband_n : float
+        Estimated-path deviation (issue 12, not in the paper; 0 = off, the default): the
+        controller sees the force through :class:`~myocollab.control.deadband.DescentDeadband`
+        of this lateral radius, N (``assembly compare --descent-deadband N``), on any kind.
+    deadband_down_n : float
+        The deadband's onset, N: it starts at a downward force of this many N and is full at
+        twice it (``--deadband-down``; default 4). Setting it without ``descent_deadband_n`` is
+        refused.
+    policy_damping : float
+        Estimated-path deviation (issue 12, not in the paper; 0 = off, the default), for
+        ``kind == "actor_critic"`` only: this many times ADC's derivative term is added to the
+        policy's command (:class:`~myocollab.control.damping.DampedController`,
+        ``assembly compare --policy-damping S``), inside the deadband. Its ``k_d(F)`` comes from an
+        ADC with the ``adc_*`` constants above, the same the ``"adc"`` kind uses: fit them to the
+        demonstrations as for ADC (``AdaptiveAdmittanceController.from_demonstrations``; offline
+        the damping uses the ADC row's fitted constants). Refused for ``"adc"`` (ADC's command
+        already has the term) and ``"zero"``.
     """
 
     kind: str = "adc"
@@ -197,6 +216,9 @@ class ControllerConfig:
     force_max_n: float = 10.0
     dforce_max_n: float = 1.0
     classify_submotion: bool = True
+    descent_deadband_n: float = 0.0
+    deadband_down_n: float = DEADBAND_DOWN_DEFAULT_N
+    policy_damping: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("adc_kp_min_mm_s_n", "adc_kp_max_mm_s_n", "adc_f_max_n", "force_max_n", "dforce_max_n"):
@@ -210,6 +232,47 @@ class ControllerConfig:
             raise ValueError(f"ControllerConfig.kind must be one of {CONTROLLER_KINDS}, got {self.kind!r}")
         if self.kind == "actor_critic" and not self.path:
             raise ValueError("ControllerConfig.path must be set when ControllerConfig.kind is 'actor_critic'")
+        self._check_deviations()
+
+    def _check_deviations(self) -> None:
+        """Validate the estimated-path deviations by their owners' rules (``DescentDeadband``,
+        ``damping.is_damping_scale``; imported only when a deviation is on) and store them as floats."""
+        for name in ("descent_deadband_n", "deadband_down_n", "policy_damping"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValueError(f"ControllerConfig.{name} must be a number, got {v!r}")
+        if self.descent_deadband_n != 0:
+            from myocollab.control.deadband import DescentDeadband
+
+            try:
+                DescentDeadband(self.descent_deadband_n)
+            except ValueError:
+                raise ValueError("ControllerConfig.descent_deadband_n must be 0 (off) or a finite number > 0, "
+                                 f"got {self.descent_deadband_n!r}") from None
+            try:
+                DescentDeadband(1.0, down_n=self.deadband_down_n)
+            except ValueError:
+                raise ValueError(f"ControllerConfig.deadband_down_n must be a finite number > 0, got {self.deadband_down_n!r}") from None
+        elif self.deadband_down_n != DEADBAND_DOWN_DEFAULT_N:
+            raise ValueError(
+                f"ControllerConfig.deadband_down_n (= {self.deadband_down_n!r}) sets the descent deadband's onset: "
+                "it needs descent_deadband_n > 0"
+            )
+        if self.policy_damping != 0:
+            from myocollab.control.damping import is_damping_scale
+
+            if not is_damping_scale(self.policy_damping):
+                raise ValueError(
+                    f"ControllerConfig.policy_damping must be 0 (off) or a finite number > 0, got {self.policy_damping!r}"
+                )
+            if self.kind != "actor_critic":
+                raise ValueError(
+                    f"ControllerConfig.policy_damping (= {self.policy_damping!r}) applies to kind 'actor_critic' only, "
+                    f"got kind {self.kind!r} (" + ("ADC's command already has the derivative term)" if self.kind == "adc"
+                                                   else "it commands rest)")
+                )
+        for name in ("descent_deadband_n", "deadband_down_n", "policy_damping"):
+            object.__setattr__(self, name, float(getattr(self, name)))
 
 
 @dataclass(frozen=True)

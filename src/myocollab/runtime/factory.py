@@ -80,32 +80,56 @@ def build_force_source(cfg: ForceConfig, model_path: str | None = None) -> Force
     return est
 
 
+def build_adc(cfg: ControllerConfig, cycle_s: float, v_max_m_s: float) -> Any:
+    """The :class:`~myocollab.control.baselines.AdaptiveAdmittanceController` of ``cfg``'s ``adc_*``
+    constants (the ``"adc"`` kind, and the source of ``k_d(F)`` for ``policy_damping``)."""
+    from myocollab.control.baselines import AdaptiveAdmittanceController
+
+    return AdaptiveAdmittanceController(
+        cfg.adc_kp_min_mm_s_n,
+        cfg.adc_kp_max_mm_s_n,
+        cfg.adc_f_min_n,
+        cfg.adc_f_max_n,
+        cycle_s=cycle_s,
+        v_max_m_s=v_max_m_s,
+    )
+
+
 def build_controller(cfg: ControllerConfig, cycle_s: float, v_max_m_s: float) -> tuple[Controller, Classifier]:
-    """Controller and the fuzzy sub-motion classifier that goes with it."""
+    """Controller and the fuzzy sub-motion classifier that goes with it.
+
+    The estimated-path deviations that are on wrap the controller in the offline order of
+    ``assembly compare`` (``run_assembly_compare``): ``policy_damping`` S first, then the descent
+    deadband outside it, i.e. ``DeadbandController(DampedController(inner, adc, S),
+    DescentDeadband(descent_deadband_n, deadband_down_n))``; with both off (the default) it is the
+    inner controller itself. The wrappers forward unknown attributes (``warm_up``, ``agent``,
+    ``nonfinite_commands_``) to the inner controller. The classifier is the inner controller's
+    and sees the loop's force, not the deadband's.
+    """
     from myocollab.control.fuzzy import FuzzySubMotionClassifier
 
+    ctrl: Any
     if cfg.kind == "zero":
-        return ZeroController(), FuzzySubMotionClassifier(cfg.force_max_n, cfg.dforce_max_n).classify
-    if cfg.kind == "adc":
-        from myocollab.control.baselines import AdaptiveAdmittanceController
+        ctrl, classify = ZeroController(), FuzzySubMotionClassifier(cfg.force_max_n, cfg.dforce_max_n).classify
+    elif cfg.kind == "adc":
+        ctrl, classify = build_adc(cfg, cycle_s, v_max_m_s), FuzzySubMotionClassifier(cfg.force_max_n, cfg.dforce_max_n).classify
+    else:  # actor_critic
+        path = Path(cfg.path)
+        if not path.is_dir():
+            raise FileNotFoundError(f"actor-critic checkpoint folder not found: {path} (controller.path)")
+        from myocollab.control.actor_critic import ImitationACController
 
-        adc = AdaptiveAdmittanceController(
-            cfg.adc_kp_min_mm_s_n,
-            cfg.adc_kp_max_mm_s_n,
-            cfg.adc_f_min_n,
-            cfg.adc_f_max_n,
-            cycle_s=cycle_s,
-            v_max_m_s=v_max_m_s,
-        )
-        return adc, FuzzySubMotionClassifier(cfg.force_max_n, cfg.dforce_max_n).classify
-    # actor_critic
-    path = Path(cfg.path)
-    if not path.is_dir():
-        raise FileNotFoundError(f"actor-critic checkpoint folder not found: {path} (controller.path)")
-    from myocollab.control.actor_critic import ImitationACController
+        ctrl = ImitationACController.load(path)
+        classify = ctrl.agent.classifier.classify
+    if cfg.policy_damping:  # ControllerConfig allows it for actor_critic only
+        from myocollab.control.damping import DampedController
 
-    ctrl = ImitationACController.load(path)
-    return ctrl, ctrl.agent.classifier.classify
+        ctrl = DampedController(ctrl, build_adc(cfg, cycle_s, v_max_m_s), cfg.policy_damping)
+    if cfg.descent_deadband_n:
+        from myocollab.control.deadband import DeadbandController, DescentDeadband
+
+        ctrl = DeadbandController(ctrl, DescentDeadband(cfg.descent_deadband_n, down_n=cfg.deadband_down_n))
+    return ctrl, classify
 
 
 def build_pipeline(cfg: RuntimeConfig, model_path: str | None = None, controller_path: str | None = None) -> Pipeline:
@@ -126,6 +150,9 @@ def build_pipeline(cfg: RuntimeConfig, model_path: str | None = None, controller
             "force_model": model_path or cfg.force.model_path,
             "controller": ccfg.kind,
             "controller_path": ccfg.path,
+            "descent_deadband_n": ccfg.descent_deadband_n,
+            "deadband_down_n": ccfg.deadband_down_n,
+            "policy_damping": ccfg.policy_damping,
         },
     )
 
