@@ -27,6 +27,9 @@ ANGLE_FS_HZ: float = EMG_FS_HZ
 MODEL_RATE_HZ: float = 100.0
 #: Default control cycle, s.
 CONTROL_CYCLE_S: float = 0.05
+#: Default onset of the descent deadband (an estimated-path deviation, ``control.deadband``), N of
+#: downward force: ``assembly compare --deadband-down`` and the runtime's ``deadband_down_n``.
+DEADBAND_DOWN_N: float = 4.0
 #: Default physics step of the simulated world, s.
 PHYSICS_STEP_S: float = 0.002
 

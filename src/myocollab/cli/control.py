@@ -8,6 +8,7 @@ from typing import Any
 import typer
 
 from myocollab.cli._common import ARM_NAMES_HELP, RIG_HELP, console, fail, load_rig, seed_everything
+from myocollab.config import DEADBAND_DOWN_N
 
 app = typer.Typer(no_args_is_help=True)
 assembly_app = typer.Typer(no_args_is_help=True)
@@ -239,7 +240,7 @@ def compare(
              "deadband of this radius, N, during downward pushes (control.deadband). 0: off (the paper).",
     ),
     deadband_down: float = typer.Option(
-        4.0, "--deadband-down",
+        DEADBAND_DOWN_N, "--deadband-down",
         help="The descent deadband's onset: it starts at a downward force of this many N and is full at twice "
              "it (DescentDeadband.down_n; default 4, the value of the first measurements).",
     ),
@@ -342,7 +343,7 @@ def compare(
             deadband = DescentDeadband(descent_deadband, down_n=deadband_down)
         except ValueError as exc:
             fail(f"--descent-deadband / --deadband-down: {exc}")
-    if deadband_down != 4.0 and deadband is None:
+    if deadband_down != DEADBAND_DOWN_N and deadband is None:
         fail("--deadband-down sets the descent deadband's onset: it needs --descent-deadband N (N > 0)")
     if deadband_in_training and deadband is None:
         fail("--deadband-in-training trains through the descent deadband: it needs --descent-deadband N (N > 0)")

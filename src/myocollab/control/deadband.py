@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from myocollab.config import DEADBAND_DOWN_N
 from myocollab.control.force_filter import FilteredController, FilteredObservation, filtered_env_factory
 
 __all__ = ["DeadbandController", "DeadbandObservation", "DescentDeadband", "deadband_env_factory", "deadband_step"]
@@ -50,7 +51,7 @@ class DescentDeadband:
     """
 
     lateral_n: float
-    down_n: float = 4.0
+    down_n: float = DEADBAND_DOWN_N
 
     def __post_init__(self) -> None:
         for name in ("lateral_n", "down_n"):

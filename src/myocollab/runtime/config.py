@@ -16,6 +16,7 @@ from typing import Any, TypeVar
 
 from myocollab.config import (
     CONTROL_CYCLE_S,
+    DEADBAND_DOWN_N,
     EMG_FS_HZ,
     F_STOP_N,
     PHYSICS_STEP_S,
@@ -40,8 +41,8 @@ CONTROLLER_KINDS: tuple[str, ...] = ("adc", "actor_critic", "zero")
 FORCE_KINDS: tuple[str, ...] = ("model", "stream")
 #: Robot kinds understood by :func:`myocollab.runtime.factory.build_robot`.
 ROBOT_KINDS: tuple[str, ...] = ("kinematic", "mujoco")
-#: Default onset of the descent deadband, N (``DescentDeadband.down_n``; the CLI's ``--deadband-down``).
-DEADBAND_DOWN_DEFAULT_N = 4.0
+#: Default onset of the descent deadband, N (:data:`myocollab.config.DEADBAND_DOWN_N`, the one definition).
+DEADBAND_DOWN_DEFAULT_N = DEADBAND_DOWN_N
 
 
 @dataclass(frozen=True)
