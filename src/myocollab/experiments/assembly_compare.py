@@ -30,8 +30,8 @@ from pathlib import Path
 from typing import Any
 
 from myocollab.atomic import write_text_atomic
-from myocollab.control.damping import DampedController, is_damping_scale
-from myocollab.control.deadband import DeadbandController, DescentDeadband, deadband_env_factory
+from myocollab.control.damping import is_damping_scale
+from myocollab.control.deadband import DescentDeadband, deadband_env_factory
 from myocollab.control.demo_data import DemoSamples, resample_demos
 from myocollab.control.evaluation import (
     EVAL_SEED_BASE,
@@ -42,9 +42,10 @@ from myocollab.control.evaluation import (
     run_trial,
     summarise,
 )
-from myocollab.control.lowpass import ForceLowPass, LowPassController, lowpass_env_factory
+from myocollab.control.lowpass import ForceLowPass, lowpass_env_factory
 from myocollab.control.registry import BUDGETS, CONTROLLER_ORDER, Budget, BuildContext, build_controller
 from myocollab.control.train import assembly_env_factory, write_json_atomic
+from myocollab.control.wrappers import wrap_controller
 from myocollab.experiments.assembly_tables import (
     FORCE_PATH_LABELS,
     METRIC_LABELS,
@@ -225,16 +226,6 @@ def participant_list(participants: int | Sequence[int]) -> list[int]:
     if len(set(plist)) != len(plist):
         raise ValueError(f"participants: a participant is listed twice in {plist}")
     return plist
-
-
-def wrap_controller(ctl: Any, descent_deadband: DescentDeadband | None = None,
-                    force_lowpass: ForceLowPass | None = None) -> Any:
-    """``ctl`` seeing the force through the control-path deviations that are on: low-pass, then deadband."""
-    if descent_deadband is not None:
-        ctl = DeadbandController(ctl, descent_deadband)
-    if force_lowpass is not None:
-        ctl = LowPassController(ctl, force_lowpass)
-    return ctl
 
 
 def run_assembly_compare(
@@ -448,12 +439,12 @@ def run_assembly_compare(
         per: dict[str, Any] = {}
         for name in names:
             t0 = time.perf_counter()
-            ctl = controllers[name]
+            damping = None
             if policy_damping is not None and name in DAMPED_CONTROLLERS:
                 adc = build_controller("ADC", BuildContext(setup.samples, setup.env_factory, b, seed, None, None,
                                                            setup.reward, setup.rig))[0]  # the ADC row's constants
-                ctl = DampedController(ctl, adc, policy_damping)
-            ctl = wrap_controller(ctl, descent_deadband, force_lowpass)
+                damping = (adc, policy_damping)
+            ctl = wrap_controller(controllers[name], descent_deadband, force_lowpass, damping)
             res, trace = evaluate_controller(name, ctl, setup.env_factory, setup.criteria, trials, progress,
                                              workers=eval_workers)
             per[name] = {

@@ -98,11 +98,11 @@ def build_adc(cfg: ControllerConfig, cycle_s: float, v_max_m_s: float) -> Any:
 def build_controller(cfg: ControllerConfig, cycle_s: float, v_max_m_s: float) -> tuple[Controller, Classifier]:
     """Controller and the fuzzy sub-motion classifier that goes with it.
 
-    The estimated-path deviations that are on wrap the controller in the offline order of
-    ``assembly compare`` (``run_assembly_compare``): ``policy_damping`` S first, then the descent
-    deadband outside it, i.e. ``DeadbandController(DampedController(inner, adc, S),
-    DescentDeadband(descent_deadband_n, deadband_down_n))``; with both off (the default) it is the
-    inner controller itself. The wrappers forward unknown attributes (``warm_up``, ``agent``,
+    The estimated-path deviations that are on wrap the controller through
+    :func:`myocollab.control.wrappers.wrap_controller`, the one order ``assembly compare`` uses too:
+    ``policy_damping`` S first, then the descent deadband outside it, i.e.
+    ``DeadbandController(DampedController(inner, adc, S), DescentDeadband(descent_deadband_n,
+    deadband_down_n))``; with both off (the default) it is the inner controller itself. The wrappers forward unknown attributes (``warm_up``, ``agent``,
     ``nonfinite_commands_``) to the inner controller. The classifier is the inner controller's
     and sees the loop's force, not the deadband's.
     """
@@ -121,14 +121,13 @@ def build_controller(cfg: ControllerConfig, cycle_s: float, v_max_m_s: float) ->
 
         ctrl = ImitationACController.load(path)
         classify = ctrl.agent.classifier.classify
-    if cfg.policy_damping:  # ControllerConfig allows it for actor_critic only
-        from myocollab.control.damping import DampedController
+    if cfg.policy_damping or cfg.descent_deadband_n:  # ControllerConfig allows the damping for actor_critic only
+        from myocollab.control.deadband import DescentDeadband
+        from myocollab.control.wrappers import wrap_controller
 
-        ctrl = DampedController(ctrl, build_adc(cfg, cycle_s, v_max_m_s), cfg.policy_damping)
-    if cfg.descent_deadband_n:
-        from myocollab.control.deadband import DeadbandController, DescentDeadband
-
-        ctrl = DeadbandController(ctrl, DescentDeadband(cfg.descent_deadband_n, down_n=cfg.deadband_down_n))
+        deadband = DescentDeadband(cfg.descent_deadband_n, down_n=cfg.deadband_down_n) if cfg.descent_deadband_n else None
+        damping = (build_adc(cfg, cycle_s, v_max_m_s), cfg.policy_damping) if cfg.policy_damping else None
+        ctrl = wrap_controller(ctrl, deadband, None, damping)
     return ctrl, classify
 
 
