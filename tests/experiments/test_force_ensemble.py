@@ -12,7 +12,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "force"))
 from force_testdata import small_feature_config, synthetic_recording  # noqa: E402
 
-from myocollab.experiments.force_ensemble import MeanForceSource, ensemble_factory  # noqa: E402
+from myocollab.force.ensemble import MeanForceSource, ensemble_factory  # noqa: E402
 
 
 class _Const:
@@ -27,6 +27,17 @@ class _Const:
     def update(self, emg: np.ndarray, angles: np.ndarray | None) -> np.ndarray:
         self.calls += 1
         return self.v
+
+
+def test_the_experiments_module_re_exports_the_force_layers_ensemble() -> None:
+    """One place (force/ensemble.py): the offline callers' import gives the same objects."""
+    import myocollab.experiments.force_ensemble as fe
+    import myocollab.force as force
+    import myocollab.force.ensemble as ens
+
+    assert fe.MeanForceSource is ens.MeanForceSource is force.MeanForceSource
+    assert fe.ensemble_factory is ens.ensemble_factory is force.ensemble_factory
+    assert fe.load_members is ens.load_members
 
 
 def test_mean_of_members_and_reset_reaches_every_member() -> None:

@@ -1,14 +1,8 @@
-"""A seed ensemble of calibrated force models in the loop: a documented estimated-path deviation (issue 12).
+"""The seed ensemble's calibration training (issue 12 deviation), and a re-export of the ensemble.
 
-Not in the paper (one AGA-TGNN per participant). On the estimated path the force model's error
-near the hole is mostly a slow, model-specific wander of 1-2 N (``docs/results/force_estimated_path.md``);
-K models trained on the same calibration session with different seeds disagree in it, so their
-per-cycle mean has a smaller one. Cost: K trainings at calibration (the issue's target is <= 60 s
-for ONE AGA-TGNN) and K streaming steps per control cycle.
-
-:class:`MeanForceSource` is a :class:`myocollab.interfaces.ForceSource` whose estimate is the mean
-of its members' (each keeps its own filter and recurrent state, fed the same chunks);
-:func:`ensemble_factory` builds one per environment from saved model folders;
+:class:`MeanForceSource`, :func:`ensemble_factory` and :func:`load_members` live in the force layer,
+:mod:`myocollab.force.ensemble` (the runtime uses them too); they are re-exported here so the
+offline callers (``assembly compare``, ``benchmarks/issue12``) keep their imports.
 :func:`fit_seed_members` trains the further members of a calibration (``assembly compare
 --calibration-seeds K``).
 """
@@ -16,58 +10,12 @@ of its members' (each keeps its own filter and recurrent state, fed the same chu
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
+from myocollab.force.ensemble import MeanForceSource, ensemble_factory, load_members
 
-from myocollab.force.residual import SumForceSource
-
-__all__ = ["MeanForceSource", "ensemble_factory", "fit_seed_members"]
-
-
-class MeanForceSource(SumForceSource):
-    """The per-cycle mean of several force sources' estimates (a ForceSource).
-
-    :class:`~myocollab.force.residual.SumForceSource` (reset, warm-up, ``update`` and
-    ``update_all``, the shape check) with the mean in place of the sum.
-
-    Parameters
-    ----------
-    sources : sequence of ForceSource
-        At least one; each returns the same number K of force components, N.
-    """
-
-    def _reduce(self, outs: list[np.ndarray]) -> np.ndarray:
-        return np.mean(outs, axis=0)
-
-
-def ensemble_factory(paths: Sequence[str | os.PathLike[str]], fs_hz: float | None = None) -> Callable[[], Any]:
-    """A factory of :class:`MeanForceSource` over the saved models at ``paths`` (each loaded once).
-
-    One path gives the plain streaming factory (the paper's single model, the same numbers).
-    The models must share the input spec (EMG channels, angles, rate, force components): a
-    ``ValueError`` names the first one that differs.
-    """
-    from myocollab.force.io import load_model
-
-    if len(paths) < 1:
-        raise ValueError("ensemble_factory: no model path given")
-    models = [load_model(p) for p in paths]
-    ref = models[0].spec_
-
-    def key(spec: Any) -> tuple[Any, ...]:
-        return (tuple(spec.emg_names), tuple(spec.angle_names), tuple(spec.force_names), float(spec.fs_hz))
-
-    for p, m in zip(paths[1:], models[1:], strict=True):
-        if key(m.spec_) != key(ref):
-            raise ValueError(f"ensemble_factory: {p} has inputs {key(m.spec_)}, {paths[0]} has {key(ref)}; "
-                             "an ensemble needs models of one calibration rig")
-    for m in models:
-        m.streaming_source(fs_hz)  # refuse a rate mismatch now, not at the first call
-    if len(models) == 1:
-        return lambda: models[0].streaming_source(fs_hz)
-    return lambda: MeanForceSource([m.streaming_source(fs_hz) for m in models])
+__all__ = ["MeanForceSource", "ensemble_factory", "fit_seed_members", "load_members"]
 
 
 def fit_seed_members(
