@@ -59,7 +59,9 @@ def run(
     config: Path = typer.Option(None, "--config", "-c", help="Runtime configuration (.toml or .json); default: configs/runtime_default.toml."),
     duration: float = typer.Option(None, "--duration", help="Stop after this many seconds (default: until stopped)."),
     record: str = typer.Option(None, "--record", help="Session file to write (overrides record.path; '' disables)."),
-    model: Path = typer.Option(None, "--model", help="Force model (overrides force.kind/model_path)."),
+    model: Path = typer.Option(
+        None, "--model", help="Force model (overrides force.kind/model_path); several joined by commas (A,B,C): a seed "
+        "ensemble, the mean of their estimates (issue 12 deviation)."),
     view: bool = typer.Option(True, "--view/--no-view", help="Live terminal view."),
     summary_json: Path = typer.Option(None, "--summary-json", help="Write the run's statistics here (JSON)."),
     verbose: bool = typer.Option(False, "--verbose", "-v"),
@@ -89,7 +91,10 @@ def run(
     _setup_logging(verbose)
     cfg = _load_cfg(config)
     if model is not None:
-        cfg = replace(cfg, force=replace(cfg.force, kind="model", model_path=str(model)))
+        try:
+            cfg = replace(cfg, force=replace(cfg.force, kind="model", model_path=str(model)))
+        except ValueError as exc:
+            fail(f"--model: {exc}")
     if realtime_priority is not None:
         try:
             cfg = replace(cfg, realtime=replace(cfg.realtime, priority=realtime_priority))
@@ -167,7 +172,9 @@ def run(
 @app.command("replay")
 def replay(
     file: Path = typer.Argument(..., help="Session file written by `runtime run`."),
-    model: Path = typer.Option(None, "--model", help="Force model to use instead of the recorded path."),
+    model: Path = typer.Option(
+        None, "--model", help="Force model to use instead of the recorded path; several joined by commas (A,B,C): a "
+        "seed ensemble."),
     controller: Path = typer.Option(None, "--controller", help="Actor-critic folder instead of the recorded one."),
     atol: float = typer.Option(1e-6, "--atol", help="Largest accepted difference to the logged outputs."),
     out_json: Path = typer.Option(None, "--json", help="Write the comparison here (JSON)."),

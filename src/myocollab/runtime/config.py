@@ -132,6 +132,24 @@ def positive_gains(values: Any, what: str) -> tuple[float, ...]:
     return gains
 
 
+def split_model_paths(text: str, what: str) -> tuple[str, ...]:
+    """The paths of a force-model value, ``"A"`` or a seed ensemble ``"A,B,C"`` (blanks around each
+    path ignored; empty or blank text: none).
+
+    Raises
+    ------
+    ValueError
+        Naming ``what`` and ``text`` when a member is empty (``"A,,B"``, a trailing comma).
+    """
+    if not text.strip():
+        return ()
+    paths = tuple(p.strip() for p in text.split(","))
+    if not all(paths):
+        raise ValueError(f"{what} has an empty member in {text!r} (a seed ensemble names its models joined by commas, "
+                         "'A,B,C')")
+    return paths
+
+
 @dataclass(frozen=True)
 class ForceConfig:
     """Where the force estimate comes from.
@@ -143,7 +161,12 @@ class ForceConfig:
         ``force.streaming.StreamingForceEstimator``; ``"stream"``: read a force stream from LSL
         (the simulator's true force; for testing the loop without a trained model).
     model_path : str
-        Directory or file given to ``force.io.load_model`` (``kind == "model"``).
+        Directory or file given to ``force.io.load_model`` (``kind == "model"``). Several,
+        joined by commas (``"A,B,C"``, as ``assembly compare --force-model A,B,C``): a seed
+        ensemble, the per-cycle mean of the models' streaming estimates
+        (``force.ensemble.MeanForceSource``; an estimated-path deviation of issue 12, not in the
+        paper). Blanks around each path are ignored; an empty member is refused. One path is the
+        single model. See :attr:`model_paths`.
     session_gains : tuple of float
         Electrode gain per EMG channel of this session against the calibration (session
         re-reference, ``runtime.reference``): each EMG channel is divided by its gain before the
@@ -162,8 +185,18 @@ class ForceConfig:
         if gains and self.kind != "model":
             raise ValueError("ForceConfig.session_gains needs ForceConfig.kind 'model' (they re-reference the model's EMG)")
         object.__setattr__(self, "session_gains", gains)
-        if self.kind == "model" and not self.model_path:
+        if not isinstance(self.model_path, str):
+            raise ValueError("ForceConfig.model_path must be a string (a seed ensemble: the paths joined by commas, "
+                             f"'A,B,C'), got {self.model_path!r}")
+        paths = split_model_paths(self.model_path, "ForceConfig.model_path")
+        if self.kind == "model" and not paths:
             raise ValueError("ForceConfig.model_path must be set when ForceConfig.kind is 'model'")
+
+    @property
+    def model_paths(self) -> tuple[str, ...]:
+        """The force model paths of :attr:`model_path` in order (one: the single model; several: a
+        seed ensemble; none when it is empty)."""
+        return split_model_paths(self.model_path, "ForceConfig.model_path")
 
 
 @dataclass(frozen=True)

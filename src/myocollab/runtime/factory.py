@@ -54,30 +54,71 @@ class Pipeline:
 def build_force_source(cfg: ForceConfig, model_path: str | None = None) -> ForceSource:
     """The streaming force estimator for ``cfg`` (``kind == "model"``), else a bypassed placeholder.
 
-    With ``cfg.session_gains`` the estimator is wrapped in
+    ``model_path`` (default ``cfg.model_path``) names one saved model, run by
+    :class:`~myocollab.force.streaming.StreamingForceEstimator`, or several joined by commas
+    (``"A,B,C"``): a seed ensemble, :class:`~myocollab.force.ensemble.MeanForceSource` over one
+    ``StreamingForceEstimator`` per model (loaded and checked for one input spec by
+    :func:`~myocollab.force.ensemble.load_members`), whose estimate is the mean of the members'.
+    With ``cfg.session_gains`` the estimator (the whole ensemble: one gain per EMG channel, applied
+    to the EMG every member reads) is wrapped in
     :class:`~myocollab.runtime.reference.ReferencedForceSource` (session re-reference).
 
     Raises
     ------
     FileNotFoundError
-        When the model path does not exist.
+        When a model path does not exist (named, with ``force.model_path``).
     ValueError
-        When ``cfg.session_gains`` does not have one gain per EMG channel of the model.
+        When ``model_path`` has an empty member, the members' input specs differ, or
+        ``cfg.session_gains`` does not have one gain per EMG channel of the model.
     """
     if cfg.kind != "model" and not model_path:
         return NullForceSource()
-    path = Path(model_path or cfg.model_path)
-    if not path.exists():
-        raise FileNotFoundError(f"force model not found: {path} (force.model_path)")
-    from myocollab.force.io import load_model
+    if model_path:
+        from dataclasses import replace
+
+        cfg = replace(cfg, kind="model", model_path=model_path)  # validated as the config's field
+    paths = cfg.model_paths
+    for i, p in enumerate(paths):
+        if not Path(p).exists():
+            member = f", member {i + 1} of {len(paths)}" if len(paths) > 1 else ""
+            raise FileNotFoundError(f"force model not found: {p} (force.model_path{member})")
     from myocollab.force.streaming import StreamingForceEstimator
 
-    est = StreamingForceEstimator(load_model(path))
-    if cfg.session_gains:
-        from myocollab.runtime.reference import ReferencedForceSource
+    est: ForceSource
+    if len(paths) == 1:
+        from myocollab.force.io import load_model
 
+        est = StreamingForceEstimator(load_model(Path(paths[0])))
+    else:
+        from myocollab.force.ensemble import MeanForceSource, load_members
+
+        models = load_members([Path(p) for p in paths], what="force.model_path")
+        est = MeanForceSource([StreamingForceEstimator(m) for m in models])
+    if cfg.session_gains:
+        from myocollab.runtime.reference import ReferencedForceSource, check_gains
+
+        check_gains(cfg.session_gains, force_models(est)[0].spec_.n_channels)  # the ensemble: its members' count
         return ReferencedForceSource(est, cfg.session_gains)
     return est
+
+
+def force_models(source: Any) -> list[Any]:
+    """The fitted force models behind ``source``, in order: ``[model]`` for one streaming estimator,
+    every member's for a seed ensemble (:class:`~myocollab.force.ensemble.MeanForceSource`), seen
+    through :class:`~myocollab.runtime.reference.ReferencedForceSource`; ``[]`` when there is none
+    (a force stream, a stand-in)."""
+    inner = getattr(source, "inner", None)
+    if inner is not None:  # ReferencedForceSource
+        return force_models(inner)
+    model = getattr(source, "model", None)
+    if model is not None:
+        return [model]
+    if hasattr(source, "sources"):
+        from myocollab.force.ensemble import MeanForceSource
+
+        if isinstance(source, MeanForceSource):
+            return [m for s in source.sources for m in force_models(s)]
+    return []
 
 
 def build_adc(cfg: ControllerConfig, cycle_s: float, v_max_m_s: float) -> Any:

@@ -21,8 +21,8 @@ from typing import Any
 from myocollab.config import FORCE_NAMES
 from myocollab.rig import Rig, RigMismatch, stored_rig
 from myocollab.runtime.clock import Clock, PerfClock
-from myocollab.runtime.config import RuntimeConfig, config_to_json
-from myocollab.runtime.factory import Pipeline, build_pipeline, build_robot
+from myocollab.runtime.config import RuntimeConfig, config_to_json, split_model_paths
+from myocollab.runtime.factory import Pipeline, build_pipeline, build_robot, force_models
 from myocollab.runtime.loop import OnlineLoop, Sink
 from myocollab.runtime.recorder import SessionLog, SessionRecorder
 from myocollab.runtime.safety import OperatorStop, SafetyLayer
@@ -166,15 +166,36 @@ def open_live_session(
     return LiveSession(loop, pipeline, record_path, closers)
 
 
+def _model_names(pipeline: Pipeline, n: int) -> tuple[str, ...]:
+    """The paths of the pipeline's ``n`` force models (``force_model`` of its description, split
+    like ``force.model_path``), or ``member 1``, ... when they are not known."""
+    named = split_model_paths(str(pipeline.description.get("force_model", "")), "force.model_path")
+    return named if len(named) == n else tuple(f"member {i + 1}" for i in range(n))
+
+
 def _require_session_reference(pipeline: Pipeline) -> None:
-    """Refuse ``--rereference-s`` for a model saved without the calibration's reference statistic."""
-    model = getattr(pipeline.force_source, "model", None)
-    if getattr(model, "session_reference_", None) is None:
+    """Refuse ``--rereference-s`` for a model saved without the calibration's reference statistic,
+    and for a seed ensemble whose members do not share one (the same statistic and feature
+    settings: one calibration), since one gain per channel then re-references every member."""
+    models = force_models(pipeline.force_source)
+    names = _model_names(pipeline, len(models))
+    if not models or any(getattr(m, "session_reference_", None) is None for m in models):
+        bad = next((n for n, m in zip(names, models, strict=True) if getattr(m, "session_reference_", None) is None),
+                   pipeline.description.get("force_model", ""))
         raise ValueError(
-            f"--rereference-s: the force model {pipeline.description.get('force_model', '')!r} was saved without a "
+            f"--rereference-s: the force model {bad!r} was saved without a "
             "session reference; train it with `force train --rereference-s S` (its calibration starts with the "
             "standard reference movement)"
         )
+    ref = models[0]
+    for name, model in zip(names[1:], models[1:], strict=True):
+        if (model.session_reference_.to_dict() != ref.session_reference_.to_dict()
+                or model.spec_.feature_config != ref.spec_.feature_config):
+            raise ValueError(
+                f"--rereference-s: the seed ensemble's member {name!r} has another session reference or other feature "
+                f"settings than {names[0]!r}: one set of gains cannot re-reference both; use members trained on one "
+                "calibration with one reference movement (or re-reference a single model)"
+            )
 
 
 def _rereference(
@@ -192,8 +213,8 @@ def _rereference(
 
     from myocollab.runtime.reference import ReferencedForceSource, record_reference, reference_gains
 
-    model = getattr(pipeline.force_source, "model", None)
-    spec = model.spec_  # type: ignore[union-attr]
+    model = force_models(pipeline.force_source)[0]  # a seed ensemble's members share the reference (checked)
+    spec = model.spec_
     robot.stop()
     log.info("reference movement: perform the standard movement now (%.0f s); the robot stands still", reference_s)
     rec = record_reference(sources["emg"], sources.get("angles") if spec.n_angles else None, clock, reference_s,
@@ -214,14 +235,17 @@ def check_config_rig(cfg: RuntimeConfig, rig: Rig | None) -> Rig:
 
 
 def check_pipeline_rig(pipeline: Pipeline, rig: Rig) -> None:
-    """Refuse a force model for another EMG rate, or a controller checkpoint for another cycle or limits."""
-    model = getattr(pipeline.force_source, "model", None)
-    spec = getattr(model, "spec_", None)
-    if spec is not None and float(spec.fs_hz) != rig.timing.emg_fs_hz:
-        raise RigMismatch(
-            f"the force model was made for another rig (timing.emg_fs_hz: the force model {float(spec.fs_hz):g} "
-            f"vs this rig {rig.timing.emg_fs_hz:g}); refusing to use it"
-        )
+    """Refuse a force model (every member of a seed ensemble) for another EMG rate, or a controller
+    checkpoint for another cycle or limits."""
+    models = force_models(pipeline.force_source)
+    for name, model in zip(_model_names(pipeline, len(models)), models, strict=True):
+        spec = getattr(model, "spec_", None)
+        if spec is not None and float(spec.fs_hz) != rig.timing.emg_fs_hz:
+            what = f"the force model (seed ensemble member {name!r})" if len(models) > 1 else "the force model"
+            raise RigMismatch(
+                f"{what} was made for another rig (timing.emg_fs_hz: the force model {float(spec.fs_hz):g} "
+                f"vs this rig {rig.timing.emg_fs_hz:g}); refusing to use it"
+            )
     agent_rig = getattr(getattr(pipeline.controller, "agent", None), "rig_", None)
     if isinstance(agent_rig, Rig):
         from myocollab.control.actor_critic import CONTROLLER_RIG_FIELDS
