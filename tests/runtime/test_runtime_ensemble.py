@@ -105,6 +105,21 @@ def test_old_configs_load_unchanged_and_an_ensemble_round_trips(tmp_path: Path) 
     assert load_config(toml) == cfg
 
 
+def test_the_default_files_commented_issue12_keys_are_the_defaults() -> None:
+    """Uncommenting the listed estimated-path keys of configs/runtime_default.toml leaves RuntimeConfig()."""
+    import re
+    import tomllib
+
+    text = (Path(__file__).resolve().parents[2] / "configs" / "runtime_default.toml").read_text()
+    keys = ("descent_deadband_n", "deadband_down_n", "policy_damping")
+    on = re.sub(rf"^# ({'|'.join(keys)}) = ", r"\1 = ", text, flags=re.M)
+    data = tomllib.loads(on)
+    assert all(k in data["controller"] for k in keys)
+    assert config_from_dict(data) == RuntimeConfig()
+    example = re.search(r'^# model_path = "([^"]+)"', text, flags=re.M)
+    assert example is not None and ForceConfig(kind="model", model_path=example.group(1)).model_paths == ("A", "B", "C")
+
+
 # ---------------------------------------------------------------- the ensemble's force
 
 
@@ -224,6 +239,12 @@ def test_re_reference_of_an_ensemble_measures_one_set_of_gains_and_replays(model
         m = load_model(models[key])
         np.testing.assert_array_equal(stored["session_gains"], m.session_gains(model_rate_inputs(rec, m.spec_), REF_S))
     np.testing.assert_allclose(stored["session_gains"], GAINS, rtol=1e-9)
+    # the gains act on the EMG every member reads: the ensemble of the divided EMG, exactly
+    g = np.asarray(stored["session_gains"])
+    ref = ReferencedForceSource(build_force_source(cfg.force), g)
+    plain = build_force_source(cfg.force)
+    chunks = _chunks(2000, 3)
+    np.testing.assert_array_equal(_stream(ref, rec, chunks), _stream(plain, replace(rec, emg=rec.emg / g), chunks))
     res = replay_session(str(tmp_path / "s.h5"))  # the replay rebuilds the ensemble and its gains
     assert res.n_cycles == 30 and res.ok(0.0), res.max_abs_diff
     assert np.abs(np.array([r.force_n for r in res.records])).max() > 0.1  # a real force went through

@@ -168,7 +168,8 @@ def replay_session(
     path : str
         Session file written by :class:`~myocollab.runtime.recorder.SessionRecorder`.
     model_path, controller_path : str, optional
-        Override the force model / actor-critic folder recorded in the configuration.
+        Override the force model / actor-critic folder recorded in the configuration
+        (``model_path`` as ``force.model_path``: ``"A,B,C"`` is a seed ensemble).
     """
     session = read_session(path)
     cfg = config_from_dict(session.config, where=f"{path}:config_json")
