@@ -38,14 +38,14 @@ def _force_source_factory(force_model: Path | None, rig: Any = None) -> Any:
     """Factory of StreamingForceEstimator for a saved force model, or None (true-force path).
 
     ``force_model`` may name several model folders joined by commas (``A,B,C``): a seed ensemble,
-    whose estimates are averaged every cycle (:mod:`myocollab.experiments.force_ensemble`; a
+    whose estimates are averaged every cycle (:mod:`myocollab.force.ensemble`; a
     documented deviation). With ``rig``, a model trained for another EMG or model rate is refused
     (both values named).
     """
     if force_model is None:
         return None
-    from myocollab.experiments.force_ensemble import ensemble_factory
     from myocollab.force.base import ForceEstimator
+    from myocollab.force.ensemble import ensemble_factory
 
     paths = _model_members(force_model)
     try:

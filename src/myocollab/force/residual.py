@@ -260,7 +260,7 @@ class SumForceSource:
 
     Each member keeps its own filter and recurrent state and is fed the same chunks. The one
     place that combines force sources: the seed ensemble's
-    :class:`~myocollab.experiments.force_ensemble.MeanForceSource` is this class with the mean
+    :class:`~myocollab.force.ensemble.MeanForceSource` is this class with the mean
     (:meth:`_reduce`).
 
     Parameters
