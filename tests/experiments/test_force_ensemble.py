@@ -109,6 +109,23 @@ def test_cli_force_model_takes_an_ensemble_and_names_a_bad_member(models: dict[s
     assert not (tmp_path / "o").exists()
 
 
+def test_cli_force_model_is_split_as_the_runtimes_model_path(tmp_path: Path) -> None:
+    """One split for ``--force-model`` and ``[force] model_path`` (runtime.config.split_model_paths):
+    blanks around a path ignored, an empty member refused naming the option (no longer dropped)."""
+    from typer.testing import CliRunner
+
+    from myocollab.cli import app
+    from myocollab.cli.control import _model_members
+    from myocollab.runtime.config import split_model_paths
+
+    assert _model_members(Path(" a/m0 , a/m1")) == [Path("a/m0"), Path("a/m1")]
+    assert [str(p) for p in _model_members(Path("a/m0,a/m1"))] == list(split_model_paths("a/m0,a/m1", "x"))
+    for bad in ("a,,b", "a,", " , "):
+        res = CliRunner().invoke(app, ["assembly", "compare", "--out", str(tmp_path / "o"), "--force-model", bad])
+        assert res.exit_code == 2 and f"--force-model has an empty member in {bad!r}" in res.output, res.output
+        assert not (tmp_path / "o").exists()
+
+
 def test_fit_seed_members_keeps_type_hyperparameters_features_and_rig(models: dict[str, Path], tmp_path: Path) -> None:
     from myocollab.data.io import write_recording
     from myocollab.experiments.force_ensemble import fit_seed_members

@@ -60,8 +60,15 @@ def _force_source_factory(force_model: Path | None, rig: Any = None) -> Any:
 
 
 def _model_members(force_model: Path) -> list[Path]:
-    """The model folders of one ``--force-model`` value (``A,B,C``: a seed ensemble; blanks dropped)."""
-    return [Path(p.strip()) for p in str(force_model).split(",") if p.strip()]
+    """The model folders of one ``--force-model`` value (``A,B,C``: a seed ensemble), split as the
+    runtime's ``force.model_path`` (:func:`myocollab.runtime.config.split_model_paths`: blanks
+    around a path ignored, an empty member refused naming the option)."""
+    from myocollab.runtime.config import split_model_paths
+
+    try:
+        return [Path(p) for p in split_model_paths(str(force_model), "--force-model")]
+    except ValueError as exc:
+        fail(str(exc))
 
 
 #: ``assembly compare``'s Table 4 controllers (participant 1) when ``--controllers`` is not given.
