@@ -250,16 +250,27 @@ def test_re_reference_of_an_ensemble_measures_one_set_of_gains_and_replays(model
     assert np.abs(np.array([r.force_n for r in res.records])).max() > 0.1  # a real force went through
 
 
-def test_re_reference_is_refused_for_members_without_or_with_another_reference(models: dict[str, Path]) -> None:
+def test_re_reference_is_refused_for_members_without_or_with_another_reference(
+    models: dict[str, Path], tmp_path: Path
+) -> None:
+    from myocollab.force.io import load_model, save_model
+
     rec = _session2()
 
-    def cfg(*keys: str) -> RuntimeConfig:
-        return RuntimeConfig(emg_fs_hz=rec.fs_hz, force=ForceConfig(kind="model", model_path=_ens(*(models[k] for k in keys))))
+    def cfg(*paths: Path) -> RuntimeConfig:
+        return RuntimeConfig(emg_fs_hz=rec.fs_hz, force=ForceConfig(kind="model", model_path=_ens(*paths)))
 
     with pytest.raises(ValueError, match=r"the force model '.*/plain' was saved without a session reference"):
-        _open(cfg("a", "plain"), rec, None, REF_S)
+        _open(cfg(models["a"], models["plain"]), rec, None, REF_S)
     with pytest.raises(ValueError, match=r"member '.*/c' has another session reference .* than '.*/a'"):
-        _open(cfg("a", "c"), rec, None, REF_S)
+        _open(cfg(models["a"], models["c"]), rec, None, REF_S)
+    # the same stored reference but other feature settings (its gains would be measured on other features)
+    d = load_model(models["b"])
+    d.spec_ = replace(d.spec_, feature_config=replace(d.spec_.feature_config, lpf_zeta=0.06))
+    d_path = save_model(d, tmp_path / "d")
+    assert load_model(d_path).session_reference_.to_dict() == load_model(models["a"]).session_reference_.to_dict()
+    with pytest.raises(ValueError, match=r"member '.*/d' has another session reference or other feature settings"):
+        _open(cfg(models["a"], d_path), rec, None, REF_S)
 
 
 def test_an_ensemble_session_records_and_replays_exactly_also_with_a_model_override(
@@ -282,14 +293,20 @@ def test_an_ensemble_session_records_and_replays_exactly_also_with_a_model_overr
     assert swapped.max_abs_diff["force_n"] < 1e-9
     single = replay_session(str(tmp_path / "e.h5"), str(models["aga0"]))  # one member is not the ensemble
     assert single.max_abs_diff["force_n"] > 1e-6
+    from typer.testing import CliRunner
+
+    from myocollab.cli import app
+
+    res = CliRunner().invoke(app, ["runtime", "replay", str(tmp_path / "e.h5"), "--model", ens])
+    assert res.exit_code == 0 and "reproduced" in res.output, res.output
+    res = CliRunner().invoke(app, ["runtime", "replay", str(tmp_path / "e.h5"), "--model", f"{models['aga0']},"])
+    assert res.exit_code != 0 and "ForceConfig.model_path has an empty member" in res.output, res.output
 
 
-def test_runtime_cli_names_a_bad_ensemble(tmp_path: Path) -> None:
+def test_runtime_cli_names_a_bad_ensemble() -> None:
     from typer.testing import CliRunner
 
     from myocollab.cli import app
 
     res = CliRunner().invoke(app, ["runtime", "run", "--model", "a,,b", "--duration", "1", "--no-view", "--record", ""])
     assert res.exit_code != 0 and "--model" in res.output and "empty member" in res.output
-    res = CliRunner().invoke(app, ["runtime", "replay", str(tmp_path / "none.h5"), "--model", "a,b"])
-    assert res.exit_code != 0
