@@ -82,22 +82,15 @@ def build_force_source(cfg: ForceConfig, model_path: str | None = None) -> Force
         if not Path(p).exists():
             member = f", member {i + 1} of {len(paths)}" if len(paths) > 1 else ""
             raise FileNotFoundError(f"force model not found: {p} (force.model_path{member})")
+    from myocollab.force.ensemble import MeanForceSource, load_members
     from myocollab.force.streaming import StreamingForceEstimator
 
-    est: ForceSource
-    if len(paths) == 1:
-        from myocollab.force.io import load_model
-
-        est = StreamingForceEstimator(load_model(Path(paths[0])))
-    else:
-        from myocollab.force.ensemble import MeanForceSource, load_members
-
-        models = load_members([Path(p) for p in paths], what="force.model_path")
-        est = MeanForceSource([StreamingForceEstimator(m) for m in models])
+    members = [StreamingForceEstimator(m) for m in load_members([Path(p) for p in paths], what="force.model_path")]
+    est: ForceSource = members[0] if len(members) == 1 else MeanForceSource(members)
     if cfg.session_gains:
         from myocollab.runtime.reference import ReferencedForceSource, check_gains
 
-        check_gains(cfg.session_gains, force_models(est)[0].spec_.n_channels)  # the ensemble: its members' count
+        check_gains(cfg.session_gains, members[0].model.spec_.n_channels)  # an ensemble: its members' (one spec)
         return ReferencedForceSource(est, cfg.session_gains)
     return est
 
