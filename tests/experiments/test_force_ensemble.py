@@ -37,7 +37,6 @@ def test_the_experiments_module_re_exports_the_force_layers_ensemble() -> None:
 
     assert fe.MeanForceSource is ens.MeanForceSource is force.MeanForceSource
     assert fe.ensemble_factory is ens.ensemble_factory is force.ensemble_factory
-    assert fe.load_members is ens.load_members
 
 
 def test_mean_of_members_and_reset_reaches_every_member() -> None:

@@ -405,7 +405,8 @@ def compare(
         import warnings
 
         from myocollab.experiments.calibration import calibrate_participant
-        from myocollab.experiments.force_ensemble import ensemble_factory, fit_seed_members
+        from myocollab.experiments.force_ensemble import fit_seed_members
+        from myocollab.force.ensemble import ensemble_factory
 
         if not calibration_s > 0:
             fail(f"--calibration-s must be > 0, got {calibration_s}")

@@ -1,6 +1,6 @@
 """The seed ensemble's calibration training (issue 12 deviation), and a re-export of the ensemble.
 
-:class:`MeanForceSource`, :func:`ensemble_factory` and :func:`load_members` live in the force layer,
+:class:`MeanForceSource` and :func:`ensemble_factory` live in the force layer,
 :mod:`myocollab.force.ensemble` (the runtime uses them too); they are re-exported here so the
 offline callers (``assembly compare``, ``benchmarks/issue12``) keep their imports.
 :func:`fit_seed_members` trains the further members of a calibration (``assembly compare
@@ -13,9 +13,9 @@ import os
 from collections.abc import Sequence
 from typing import Any
 
-from myocollab.force.ensemble import MeanForceSource, ensemble_factory, load_members
+from myocollab.force.ensemble import MeanForceSource, ensemble_factory
 
-__all__ = ["MeanForceSource", "ensemble_factory", "fit_seed_members", "load_members"]
+__all__ = ["MeanForceSource", "ensemble_factory", "fit_seed_members"]
 
 
 def fit_seed_members(
