@@ -167,6 +167,7 @@ def test_assembly_compare_passes_rehearsal_trials_to_every_calibration_and_recor
     import myocollab.experiments.assembly_compare as ac
     import myocollab.experiments.calibration as calib
     import myocollab.experiments.force_ensemble as fe
+    import myocollab.force.ensemble as ens
 
     seen: dict[str, list] = {"cal": [], "seeds": [], "run": []}
 
@@ -188,7 +189,7 @@ def test_assembly_compare_passes_rehearsal_trials_to_every_calibration_and_recor
 
     monkeypatch.setattr(calib, "calibrate_participant", fake_calibrate)
     monkeypatch.setattr(fe, "fit_seed_members", fake_seeds)
-    monkeypatch.setattr(fe, "ensemble_factory", lambda members, fs_hz=None: None)
+    monkeypatch.setattr(ens, "ensemble_factory", lambda members, fs_hz=None: None)  # where the CLI imports it from
     monkeypatch.setattr(ac, "run_assembly_compare", fake_run)
     args = ["assembly", "compare", "--out", str(tmp_path / "o"), "--force-path", "estimated", "--participants", "2"]
     res = CliRunner().invoke(app, [*args, "--rehearsal-trials", "4", "--calibration-seeds", "2"])
