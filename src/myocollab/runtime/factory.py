@@ -88,10 +88,10 @@ def build_force_source(cfg: ForceConfig, model_path: str | None = None) -> Force
     members = [StreamingForceEstimator(m) for m in load_members([Path(p) for p in paths], what="force.model_path")]
     est: ForceSource = members[0] if len(members) == 1 else MeanForceSource(members)
     if cfg.session_gains:
-        from myocollab.runtime.reference import ReferencedForceSource, check_gains
+        from myocollab.runtime.reference import ReferencedForceSource
 
-        check_gains(cfg.session_gains, members[0].model.spec_.n_channels)  # an ensemble: its members' (one spec)
-        return ReferencedForceSource(est, cfg.session_gains)
+        # an ensemble: its members' channel count (one spec, checked by load_members)
+        return ReferencedForceSource(est, cfg.session_gains, n_channels=members[0].model.spec_.n_channels)
     return est
 
 

@@ -61,11 +61,14 @@ class ReferencedForceSource:
     gains : array_like, shape (C,)
         Electrode gain per EMG channel of this session against the calibration (> 0); each
         incoming EMG sample is divided by it.
+    n_channels : int, optional
+        The EMG channels ``inner`` reads (a seed ensemble: its members'); default: those of
+        ``inner.model``, else as many as ``gains`` has.
     """
 
-    def __init__(self, inner: ForceSource, gains: Any) -> None:
+    def __init__(self, inner: ForceSource, gains: Any, n_channels: int | None = None) -> None:
         spec = getattr(getattr(inner, "model", None), "spec_", None)
-        n = spec.n_channels if spec is not None else int(np.size(gains))
+        n = n_channels if n_channels is not None else spec.n_channels if spec is not None else int(np.size(gains))
         self.inner = inner
         self.gains = check_gains(gains, n)
         self.gains.setflags(write=False)
