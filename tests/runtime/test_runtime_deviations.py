@@ -13,13 +13,13 @@ import pytest
 import torch
 from runtime_fakes import tiny_world
 
+from myocollab.config import DEADBAND_DOWN_N
 from myocollab.control.actor_critic import ACConfig, ImitationACController, ImitationActorCritic
 from myocollab.control.baselines import AdaptiveAdmittanceController
 from myocollab.control.damping import DampedController
 from myocollab.control.deadband import DeadbandController, DescentDeadband
 from myocollab.runtime.clock import FakeClock
 from myocollab.runtime.config import (
-    DEADBAND_DOWN_DEFAULT_N,
     ControllerConfig,
     RuntimeConfig,
     SafetyConfig,
@@ -59,7 +59,7 @@ def test_defaults_are_off_and_the_onset_default_is_the_deadbands() -> None:
     c = ControllerConfig()
     assert (c.descent_deadband_n, c.policy_damping) == (0.0, 0.0)
     default_down = {f.name: f.default for f in fields(DescentDeadband)}["down_n"]
-    assert c.deadband_down_n == DEADBAND_DOWN_DEFAULT_N == default_down
+    assert c.deadband_down_n == DEADBAND_DOWN_N == default_down
 
 
 @pytest.mark.parametrize(

@@ -41,8 +41,6 @@ CONTROLLER_KINDS: tuple[str, ...] = ("adc", "actor_critic", "zero")
 FORCE_KINDS: tuple[str, ...] = ("model", "stream")
 #: Robot kinds understood by :func:`myocollab.runtime.factory.build_robot`.
 ROBOT_KINDS: tuple[str, ...] = ("kinematic", "mujoco")
-#: Default onset of the descent deadband, N (:data:`myocollab.config.DEADBAND_DOWN_N`, the one definition).
-DEADBAND_DOWN_DEFAULT_N = DEADBAND_DOWN_N
 
 
 @dataclass(frozen=True)
@@ -251,7 +249,7 @@ class ControllerConfig:
     dforce_max_n: float = 1.0
     classify_submotion: bool = True
     descent_deadband_n: float = 0.0
-    deadband_down_n: float = DEADBAND_DOWN_DEFAULT_N
+    deadband_down_n: float = DEADBAND_DOWN_N
     policy_damping: float = 0.0
 
     def __post_init__(self) -> None:
@@ -287,7 +285,7 @@ class ControllerConfig:
                 DescentDeadband(1.0, down_n=self.deadband_down_n)
             except ValueError:
                 raise ValueError(f"ControllerConfig.deadband_down_n must be a finite number > 0, got {self.deadband_down_n!r}") from None
-        elif self.deadband_down_n != DEADBAND_DOWN_DEFAULT_N:
+        elif self.deadband_down_n != DEADBAND_DOWN_N:
             raise ValueError(
                 f"ControllerConfig.deadband_down_n (= {self.deadband_down_n!r}) sets the descent deadband's onset: "
                 "it needs descent_deadband_n > 0"
