@@ -11,6 +11,7 @@ import csv
 import io
 from typing import Any
 
+from myocollab.config import DEADBAND_DOWN_N
 from myocollab.control.registry import CONTROLLER_ORDER, CONTROLLERS
 
 #: The paper's Table 4 (section 4.5), for side-by-side display. Written once.
@@ -144,6 +145,11 @@ def _calibration_items(cal: dict[str, Any]) -> list[str]:
     return items
 
 
+#: The run's settings in ``protocol`` and their words in the Protocol list's "Run:" line, in order.
+_RUN_WORDS: tuple[tuple[str, str], ...] = (("trials", "{} trials per controller"), ("budget", "training budget {}"),
+                                           ("seed", "training seed {}"), ("reward_reading", "reward reading {}"))
+
+
 def protocol_lines(result: dict[str, Any]) -> list[str]:
     """The run's protocol in words, as a Markdown list (``### Protocol``), from the saved result only.
 
@@ -166,20 +172,12 @@ def protocol_lines(result: dict[str, Any]) -> list[str]:
         what = _by_participant(train) if train else FORCE_PATH_LABELS.get(proto["train_force_path"], proto["train_force_path"])
         items.append(f"Force path in training (a deviation): {what}; the learned controllers are trained on it, "
                      "the trials run on the path above")
-    run = []
-    if "trials" in proto:
-        run.append(f"{proto['trials']} trials per controller")
-    if "budget" in proto:
-        run.append(f"training budget {proto['budget']}")
-    if "seed" in proto:
-        run.append(f"training seed {proto['seed']}")
-    if "reward_reading" in proto:
-        run.append(f"reward reading {proto['reward_reading']}")
+    run = [words.format(proto[key]) for key, words in _RUN_WORDS if key in proto]
     if run:
         items.append("Run: " + ", ".join(run))
     db = proto.get("descent_deadband")
     if db:
-        down = float(db.get("down_n", 4.0))
+        down = float(db.get("down_n", DEADBAND_DOWN_N))  # older results: the default onset
         lat = float(db["lateral_n"])
         items.append(f"Descent deadband (a deviation): while the operator pushes down, lateral forces up to {lat:g} N "
                      f"are removed (larger ones reduced by {lat:g} N); it starts at a {down:g} N downward push and "
