@@ -16,7 +16,7 @@ The one place of the ensemble, used offline (``assembly compare --force-model A,
 
 The calibration training of further members (``fit_seed_members``, ``assembly compare
 --calibration-seeds K``) stays in :mod:`myocollab.experiments.force_ensemble`, which re-exports
-these names.
+:class:`MeanForceSource` and :func:`ensemble_factory` for the offline callers.
 """
 
 from __future__ import annotations
